@@ -1,0 +1,142 @@
+"""Materials and the pair properties derived from them.
+
+A material holds what one body brings to a contact. The contact law of a pair (DESIGN.md sec. 2,
+the manual's formulas) is built from the two materials:
+
+* per-body normal stiffness ``k`` [N/m]: ``normal_stiffness`` if given, else the PFC-style
+  "deformability" value ``k = pi * E * R / 2`` of a sphere of radius ``R`` (for two equal spheres
+  this is the stiffness of a bond cylinder of radius R and length 2R). A wall made of a material
+  with a Young's modulus uses the radius of the sphere it touches, so a sphere on a wall of its own
+  material gets the same ``Kn`` as against an equal sphere;
+* ``Kn = 2 kA kB / (kA + kB)``, ``Ks = rns Kn``;
+* restitution, friction, stiffness ratio, damping ratio and rolling friction of a sphere pair are
+  the means of the two materials; for a sphere against a wall the wall's material alone governs
+  them (legacy ``eps_Wall``, ``nu_Wall``), while the stiffness still combines both bodies.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, asdict
+
+from .errors import InputError
+
+
+def _finite(value, field, lo=None, lo_open=False, hi=None, hi_open=False, file=None, line=None):
+    """Validate one scalar: finite, and inside the given bounds."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"expected a number, got {value!r}", file, line, field) from None
+    if not math.isfinite(v):
+        raise InputError(f"expected a finite number, got {v!r}", file, line, field)
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise InputError(f"expected a value {'>' if lo_open else '>='} {lo:g}, got {v:g}",
+                         file, line, field)
+    if hi is not None and (v > hi or (hi_open and v == hi)):
+        raise InputError(f"expected a value {'<' if hi_open else '<='} {hi:g}, got {v:g}",
+                         file, line, field)
+    return v
+
+
+@dataclass(frozen=True)
+class Material:
+    """Mechanical properties of one material.
+
+    Parameters
+    ----------
+    name : str
+    density : float
+        [kg/m^3]
+    youngs_modulus : float or None
+        [Pa]. Used by the Hertz-Mindlin law, and by the linear law when ``normal_stiffness`` is
+        not given.
+    normal_stiffness : float or None
+        Per-body normal stiffness ``k`` [N/m] of the linear law.
+    poisson_ratio : float
+        [-], Hertz-Mindlin only.
+    restitution : float
+        Coefficient of restitution ``e`` in (0, 1] [-] that a binary collision yields.
+    friction : float
+        Sliding (Coulomb) friction coefficient ``mu`` [-].
+    stiffness_ratio : float
+        ``rns = Ks/Kn`` [-] of the linear law.
+    damping_ratio : float
+        ``rzs = Cs/Cn`` [-].
+    rolling_friction : float
+        Rolling friction coefficient ``mu_r`` (legacy ``ARF``) [-] of the type-C
+        elastic-plastic rolling law.
+    rolling_damping : float
+        Rolling dashpot ratio ``eta_r`` [-] of the type-C law (active below the plastic cap).
+    """
+
+    name: str
+    density: float
+    youngs_modulus: float | None = None
+    normal_stiffness: float | None = None
+    poisson_ratio: float = 0.25
+    restitution: float = 0.5
+    friction: float = 0.5
+    stiffness_ratio: float = 1.0
+    damping_ratio: float = 1.0
+    rolling_friction: float = 0.0
+    rolling_damping: float = 0.3
+
+    FIELDS = ("density", "youngs_modulus", "normal_stiffness", "poisson_ratio", "restitution",
+              "friction", "stiffness_ratio", "damping_ratio", "rolling_friction",
+              "rolling_damping")
+
+    @classmethod
+    def create(cls, name, file=None, lines=None, **kw):
+        """Build a validated material; ``lines`` maps field names to source line numbers."""
+        lines = lines or {}
+        unknown = set(kw) - set(cls.FIELDS)
+        if unknown:
+            k = sorted(unknown)[0]
+            raise InputError(f"unknown material property (expected one of "
+                             f"{', '.join(cls.FIELDS)})", file, lines.get(k), k)
+        if not isinstance(name, str) or not name:
+            raise InputError("a material needs a non-empty name", file, None, "name")
+
+        def chk(field, **b):
+            return _finite(kw[field], f"{name}.{field}" if file is None else field,
+                           file=file, line=lines.get(field), **b)
+
+        vals = {}
+        if "density" not in kw:
+            raise InputError("density [kg/m^3] is required", file, lines.get("name"), "density")
+        vals["density"] = chk("density", lo=0.0, lo_open=True)
+        for f in ("youngs_modulus", "normal_stiffness"):
+            if kw.get(f) is not None:
+                vals[f] = chk(f, lo=0.0, lo_open=True)
+        if "youngs_modulus" not in vals and "normal_stiffness" not in vals:
+            raise InputError("give youngs_modulus [Pa] or normal_stiffness [N/m]", file,
+                             lines.get("name"), "youngs_modulus")
+        bounds = {"poisson_ratio": dict(lo=-1.0, lo_open=True, hi=0.5, hi_open=True),
+                  "restitution": dict(lo=0.0, lo_open=True, hi=1.0),
+                  "friction": dict(lo=0.0), "stiffness_ratio": dict(lo=0.0),
+                  "damping_ratio": dict(lo=0.0), "rolling_friction": dict(lo=0.0),
+                  "rolling_damping": dict(lo=0.0)}
+        for f, b in bounds.items():
+            if f in kw and kw[f] is not None:
+                vals[f] = chk(f, **b)
+        return cls(name=name, **vals)
+
+    def to_dict(self):
+        d = asdict(self)
+        d.pop("name")
+        return {k: v for k, v in d.items() if v is not None}
+
+    def body_stiffness(self, radius):
+        """Per-body normal stiffness ``k`` [N/m] for a sphere (or wall touching one) of radius [m]."""
+        if self.normal_stiffness is not None:
+            return self.normal_stiffness
+        return math.pi * self.youngs_modulus * radius / 2.0
+
+
+def damping_ratio_from_restitution(e):
+    """``zeta = -ln e / sqrt(pi^2 + ln^2 e)`` (the manual's mapping; the normal force is not
+    clamped, so a binary collision ends when the overlap returns to zero and yields ``e``)."""
+    if e >= 1.0:
+        return 0.0
+    le = math.log(e)
+    return -le / math.sqrt(math.pi ** 2 + le * le)

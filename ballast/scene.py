@@ -1,0 +1,410 @@
+"""`Scene`: the validated description of what is simulated.
+
+A scene holds materials, spheres, walls (infinite planes and rigid triangle meshes, each with a
+prescribed motion), gravity and the contact law. It is plain data: `ballast.Simulation` turns it
+into state arrays for the compiled core. Each ``add_*`` returns the new item's index.
+
+Example
+-------
+>>> import ballast
+>>> scene = ballast.Scene(gravity=(0, 0, -9.81))
+>>> scene.add_material("granite", density=2700.0, youngs_modulus=1e9, restitution=0.5)
+0
+>>> scene.add_sphere(center=(0, 0, 0.1), radius=0.02, material="granite")
+0
+>>> scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="granite", name="floor")
+0
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import InputError
+from .materials import Material, _finite
+
+CONTACT_LAWS = ("linear", "hertz")
+
+
+# ----------------------------------------------------------------------------------- motions
+@dataclass(frozen=True)
+class Fixed:
+    """A wall that does not move."""
+
+    kind = 0
+
+    def params(self):
+        return np.zeros(7)
+
+    def to_dict(self):
+        return {"type": "fixed"}
+
+
+@dataclass(frozen=True)
+class ConstantVelocity:
+    """Translation at a constant velocity [m/s]: ``x(t) = x0 + v t``."""
+
+    velocity: tuple
+    kind = 1
+
+    def __post_init__(self):
+        object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity"))
+
+    def params(self):
+        return np.array([*self.velocity, 0.0, 0.0, 0.0, 0.0])
+
+    def to_dict(self):
+        return {"type": "velocity", "velocity": list(self.velocity)}
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """Oscillation ``x(t) = x0 + A sin(2 pi f t + phase)``.
+
+    Parameters: amplitude (3,) [m], frequency [Hz], phase [rad].
+    """
+
+    amplitude: tuple
+    frequency: float
+    phase: float = 0.0
+    kind = 2
+
+    def __post_init__(self):
+        object.__setattr__(self, "amplitude", _vec3(self.amplitude, "motion.amplitude"))
+        object.__setattr__(self, "frequency",
+                           _finite(self.frequency, "motion.frequency", lo=0.0, lo_open=True))
+        object.__setattr__(self, "phase", _finite(self.phase, "motion.phase"))
+
+    def params(self):
+        return np.array([*self.amplitude, 2 * math.pi * self.frequency, self.phase, 0.0, 0.0])
+
+    def to_dict(self):
+        return {"type": "sinusoid", "amplitude": list(self.amplitude),
+                "frequency": self.frequency, "phase": self.phase}
+
+
+def motion_from_dict(d, file=None, line=None):
+    """Build a motion from its TOML table (``type`` = fixed, velocity or sinusoid)."""
+    if d is None:
+        return Fixed()
+    if not isinstance(d, dict) or "type" not in d:
+        raise InputError("expected a table with a 'type' (fixed, velocity, sinusoid)",
+                         file, line, "motion")
+    t = d["type"]
+    extra = set(d) - {"type", "velocity", "amplitude", "frequency", "phase"}
+    if extra:
+        raise InputError(f"unknown motion key '{sorted(extra)[0]}'", file, line, "motion")
+    try:
+        if t == "fixed":
+            return Fixed()
+        if t == "velocity":
+            return ConstantVelocity(d["velocity"])
+        if t == "sinusoid":
+            return Sinusoid(d["amplitude"], d["frequency"], d.get("phase", 0.0))
+    except KeyError as exc:
+        raise InputError(f"motion type '{t}' needs '{exc.args[0]}'", file, line, "motion") from None
+    except InputError as exc:
+        raise InputError(exc.reason, file, line, exc.field) from None
+    raise InputError(f"unknown motion type {t!r} (expected fixed, velocity or sinusoid)",
+                     file, line, "motion.type")
+
+
+# ------------------------------------------------------------------------------------- walls
+@dataclass
+class Plane:
+    """Infinite plane through ``point`` [m] with unit ``normal`` pointing into the domain."""
+
+    point: np.ndarray
+    normal: np.ndarray
+    material: int
+    motion: object = field(default_factory=Fixed)
+    name: str = ""
+
+
+@dataclass
+class Mesh:
+    """Rigid triangle mesh: ``vertices`` (V, 3) [m], ``triangles`` (T, 3) 0-based indices."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+    material: int
+    motion: object = field(default_factory=Fixed)
+    name: str = ""
+
+
+def _vec3(v, fieldname, file=None, line=None):
+    try:
+        a = np.asarray(v, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"expected 3 numbers, got {v!r}", file, line, fieldname) from None
+    if a.shape != (3,):
+        raise InputError(f"expected 3 numbers, got {a.size}", file, line, fieldname)
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"expected finite numbers, got {a.tolist()}", file, line, fieldname)
+    return tuple(float(x) for x in a)
+
+
+def validate_mesh(vertices, triangles, file=None, name="mesh", line_of_triangle=None,
+                  line_of_vertex=None):
+    """Check a triangle mesh and return ``(vertices float64 (V,3), triangles int64 (T,3))``.
+
+    Rejects non-finite coordinates, indices out of range and degenerate (zero-area) triangles,
+    naming the file and line when ``line_of_*`` callables are given.
+    """
+    lt = line_of_triangle or (lambda k: None)
+    lv = line_of_vertex or (lambda k: None)
+    v = np.asarray(vertices, dtype=float)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) < 3:
+        raise InputError("expected at least 3 vertices of 3 coordinates", file, None,
+                         f"{name}.vertices")
+    bad = np.flatnonzero(~np.all(np.isfinite(v), axis=1))
+    if bad.size:
+        raise InputError(f"vertex {bad[0] + 1} has a non-finite coordinate {v[bad[0]].tolist()}",
+                         file, lv(bad[0]), f"{name}.vertices")
+    t = np.asarray(triangles)
+    if t.ndim != 2 or t.shape[1] != 3 or len(t) < 1:
+        raise InputError("expected at least one triangle of 3 vertex indices", file, None,
+                         f"{name}.triangles")
+    if not np.issubdtype(t.dtype, np.integer):
+        if not np.all(np.isfinite(t)) or np.any(t != np.round(t)):
+            raise InputError("triangle vertex indices must be integers", file, None,
+                             f"{name}.triangles")
+    t = t.astype(np.int64)
+    bad = np.flatnonzero(np.any((t < 0) | (t >= len(v)), axis=1))
+    if bad.size:
+        raise InputError(f"triangle {bad[0] + 1} refers to a vertex outside 0..{len(v) - 1} "
+                         f"(0-based): {t[bad[0]].tolist()}", file, lt(bad[0]), f"{name}.triangles")
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    area2 = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    scale = np.maximum.reduce([np.linalg.norm(b - a, axis=1), np.linalg.norm(c - a, axis=1),
+                               np.linalg.norm(c - b, axis=1)])
+    bad = np.flatnonzero(area2 <= 1e-12 * np.maximum(scale, 1e-300) ** 2)
+    if bad.size:
+        raise InputError(f"triangle {bad[0] + 1} is degenerate (zero area): vertices "
+                         f"{t[bad[0]].tolist()}", file, lt(bad[0]), f"{name}.triangles")
+    return v.copy(), t
+
+
+# ------------------------------------------------------------------------------------- scene
+class Scene:
+    """Validated description of a simulation.
+
+    Parameters
+    ----------
+    gravity : (3,) float
+        Gravitational acceleration [m/s^2].
+    contact_law : {"linear", "hertz"}
+        Linear spring-dashpot (the manual's law) or Hertz-Mindlin (legacy ``TContact``).
+    skin : float or None
+        Verlet skin [m] of the neighbour search; None picks 10 % of the smallest diameter.
+    """
+
+    def __init__(self, gravity=(0.0, 0.0, -9.81), contact_law="linear", skin=None):
+        self.gravity = _vec3(gravity, "gravity")
+        if contact_law not in CONTACT_LAWS:
+            raise InputError(f"expected one of {CONTACT_LAWS}, got {contact_law!r}", None, None,
+                             "contact_law")
+        self.contact_law = contact_law
+        self.skin = None if skin is None else _finite(skin, "skin", lo=0.0, lo_open=True)
+        self.materials: list[Material] = []
+        self._mat_index: dict[str, int] = {}
+        self.walls: list = []
+        self._blocks: list[dict] = []   # appended sphere data, concatenated lazily
+        self._cache = None
+        #: run controls read from a scene file (steps, dt, output intervals, ...)
+        self.run_settings: dict = {}
+        #: legacy parameter-file keys kept as given, and those whose physics is not used yet
+        self.legacy: dict = {}
+        self.unused_keys: list[str] = []
+
+    # ---- materials
+    def add_material(self, name, density, youngs_modulus=None, normal_stiffness=None, **props):
+        """Add a material (see `ballast.Material` for the properties and units); returns its index."""
+        if name in self._mat_index:
+            raise InputError(f"material '{name}' is defined twice", None, None, "name")
+        m = Material.create(name, density=density, youngs_modulus=youngs_modulus,
+                            normal_stiffness=normal_stiffness, **props)
+        self._mat_index[name] = len(self.materials)
+        self.materials.append(m)
+        return len(self.materials) - 1
+
+    def material_index(self, material):
+        """Index of a material given by name or index."""
+        if isinstance(material, (int, np.integer)) and 0 <= material < len(self.materials):
+            return int(material)
+        if isinstance(material, str) and material in self._mat_index:
+            return self._mat_index[material]
+        raise InputError(f"unknown material {material!r} (defined: "
+                         f"{', '.join(self._mat_index) or 'none'})", None, None, "material")
+
+    # ---- spheres
+    def add_sphere(self, center, radius, material, velocity=(0, 0, 0),
+                   angular_velocity=(0, 0, 0), fixed=False):
+        """Add one sphere: center [m], radius [m], velocity [m/s], angular_velocity [rad/s].
+
+        ``fixed=True`` holds it in place (all six degrees of freedom). Returns its index.
+        """
+        return int(self.add_spheres([center], [radius], material, [velocity],
+                                    [angular_velocity], fixed)[0])
+
+    def add_spheres(self, centers, radii, material, velocities=None, angular_velocities=None,
+                    fixed=False):
+        """Add many spheres of one material at once; returns their indices (array).
+
+        centers (N, 3) [m]; radii scalar or (N,) [m]; velocities (N, 3) [m/s];
+        angular_velocities (N, 3) [rad/s]; fixed bool or (N,) bool.
+        """
+        mi = self.material_index(material)
+        c = np.asarray(centers, dtype=float).reshape(-1, 3) if np.size(centers) else np.zeros((0, 3))
+        n = len(c)
+        r = np.broadcast_to(np.asarray(radii, dtype=float), (n,)).copy()
+        v = np.zeros((n, 3)) if velocities is None else np.broadcast_to(
+            np.asarray(velocities, dtype=float), (n, 3)).copy()
+        w = np.zeros((n, 3)) if angular_velocities is None else np.broadcast_to(
+            np.asarray(angular_velocities, dtype=float), (n, 3)).copy()
+        fx = np.broadcast_to(np.asarray(fixed, dtype=bool), (n,)).copy()
+        for name, arr in (("center", c), ("velocity", v), ("angular_velocity", w)):
+            bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+            if bad.size:
+                raise InputError(f"sphere {self.n_spheres + bad[0]}: non-finite {name} "
+                                 f"{arr[bad[0]].tolist()}", None, None, name)
+        bad = np.flatnonzero(~(np.isfinite(r) & (r > 0)))
+        if bad.size:
+            raise InputError(f"sphere {self.n_spheres + bad[0]}: radius must be a positive "
+                             f"finite length [m], got {r[bad[0]]!r}", None, None, "radius")
+        start = self.n_spheres
+        self._blocks.append(dict(center=c, radius=r, material=np.full(n, mi, np.int32),
+                                 velocity=v, angular_velocity=w, fixed=fx))
+        self._cache = None
+        return np.arange(start, start + n)
+
+    @property
+    def n_spheres(self):
+        return sum(len(b["radius"]) for b in self._blocks)
+
+    @property
+    def spheres(self):
+        """Dict of concatenated sphere arrays: center, radius, material, velocity,
+        angular_velocity, fixed."""
+        if self._cache is None:
+            keys = ("center", "radius", "material", "velocity", "angular_velocity", "fixed")
+            if not self._blocks:
+                self._cache = dict(center=np.zeros((0, 3)), radius=np.zeros(0),
+                                   material=np.zeros(0, np.int32), velocity=np.zeros((0, 3)),
+                                   angular_velocity=np.zeros((0, 3)), fixed=np.zeros(0, bool))
+            else:
+                self._cache = {k: np.concatenate([b[k] for b in self._blocks]) for k in keys}
+            self._blocks = [dict(self._cache)]
+        return self._cache
+
+    # ---- walls
+    def _wall_name(self, name, kind):
+        name = name or f"{kind}{len(self.walls)}"
+        if any(w.name == name for w in self.walls):
+            raise InputError(f"wall name '{name}' is used twice", None, None, "name")
+        return name
+
+    def add_plane(self, point, normal, material, motion=None, name=None):
+        """Add an infinite plane through point [m] with normal pointing into the domain.
+
+        ``motion``: `Fixed` (default), `ConstantVelocity` or `Sinusoid`. Returns the wall index.
+        """
+        p = np.array(_vec3(point, "point"))
+        nrm = np.array(_vec3(normal, "normal"))
+        ln = np.linalg.norm(nrm)
+        if ln == 0:
+            raise InputError("the plane normal must not be zero", None, None, "normal")
+        self.walls.append(Plane(p, nrm / ln, self.material_index(material), motion or Fixed(),
+                                self._wall_name(name, "plane")))
+        return len(self.walls) - 1
+
+    def add_mesh(self, vertices, triangles, material, name=None, motion=None):
+        """Add a rigid triangle mesh: vertices (V, 3) [m], triangles (T, 3) 0-based.
+
+        Returns the wall index.
+        """
+        v, t = validate_mesh(vertices, triangles, name=name or "mesh")
+        self.walls.append(Mesh(v, t, self.material_index(material), motion or Fixed(),
+                               self._wall_name(name, "mesh")))
+        return len(self.walls) - 1
+
+    def wall_index(self, name):
+        for k, w in enumerate(self.walls):
+            if w.name == name:
+                return k
+        raise KeyError(f"no wall named {name!r} (walls: {[w.name for w in self.walls]})")
+
+    # ---- files
+    @classmethod
+    def from_toml(cls, path):
+        """Read a scene TOML file (format: docs/scene-format.md)."""
+        from .inputs.scene_toml import read_scene_toml
+        return read_scene_toml(path)
+
+    @classmethod
+    def from_toml_string(cls, text, source="<string>", base_dir="."):
+        from .inputs.scene_toml import read_scene_toml_string
+        return read_scene_toml_string(text, source=source, base_dir=base_dir)
+
+    @classmethod
+    def from_legacy(cls, parameter_file, structure_file=None):
+        """Build a scene from a BallastDEM 1.0 parameter file (and optional structure file)."""
+        from .inputs.legacy import scene_from_legacy
+        return scene_from_legacy(parameter_file, structure_file)
+
+    def to_dict(self):
+        """Plain-data form that `to_toml` writes and the TOML reader reads back."""
+        d = {"scene": {"gravity": list(self.gravity), "contact_law": self.contact_law}}
+        if self.skin is not None:
+            d["scene"]["skin"] = self.skin
+        d["materials"] = {m.name: m.to_dict() for m in self.materials}
+        s = self.spheres
+        blocks = []
+        for mi in np.unique(s["material"]):
+            sel = s["material"] == mi
+            b = {"material": self.materials[mi].name, "center": s["center"][sel].tolist(),
+                 "radius": s["radius"][sel].tolist()}
+            if np.any(s["velocity"][sel]):
+                b["velocity"] = s["velocity"][sel].tolist()
+            if np.any(s["angular_velocity"][sel]):
+                b["angular_velocity"] = s["angular_velocity"][sel].tolist()
+            if np.any(s["fixed"][sel]):
+                b["fixed"] = s["fixed"][sel].tolist()
+            blocks.append(b)
+        if len(np.unique(s["material"])) > 1 and np.any(np.diff(s["material"]) < 0):
+            # spheres of several materials interleaved: keep the order with an explicit table
+            blocks = [{"material": [self.materials[m].name for m in s["material"]],
+                       "center": s["center"].tolist(), "radius": s["radius"].tolist(),
+                       "velocity": s["velocity"].tolist(),
+                       "angular_velocity": s["angular_velocity"].tolist(),
+                       "fixed": s["fixed"].tolist()}]
+        if blocks:
+            d["spheres"] = blocks
+        walls = []
+        for w in self.walls:
+            base = {"name": w.name, "material": self.materials[w.material].name,
+                    "motion": w.motion.to_dict()}
+            if isinstance(w, Plane):
+                walls.append({"type": "plane", **base, "point": w.point.tolist(),
+                              "normal": w.normal.tolist()})
+            else:
+                walls.append({"type": "mesh", **base, "vertices": w.vertices.tolist(),
+                              "triangles": w.triangles.tolist()})
+        if walls:
+            d["walls"] = walls
+        if self.run_settings:
+            d["run"] = dict(self.run_settings)
+        if self.legacy:
+            d["legacy"] = dict(self.legacy)
+        return d
+
+    def to_toml(self):
+        """The scene as TOML text (stored in every run file, read back by `from_toml_string`)."""
+        import tomli_w
+        return tomli_w.dumps(self.to_dict())
+
+    def __repr__(self):
+        return (f"Scene({self.n_spheres} spheres, {len(self.materials)} materials, "
+                f"{len(self.walls)} walls, law={self.contact_law})")
