@@ -30,6 +30,6 @@ ext = Extension(
     extra_link_args=["-fopenmp"],
 )
 
-setup(ext_modules=cythonize([ext], language_level=3,
+setup(ext_modules=cythonize([ext], language_level=3, include_path=["ext"],
                             compiler_directives={"boundscheck": False, "wraparound": False,
                                                  "cdivision": True}))

@@ -1,0 +1,516 @@
+"""`Simulation`: owns the state arrays and the operations, and drives the compiled core.
+
+Example
+-------
+>>> import ballast
+>>> scene = ballast.Scene(gravity=(0, 0, -9.81))
+>>> _ = scene.add_material("granite", density=2700.0, normal_stiffness=1e6, restitution=0.5)
+>>> _ = scene.add_sphere(center=(0, 0, 0.05), radius=0.02, material="granite")
+>>> _ = scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="granite", name="floor")
+>>> sim = ballast.Simulation(scene, progress=False)
+>>> sim.run(steps=20000)
+>>> round(float(sim.walls["floor"].force[2] / (sim.total_mass * 9.81)), 3)   # carries its weight
+-1.0
+"""
+from __future__ import annotations
+
+import math
+import os
+import time as _time
+
+import numpy as np
+
+from . import __version__
+from . import _core
+from .errors import BallastError, InputError, StabilityError, TimeStepError
+from .operations import Operation
+from .scene import Mesh, Plane
+from .timestep import PAIR_FIELDS, pair_properties, time_step
+
+_LAWS = {"linear": 0, "hertz": 1}
+
+
+class SphereView:
+    """Live views of the sphere state: position [m], velocity [m/s], angular_velocity [rad/s],
+    force [N], torque [N m], external_force [N] (writable, added every step), radius [m],
+    mass [kg], material (index).
+
+    Positions read as a read-only view; assign ``sim.spheres.position = new`` to move spheres
+    (the neighbour lists are then rebuilt)."""
+
+    def __init__(self, sim):
+        self._sim = sim
+
+    def _ro(self, name):
+        a = self._sim._state[name].view()
+        a.flags.writeable = False
+        return a
+
+    @property
+    def position(self):
+        return self._ro("x")
+
+    @position.setter
+    def position(self, value):
+        self._sim._state["x"][...] = value
+        self._sim._core.request_build()
+
+    @property
+    def velocity(self):
+        return self._sim._state["v"]
+
+    @velocity.setter
+    def velocity(self, value):
+        self._sim._state["v"][...] = value
+
+    @property
+    def angular_velocity(self):
+        return self._sim._state["w"]
+
+    @angular_velocity.setter
+    def angular_velocity(self, value):
+        self._sim._state["w"][...] = value
+
+    @property
+    def external_force(self):
+        return self._sim._state["fext"]
+
+    @external_force.setter
+    def external_force(self, value):
+        self._sim._state["fext"][...] = value
+
+    @property
+    def force(self):
+        return self._ro("f")
+
+    @property
+    def torque(self):
+        return self._ro("t")
+
+    @property
+    def radius(self):
+        return self._ro("radius")
+
+    @property
+    def mass(self):
+        return self._ro("mass")
+
+    @property
+    def material(self):
+        return self._ro("mat")
+
+    def __len__(self):
+        return len(self._sim._state["radius"])
+
+
+class WallView:
+    """One wall: ``force`` [N] exerted on it by the spheres, ``position`` [m] of its reference
+    point (a plane's point, a mesh's vertex centroid), ``displacement`` [m] from t = 0."""
+
+    def __init__(self, sim, index):
+        self._sim, self.index = sim, index
+        self.name = sim.scene.walls[index].name
+
+    @property
+    def force(self):
+        return self._sim.wall_forces()[self.index]
+
+    @property
+    def position(self):
+        return self._sim.wall_positions()[self.index]
+
+    @property
+    def displacement(self):
+        return self._sim.wall_displacements()[self.index]
+
+    def __repr__(self):
+        return f"WallView({self.name!r}, force={self.force.tolist()} N)"
+
+
+class WallsView:
+    def __init__(self, sim):
+        self._sim = sim
+
+    def __getitem__(self, key):
+        if isinstance(key, str):
+            key = self._sim.scene.wall_index(key)
+        return WallView(self._sim, key)
+
+    def __len__(self):
+        return len(self._sim.scene.walls)
+
+    def __iter__(self):
+        return (WallView(self._sim, k) for k in range(len(self)))
+
+
+class Simulation:
+    """A running DEM simulation of a `Scene`.
+
+    Parameters
+    ----------
+    scene : ballast.Scene
+    seed : int
+        Seed of every random choice made for this run (stored in the run file).
+    dt : float or None
+        Time step [s]. None applies the rule of `ballast.timestep` (T_bc/50, refined by
+        ``icont``). A value above the stability limit raises `TimeStepError` unless
+        ``force_dt=True``.
+    local_damping : float
+        Cundall's non-viscous local damping coefficient in [0, 1) for quasi-static stages.
+    threads : int or None
+        OpenMP threads (None: ``OMP_NUM_THREADS`` or the runtime default). Results do not
+        depend on it: forces are summed in a fixed order (bitwise identical).
+    icont : int
+        Legacy time-step refinement: ``dt = T/(50 icont)``.
+    isearch : int or None
+        Largest number of steps between neighbour rebuilds (legacy ``isearch``); rebuilds also
+        happen whenever a sphere has moved half the skin.
+    skin : float or None
+        Verlet skin [m]; default ``scene.skin`` or 10 % of the smallest diameter.
+    max_overlap : float
+        Overlap, as a fraction of the smaller radius, that stops the run with `StabilityError`.
+    impact_velocity : float or None
+        Reference speed [m/s] for the Hertz stiffness in the dt rule and for the energy check;
+        default max(1 m/s, twice the largest initial speed, wall speeds).
+    wall_slots : int
+        Wall contacts one sphere can hold at once (legacy ``MAXNB_W``).
+    progress : bool or None
+        Show a progress bar (steps/s, time left); None shows it when stderr is a terminal.
+    """
+
+    def __init__(self, scene, seed=1, dt=None, local_damping=0.0, threads=None, force_dt=False,
+                 icont=1, isearch=None, skin=None, max_overlap=0.3, impact_velocity=None,
+                 wall_slots=8, progress=None, _restart=None):
+        self.scene = scene
+        self.seed = int(seed)
+        self.progress = progress
+        self.operations: list[Operation] = []
+        if not (0.0 <= float(local_damping) < 1.0):
+            raise InputError(f"expected 0 <= local_damping < 1, got {local_damping!r}", None,
+                             None, "local_damping")
+        if not (0.0 < float(max_overlap) < 1.0):
+            raise InputError(f"expected 0 < max_overlap < 1, got {max_overlap!r}", None, None,
+                             "max_overlap")
+        if not scene.materials:
+            raise InputError("the scene has no materials", None, None, "materials")
+        if scene.contact_law == "hertz":
+            for m in scene.materials:
+                if m.youngs_modulus is None:
+                    raise InputError(f"material '{m.name}': the Hertz-Mindlin law needs "
+                                     "youngs_modulus [Pa]", None, None, "youngs_modulus")
+        self.threads = int(threads if threads is not None
+                           else os.environ.get("OMP_NUM_THREADS", "0") or 0)
+        sp = scene.spheres
+        n = len(sp["radius"])
+        mats = scene.materials
+        dens = np.array([mats[m].density for m in sp["material"]], dtype=float)
+        radius = np.ascontiguousarray(sp["radius"], dtype=np.float64)
+        mass = dens * 4.0 / 3.0 * math.pi * radius ** 3
+        inertia = 0.4 * mass * radius ** 2
+        fixed = sp["fixed"]
+        st = {
+            "x": np.ascontiguousarray(sp["center"], dtype=np.float64).copy(),
+            "v": np.where(fixed[:, None], 0.0, sp["velocity"]).astype(np.float64),
+            "w": np.where(fixed[:, None], 0.0, sp["angular_velocity"]).astype(np.float64),
+            "f": np.zeros((n, 3)), "t": np.zeros((n, 3)), "fext": np.zeros((n, 3)),
+            "radius": radius, "mass": mass,
+            "inv_mass": np.where(fixed, 0.0, 1.0 / mass),
+            "inv_inertia": np.where(fixed, 0.0, 1.0 / inertia),
+            "kbody": np.array([mats[m].body_stiffness(r) for m, r in zip(sp["material"], radius)],
+                              dtype=np.float64),
+            "mat": np.ascontiguousarray(sp["material"], dtype=np.int32),
+        }
+        for k in ("v", "w"):
+            st[k] = np.ascontiguousarray(st[k])
+        self._state = st
+        self.total_mass = float(mass[~fixed].sum()) if n else 0.0
+
+        speeds = [np.linalg.norm(sp["velocity"], axis=1).max() if n else 0.0]
+        for w in scene.walls:
+            if hasattr(w.motion, "velocity"):
+                speeds.append(np.linalg.norm(w.motion.velocity))
+            elif hasattr(w.motion, "amplitude"):
+                speeds.append(np.linalg.norm(w.motion.amplitude) * 2 * math.pi * w.motion.frequency)
+        self.impact_velocity = float(impact_velocity or max(1.0, 2 * max(speeds)))
+
+        self.icont = int(icont)
+        self.timestep = time_step(scene, icont=self.icont, impact_velocity=self.impact_velocity)
+        if dt is None:
+            dt = self.timestep.dt
+        else:
+            dt = float(dt)
+            if not (dt > 0 and math.isfinite(dt)):
+                raise InputError(f"expected a positive time step [s], got {dt!r}", None, None, "dt")
+            if dt > self.timestep.dt_crit and not force_dt:
+                raise TimeStepError(
+                    f"dt = {dt:.6g} s is above the stability limit {self.timestep.dt_crit:.6g} s "
+                    f"(set by the {self.timestep.critical}); the rule gives "
+                    f"{self.timestep.dt:.6g} s. Pass force_dt=True to run anyway.")
+        self._dt = dt
+
+        if skin is None:
+            skin = scene.skin if scene.skin is not None else (
+                0.2 * float(radius.min()) if n else 1e-3)
+        self.skin = float(skin)
+        if not (self.skin > 0):
+            raise InputError(f"expected a positive skin [m], got {skin!r}", None, None, "skin")
+
+        walls, tris, tri_wall = [], [], []
+        for k, w in enumerate(scene.walls):
+            m = mats[w.material]
+            wd = dict(mat=w.material, motion=w.motion.kind, mparam=list(w.motion.params()),
+                      k_const=m.normal_stiffness or 0.0,
+                      k_per_radius=0.0 if m.normal_stiffness else math.pi * m.youngs_modulus / 2,
+                      point=[0.0] * 3, normal=[0.0] * 3, tri_start=0, tri_count=0)
+            if isinstance(w, Plane):
+                wd.update(type=0, point=list(w.point), normal=list(w.normal))
+            else:
+                wd.update(type=1, tri_start=len(tris), tri_count=len(w.triangles))
+                tris.extend(w.vertices[w.triangles].reshape(-1, 9))
+                tri_wall.extend([k] * len(w.triangles))
+            walls.append(wd)
+        tri = np.ascontiguousarray(np.array(tris, dtype=np.float64).reshape(-1, 9))
+        tri_wall = np.ascontiguousarray(np.array(tri_wall, dtype=np.int32))
+        nm = len(mats)
+        pp = np.zeros((nm * nm, 8))
+        pw = np.zeros((nm * nm, 8))
+        for a in range(nm):
+            for b in range(nm):
+                pp[a * nm + b] = [pair_properties(mats[a], mats[b])[f] for f in PAIR_FIELDS]
+                pw[a * nm + b] = [pair_properties(mats[a], mats[b], wall=True)[f]
+                                  for f in PAIR_FIELDS]
+        if n:
+            lo, hi = st["x"].min(axis=0), st["x"].max(axis=0)
+            extent = float(np.linalg.norm(hi - lo) + 2 * radius.max())
+        else:
+            extent = 1.0
+        g = float(np.linalg.norm(scene.gravity))
+        energy_floor = max(self.total_mass * (g * extent + self.impact_velocity ** 2), 1e-300)
+        params = dict(dt=dt, gravity=list(scene.gravity), skin=self.skin,
+                      law=_LAWS[scene.contact_law], nmat=nm, max_overlap=float(max_overlap),
+                      energy_floor=energy_floor, energy_factor=1e3, check_every=100,
+                      isearch=int(isearch or 0), nthreads=self.threads, nslot=int(wall_slots),
+                      local_damping=float(local_damping))
+        self.max_overlap = float(max_overlap)
+        self.local_damping = float(local_damping)
+        self._wall_ref = []
+        for w in scene.walls:
+            self._wall_ref.append(np.array(w.point) if isinstance(w, Plane)
+                                  else w.vertices.mean(axis=0))
+        self._wall_ref = np.array(self._wall_ref).reshape(-1, 3)
+        t0, step0 = (0.0, 0) if _restart is None else (_restart["time"], _restart["step"])
+        self._core = _core.Core(st, walls, tri, tri_wall, pp, pw, params, float(t0), int(step0))
+        self._off0 = np.array([_offset_at(w.motion, 0.0) for w in scene.walls]).reshape(-1, 3)
+        if _restart is None:
+            self._guard(self._core.init_forces)
+        else:
+            for k in ("x", "v", "w", "f", "t", "fext"):
+                st[k][...] = _restart[k]
+            self._core.import_history(_restart["history"])
+        self.spheres = SphereView(self)
+        self.walls = WallsView(self)
+        self.wall_time = 0.0
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def dt(self):
+        """Time step [s]."""
+        return self._dt
+
+    @property
+    def time(self):
+        """Simulated time [s]."""
+        return self._core.time
+
+    @property
+    def step(self):
+        """Steps taken since t = 0."""
+        return self._core.step
+
+    @property
+    def n_spheres(self):
+        return len(self._state["radius"])
+
+    @property
+    def n_walls(self):
+        return len(self.scene.walls)
+
+    @property
+    def neighbour_builds(self):
+        return self._core.nbuilds
+
+    # ------------------------------------------------------------------ operations
+    def add(self, operation):
+        """Add an operation (a `RunWriter`, a load, a `Callback`); returns it."""
+        if not isinstance(operation, Operation):
+            raise TypeError(f"expected a ballast Operation, got {type(operation).__name__}")
+        self.operations.append(operation)
+        operation.attach(self)
+        return operation
+
+    def run(self, steps=None, time=None, progress=None):
+        """Advance the simulation by ``steps`` steps or by ``time`` [s] of simulated time.
+
+        Loop order: every operation's ``start`` is called; then, repeatedly, the core advances
+        (in one C call, GIL released) to the nearest step at which an operation is due (or the
+        end), each step being half kick, drift, neighbour rebuild when needed, forces, half kick
+        and stability checks; at that step every due operation's ``act`` runs in the order the
+        operations were added. Finally (also on an exception or Ctrl-C) every operation's
+        ``finish`` runs, so files are flushed and valid.
+
+        Raises `StabilityError` if the integration blows up.
+        """
+        if (steps is None) == (time is None):
+            raise ValueError("give exactly one of steps= or time=")
+        if time is not None:
+            if not (time >= 0 and math.isfinite(time)):
+                raise ValueError(f"time must be a non-negative number of seconds, got {time!r}")
+            steps = int(math.ceil(time / self._dt - 1e-9))
+        steps = int(steps)
+        if steps < 0:
+            raise ValueError(f"steps must be >= 0, got {steps}")
+        target = self.step + steps
+        show = self.progress if progress is None else progress
+        if show is None:
+            show = os.isatty(2)
+        bar = None
+        if show and steps > 0:
+            from tqdm import tqdm
+            bar = tqdm(total=steps, unit="step", unit_scale=True, dynamic_ncols=True,
+                       desc="ballast run")
+        for op in self.operations:
+            op.start(self)
+        chunk = 16
+        t_start = _time.perf_counter()
+        try:
+            while self.step < target:
+                due = [op.next_step(self.step) for op in self.operations]
+                nxt = min([d for d in due if d is not None and d > self.step] + [target])
+                todo = min(nxt - self.step, chunk)
+                t0 = _time.perf_counter()
+                self._guard(self._core.advance, todo)
+                el = _time.perf_counter() - t0
+                # keep each C call near 0.2 s so Ctrl-C and the bar respond promptly
+                chunk = max(1, min(chunk * 4, int(todo * 0.2 / el) if el > 0 else chunk * 4))
+                if bar is not None:
+                    bar.update(todo)
+                if self.step == nxt:
+                    for op, d in zip(self.operations, due):
+                        if d == nxt:
+                            op.act(self)
+        finally:
+            self.wall_time += _time.perf_counter() - t_start
+            if bar is not None:
+                bar.close()
+            for op in self.operations:
+                op.finish(self)
+
+    def _guard(self, fn, *args):
+        try:
+            fn(*args)
+        except _core.CoreError as exc:
+            if exc.kind in ("nan", "energy", "overlap"):
+                safe = self.timestep.dt if self._dt > self.timestep.dt * 1.0000001 else 0.5 * self._dt
+                detail = {"energy": f"kinetic energy grew {exc.value:.3g}x in "
+                                    f"100 steps",
+                          "overlap": f"overlap {exc.value:.3g} of the radius (limit "
+                                     f"{self.max_overlap:g})",
+                          "nan": ""}[exc.kind]
+                raise StabilityError(exc.kind, exc.step, exc.particle, safe, detail) from None
+            if exc.kind == "wall_slots":
+                raise BallastError(f"sphere {exc.particle} touches {int(exc.value)} wall features "
+                                   f"at step {exc.step}, more than wall_slots allows") from None
+            raise
+
+    # ------------------------------------------------------------------ state queries
+    def contacts(self):
+        """Contacts in force now: dict of ``i``, ``j`` (sphere, or wall as -(wall+1)),
+        ``point`` [m], ``normal_force`` [N], ``tangential_force`` [N] (forces on sphere i),
+        ``bonded``."""
+        c = self._core.contacts()
+        c["bonded"] = np.zeros(len(c["i"]), dtype=bool)
+        return c
+
+    def wall_forces(self):
+        """(W, 3) total force [N] exerted by the spheres on each wall."""
+        return self._core.wall_forces()
+
+    def wall_displacements(self):
+        """(W, 3) translation [m] of each wall since t = 0."""
+        return self._core.wall_offsets() - self._off0
+
+    def wall_positions(self):
+        """(W, 3) reference point [m] of each wall now (plane point, mesh vertex centroid)."""
+        return self._wall_ref + self._core.wall_offsets()
+
+    def energies(self):
+        """Kinetic (translation + rotation) and elastic (springs) energy [J]."""
+        ke, el = self._core.energies()
+        return {"kinetic": ke, "elastic": el}
+
+    def run_info(self):
+        """Facts about this run for the run file's root attributes."""
+        return {"version": __version__, "threads": self.threads, "contact_law":
+                self.scene.contact_law, "dt_rule": self.timestep.dt,
+                "dt_limit": self.timestep.dt_crit, "dt_governing": self.timestep.governing,
+                "skin": self.skin, "icont": self.icont, "max_overlap": self.max_overlap,
+                "local_damping": self.local_damping, "impact_velocity": self.impact_velocity}
+
+    # ------------------------------------------------------------------ checkpoints
+    CHECKPOINT_LAYOUT = {
+        "x": ("f8", (3,)), "v": ("f8", (3,)), "w": ("f8", (3,)), "f": ("f8", (3,)),
+        "t": ("f8", (3,)), "fext": ("f8", (3,)),
+        "pair_i": ("i8", ()), "pair_j": ("i8", ()), "pair_history": ("f8", (6,)),
+        "wall_sphere": ("i8", ()), "wall_index": ("i4", ()), "wall_key": ("i8", ()),
+        "wall_history": ("f8", (6,)),
+    }
+
+    def checkpoint_layout(self):
+        return {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+
+    def checkpoint_state(self):
+        """Everything needed to continue bitwise: float64 state, forces, contact history."""
+        out = {k: self._state[k].copy() for k in ("x", "v", "w", "f", "t", "fext")}
+        out.update(self._core.export_history())
+        out["scalars"] = {"step": int(self.step), "time": float(self.time), "dt": float(self._dt)}
+        return out
+
+    @classmethod
+    def restart(cls, path, **kwargs):
+        """Continue the run stored in a run file's checkpoint group.
+
+        The scene comes from the file's root ``scene`` attribute; keyword arguments are those
+        of `Simulation` (``dt`` defaults to the checkpoint's). Operations are not restored:
+        add a new `RunWriter`.
+        """
+        from .runfile import read_checkpoint, read_scene_text
+        from .scene import Scene
+        ck = read_checkpoint(path)
+        scene = Scene.from_toml_string(read_scene_text(path), source=f"{path}:scene")
+        sc = ck["scalars"]
+        state = {k: np.asarray(ck[k]) for k in ("x", "v", "w", "f", "t", "fext")}
+        if len(state["x"]) != scene.n_spheres:
+            raise InputError(f"checkpoint holds {len(state['x'])} spheres, the scene "
+                             f"{scene.n_spheres}", str(path), None, "checkpoint")
+        hist = {k: np.ascontiguousarray(ck[k]) for k in
+                ("pair_i", "pair_j", "pair_history", "wall_sphere", "wall_index", "wall_key",
+                 "wall_history")}
+        hist["wall_index"] = hist["wall_index"].astype(np.int32)
+        kwargs.setdefault("dt", sc["dt"])
+        kwargs.setdefault("force_dt", True)
+        kwargs.setdefault("seed", int(ck.get("seed", 1)) if "seed" in ck else 1)
+        return cls(scene, _restart={**state, "history": hist, "time": sc["time"],
+                                    "step": sc["step"]}, **kwargs)
+
+    def __repr__(self):
+        return (f"Simulation({self.n_spheres} spheres, {self.n_walls} walls, step {self.step}, "
+                f"t = {self.time:.6g} s, dt = {self._dt:.4g} s)")
+
+
+def _offset_at(motion, t):
+    p = motion.params()
+    if motion.kind == 1:
+        return p[:3] * t
+    if motion.kind == 2:
+        return p[:3] * math.sin(p[3] * t + p[4])
+    return np.zeros(3)

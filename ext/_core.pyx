@@ -1,0 +1,290 @@
+# cython: language_level=3
+"""ballast._core: the Python boundary of the C core (ext/ballast_core.h).
+
+Every C call runs with the GIL released. State arrays are owned by the caller (NumPy) and
+passed by pointer: they must be C-contiguous and of the exact dtype, never copied, so that
+``Simulation.spheres.position`` and friends stay live views of the core's state.
+"""
+import numpy as np
+cimport numpy as cnp
+from libc.stdint cimport int32_t, int64_t
+from libc.string cimport memset
+
+from ballast_core cimport *
+
+
+cnp.import_array()
+
+VERSION = BC_VERSION
+
+WALL_FIELDS = ("type", "mat", "motion", "mparam", "k_const", "k_per_radius", "point", "normal",
+               "tri_start", "tri_count")
+
+_KINDS = {BC_ERR_NAN: "nan", BC_ERR_ENERGY: "energy", BC_ERR_OVERLAP: "overlap",
+          BC_ERR_NOMEM: "memory", BC_ERR_ARG: "argument", BC_ERR_WALL_SLOTS: "wall_slots"}
+
+
+class CoreError(RuntimeError):
+    """An error code from the C core, with the step, particle and value it reported."""
+
+    def __init__(self, code, step=-1, particle=-1, value=float("nan")):
+        self.code, self.step, self.particle, self.value = int(code), int(step), int(particle), value
+        self.kind = _KINDS.get(self.code, "unknown")
+        super().__init__(f"core error {self.kind} (code {self.code}) at step {self.step}, "
+                         f"particle {self.particle}, value {self.value!r}")
+
+
+def _arr(a, dtype, shape, name, writable=False):
+    """The one gatekeeper for arrays handed to C: exact dtype, C order, shape; no copies."""
+    if not isinstance(a, np.ndarray):
+        raise TypeError(f"{name}: expected a numpy array, got {type(a).__name__}")
+    if a.dtype != np.dtype(dtype):
+        raise TypeError(f"{name}: expected dtype {np.dtype(dtype)}, got {a.dtype}")
+    if not a.flags.c_contiguous:
+        raise ValueError(f"{name}: expected a C-contiguous array")
+    if writable and not a.flags.writeable:
+        raise ValueError(f"{name}: expected a writable array")
+    if tuple(a.shape) != tuple(shape):
+        raise ValueError(f"{name}: expected shape {tuple(shape)}, got {a.shape}")
+    return a
+
+
+cdef class Core:
+    """A running system. Create with the state arrays (kept alive here) and the scene tables."""
+
+    cdef bc_system *sys
+    cdef object _keep
+    cdef public int64_t n
+    cdef public int32_t nwalls
+
+    def __cinit__(self, dict s, list walls, tri, tri_wall, pp, pw, dict p, double time,
+                  int64_t step):
+        self.sys = NULL
+        cdef int64_t n = len(s["radius"])
+        self.n = n
+        cdef bc_spheres sp
+        cdef bc_params par
+        cdef bc_wall *cw = NULL
+        cdef int32_t nw = len(walls)
+        self.nwalls = nw
+        nmat = int(p["nmat"])
+        keep = {}
+        for name in ("x", "v", "w", "f", "t", "fext"):
+            keep[name] = _arr(s[name], np.float64, (n, 3), name, writable=True)
+        for name in ("radius", "mass", "inv_mass", "inv_inertia", "kbody"):
+            keep[name] = _arr(s[name], np.float64, (n,), name)
+        keep["mat"] = _arr(s["mat"], np.int32, (n,), "mat")
+        ntri = len(tri_wall)
+        keep["tri"] = _arr(tri, np.float64, (ntri, 9), "tri")
+        keep["tri_wall"] = _arr(tri_wall, np.int32, (ntri,), "tri_wall")
+        keep["pp"] = _arr(pp, np.float64, (nmat * nmat, 8), "pp")
+        keep["pw"] = _arr(pw, np.float64, (nmat * nmat, 8), "pw")
+        self._keep = keep
+
+        cdef double[:, ::1] x = keep["x"], v = keep["v"], w = keep["w"]
+        cdef double[:, ::1] f = keep["f"], t = keep["t"], fe = keep["fext"]
+        cdef double[::1] rad = keep["radius"], mass = keep["mass"], im = keep["inv_mass"]
+        cdef double[::1] ii = keep["inv_inertia"], kb = keep["kbody"]
+        cdef int32_t[::1] mat = keep["mat"]
+        sp.n = n
+        sp.x = &x[0, 0] if n else NULL
+        sp.v = &v[0, 0] if n else NULL
+        sp.w = &w[0, 0] if n else NULL
+        sp.f = &f[0, 0] if n else NULL
+        sp.t = &t[0, 0] if n else NULL
+        sp.fext = &fe[0, 0] if n else NULL
+        sp.radius = &rad[0] if n else NULL
+        sp.mass = &mass[0] if n else NULL
+        sp.inv_mass = &im[0] if n else NULL
+        sp.inv_inertia = &ii[0] if n else NULL
+        sp.kbody = &kb[0] if n else NULL
+        sp.mat = &mat[0] if n else NULL
+
+        par.dt = p["dt"]
+        for k in range(3):
+            par.gravity[k] = p["gravity"][k]
+        par.skin = p["skin"]
+        par.law = p["law"]
+        par.nmat = nmat
+        par.max_overlap = p["max_overlap"]
+        par.energy_floor = p["energy_floor"]
+        par.energy_factor = p["energy_factor"]
+        par.check_every = p["check_every"]
+        par.isearch = p["isearch"]
+        par.nthreads = p["nthreads"]
+        par.nslot = p["nslot"]
+        par.local_damping = p.get("local_damping", 0.0)
+
+        cdef bytes wbuf = b"\0" * (sizeof(bc_wall) * max(nw, 1))
+        cw = <bc_wall *> <char *> wbuf
+        for k, wd in enumerate(walls):
+            cw[k].type = wd["type"]
+            cw[k].mat = wd["mat"]
+            cw[k].motion = wd["motion"]
+            for q in range(7):
+                cw[k].mparam[q] = wd["mparam"][q]
+            cw[k].k_const = wd["k_const"]
+            cw[k].k_per_radius = wd["k_per_radius"]
+            for q in range(3):
+                cw[k].point[q] = wd["point"][q]
+                cw[k].normal[q] = wd["normal"][q]
+            cw[k].tri_start = wd["tri_start"]
+            cw[k].tri_count = wd["tri_count"]
+
+        cdef double[:, ::1] trv = keep["tri"]
+        cdef int32_t[::1] trw = keep["tri_wall"]
+        cdef double[:, ::1] ppv = keep["pp"], pwv = keep["pw"]
+        cdef const double *trp = &trv[0, 0] if ntri else NULL
+        cdef const int32_t *trwp = &trw[0] if ntri else NULL
+        cdef bc_status st
+        with nogil:
+            st = bc_create(&self.sys, &par, &sp, nw, cw, ntri, trp, trwp,
+                           <bc_pair *> &ppv[0, 0], <bc_pair *> &pwv[0, 0], time, step)
+        self._check(st)
+
+    def __dealloc__(self):
+        if self.sys != NULL:
+            bc_destroy(self.sys)
+            self.sys = NULL
+
+    cdef _check(self, bc_status st):
+        """Turn a C status into a Python exception (the one place that does so)."""
+        cdef int64_t step = -1, particle = -1
+        cdef double value = float("nan")
+        if st == BC_OK:
+            return
+        if st == BC_ERR_NOMEM:
+            raise MemoryError("the DEM core could not allocate memory")
+        if st == BC_ERR_ARG and self.sys == NULL:
+            raise ValueError("the DEM core rejected its parameters (dt, skin, sizes)")
+        if self.sys != NULL:
+            bc_error_info(self.sys, &step, &particle, &value)
+        raise CoreError(st, step, particle, value)
+
+    def init_forces(self):
+        cdef bc_status st
+        with nogil:
+            st = bc_init_forces(self.sys)
+        self._check(st)
+
+    def advance(self, int64_t nsteps):
+        """Advance nsteps steps (GIL released)."""
+        cdef bc_status st
+        with nogil:
+            st = bc_advance(self.sys, nsteps)
+        self._check(st)
+
+    @property
+    def time(self):
+        return bc_time(self.sys)
+
+    @property
+    def step(self):
+        return bc_step(self.sys)
+
+    @property
+    def nbuilds(self):
+        return bc_nbuilds(self.sys)
+
+    def set_dt(self, double dt):
+        self._check(bc_set_dt(self.sys, dt))
+
+    def request_build(self):
+        bc_request_build(self.sys)
+
+    def set_local_damping(self, double alpha):
+        self._check(bc_set_local_damping(self.sys, alpha))
+
+    def set_wall_motion(self, int32_t wall, int32_t motion, mparam):
+        cdef double[::1] m = np.ascontiguousarray(mparam, dtype=np.float64)
+        if m.shape[0] != 7:
+            raise ValueError("mparam: expected 7 numbers")
+        self._check(bc_set_wall_motion(self.sys, wall, motion, &m[0]))
+
+    def wall_offsets(self):
+        out = np.zeros((self.nwalls, 3))
+        cdef double[:, ::1] o = out
+        for k in range(self.nwalls):
+            bc_wall_offset(self.sys, k, &o[k, 0])
+        return out
+
+    def contacts(self):
+        """Dict of the contacts in force: i, j (wall as -(wall+1)), point, normal_force,
+        tangential_force (forces on sphere i)."""
+        cdef int64_t c
+        with nogil:
+            c = bc_count_contacts(self.sys)
+        ci = np.empty(c, np.int64)
+        cj = np.empty(c, np.int64)
+        pt = np.empty((c, 3))
+        fn = np.empty((c, 3))
+        ft = np.empty((c, 3))
+        cdef int64_t[::1] a = ci, b = cj
+        cdef double[:, ::1] p_ = pt, n_ = fn, t_ = ft
+        if c:
+            with nogil:
+                bc_export_contacts(self.sys, &a[0], &b[0], &p_[0, 0], &n_[0, 0], &t_[0, 0])
+        return {"i": ci, "j": cj, "point": pt, "normal_force": fn, "tangential_force": ft}
+
+    def wall_forces(self):
+        out = np.zeros((self.nwalls, 3))
+        cdef double[:, ::1] o = out
+        if self.nwalls:
+            with nogil:
+                bc_wall_forces(self.sys, &o[0, 0])
+        return out
+
+    def energies(self):
+        cdef double ke = 0, el = 0
+        with nogil:
+            bc_energies(self.sys, &ke, &el)
+        return ke, el
+
+    def export_history(self):
+        """Contact history arrays for a checkpoint."""
+        cdef int64_t np_, nw
+        with nogil:
+            np_ = bc_count_pair_history(self.sys)
+            nw = bc_count_wall_history(self.sys)
+        pi = np.zeros(np_, np.int64)
+        pj = np.zeros(np_, np.int64)
+        ph = np.zeros((np_, 6))
+        ws = np.zeros(nw, np.int64)
+        ww = np.zeros(nw, np.int32)
+        wk = np.zeros(nw, np.int64)
+        wh = np.zeros((nw, 6))
+        cdef int64_t[::1] a = pi, b = pj, c = ws, e = wk
+        cdef int32_t[::1] d = ww
+        cdef double[:, ::1] h1 = ph, h2 = wh
+        if np_:
+            with nogil:
+                bc_export_pair_history(self.sys, &a[0], &b[0], &h1[0, 0])
+        if nw:
+            with nogil:
+                bc_export_wall_history(self.sys, &c[0], &d[0], &e[0], &h2[0, 0])
+        return {"pair_i": pi, "pair_j": pj, "pair_history": ph, "wall_sphere": ws,
+                "wall_index": ww, "wall_key": wk, "wall_history": wh}
+
+    def import_history(self, dict h):
+        pi = _arr(h["pair_i"], np.int64, (len(h["pair_i"]),), "pair_i")
+        np_ = len(pi)
+        pj = _arr(h["pair_j"], np.int64, (np_,), "pair_j")
+        ph = _arr(h["pair_history"], np.float64, (np_, 6), "pair_history")
+        ws = _arr(h["wall_sphere"], np.int64, (len(h["wall_sphere"]),), "wall_sphere")
+        nw = len(ws)
+        ww = _arr(h["wall_index"], np.int32, (nw,), "wall_index")
+        wk = _arr(h["wall_key"], np.int64, (nw,), "wall_key")
+        wh = _arr(h["wall_history"], np.float64, (nw, 6), "wall_history")
+        # one spare element keeps the pointers valid for empty arrays
+        pi_ = np.append(pi, 0); pj_ = np.append(pj, 0); ph_ = np.vstack([ph, np.zeros((1, 6))])
+        ws_ = np.append(ws, 0); ww_ = np.append(ww, 0).astype(np.int32)
+        wk_ = np.append(wk, 0); wh_ = np.vstack([wh, np.zeros((1, 6))])
+        cdef int64_t[::1] a = pi_, b = pj_, c = ws_, e = wk_
+        cdef int32_t[::1] d = ww_
+        cdef double[:, ::1] h1 = ph_, h2 = wh_
+        cdef int64_t n1 = np_, n2 = nw
+        cdef bc_status st
+        with nogil:
+            st = bc_import_history(self.sys, n1, &a[0], &b[0], &h1[0, 0], n2, &c[0], &d[0],
+                                   &e[0], &h2[0, 0])
+        self._check(st)

@@ -1,0 +1,150 @@
+/* ballast_core.h: the compiled time-stepping core of BallastDEM.
+ *
+ * Plain C11. The core owns no Python objects: the caller passes pointers to state arrays it owns
+ * (positions, velocities, ...) and the core keeps internal arrays of its own (neighbour lists,
+ * contact history). SI units everywhere: m, kg, s, N, Pa.
+ *
+ * Loop order of one step (velocity Verlet, LAMMPS style):
+ *   1. half kick  v += dt/2 F/m, w += dt/2 T/I   (free spheres only)
+ *   2. drift      x += dt v;  time += dt;  walls moved to their prescribed position at time
+ *   3. neighbour rebuild if 2 max|x - x_build| > skin, or max|x - x_build| + max wall travel
+ *      > skin, or isearch steps have passed (contact history carried over by sorted pair keys)
+ *   4. forces at the new positions, with the half-step velocities in the dashpots
+ *   5. half kick  v += dt/2 F/m, w += dt/2 T/I;  stability checks
+ * With Cundall's local damping alpha > 0, each kick uses F_k - alpha |F_k| sign(v_k) per
+ * component (and likewise for torques), for quasi-static stages.
+ * Force summation per sphere runs over its contacts in a fixed order, so the result does not
+ * depend on the number of OpenMP threads (bitwise).
+ */
+#ifndef BALLAST_CORE_H
+#define BALLAST_CORE_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define BC_VERSION 1
+
+typedef enum {
+    BC_OK = 0,
+    BC_ERR_NAN = 1,        /* a non-finite position, velocity or force */
+    BC_ERR_ENERGY = 2,     /* kinetic energy grew beyond the allowed factor between checks */
+    BC_ERR_OVERLAP = 3,    /* an overlap beyond max_overlap times the smaller radius */
+    BC_ERR_NOMEM = 4,      /* an allocation failed */
+    BC_ERR_ARG = 5,        /* an argument is out of range */
+    BC_ERR_WALL_SLOTS = 6  /* a sphere touches more wall features than it has slots for */
+} bc_status;
+
+enum { BC_LAW_LINEAR = 0, BC_LAW_HERTZ = 1 };
+enum { BC_WALL_PLANE = 0, BC_WALL_MESH = 1 };
+enum { BC_MOTION_FIXED = 0, BC_MOTION_VELOCITY = 1, BC_MOTION_SINUSOID = 2 };
+
+/* Interaction properties of a pair of materials (precomputed by the caller). */
+typedef struct {
+    double zeta;   /* normal damping ratio, zeta = -ln e / sqrt(pi^2 + ln^2 e) [-] */
+    double mu;     /* sliding friction coefficient [-] */
+    double rns;    /* Ks/Kn, linear law [-] */
+    double rzs;    /* Cs/Cn [-] */
+    double mur;    /* rolling friction coefficient [-] */
+    double etar;   /* rolling dashpot ratio [-] */
+    double estar;  /* Hertz effective Young's modulus [Pa] */
+    double gstar;  /* Hertz effective shear modulus [Pa] */
+} bc_pair;
+
+/* Sphere state, struct of arrays, all owned by the caller. (n,3) arrays are row-major. */
+typedef struct {
+    int64_t n;
+    double *x, *v, *w;        /* position [m], velocity [m/s], angular velocity [rad/s] */
+    double *f, *t;            /* force [N] and torque [N m] of the last evaluation */
+    double *fext;             /* external force [N] added every step */
+    const double *radius;     /* [m] */
+    const double *mass;       /* [kg] */
+    const double *inv_mass;   /* [1/kg], 0 for fixed spheres */
+    const double *inv_inertia;/* [1/(kg m^2)], 0 for fixed spheres */
+    const double *kbody;      /* per-body normal stiffness of the linear law [N/m] */
+    const int32_t *mat;       /* material index */
+} bc_spheres;
+
+/* A wall: an infinite plane or a rigid triangle mesh, with a prescribed translation. */
+typedef struct {
+    int32_t type;          /* BC_WALL_PLANE or BC_WALL_MESH */
+    int32_t mat;           /* material index */
+    int32_t motion;        /* BC_MOTION_* */
+    int32_t pad;
+    double mparam[7];      /* velocity: v[3]; sinusoid: A[3], omega [rad/s], phase [rad] */
+    double k_const;        /* body stiffness [N/m] if > 0 ...                     */
+    double k_per_radius;   /* ... else k = k_per_radius * R of the touching sphere */
+    double point[3];       /* plane: a point [m] */
+    double normal[3];      /* plane: unit normal pointing into the domain */
+    int64_t tri_start;     /* mesh: first triangle in the global triangle table */
+    int64_t tri_count;     /* mesh: number of triangles */
+} bc_wall;
+
+typedef struct {
+    double dt;             /* [s] */
+    double gravity[3];     /* [m/s^2] */
+    double skin;           /* Verlet skin [m] */
+    int32_t law;           /* BC_LAW_* */
+    int32_t nmat;
+    double max_overlap;    /* allowed overlap as a fraction of the smaller radius */
+    double energy_floor;   /* [J]: energy scale below which growth is not a blow-up */
+    double energy_factor;  /* allowed growth of kinetic energy between two checks */
+    int32_t check_every;   /* steps between energy checks */
+    int32_t isearch;       /* max steps between neighbour builds, 0 = no limit */
+    int32_t nthreads;      /* OpenMP threads, 0 = runtime default */
+    int32_t nslot;         /* wall contacts a sphere can hold */
+    double local_damping;  /* Cundall non-viscous damping coefficient alpha in [0, 1) */
+} bc_params;
+
+typedef struct bc_system bc_system;
+
+/* Create a system. Walls and triangles (ntri x 9 doubles: 3 vertices of 3 coordinates, in the
+ * mesh's initial pose; tri_wall gives the owning wall) and the pair tables (nmat*nmat each:
+ * pp for sphere-sphere, pw[sphere_mat*nmat + wall_mat] for sphere-wall) are copied. */
+bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s,
+                    int32_t nwalls, const bc_wall *walls,
+                    int64_t ntri, const double *tri, const int32_t *tri_wall,
+                    const bc_pair *pp, const bc_pair *pw, double time, int64_t step);
+void bc_destroy(bc_system *sys);
+
+/* Rebuild neighbour lists and evaluate forces at the current state without advancing the
+ * tangential springs (the set-up evaluation before the first step). */
+bc_status bc_init_forces(bc_system *sys);
+
+/* Advance nsteps steps. On error the state is that of the failing step; see bc_error_info. */
+bc_status bc_advance(bc_system *sys, int64_t nsteps);
+
+void bc_error_info(const bc_system *sys, int64_t *step, int64_t *particle, double *value);
+double bc_time(const bc_system *sys);
+int64_t bc_step(const bc_system *sys);
+int64_t bc_nbuilds(const bc_system *sys);
+bc_status bc_set_dt(bc_system *sys, double dt);
+void bc_request_build(bc_system *sys);          /* after the caller moved spheres */
+bc_status bc_set_local_damping(bc_system *sys, double alpha);
+bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam);
+void bc_wall_offset(const bc_system *sys, int32_t wall, double *off);
+
+/* Contacts now in force: sphere pairs in (i, j) order, then wall contacts by sphere. */
+int64_t bc_count_contacts(const bc_system *sys);
+void bc_export_contacts(const bc_system *sys, int64_t *ci, int64_t *cj, double *point,
+                        double *fn, double *ft);
+void bc_wall_forces(const bc_system *sys, double *out);   /* nwalls x 3, force ON the walls */
+void bc_energies(const bc_system *sys, double *kinetic, double *elastic);
+
+/* Contact history for checkpoints. Pairs: keys (i<j, sorted), 6 doubles each (tangential
+ * spring [m], rolling spring torque [N m]). Wall slots: sphere, wall, feature key, 6 doubles. */
+int64_t bc_count_pair_history(const bc_system *sys);
+void bc_export_pair_history(const bc_system *sys, int64_t *pi, int64_t *pj, double *h);
+int64_t bc_count_wall_history(const bc_system *sys);
+void bc_export_wall_history(const bc_system *sys, int64_t *sphere, int32_t *wall,
+                            int64_t *key, double *h);
+bc_status bc_import_history(bc_system *sys, int64_t np, const int64_t *pi, const int64_t *pj,
+                            const double *ph, int64_t nw, const int64_t *sphere,
+                            const int32_t *wall, const int64_t *key, const double *wh);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

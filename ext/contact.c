@@ -1,0 +1,449 @@
+/* contact.c: contact laws and the force evaluation of one step.
+ *
+ * Convention: for a contact of sphere i with body j (a sphere or a wall), n is the unit vector
+ * from i's centre towards j, delta >= 0 the overlap, and vrel the velocity of i's contact point
+ * relative to j's; vn = vrel.n > 0 while the overlap grows. The normal force on i is -fn n with
+ *   linear:  fn = Kn delta + Cn vn,      Kn = 2 kA kB/(kA+kB), Cn = 2 zeta sqrt(M Kn)
+ *   Hertz:   fn = 4/3 E* sqrt(R*) delta^3/2 + 2 sqrt(5/6) zeta sqrt(Sn M) vn, Sn = 2 E* sqrt(R* delta)
+ * The normal force is not clamped at zero, so a binary collision lasts until the overlap is back
+ * to zero and yields exactly the restitution that zeta was derived from; the Coulomb cap uses
+ * max(fn, 0). The tangential spring xs (history) is rotated into the current tangent plane
+ * (length kept), incremented by vt dt; trial force Ft = -Ks xs - Cs vt (linear: Ks = rns Kn,
+ * Cs = rzs Cn; Hertz: Ks = 8 G* sqrt(R* delta), Cs = 2 sqrt(5/6) zeta sqrt(Ks M)). If
+ * |Ft| > mu max(fn, 0) the force is scaled to the cap and the spring reset to xs = -Ft/Ks, so
+ * the dashpot carries nothing while sliding. Rolling friction is the elastic-plastic
+ * spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt with kr = 2.25 Kn mur^2 Rr^2, capped at
+ * mur Rr max(fn, 0); below the cap a dashpot -etar 2 sqrt(Ir kr) wr acts.
+ */
+#include <math.h>
+#include <string.h>
+
+#include "internal.h"
+
+static void rotate_into_plane(double *h, const double *n) {
+    double l0 = dot3(h, h);
+    if (l0 == 0.0) return;
+    double hn = dot3(h, n);
+    h[0] -= hn * n[0];
+    h[1] -= hn * n[1];
+    h[2] -= hn * n[2];
+    double l1 = dot3(h, h);
+    if (l1 > 0.0) {
+        double s = sqrt(l0 / l1);
+        h[0] *= s;
+        h[1] *= s;
+        h[2] *= s;
+    }
+}
+
+typedef struct {
+    double M;      /* effective mass [kg] */
+    double kn;     /* linear normal stiffness [N/m] */
+    double rstar;  /* effective radius [m] */
+    double rr;     /* rolling radius [m] */
+    double ir;     /* reduced rolling inertia [kg m^2] */
+} contact_in;
+
+/* Evaluate one contact. h: history (xs[3], mr[3]); outputs fn (repulsive magnitude), ft (on i),
+ * mr (rolling torque on i) and the stored elastic energy. */
+static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_in *c,
+                        const double *n, double delta, const double *vrel, const double *wrel,
+                        double *h, int upd, double *fn_out, double *ft, double *mr,
+                        double *energy) {
+    const double dt = sys->p.dt;
+    double vn = dot3(vrel, n);
+    double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
+    double fn, ks, cs, kn_tan, e_n;
+    if (sys->p.law == BC_LAW_LINEAR) {
+        double cn = 2.0 * pr->zeta * sqrt(c->M * c->kn);
+        fn = c->kn * delta + cn * vn;
+        ks = pr->rns * c->kn;
+        cs = pr->rzs * cn;
+        kn_tan = c->kn;
+        e_n = 0.5 * c->kn * delta * delta;
+    } else {
+        double sq = sqrt(c->rstar * delta);
+        double sn = 2.0 * pr->estar * sq;
+        double fel = (4.0 / 3.0) * pr->estar * sq * delta;
+        const double k56 = 1.8257418583505538; /* 2 sqrt(5/6) */
+        fn = fel + k56 * pr->zeta * sqrt(sn * c->M) * vn;
+        ks = 8.0 * pr->gstar * sq;
+        cs = k56 * pr->zeta * sqrt(ks * c->M);
+        kn_tan = sn;
+        e_n = 0.4 * fel * delta;
+    }
+    double *xs = h;
+    double e_t = 0.0, e_r = 0.0;
+    if (pr->mu > 0.0) {
+        if (upd) {
+            rotate_into_plane(xs, n);
+            xs[0] += vt[0] * dt;
+            xs[1] += vt[1] * dt;
+            xs[2] += vt[2] * dt;
+        }
+        for (int d = 0; d < 3; d++) ft[d] = -ks * xs[d] - cs * vt[d];
+        double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
+        double f2 = dot3(ft, ft);
+        if (f2 > cap * cap) {
+            double s = cap / sqrt(f2);
+            for (int d = 0; d < 3; d++) ft[d] *= s;
+            if (upd && ks > 0.0)
+                for (int d = 0; d < 3; d++) xs[d] = -ft[d] / ks;
+        }
+        e_t = 0.5 * ks * dot3(xs, xs);
+    } else {
+        ft[0] = ft[1] = ft[2] = 0.0;
+    }
+    mr[0] = mr[1] = mr[2] = 0.0;
+    if (pr->mur > 0.0) {
+        double *ms = h + 3;
+        double kr = 2.25 * kn_tan * pr->mur * pr->mur * c->rr * c->rr;
+        double wn = dot3(wrel, n);
+        double wr[3] = {wrel[0] - wn * n[0], wrel[1] - wn * n[1], wrel[2] - wn * n[2]};
+        if (upd) {
+            rotate_into_plane(ms, n);
+            for (int d = 0; d < 3; d++) ms[d] -= kr * wr[d] * dt;
+        }
+        double mmax = pr->mur * c->rr * (fn > 0.0 ? fn : 0.0);
+        double m2 = dot3(ms, ms);
+        if (m2 > mmax * mmax) {
+            double s = m2 > 0.0 ? mmax / sqrt(m2) : 0.0;
+            for (int d = 0; d < 3; d++) {
+                if (upd) ms[d] *= s;
+                mr[d] = upd ? ms[d] : ms[d] * s;
+            }
+        } else {
+            double cr = pr->etar * 2.0 * sqrt(c->ir * kr);
+            for (int d = 0; d < 3; d++) mr[d] = ms[d] - cr * wr[d];
+        }
+        if (kr > 0.0) e_r = 0.5 * dot3(ms, ms) / kr;
+    }
+    *fn_out = fn;
+    *energy = e_n + e_t + e_r;
+}
+
+static inline double body_inertia_inv(const bc_spheres *s, int64_t i) {
+    /* inverse of I + m R^2 (rolling about the contact point); 0 for fixed spheres */
+    if (s->inv_mass[i] == 0.0) return 0.0;
+    return 1.0 / (1.0 / s->inv_inertia[i] + s->mass[i] * s->radius[i] * s->radius[i]);
+}
+
+static void record_error(bc_system *sys, int code, int64_t particle, double value, int *err) {
+#pragma omp critical(bc_error)
+    {
+        if (*err == 0 || particle < sys->err_particle) {
+            *err = code;
+            sys->err_particle = particle;
+            sys->err_value = value;
+        }
+    }
+}
+
+/* Sphere-sphere pairs of sphere i's list. */
+static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
+    const bc_spheres *s = &sys->s;
+    const double *x = s->x, *v = s->v, *w = s->w;
+    const int32_t nmat = sys->p.nmat;
+    for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
+        const int64_t j = sys->nb_j[k];
+        double d[3] = {x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1], x[3 * j + 2] - x[3 * i + 2]};
+        double d2 = dot3(d, d);
+        double rs = s->radius[i] + s->radius[j];
+        double imi = s->inv_mass[i], imj = s->inv_mass[j];
+        if (d2 >= rs * rs || (imi == 0.0 && imj == 0.0) || d2 == 0.0) {
+            if (sys->pact[k]) {
+                sys->pact[k] = 0;
+                if (upd) memset(sys->ph + PH * k, 0, sizeof(double) * PH);
+            }
+            continue;
+        }
+        double dist = sqrt(d2);
+        double n[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
+        double delta = rs - dist;
+        double rmin = fmin(s->radius[i], s->radius[j]);
+        if (delta > sys->p.max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
+        double ai = s->radius[i] - 0.5 * delta, aj = s->radius[j] - 0.5 * delta;
+        double wxn_i[3], wxn_j[3];
+        cross3(w + 3 * i, n, wxn_i);
+        cross3(w + 3 * j, n, wxn_j);
+        double vrel[3], wrel[3];
+        for (int q = 0; q < 3; q++) {
+            vrel[q] = v[3 * i + q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
+            wrel[q] = w[3 * i + q] - w[3 * j + q];
+        }
+        contact_in c;
+        c.M = 1.0 / (imi + imj);
+        double ki = s->kbody[i], kj = s->kbody[j];
+        c.kn = 2.0 * ki * kj / (ki + kj);
+        c.rstar = s->radius[i] * s->radius[j] / rs;
+        c.rr = c.rstar;
+        double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
+        c.ir = 1.0 / (iri + irj);
+        const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * nmat + s->mat[j];
+        double fn, ft[3], mr[3], en;
+        contact_law(sys, pr, &c, n, delta, vrel, wrel, sys->ph + PH * k, upd, &fn, ft, mr, &en);
+        double *pf = sys->pf + PF * k;
+        double nxf[3];
+        cross3(n, ft, nxf);
+        for (int q = 0; q < 3; q++) {
+            pf[q] = -fn * n[q] + ft[q];
+            pf[3 + q] = ai * nxf[q] + mr[q];
+            pf[6 + q] = aj * nxf[q] - mr[q];
+        }
+        pf[9] = en;
+        sys->pact[k] = 1;
+    }
+}
+
+typedef struct {
+    int32_t wall;
+    int32_t type;
+    int64_t key;
+    double q[3];
+    double nrm[3];  /* from the wall towards the sphere centre */
+    double dist;
+} wcand;
+
+#define MAXCAND 64
+
+/* Wall contacts of sphere i; adds their force and torque to F, T. */
+static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err) {
+    const bc_spheres *s = &sys->s;
+    const int32_t nslot = sys->p.nslot;
+    int32_t *sw = sys->sw + (int64_t)nslot * i;
+    int64_t *sk = sys->sk + (int64_t)nslot * i;
+    double *sh = sys->sh + (int64_t)nslot * SH * i;
+    double *sf = sys->sf + (int64_t)nslot * SF * i;
+    const double *xi = s->x + 3 * i;
+    const double ri = s->radius[i];
+    wcand cand[MAXCAND];
+    int nc = 0;
+    if (s->inv_mass[i] != 0.0) {
+        for (int32_t p = 0; p < sys->nplanes; p++) {
+            const int32_t wi = sys->planes[p];
+            const bc_wall *wl = sys->walls + wi;
+            const double *off = sys->wall_off + 3 * wi;
+            double rel[3] = {xi[0] - wl->point[0] - off[0], xi[1] - wl->point[1] - off[1],
+                             xi[2] - wl->point[2] - off[2]};
+            double ds = dot3(rel, wl->normal);
+            if (ds >= ri) continue;
+            if (nc == MAXCAND) { record_error(sys, BC_ERR_WALL_SLOTS, i, (double)nc, err); break; }
+            wcand *c = cand + nc++;
+            c->wall = wi;
+            c->type = 0;
+            c->key = 0;
+            for (int q = 0; q < 3; q++) {
+                c->q[q] = xi[q] - ds * wl->normal[q];
+                c->nrm[q] = wl->normal[q];
+            }
+            c->dist = ds;
+        }
+        for (int64_t m = sys->mc_start[i]; m < sys->mc_start[i + 1]; m++) {
+            const int32_t t = sys->mc_tri[m];
+            const int32_t wi = sys->tri_wall[t];
+            const double *off = sys->wall_off + 3 * wi;
+            double v[9];
+            for (int q = 0; q < 9; q++) v[q] = sys->tri[9 * t + q] + off[q % 3];
+            double q[3];
+            int type = bc__closest_on_triangle(xi, v, v + 3, v + 6, q);
+            double dv[3] = {xi[0] - q[0], xi[1] - q[1], xi[2] - q[2]};
+            double d2 = dot3(dv, dv);
+            if (d2 >= ri * ri) continue;
+            double dist = sqrt(d2);
+            double nrm[3];
+            if (dist > 1e-12 * ri) {
+                for (int a = 0; a < 3; a++) nrm[a] = dv[a] / dist;
+            } else {
+                double e1[3] = {v[3] - v[0], v[4] - v[1], v[5] - v[2]};
+                double e2[3] = {v[6] - v[0], v[7] - v[1], v[8] - v[2]};
+                cross3(e1, e2, nrm);
+                double l = sqrt(dot3(nrm, nrm));
+                for (int a = 0; a < 3; a++) nrm[a] /= l;
+            }
+            /* insertion by distance, so the closest feature of a mesh is seen first */
+            if (nc == MAXCAND) { record_error(sys, BC_ERR_WALL_SLOTS, i, (double)nc, err); break; }
+            int pos = nc++;
+            while (pos > 0 && cand[pos - 1].wall == wi && cand[pos - 1].dist > dist) {
+                cand[pos] = cand[pos - 1];
+                pos--;
+            }
+            wcand *c = cand + pos;
+            c->wall = wi;
+            c->type = type;
+            c->key = t;
+            memcpy(c->q, q, sizeof q);
+            memcpy(c->nrm, nrm, sizeof nrm);
+            c->dist = dist;
+        }
+    }
+    /* one contact per touched feature region of a mesh: an edge or vertex contact is dropped
+     * when its point lies on (or behind) the tangent plane of a closer accepted contact of the
+     * same mesh, which removes duplicates at shared edges and vertices of coplanar or convex
+     * neighbours; a face contact duplicating an accepted one at the same point is dropped. */
+    int keep[MAXCAND];
+    const double tol = 1e-9 * ri;
+    int nk = 0;
+    for (int a = 0; a < nc; a++) {
+        int ok = 1;
+        for (int b = 0; b < nk && ok; b++) {
+            const wcand *A = cand + keep[b], *C = cand + a;
+            if (A->wall != C->wall || sys->walls[C->wall].type != BC_WALL_MESH) continue;
+            double dq[3] = {C->q[0] - A->q[0], C->q[1] - A->q[1], C->q[2] - A->q[2]};
+            if (C->type == 0) {
+                if (dot3(dq, dq) <= tol * tol && dot3(C->nrm, A->nrm) > 1.0 - 1e-9) ok = 0;
+            } else if (dot3(dq, A->nrm) <= tol) {
+                ok = 0;
+            }
+        }
+        if (ok) keep[nk++] = a;
+    }
+    if (nk > nslot) {
+        record_error(sys, BC_ERR_WALL_SLOTS, i, (double)nk, err);
+        nk = nslot;
+    }
+    /* match the new contacts with the old slots: same wall and feature first, then any old
+     * contact of the same wall (a sphere rolling from one triangle onto the next keeps its
+     * springs) */
+    double oh[16 * SH];
+    int32_t ow[16];
+    int64_t okey[16];
+    int used[16] = {0};
+    int no = nslot < 16 ? nslot : 16;
+    for (int a = 0; a < no; a++) {
+        ow[a] = sw[a];
+        okey[a] = sk[a];
+        memcpy(oh + SH * a, sh + SH * a, sizeof(double) * SH);
+    }
+    int src[MAXCAND];
+    for (int a = 0; a < nk; a++) {
+        src[a] = -1;
+        const wcand *C = cand + keep[a];
+        for (int b = 0; b < no; b++)
+            if (!used[b] && ow[b] == C->wall && okey[b] == C->key) { src[a] = b; used[b] = 1; break; }
+    }
+    for (int a = 0; a < nk; a++) {
+        if (src[a] >= 0) continue;
+        const wcand *C = cand + keep[a];
+        for (int b = 0; b < no; b++)
+            if (!used[b] && ow[b] == C->wall) { src[a] = b; used[b] = 1; break; }
+    }
+    const int32_t nmat = sys->p.nmat;
+    for (int a = 0; a < nk; a++) {
+        const wcand *C = cand + keep[a];
+        const bc_wall *wl = sys->walls + C->wall;
+        double h[SH] = {0, 0, 0, 0, 0, 0};
+        if (src[a] >= 0) memcpy(h, oh + SH * src[a], sizeof h);
+        double n[3] = {-C->nrm[0], -C->nrm[1], -C->nrm[2]};
+        double delta = ri - C->dist;
+        if (delta > sys->p.max_overlap * ri) record_error(sys, BC_ERR_OVERLAP, i, delta / ri, err);
+        double ai = C->dist > 0.0 ? C->dist : 0.0;
+        double wxn[3];
+        cross3(s->w + 3 * i, n, wxn);
+        const double *vw = sys->wall_vel + 3 * C->wall;
+        double vrel[3];
+        for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ai * wxn[q] - vw[q];
+        contact_in c;
+        c.M = s->mass[i];
+        double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
+        c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
+        c.rstar = ri;
+        c.rr = ri;
+        c.ir = 1.0 / body_inertia_inv(s, i);
+        const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * nmat + wl->mat;
+        double fn, ft[3], mr[3], en;
+        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, &fn, ft, mr, &en);
+        double nxf[3];
+        cross3(n, ft, nxf);
+        double *o = sf + SF * a;
+        for (int q = 0; q < 3; q++) {
+            o[q] = -fn * n[q];
+            o[3 + q] = ft[q];
+            o[6 + q] = C->q[q];
+            F[q] += o[q] + ft[q];
+            T[q] += ai * nxf[q] + mr[q];
+        }
+        o[9] = en;
+        sw[a] = C->wall;
+        sk[a] = C->key;
+        memcpy(sh + SH * a, h, sizeof h);
+    }
+    for (int a = nk; a < nslot; a++) {
+        sw[a] = -1;
+        sk[a] = 0;
+        memset(sh + SH * a, 0, sizeof(double) * SH);
+    }
+}
+
+bc_status bc__forces(bc_system *sys, int update_history) {
+    const int64_t n = sys->s.n;
+    bc_spheres *s = &sys->s;
+    int err = 0;
+    sys->err_particle = INT64_MAX;
+#pragma omp parallel num_threads(NT(sys)) if(n >= 1024)
+    {
+#pragma omp for schedule(dynamic, 128)
+        for (int64_t i = 0; i < n; i++) pair_forces(sys, i, update_history, &err);
+#pragma omp for schedule(dynamic, 128)
+        for (int64_t i = 0; i < n; i++) {
+            double F[3], T[3] = {0.0, 0.0, 0.0};
+            const double m = s->mass[i];
+            for (int q = 0; q < 3; q++) F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
+            for (int64_t e = sys->inc_start[i]; e < sys->inc_start[i + 1]; e++) {
+                const int64_t k = sys->inc[e] >> 1;
+                if (!sys->pact[k]) continue;
+                const double *pf = sys->pf + PF * k;
+                if (sys->inc[e] & 1) {
+                    for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[6 + q]; }
+                } else {
+                    for (int q = 0; q < 3; q++) { F[q] += pf[q]; T[q] += pf[3 + q]; }
+                }
+            }
+            wall_forces(sys, i, update_history, F, T, &err);
+            for (int q = 0; q < 3; q++) { s->f[3 * i + q] = F[q]; s->t[3 * i + q] = T[q]; }
+        }
+    }
+    if (err) {
+        sys->err_step = sys->step;
+        return (bc_status)err;
+    }
+    return BC_OK;
+}
+
+/* Closest point on a triangle (Voronoi regions of vertices, edges, face). */
+int bc__closest_on_triangle(const double *p, const double *a, const double *b, const double *c,
+                            double *q) {
+    double ab[3], ac[3], ap[3];
+    for (int k = 0; k < 3; k++) { ab[k] = b[k] - a[k]; ac[k] = c[k] - a[k]; ap[k] = p[k] - a[k]; }
+    double d1 = dot3(ab, ap), d2 = dot3(ac, ap);
+    if (d1 <= 0.0 && d2 <= 0.0) { memcpy(q, a, 3 * sizeof(double)); return 2; }
+    double bp[3];
+    for (int k = 0; k < 3; k++) bp[k] = p[k] - b[k];
+    double d3 = dot3(ab, bp), d4 = dot3(ac, bp);
+    if (d3 >= 0.0 && d4 <= d3) { memcpy(q, b, 3 * sizeof(double)); return 2; }
+    double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+        double t = d1 / (d1 - d3);
+        for (int k = 0; k < 3; k++) q[k] = a[k] + t * ab[k];
+        return 1;
+    }
+    double cp[3];
+    for (int k = 0; k < 3; k++) cp[k] = p[k] - c[k];
+    double d5 = dot3(ab, cp), d6 = dot3(ac, cp);
+    if (d6 >= 0.0 && d5 <= d6) { memcpy(q, c, 3 * sizeof(double)); return 2; }
+    double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+        double t = d2 / (d2 - d6);
+        for (int k = 0; k < 3; k++) q[k] = a[k] + t * ac[k];
+        return 1;
+    }
+    double va = d3 * d6 - d5 * d4;
+    if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+        double t = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        for (int k = 0; k < 3; k++) q[k] = b[k] + t * (c[k] - b[k]);
+        return 1;
+    }
+    double den = 1.0 / (va + vb + vc);
+    double v = vb * den, w = vc * den;
+    for (int k = 0; k < 3; k++) q[k] = a[k] + ab[k] * v + ac[k] * w;
+    return 0;
+}
