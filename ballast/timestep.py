@@ -160,6 +160,8 @@ def time_step(scene, icont=1, impact_velocity=1.0):
     keys = sorted(reps)
     for ai, a in enumerate(keys):
         for b in keys[ai:]:
+            if a == b and np.count_nonzero((s["material"] == a) & free) < 2:
+                continue          # a lone sphere cannot collide with its own material
             pr = pair_properties(mats[a], mats[b])
             for i in reps[a]:
                 for j in reps[b]:
