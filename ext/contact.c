@@ -20,26 +20,24 @@
 
 #include "internal.h"
 
+/* Project a history vector onto the tangent plane of n, keeping its length (so a rigidly
+ * rotating pair keeps its spring). The rescale factor 1/sqrt(1 - eps), eps = (h.n)^2/|h|^2, is
+ * taken from its series while eps < 1e-4 (error below 1e-12), which spares a square root in
+ * the common case of a slowly turning contact. */
 static void rotate_into_plane(double *h, const double *n) {
-    double l0 = dot3(h, h);
-    if (l0 == 0.0) return;
     double hn = dot3(h, n);
-    h[0] -= hn * n[0];
-    h[1] -= hn * n[1];
-    h[2] -= hn * n[2];
-    double l1 = dot3(h, h);
-    if (l1 > 0.0) {
-        double s = sqrt(l0 / l1);
-        h[0] *= s;
-        h[1] *= s;
-        h[2] *= s;
-    }
+    if (hn == 0.0) return;
+    double l0 = dot3(h, h);
+    double eps = hn * hn / l0;
+    double s = eps < 1e-4 ? 1.0 + eps * (0.5 + 0.375 * eps) : (eps < 1.0 ? 1.0 / sqrt(1.0 - eps) : 0.0);
+    for (int d = 0; d < 3; d++) h[d] = (h[d] - hn * n[d]) * s;
 }
 
 typedef struct {
     double M;      /* effective mass [kg] */
     double kn;     /* linear normal stiffness [N/m] */
     double rstar;  /* effective radius [m] */
+    double cn;     /* linear normal damping [N s/m] (0: compute) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -55,7 +53,7 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
     double fn, ks, cs, kn_tan, e_n;
     if (sys->p.law == BC_LAW_LINEAR) {
-        double cn = 2.0 * pr->zeta * sqrt(c->M * c->kn);
+        double cn = c->cn > 0.0 ? c->cn : 2.0 * pr->zeta * sqrt(c->M * c->kn);
         fn = c->kn * delta + cn * vn;
         ks = pr->rns * c->kn;
         cs = pr->rzs * cn;
@@ -128,6 +126,19 @@ static inline double body_inertia_inv(const bc_spheres *s, int64_t i) {
     return 1.0 / (1.0 / s->inv_inertia[i] + s->mass[i] * s->radius[i] * s->radius[i]);
 }
 
+void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out) {
+    const bc_spheres *s = &sys->s;
+    double imi = s->inv_mass[i], imj = s->inv_mass[j];
+    double M = (imi + imj) > 0.0 ? 1.0 / (imi + imj) : 0.0;
+    double ki = s->kbody[i], kj = s->kbody[j];
+    double kn = 2.0 * ki * kj / (ki + kj);
+    const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
+    out[0] = M;
+    out[1] = kn;
+    out[2] = 2.0 * pr->zeta * sqrt(M * kn);
+    out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
+}
+
 static void record_error(bc_system *sys, int code, int64_t particle, double value, int *err) {
 #pragma omp critical(bc_error)
     {
@@ -171,17 +182,21 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
             vrel[q] = v[3 * i + q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
             wrel[q] = w[3 * i + q] - w[3 * j + q];
         }
+        const double *pk = sys->pk + PK * k;
         contact_in c;
-        c.M = 1.0 / (imi + imj);
-        double ki = s->kbody[i], kj = s->kbody[j];
-        c.kn = 2.0 * ki * kj / (ki + kj);
-        c.rstar = s->radius[i] * s->radius[j] / rs;
+        c.M = pk[0];
+        c.kn = pk[1];
+        c.cn = pk[2];
+        c.rstar = pk[3];
         c.rr = c.rstar;
-        double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
-        c.ir = 1.0 / (iri + irj);
-        const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * nmat + s->mat[j];
+        c.ir = 0.0;
+        const bc_pair *pr0 = sys->pp + (int64_t)s->mat[i] * nmat + s->mat[j];
+        if (pr0->mur > 0.0) {
+            double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
+            c.ir = 1.0 / (iri + irj);
+        }
         double fn, ft[3], mr[3], en;
-        contact_law(sys, pr, &c, n, delta, vrel, wrel, sys->ph + PH * k, upd, &fn, ft, mr, &en);
+        contact_law(sys, pr0, &c, n, delta, vrel, wrel, sys->ph + PH * k, upd, &fn, ft, mr, &en);
         double *pf = sys->pf + PF * k;
         double nxf[3];
         cross3(n, ft, nxf);
@@ -308,7 +323,10 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
     int32_t ow[16];
     int64_t okey[16];
     int used[16] = {0};
-    int no = nslot < 16 ? nslot : 16;
+    /* slots are filled from the front, so the used ones are a prefix */
+    int no = 0;
+    while (no < nslot && sw[no] >= 0) no++;
+    if (no == 0 && nk == 0) return;
     for (int a = 0; a < no; a++) {
         ow[a] = sw[a];
         okey[a] = sk[a];
@@ -342,14 +360,15 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         const double *vw = sys->wall_vel + 3 * C->wall;
         double vrel[3];
         for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ai * wxn[q] - vw[q];
+        const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * nmat + wl->mat;
         contact_in c;
         c.M = s->mass[i];
         double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
+        c.cn = 0.0;
         c.rr = ri;
-        c.ir = 1.0 / body_inertia_inv(s, i);
-        const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * nmat + wl->mat;
+        c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3], en;
         contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, &fn, ft, mr, &en);
         double nxf[3];
@@ -367,7 +386,7 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         sk[a] = C->key;
         memcpy(sh + SH * a, h, sizeof h);
     }
-    for (int a = nk; a < nslot; a++) {
+    for (int a = nk; a < no; a++) {
         sw[a] = -1;
         sk[a] = 0;
         memset(sh + SH * a, 0, sizeof(double) * SH);

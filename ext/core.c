@@ -43,7 +43,7 @@ void bc_destroy(bc_system *sys) {
     if (!sys) return;
     free(sys->walls); free(sys->tri); free(sys->tri_wall); free(sys->pp); free(sys->pw);
     free(sys->wall_off); free(sys->wall_vel); free(sys->wall_off_build); free(sys->planes);
-    free(sys->x_build); free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf);
+    free(sys->x_build); free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pk);
     free(sys->pact); free(sys->inc_start); free(sys->inc); free(sys->mc_start); free(sys->mc_tri);
     free(sys->cell_start); free(sys->cell_items); free(sys->sw); free(sys->sk); free(sys->sh);
     free(sys->sf); free(sys->old_start); free(sys->old_j); free(sys->old_h);

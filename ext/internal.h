@@ -14,6 +14,7 @@
 /* Per-pair stored data (indexed like the neighbour list). */
 #define PH 6   /* history: tangential spring xs[3] [m], rolling spring torque mr[3] [N m] */
 #define PF 10  /* result: force on i [3], torque on i [3], torque on j [3], elastic energy */
+#define PK 4   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m] */
 
 /* Per wall slot stored data. */
 #define SH 6   /* history as PH */
@@ -43,6 +44,7 @@ struct bc_system {
     int64_t npairs, cap_pairs;
     double *ph;             /* npairs x PH */
     double *pf;             /* npairs x PF */
+    double *pk;             /* npairs x PK */
     uint8_t *pact;          /* 1 if the pair is in contact */
     int64_t *inc_start;     /* n+1: incidence lists for the force gather */
     int64_t *inc;           /* 2*npairs: pair index * 2 + side (0: sphere is i, 1: is j) */
@@ -78,6 +80,7 @@ bc_status bc__build(bc_system *sys);
 
 /* contact.c */
 bc_status bc__forces(bc_system *sys, int update_history);
+void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out);
 
 /* helpers */
 static inline double dot3(const double *a, const double *b) {

@@ -219,12 +219,17 @@ bc_status bc__build(bc_system *sys) {
     double *nf = calloc((size_t)(np > 0 ? np : 1) * PF, sizeof(double));
     uint8_t *na = calloc((size_t)(np > 0 ? np : 1), 1);
     int64_t *ninc = malloc(sizeof(int64_t) * (size_t)(2 * np > 0 ? 2 * np : 1));
-    if (!nj || !nh || !nf || !na || !ninc) {
-        free(start); free(nj); free(nh); free(nf); free(na); free(ninc);
+    double *nk = malloc(sizeof(double) * PK * (size_t)(np > 0 ? np : 1));
+    if (!nj || !nh || !nf || !na || !ninc || !nk) {
+        free(start); free(nj); free(nh); free(nf); free(na); free(ninc); free(nk);
         return BC_ERR_NOMEM;
     }
 #pragma omp parallel for schedule(dynamic, 256) num_threads(NT(sys)) if(n >= 1024)
-    for (int64_t i = 0; i < n; i++) pairs_of(sys, &g, i, nj + start[i]);
+    for (int64_t i = 0; i < n; i++) {
+        pairs_of(sys, &g, i, nj + start[i]);
+        for (int64_t k = start[i]; k < start[i + 1]; k++)
+            bc__pair_constants(sys, i, nj[k], nk + PK * k);
+    }
 
     /* carry the history over: merge the old and new sorted lists of each i */
     const int64_t *os = sys->old_start ? sys->old_start : sys->nb_start;
@@ -260,7 +265,8 @@ bc_status bc__build(bc_system *sys) {
         sys->old_start = NULL; sys->old_j = NULL; sys->old_h = NULL;
     }
     free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pact);
-    free(sys->inc);
+    free(sys->inc); free(sys->pk);
+    sys->pk = nk;
     sys->nb_start = start;
     sys->nb_j = nj;
     sys->ph = nh;
