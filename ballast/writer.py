@@ -1,0 +1,563 @@
+"""`RunWriter`: the operation that writes a simulation's run file (schema ``ballastdem-run`` v1).
+
+The file is HDF5 laid out as netCDF4 and written in SWMR mode, so other processes can read it
+while it grows, and a writer killed at any moment leaves a file holding every frame flushed
+before the kill. The layout and the rules are in ``docs/run-file.md``; the variable tables are
+in `ballast.runfile`.
+
+Example
+-------
+>>> sim.add(ballast.RunWriter("run.h5", every=100))        # doctest: +SKIP
+>>> sim.run(steps=10_000)                                  # doctest: +SKIP
+
+Write order (what makes reading during the run safe): for a frame, the contacts are appended
+first, then the per-frame arrays, then ``time`` last, then the file is flushed; a reader treats
+a frame whose ``time`` is still NaN (the fill value) as not yet written. History samples and
+events follow the same rule. The checkpoint has two slots (``checkpoint/slot0``, ``slot1``)
+used in turn: the slot not holding the latest checkpoint gets ``step = -1`` (flushed), then its
+arrays and scalars (flushed), then its ``step`` and ``checkpoint/current`` (flushed). A writer
+killed while writing a checkpoint so leaves the previous one intact.
+"""
+from __future__ import annotations
+
+import atexit
+import datetime as _dt
+import os
+import socket
+import weakref
+
+import numpy as np
+
+from . import runfile as rf
+from .operations import Operation, Periodic
+from .runfile import RunFileError
+
+#: real paths of run files open for writing in this process (an HDF5 file opened again in the
+#: same process shares the writer's handle, so `runfile.describe` cannot see the flag there)
+_OPEN_FILES: set[str] = set()
+#: writers with an open file, closed at interpreter exit so their files end closed cleanly
+_LIVE = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all():
+    for w in list(_LIVE):
+        try:
+            w.close()
+        except Exception:      # pragma: no cover - nothing more can be done at exit
+            pass
+
+
+class RunWriter(Operation):
+    """Write frames, a dense history, bond-break events and a restart checkpoint to HDF5.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The run file to create.
+    every : int
+        Steps between frames (frames fall on multiples of ``every``; the initial frame is
+        written when the writer is attached, whatever its step).
+    history_every : int or None
+        Steps between history samples; None means ``max(every // 10, 1)``.
+    contacts : bool
+        Record the contacts of every frame (group ``contacts``).
+    checkpoint_every : int
+        Frames between checkpoints (the checkpoint is overwritten each time); 0 or None: no
+        checkpoint. `finish` also writes one when the state advanced since the last.
+    overwrite : bool
+        Replace an existing file; with False an existing ``path`` is an error.
+    contact_chunk : int
+        Chunk length of the flat contact arrays. Keep it at most about the number of contacts
+        per frame: with SWMR the space of a rewritten compressed chunk is not reused.
+    compression : int
+        gzip level (with shuffle) of the sphere and contact arrays; 0 for none.
+    """
+
+    def __init__(self, path, every=100, history_every=None, contacts=True, checkpoint_every=1,
+                 overwrite=True, contact_chunk=4096, compression=1):
+        self.path = os.fspath(path)
+        self.every = _positive_int(every, "every")
+        self.history_every = (max(self.every // 10, 1) if history_every is None
+                              else _positive_int(history_every, "history_every"))
+        self.contacts = bool(contacts)
+        if checkpoint_every is None or checkpoint_every == 0:
+            self.checkpoint_every = 0
+        else:
+            self.checkpoint_every = _positive_int(checkpoint_every, "checkpoint_every")
+        self.overwrite = bool(overwrite)
+        self.contact_chunk = _positive_int(contact_chunk, "contact_chunk")
+        self.compression = int(compression)
+        self.frame_trigger = Periodic(self.every)
+        self.history_trigger = Periodic(self.history_every)
+        self.frames_written = 0
+        self.samples_written = 0
+        self.events_written = 0
+        self.contacts_written = 0
+        self.last_frame_step = None
+        self.last_sample_step = None
+        self.last_checkpoint_step = None
+        self._h5 = None
+        self._nc = None
+        self._ds = {}
+        self._layout = {}
+        self._first_state = None
+        self._slot = -1
+        self._check_path()
+
+    # ------------------------------------------------------------------ Operation interface
+    def next_step(self, step):
+        """The next step after ``step`` at which a frame or a history sample is due."""
+        return min(self.frame_trigger.next_step(step), self.history_trigger.next_step(step))
+
+    def attach(self, sim):
+        """Create the file with every group, variable and attribute, switch SWMR on, and write
+        the initial frame, history sample and checkpoint at ``sim.step``."""
+        if self._h5 is not None:
+            raise RuntimeError(f"RunWriter('{self.path}') is already attached to a simulation")
+        self._create(sim)
+        self._write_frame(sim)
+        self._write_sample(sim)
+        self.flush()
+        if self.checkpoint_every:
+            self._write_checkpoint(sim, self._first_state)
+        self._first_state = None
+
+    def act(self, sim):
+        """Write a frame and/or a history sample if one is due at ``sim.step``."""
+        if self._h5 is None:
+            return
+        s = int(sim.step)
+        frame = self.frame_trigger(s) and s != self.last_frame_step
+        sample = self.history_trigger(s) and s != self.last_sample_step
+        if not (frame or sample):
+            return
+        if frame:
+            self._write_frame(sim)
+        if sample:
+            self._write_sample(sim)
+        self.flush()
+        k = self.frames_written - 1          # index of the frame just written
+        if frame and self.checkpoint_every and k % self.checkpoint_every == 0:
+            self._write_checkpoint(sim)
+
+    def finish(self, sim):
+        """End of a `run` call: write a final frame (and history sample) if the step advanced
+        since the last frame, a checkpoint if the state advanced since the last one (and is
+        finite), and flush."""
+        if self._h5 is None:
+            return
+        s = int(sim.step)
+        if self.last_frame_step is None or s > self.last_frame_step:
+            self._write_frame(sim)
+            if s != self.last_sample_step:
+                self._write_sample(sim)
+        self.flush()
+        if self.checkpoint_every and s != self.last_checkpoint_step and _finite_state(sim):
+            self._write_checkpoint(sim)
+
+    def close(self):
+        """Flush and close the file (it is then closed cleanly: a plain HDF5 open works)."""
+        if self._h5 is None:
+            return
+        try:
+            self._h5.flush()
+            self._nc.close()
+            self._h5.close()
+        finally:
+            _OPEN_FILES.discard(os.path.realpath(self.path))
+            _LIVE.discard(self)
+            self._h5 = self._nc = None
+            self._ds = {}
+
+    # ------------------------------------------------------------------------ public extras
+    def flush(self):
+        """Publish everything written so far to readers (HDF5 flush)."""
+        if self._h5 is not None:
+            self._h5.flush()
+
+    def add_events(self, step, time, bond, mode, position, normal_stress, shear_stress):
+        """Append bond-break events (group ``events``) and flush.
+
+        ``bond`` (E,) bond indices; ``mode`` (E,) 0 tension, 1 shear; ``position`` (E, 3) [m];
+        ``normal_stress``, ``shear_stress`` (E,) [Pa]; ``step`` and ``time`` [s] per event or
+        one value for all. ``time`` is written last.
+        """
+        if self._h5 is None:
+            raise RuntimeError("the RunWriter is not attached (or already closed)")
+        bond = np.atleast_1d(np.asarray(bond, dtype=np.int64))
+        n = len(bond)
+        if n == 0:
+            return
+        col = {"step": np.broadcast_to(np.asarray(step, np.int64), (n,)),
+               "time": np.broadcast_to(np.asarray(time, np.float64), (n,)),
+               "bond": bond,
+               "mode": np.broadcast_to(np.asarray(mode, np.int8), (n,)),
+               "position": np.broadcast_to(np.asarray(position, np.float64), (n, 3)),
+               "normal_stress": np.broadcast_to(np.asarray(normal_stress, np.float64), (n,)),
+               "shear_stress": np.broadcast_to(np.asarray(shear_stress, np.float64), (n,))}
+        e0 = self.events_written
+        self._resize("events/event", e0 + n)
+        for v in rf.EVENT_VARIABLES:
+            if v.name != "time":
+                self._ds["events/" + v.name][e0:e0 + n] = col[v.name]
+        self._ds["events/time"][e0:e0 + n] = col["time"]
+        self.events_written = e0 + n
+        self.flush()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __repr__(self):
+        state = "open" if self._h5 is not None else "closed"
+        return (f"RunWriter('{self.path}', every={self.every}, history_every="
+                f"{self.history_every}, {self.frames_written} frames, {state})")
+
+    # ------------------------------------------------------------------------- file layout
+    def _check_path(self):
+        p = self.path
+        parent = os.path.dirname(os.path.abspath(p))
+        if os.path.isdir(p):
+            raise RunFileError(f"cannot create run file '{p}': it is a directory")
+        if not os.path.isdir(parent):
+            raise RunFileError(f"cannot create run file '{p}': the directory '{parent}' "
+                               "does not exist")
+        if os.path.exists(p) and not self.overwrite:
+            raise RunFileError(f"run file '{p}' exists (pass overwrite=True to replace it)")
+
+    def _create(self, sim):
+        import h5netcdf
+        import h5py
+        self._check_path()
+        try:
+            h5 = h5py.File(self.path, "w", libver=rf.WRITE_LIBVER, track_order=True)
+        except OSError as exc:
+            raise RunFileError(f"cannot create run file '{self.path}': {exc}") from None
+        try:
+            nc = h5netcdf.File(h5, "w")
+            self._define(nc, sim)
+            h5.swmr_mode = True      # nothing may be created after this line
+        except BaseException:
+            h5.close()
+            raise
+        self._h5, self._nc = h5, nc
+        _OPEN_FILES.add(os.path.realpath(self.path))
+        _LIVE.add(self)
+        self._ds = {}
+        for group, variables in rf.GROUPS.items():
+            for v in variables:
+                key = self._key(group, v)
+                self._ds[key] = h5[key]
+        for slot in rf.CHECKPOINT_SLOTS:
+            for name in self._layout:
+                self._ds[f"checkpoint/{slot}/{name}"] = h5[f"checkpoint/{slot}/{name}"]
+        self._slot = -1
+        # unlimited dimension (path of its scale) -> the datasets along it, and their axis
+        self._along = {}
+        for group, variables in rf.GROUPS.items():
+            for v in variables:
+                for axis, d in enumerate(v.dims):
+                    if d in ("frame", "contact", "sample", "event"):
+                        scale = d if d == "frame" else f"{group}/{d}"
+                        self._along.setdefault(scale, []).append(
+                            (self._ds[self._key(group, v)], axis))
+        for slot in rf.CHECKPOINT_SLOTS:
+            for name in self._layout:
+                self._along[f"checkpoint/{slot}/ckpt_{name}"] = [
+                    (self._ds[f"checkpoint/{slot}/{name}"], 0)]
+        for scale, users in self._along.items():
+            users.append((h5[scale], 0))
+
+    @staticmethod
+    def _key(group, v):
+        return v.name if group == "/" else f"{group}/{v.name}"
+
+    def _resize(self, scale, size):
+        """Set the length of an unlimited dimension on every dataset along it (what h5netcdf's
+        resize_dimension does, without looking the datasets up again each time)."""
+        for ds, axis in self._along[scale]:
+            ds.resize(size, axis=axis)
+
+    def _define(self, nc, sim):
+        import h5py
+        n = int(sim.n_spheres)
+        w = int(sim.n_walls)
+        nb = int(getattr(sim, "n_bodies", 0) or 0)
+        nbond = int(getattr(sim, "n_bonds", 0) or 0)
+        nc.dimensions = {"frame": None, "sphere": n, "body": nb, "bond": nbond, "wall": w,
+                         "xyz": 3, "quat": 4}
+        z = dict(compression="gzip", compression_opts=self.compression, shuffle=True) \
+            if self.compression > 0 else {}
+        sizes = {"frame": 1, "sphere": n, "body": nb, "bond": nbond, "wall": w, "xyz": 3,
+                 "quat": 4, "contact": self.contact_chunk}
+        compressed = {"position", "velocity", "angular_velocity", "orientation", "i", "j",
+                      "point", "normal_force", "tangential_force", "bonded"}
+        series_chunk = 512     # 1-d series along an unlimited dim: uncompressed, in place
+
+        def chunks(v):
+            if v.dims and v.dims[0] in ("frame", "sample", "event") and len(v.dims) == 1:
+                return (series_chunk,)
+            if v.dims and v.dims[0] in ("sample", "event"):
+                return (64,) + tuple(max(sizes[d], 1) for d in v.dims[1:])
+            return tuple(max(sizes[d], 1) for d in v.dims)
+
+        def make(group, v, data=None):
+            unlimited = v.dims and v.dims[0] in ("frame", "contact", "sample", "event")
+            kw = {}
+            if unlimited:
+                kw["chunks"] = chunks(v)
+                if v.name in compressed:
+                    kw.update(z)
+            if v.fill is not None:
+                kw["fillvalue"] = v.fill
+            dtype = h5py.string_dtype() if v.dtype == "str" else v.dtype
+            var = group.create_variable(v.name, v.dims, dtype, data=data, **kw)
+            var.attrs["units"] = v.units
+            var.attrs["long_name"] = v.long_name
+            return var
+
+        # ---- root: static and per-frame variables
+        static = self._static_data(sim, n, w)
+        for v in rf.ROOT_VARIABLES:
+            var = make(nc, v, static.get(v.name))
+            if v.dims[:1] == ("frame",) and v.name not in ("time", "step"):
+                var.attrs["coordinates"] = "time step"
+        # ---- contacts
+        g = nc.create_group("contacts")
+        g.dimensions = {"contact": None}
+        g.attrs["recorded"] = int(self.contacts)
+        g.attrs["description"] = ("flat contact list; frame k's contacts are "
+                                  "contact[frame_start[k] : frame_start[k] + frame_count[k]]")
+        for v in rf.CONTACT_VARIABLES:
+            make(g, v)
+        # ---- history
+        g = nc.create_group("history")
+        g.dimensions = {"sample": None}
+        g.attrs["every"] = self.history_every
+        for v in rf.HISTORY_VARIABLES:
+            var = make(g, v)
+            if v.name not in ("time", "step"):
+                var.attrs["coordinates"] = "time step"
+        # ---- events
+        g = nc.create_group("events")
+        g.dimensions = {"event": None}
+        g.attrs["description"] = "one row per bond break"
+        for v in rf.EVENT_VARIABLES:
+            make(g, v)
+        # ---- checkpoint: two slots, written in turn
+        g = nc.create_group("checkpoint")
+        self._layout = self._checkpoint_layout(sim) if self.checkpoint_every else {}
+        first_len = {}
+        if self._layout:
+            state = self._first_state = sim.checkpoint_state()
+            first_len = {k: len(np.asarray(state[k])) for k in self._layout if k in state}
+        for v in rf.CHECKPOINT_VARIABLES:
+            make(g, v)
+        g["current"][()] = -1
+        g.attrs["arrays"] = " ".join(self._layout)
+        g.attrs["description"] = ("restart state in two slots written in turn; 'current' names "
+                                  "the slot with the latest complete checkpoint (-1: none)")
+        for slot in rf.CHECKPOINT_SLOTS:
+            sg = g.create_group(slot)
+            sg.dimensions = {f"ckpt_{name}": None for name in self._layout}
+            for name, (dtype, trailing, units) in self._layout.items():
+                dims = (f"ckpt_{name}",) + rf.checkpoint_trailing_dims(name, trailing)
+                for d, size in zip(dims[1:], trailing):
+                    if d.startswith("ckpt_"):
+                        sg.dimensions[d] = size
+                stored = np.dtype(np.int8) if dtype.kind == "b" else dtype
+                # chunks of about the array's first length, at most 256 KiB: uncompressed
+                # chunks are allocated whole and rewritten in place
+                row = max(int(np.prod(trailing, dtype=np.int64)) * stored.itemsize, 1)
+                rows = min(max(first_len.get(name, 0), 64), max(64, (1 << 18) // row))
+                var = sg.create_variable(name, dims, stored, chunks=(rows,) + tuple(
+                    max(int(t), 1) for t in trailing))
+                var.attrs["units"] = units
+                var.attrs["long_name"] = f"restart state array '{name}'"
+                var.attrs["numpy_dtype"] = dtype.str
+            for v in rf.CHECKPOINT_SCALARS:
+                make(sg, v)
+            sg["step"][()] = -1
+            sg["frame_index"][()] = -1
+            sg.attrs["arrays"] = " ".join(self._layout)
+        # ---- root attributes (the schema's, then the simulation's run_info)
+        from . import __version__
+        attrs = {"schema": rf.SCHEMA, "schema_version": rf.SCHEMA_VERSION,
+                 "version": __version__, "scene": sim.scene.to_toml(), "seed": int(sim.seed),
+                 "units": "SI", "dt": float(sim.dt), "start_step": int(sim.step),
+                 "frame_every": self.every, "history_every": self.history_every,
+                 "checkpoint_every": self.checkpoint_every,
+                 "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+                 "writer_pid": os.getpid(), "writer_host": socket.gethostname()}
+        for key, value in attrs.items():
+            nc.attrs[key] = value
+        for key, value in self._run_info(sim).items():
+            if key in attrs:
+                if value == attrs[key]:
+                    continue
+                key = "run_" + key
+            nc.attrs[key] = value
+
+    @staticmethod
+    def _static_data(sim, n, w):
+        sp = sim.spheres
+        body = getattr(sp, "body", None)
+        agg = getattr(sp, "agglomerate", None)
+        return {
+            "xyz": np.array(["x", "y", "z"], dtype=object),
+            "quat": np.array(["w", "x", "y", "z"], dtype=object),
+            "radius": np.asarray(sp.radius, dtype=np.float64).reshape(n),
+            "material_of": np.asarray(sp.material, dtype=np.int32).reshape(n),
+            "body_of": (np.full(n, -1, np.int64) if body is None
+                        else np.asarray(body, dtype=np.int64).reshape(n)),
+            "agglomerate_of": (np.full(n, -1, np.int64) if agg is None
+                               else np.asarray(agg, dtype=np.int64).reshape(n)),
+            "wall_name": np.array([str(sim.scene.walls[k].name) for k in range(w)],
+                                  dtype=object),
+        }
+
+    @staticmethod
+    def _run_info(sim):
+        info = sim.run_info() if hasattr(sim, "run_info") else {}
+        out = {}
+        for key, value in dict(info).items():
+            if value is None:
+                continue
+            if isinstance(value, (bool, np.bool_)):
+                value = int(value)
+            elif isinstance(value, (np.integer, np.floating)):
+                value = value.item()
+            elif not isinstance(value, (int, float, str)):
+                value = str(value)
+            out[str(key)] = value
+        return out
+
+    @staticmethod
+    def _checkpoint_layout(sim):
+        layout = {}
+        scalars = {v.name for v in rf.CHECKPOINT_SCALARS}
+        for name, spec in dict(sim.checkpoint_layout()).items():
+            if not str(name).isidentifier() or name in scalars:
+                raise ValueError(f"checkpoint array name {name!r} is not usable (must be an "
+                                 f"identifier other than {sorted(scalars)})")
+            dtype, trailing = np.dtype(spec[0]), tuple(int(t) for t in spec[1])
+            units = spec[2] if len(spec) > 2 else rf.CHECKPOINT_UNITS.get(name, "unknown")
+            layout[str(name)] = (dtype, trailing, str(units))
+        return layout
+
+    # ------------------------------------------------------------------------------ writing
+    def _write_frame(self, sim):
+        ds = self._ds
+        k = self.frames_written
+        s = int(sim.step)
+        # 1. contacts
+        c0, m = self.contacts_written, 0
+        if self.contacts:
+            c = sim.contacts()
+            m = len(c["i"])
+            if m:
+                self._resize("contacts/contact", c0 + m)
+                sl = slice(c0, c0 + m)
+                ds["contacts/i"][sl] = np.asarray(c["i"], np.int64)
+                ds["contacts/j"][sl] = np.asarray(c["j"], np.int64)
+                ds["contacts/point"][sl] = np.asarray(c["point"], np.float64)
+                ds["contacts/normal_force"][sl] = np.asarray(c["normal_force"], np.float64)
+                ds["contacts/tangential_force"][sl] = np.asarray(c["tangential_force"],
+                                                                 np.float64)
+                ds["contacts/bonded"][sl] = np.asarray(c["bonded"]).astype(np.int8)
+        self._frame_contacts = m
+        # 2. the frame's arrays
+        self._resize("frame", k + 1)
+        ds["contacts/frame_start"][k] = c0
+        ds["contacts/frame_count"][k] = m
+        sp = sim.spheres
+        n = ds["position"].shape[1]
+        if n:
+            ds["position"][k] = np.asarray(sp.position, np.float64)
+            ds["velocity"][k] = np.asarray(sp.velocity, np.float64)
+            ds["angular_velocity"][k] = np.asarray(sp.angular_velocity, np.float64)
+        if ds["orientation"].shape[1]:
+            ds["orientation"][k] = np.asarray(sim.bodies.orientation, np.float64)
+        if ds["bond_intact"].shape[1]:
+            ds["bond_intact"][k] = np.asarray(sim.bonds.intact).astype(np.int8)
+        if ds["wall_position"].shape[1]:
+            ds["wall_position"][k] = np.asarray(sim.wall_positions(), np.float64)
+            ds["wall_force"][k] = np.asarray(sim.wall_forces(), np.float64)
+        ds["step"][k] = s
+        # 3. time last: a reader takes a frame with a NaN time as not yet written
+        ds["time"][k] = float(sim.time)
+        self.contacts_written = c0 + m
+        self.frames_written = k + 1
+        self.last_frame_step = s
+
+    def _write_sample(self, sim):
+        ds = self._ds
+        j = self.samples_written
+        s = int(sim.step)
+        self._resize("history/sample", j + 1)
+        e = sim.energies()
+        ds["history/step"][j] = s
+        ds["history/kinetic_energy"][j] = float(e["kinetic"])
+        ds["history/elastic_energy"][j] = float(e["elastic"])
+        if s == self.last_frame_step and self.contacts:
+            count = self._frame_contacts
+        else:
+            count = getattr(sim, "n_contacts", None)
+            count = len(sim.contacts()["i"]) if count is None else int(count)
+        ds["history/contact_count"][j] = count
+        ds["history/broken_bonds"][j] = self.events_written
+        if ds["history/wall_force"].shape[1]:
+            ds["history/wall_force"][j] = np.asarray(sim.wall_forces(), np.float64)
+            ds["history/wall_displacement"][j] = np.asarray(sim.wall_displacements(),
+                                                            np.float64)
+        ds["history/time"][j] = float(sim.time)
+        self.samples_written = j + 1
+        self.last_sample_step = s
+
+    def _write_checkpoint(self, sim, state=None):
+        ds = self._ds
+        state = sim.checkpoint_state() if state is None else state
+        scalars = state.get("scalars", {})
+        arrays = {}
+        for name, (dtype, trailing, _) in self._layout.items():
+            if name not in state:
+                raise ValueError(f"checkpoint_state() lacks the array '{name}' of its layout")
+            a = np.asarray(state[name])
+            if a.dtype != dtype or a.shape[1:] != trailing:
+                raise ValueError(f"checkpoint array '{name}' is {a.dtype} {a.shape}, the "
+                                 f"layout says {dtype} (n, {', '.join(map(str, trailing))})")
+            arrays[name] = a.view(np.int8) if dtype.kind == "b" else a
+        slot = 0 if self._slot < 0 else 1 - self._slot      # never the current one
+        name_ = rf.CHECKPOINT_SLOTS[slot]
+        p = f"checkpoint/{name_}/"
+        ds[p + "step"][()] = -1                 # this slot is invalid while being rewritten
+        self.flush()
+        for name, a in arrays.items():
+            self._resize(f"{p}ckpt_{name}", len(a))
+            if a.size:
+                ds[p + name][...] = a
+        step = int(scalars.get("step", sim.step))
+        ds[p + "time"][()] = float(scalars.get("time", sim.time))
+        ds[p + "dt"][()] = float(scalars.get("dt", sim.dt))
+        ds[p + "frame_index"][()] = (self.frames_written - 1 if step == self.last_frame_step
+                                     else -1)
+        self.flush()
+        ds[p + "step"][()] = step               # last: the slot is valid from here on
+        ds["checkpoint/current"][()] = slot
+        self.flush()
+        self._slot = slot
+        self.last_checkpoint_step = int(sim.step)
+
+
+def _positive_int(v, name):
+    if isinstance(v, bool) or int(v) != v or v < 1:
+        raise ValueError(f"{name} must be a positive whole number, got {v!r}")
+    return int(v)
+
+
+def _finite_state(sim):
+    sp = sim.spheres
+    return bool(np.all(np.isfinite(sp.position)) and np.all(np.isfinite(sp.velocity)))
