@@ -431,6 +431,11 @@ class Simulation:
         c["bonded"] = np.zeros(len(c["i"]), dtype=bool)
         return c
 
+    @property
+    def n_contacts(self):
+        """Number of contacts in force now (sphere pairs and wall contacts)."""
+        return self._core.count_contacts()
+
     def wall_forces(self):
         """(W, 3) total force [N] exerted by the spheres on each wall."""
         return self._core.wall_forces()
@@ -498,7 +503,7 @@ class Simulation:
         hist["wall_index"] = hist["wall_index"].astype(np.int32)
         kwargs.setdefault("dt", sc["dt"])
         kwargs.setdefault("force_dt", True)
-        kwargs.setdefault("seed", int(ck.get("seed", 1)) if "seed" in ck else 1)
+        kwargs.setdefault("seed", max(int(sc.get("seed", 1)), 0))
         return cls(scene, _restart={**state, "history": hist, "time": sc["time"],
                                     "step": sc["step"]}, **kwargs)
 

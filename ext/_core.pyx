@@ -226,6 +226,12 @@ cdef class Core:
                 bc_export_contacts(self.sys, &a[0], &b[0], &p_[0, 0], &n_[0, 0], &t_[0, 0])
         return {"i": ci, "j": cj, "point": pt, "normal_force": fn, "tangential_force": ft}
 
+    def count_contacts(self):
+        cdef int64_t c
+        with nogil:
+            c = bc_count_contacts(self.sys)
+        return c
+
     def wall_forces(self):
         out = np.zeros((self.nwalls, 3))
         cdef double[:, ::1] o = out
