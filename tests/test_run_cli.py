@@ -77,6 +77,13 @@ def _env():
     return env
 
 
+def _start_run(scene, out):
+    """`ballast run` in a child process (1 thread, unbuffered)."""
+    return subprocess.Popen([sys.executable, "-m", "ballast.cli", "run", str(scene), "-o",
+                             str(out), "-q"], env=_env(), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+
+
 def _frames(path):
     try:
         with xr.open_dataset(path, engine="h5netcdf", cache=False,
@@ -105,9 +112,7 @@ def test_sigkill_leaves_every_flushed_frame_and_a_follower_sees_them(tmp_path):
     # writer; the file must open with xarray holding at least every frame seen before the kill
     scene = _write_scene(tmp_path)
     out = tmp_path / "run.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "ballast.cli", "run", str(scene), "-o",
-                             str(out), "-q"], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    proc = _start_run(scene, out)
     try:
         counts = []
         _wait_frames(out, 2)
@@ -137,9 +142,7 @@ def test_sigkill_leaves_every_flushed_frame_and_a_follower_sees_them(tmp_path):
 def test_ctrl_c_stops_cleanly(tmp_path):
     scene = _write_scene(tmp_path)
     out = tmp_path / "run.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "ballast.cli", "run", str(scene), "-o",
-                             str(out), "-q"], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+    proc = _start_run(scene, out)
     _wait_frames(out, 3)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
