@@ -514,30 +514,34 @@ def describe(path):
 
 
 # ------------------------------------------------------------------------------ xarray backend
-try:
-    from xarray.backends import BackendEntrypoint as _BackendEntrypoint
-except ImportError:  # pragma: no cover
-    _BackendEntrypoint = object
+def _make_backend():
+    from xarray.backends import BackendEntrypoint
+
+    class RunFileBackend(BackendEntrypoint):
+        """xarray backend ``engine="ballast"``: `open_group` with only complete frames."""
+
+        description = "BallastDEM run files (schema ballastdem-run), SWMR-safe"
+        open_dataset_parameters = ("filename_or_obj", "drop_variables", "group", "complete")
+
+        def open_dataset(self, filename_or_obj, *, drop_variables=None, group=None,
+                         complete=True):
+            ds = open_group(filename_or_obj, group, complete=complete)
+            return ds.drop_vars(drop_variables or [], errors="ignore")
+
+        def guess_can_open(self, filename_or_obj):
+            try:
+                open_h5(filename_or_obj).close()
+                return True
+            except Exception:
+                return False
+
+    return RunFileBackend
 
 
-class RunFileBackend(_BackendEntrypoint):
-    """xarray backend ``engine="ballast"``: `open_group` with only complete frames.
-
-    ``xr.open_dataset("run.h5", engine=RunFileBackend, group="history")`` works as is; the name
-    ``"ballast"`` needs the entry point ``ballast = "ballast.runfile:RunFileBackend"`` in the
-    ``xarray.backends`` group of the package metadata.
-    """
-
-    description = "BallastDEM run files (schema ballastdem-run), SWMR-safe"
-    open_dataset_parameters = ("filename_or_obj", "drop_variables", "group", "complete")
-
-    def open_dataset(self, filename_or_obj, *, drop_variables=None, group=None, complete=True):
-        ds = open_group(filename_or_obj, group, complete=complete)
-        return ds.drop_vars(drop_variables or [], errors="ignore")
-
-    def guess_can_open(self, filename_or_obj):
-        try:
-            open_h5(filename_or_obj).close()
-            return True
-        except Exception:
-            return False
+def __getattr__(name):
+    # built on first use, so that importing ballast does not import xarray (0.4 s)
+    if name == "RunFileBackend":
+        cls = _make_backend()
+        globals()["RunFileBackend"] = cls
+        return cls
+    raise AttributeError(name)

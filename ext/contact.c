@@ -150,9 +150,11 @@ static void record_error(bc_system *sys, int code, int64_t particle, double valu
     }
 }
 
-/* Sphere-sphere pairs of sphere i's list. */
+/* Sphere-sphere pairs of sphere i's list. The force and torque on i are summed here (in the
+ * list's order) into acc[i]; what j receives is stored with the pair for the gather. */
 static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
     const bc_spheres *s = &sys->s;
+    double F[3] = {0.0, 0.0, 0.0}, T[3] = {0.0, 0.0, 0.0};
     const double *x = s->x, *v = s->v, *w = s->w;
     const int32_t nmat = sys->p.nmat;
     for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
@@ -160,8 +162,7 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
         double d[3] = {x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1], x[3 * j + 2] - x[3 * i + 2]};
         double d2 = dot3(d, d);
         double rs = s->radius[i] + s->radius[j];
-        double imi = s->inv_mass[i], imj = s->inv_mass[j];
-        if (d2 >= rs * rs || (imi == 0.0 && imj == 0.0) || d2 == 0.0) {
+        if (d2 >= rs * rs || d2 == 0.0) {
             if (sys->pact[k]) {
                 sys->pact[k] = 0;
                 if (upd) memset(sys->ph + PH * k, 0, sizeof(double) * PH);
@@ -201,12 +202,19 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
         double nxf[3];
         cross3(n, ft, nxf);
         for (int q = 0; q < 3; q++) {
-            pf[q] = -fn * n[q] + ft[q];
-            pf[3 + q] = ai * nxf[q] + mr[q];
-            pf[6 + q] = aj * nxf[q] - mr[q];
+            double fi = -fn * n[q] + ft[q];
+            pf[q] = fi;
+            pf[3 + q] = aj * nxf[q] - mr[q];
+            F[q] += fi;
+            T[q] += ai * nxf[q] + mr[q];
         }
-        pf[9] = en;
+        pf[6] = en;
         sys->pact[k] = 1;
+    }
+    double *acc = sys->acc + 6 * i;
+    for (int q = 0; q < 3; q++) {
+        acc[q] = F[q];
+        acc[3 + q] = T[q];
     }
 }
 
@@ -231,10 +239,13 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
     double *sf = sys->sf + (int64_t)nslot * SF * i;
     const double *xi = s->x + 3 * i;
     const double ri = s->radius[i];
+    const uint64_t pm = sys->nplanes > 64 ? ~(uint64_t)0 : sys->pmask[i];
+    if (pm == 0 && sys->mc_start[i] == sys->mc_start[i + 1] && sw[0] < 0) return;
     wcand cand[MAXCAND];
     int nc = 0;
     if (s->inv_mass[i] != 0.0) {
         for (int32_t p = 0; p < sys->nplanes; p++) {
+            if (p < 64 && !(pm >> p & 1)) continue;
             const int32_t wi = sys->planes[p];
             const bc_wall *wl = sys->walls + wi;
             const double *off = sys->wall_off + 3 * wi;
@@ -407,15 +418,13 @@ bc_status bc__forces(bc_system *sys, int update_history) {
             double F[3], T[3] = {0.0, 0.0, 0.0};
             const double m = s->mass[i];
             for (int q = 0; q < 3; q++) F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
+            const double *acc = sys->acc + 6 * i;
+            for (int q = 0; q < 3; q++) { F[q] += acc[q]; T[q] += acc[3 + q]; }
             for (int64_t e = sys->inc_start[i]; e < sys->inc_start[i + 1]; e++) {
-                const int64_t k = sys->inc[e] >> 1;
+                const int64_t k = sys->inc[e];
                 if (!sys->pact[k]) continue;
                 const double *pf = sys->pf + PF * k;
-                if (sys->inc[e] & 1) {
-                    for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[6 + q]; }
-                } else {
-                    for (int q = 0; q < 3; q++) { F[q] += pf[q]; T[q] += pf[3 + q]; }
-                }
+                for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[3 + q]; }
             }
             wall_forces(sys, i, update_history, F, T, &err);
             for (int q = 0; q < 3; q++) { s->f[3 * i + q] = F[q]; s->t[3 * i + q] = T[q]; }

@@ -44,7 +44,7 @@ void bc_destroy(bc_system *sys) {
     free(sys->walls); free(sys->tri); free(sys->tri_wall); free(sys->pp); free(sys->pw);
     free(sys->wall_off); free(sys->wall_vel); free(sys->wall_off_build); free(sys->planes);
     free(sys->x_build); free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pk);
-    free(sys->pact); free(sys->inc_start); free(sys->inc); free(sys->mc_start); free(sys->mc_tri);
+    free(sys->pact); free(sys->inc_start); free(sys->acc); free(sys->pmask); free(sys->inc); free(sys->mc_start); free(sys->mc_tri);
     free(sys->cell_start); free(sys->cell_items); free(sys->sw); free(sys->sk); free(sys->sh);
     free(sys->sf); free(sys->old_start); free(sys->old_j); free(sys->old_h);
     free(sys);
@@ -84,6 +84,8 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
     sys->planes = malloc(sizeof(int32_t) * ((size_t)nwalls + 1));
     sys->x_build = calloc((size_t)n * 3 + 1, sizeof(double));
     sys->inc_start = calloc((size_t)n + 1, sizeof(int64_t));
+    sys->acc = calloc((size_t)n * 6 + 1, sizeof(double));
+    sys->pmask = calloc((size_t)n + 1, sizeof(uint64_t));
     sys->mc_start = calloc((size_t)n + 1, sizeof(int64_t));
     sys->cell_items = malloc(sizeof(int64_t) * ((size_t)n + 1));
     const size_t ns = (size_t)n * (size_t)p->nslot + 1;
@@ -93,7 +95,7 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
     sys->sf = calloc(ns * SF, sizeof(double));
     if (!sys->walls || !sys->tri || !sys->tri_wall || !sys->pp || !sys->pw || !sys->wall_off ||
         !sys->wall_vel || !sys->wall_off_build || !sys->planes || !sys->x_build ||
-        !sys->inc_start || !sys->mc_start || !sys->cell_items || !sys->sw || !sys->sk ||
+        !sys->inc_start || !sys->acc || !sys->pmask || !sys->mc_start || !sys->cell_items || !sys->sw || !sys->sk ||
         !sys->sh || !sys->sf) {
         bc_destroy(sys);
         return BC_ERR_NOMEM;
@@ -317,7 +319,7 @@ void bc_energies(const bc_system *sys, double *kinetic, double *elastic) {
     *kinetic = kinetic_energy(sys);
     double e = 0.0;
     for (int64_t k = 0; k < sys->npairs; k++)
-        if (sys->pact[k]) e += sys->pf[PF * k + 9];
+        if (sys->pact[k]) e += sys->pf[PF * k + 6];
     const int64_t ns = sys->s.n * sys->p.nslot;
     for (int64_t k = 0; k < ns; k++)
         if (sys->sw[k] >= 0) e += sys->sf[SF * k + 9];

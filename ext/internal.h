@@ -13,7 +13,7 @@
 
 /* Per-pair stored data (indexed like the neighbour list). */
 #define PH 6   /* history: tangential spring xs[3] [m], rolling spring torque mr[3] [N m] */
-#define PF 10  /* result: force on i [3], torque on i [3], torque on j [3], elastic energy */
+#define PF 7   /* result: force on i [3], torque on j [3], elastic energy */
 #define PK 4   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m] */
 
 /* Per wall slot stored data. */
@@ -46,8 +46,10 @@ struct bc_system {
     double *pf;             /* npairs x PF */
     double *pk;             /* npairs x PK */
     uint8_t *pact;          /* 1 if the pair is in contact */
-    int64_t *inc_start;     /* n+1: incidence lists for the force gather */
-    int64_t *inc;           /* 2*npairs: pair index * 2 + side (0: sphere is i, 1: is j) */
+    int64_t *inc_start;     /* n+1: for sphere s, the pairs (i, s) with i < s, by increasing i */
+    int64_t *inc;           /* npairs: pair indices */
+    double *acc;            /* n x 6: force and torque of each sphere's own pairs (s, j > s) */
+    uint64_t *pmask;        /* n: planes within reach at the last build (bit k: k-th plane) */
     int64_t *mc_start;      /* n+1: mesh triangle candidates per sphere */
     int32_t *mc_tri;
     int64_t nmc, cap_mc;

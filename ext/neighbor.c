@@ -101,6 +101,7 @@ static int64_t pairs_of(const bc_system *sys, const grid_t *g, int64_t i, int32_
                 for (int64_t k = sys->cell_start[cell]; k < sys->cell_start[cell + 1]; k++) {
                     int64_t j = sys->cell_items[k];
                     if (j <= i) continue;
+                    if (sys->s.inv_mass[i] == 0.0 && sys->s.inv_mass[j] == 0.0) continue;
                     double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
                            dz = x[3 * j + 2] - x[3 * i + 2];
                     double cut = r[i] + r[j] + skin;
@@ -218,7 +219,7 @@ bc_status bc__build(bc_system *sys) {
     double *nh = calloc((size_t)(np > 0 ? np : 1) * PH, sizeof(double));
     double *nf = calloc((size_t)(np > 0 ? np : 1) * PF, sizeof(double));
     uint8_t *na = calloc((size_t)(np > 0 ? np : 1), 1);
-    int64_t *ninc = malloc(sizeof(int64_t) * (size_t)(2 * np > 0 ? 2 * np : 1));
+    int64_t *ninc = malloc(sizeof(int64_t) * (size_t)(np > 0 ? np : 1));
     double *nk = malloc(sizeof(double) * PK * (size_t)(np > 0 ? np : 1));
     if (!nj || !nh || !nf || !na || !ninc || !nk) {
         free(start); free(nj); free(nh); free(nf); free(na); free(ninc); free(nk);
@@ -275,22 +276,31 @@ bc_status bc__build(bc_system *sys) {
     sys->inc = ninc;
     sys->npairs = np;
 
-    /* incidence lists: for sphere s, pairs (i, s) by increasing i, then pairs (s, j) by j */
+    /* reverse lists for the gather: for sphere s, the pairs (i, s) by increasing i */
     int64_t *is = sys->inc_start;
     memset(is, 0, sizeof(int64_t) * (size_t)(n + 1));
-    for (int64_t i = 0; i < n; i++) {
-        is[i + 1] += start[i + 1] - start[i];
-        for (int64_t k = start[i]; k < start[i + 1]; k++) is[nj[k] + 1]++;
-    }
+    for (int64_t k = 0; k < np; k++) is[nj[k] + 1]++;
     for (int64_t i = 0; i < n; i++) is[i + 1] += is[i];
     int64_t *fill = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
     if (!fill) return BC_ERR_NOMEM;
     memcpy(fill, is, sizeof(int64_t) * (size_t)n);
     for (int64_t i = 0; i < n; i++)
-        for (int64_t k = start[i]; k < start[i + 1]; k++) ninc[fill[nj[k]]++] = 2 * k + 1;
-    for (int64_t i = 0; i < n; i++)
-        for (int64_t k = start[i]; k < start[i + 1]; k++) ninc[fill[i]++] = 2 * k;
+        for (int64_t k = start[i]; k < start[i + 1]; k++) ninc[fill[nj[k]]++] = k;
     free(fill);
+
+    /* planes within reach of each sphere */
+    for (int64_t i = 0; i < n; i++) {
+        uint64_t m = 0;
+        for (int32_t p = 0; p < sys->nplanes && p < 64; p++) {
+            const bc_wall *wl = sys->walls + sys->planes[p];
+            const double *off = sys->wall_off + 3 * sys->planes[p];
+            double rel[3] = {sys->s.x[3 * i] - wl->point[0] - off[0],
+                             sys->s.x[3 * i + 1] - wl->point[1] - off[1],
+                             sys->s.x[3 * i + 2] - wl->point[2] - off[2]};
+            if (dot3(rel, wl->normal) < sys->s.radius[i] + sys->p.skin) m |= (uint64_t)1 << p;
+        }
+        sys->pmask[i] = m;
+    }
 
     st = build_mesh_candidates(sys, &g);
     if (st != BC_OK) return st;
