@@ -5,8 +5,8 @@ values as coordinates along it), then ``seed``, then each output's own dimension
 different lengths at different points (time series of runs of different lengths) are aligned
 on their coordinates with NaN filling; a dimension without a coordinate gets ``0, 1, ...``.
 A non-index coordinate of an output that differs from point to point (the ``time`` of each
-frame, when the time step depends on a swept value) becomes the coordinate ``OUTPUT_NAME``
-with the sweep's dimensions too.
+frame, when the time step depends on a swept value) gets the sweep's dimensions too. Such
+coordinates are named after their output (``z_time`` for the ``time`` of output ``z``).
 Points that failed or have not run hold NaN (or ""), and the variables ``status`` ("ok",
 "failed", "pending"), ``error``, ``run_file`` and ``wall_time`` [s] say why.
 """
@@ -84,7 +84,7 @@ def gather(sweep):
             if name is None:
                 out[v] = da
             else:                       # a coordinate of the output that differs by point
-                out = out.assign_coords({f"{v}_{name}": da})
+                out = out.assign_coords({name: da})
     meta = {"status": (status, "1", "ok, failed (see error) or pending"),
             "error": (error, "1", "the error of a failed point"),
             "run_file": (run_file, "1", "run file of the point, relative to this file"),

@@ -120,9 +120,10 @@ def _as_arrays(name, value):
     import pandas as pd
     import xarray as xr
     if isinstance(value, xr.Dataset):
-        return {f"{name}_{v}": _clean(value[v].load()) for v in value.data_vars}
+        return {f"{name}_{v}": _clean(value[v].load(), f"{name}_{v}")
+                for v in value.data_vars}
     if isinstance(value, xr.DataArray):
-        return {name: _clean(value.load())}
+        return {name: _clean(value.load(), name)}
     if isinstance(value, (pd.Series, pd.DataFrame)):
         return _as_arrays(name, xr.DataArray(value) if isinstance(value, pd.Series)
                           else xr.Dataset.from_dataframe(value))
@@ -134,10 +135,13 @@ def _as_arrays(name, value):
                       f"array or an xarray object")
 
 
-def _clean(da):
-    """A DataArray that NetCDF can store: no name, attributes as numbers or text."""
+def _clean(da, name):
+    """A DataArray that NetCDF can store: no name, attributes as numbers or text, and its
+    non-index coordinates prefixed with the output's name (``time`` of the frames of output
+    ``z`` becomes ``z_time``), so that the coordinates of two outputs never clash."""
     da = da.copy()
     da.name = None
+    da = da.rename({c: f"{name}_{c}" for c in da.coords if c not in da.dims})
     da.attrs = {k: v if isinstance(v, (str, int, float, np.number)) else json.dumps(v, default=str)
                 for k, v in da.attrs.items()}
     return da

@@ -150,7 +150,7 @@ def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
         else:
             n = workers or min(os.cpu_count() or 1, len(todo))
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address=":0")
             client = own_client = Client(cluster)
     try:
         run_id = f"{time.time_ns():x}"
