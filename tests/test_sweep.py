@@ -384,6 +384,21 @@ def test_results_identical_to_running_points_one_by_one(grid, tmp_path):
                     for v in ("position", "velocity", "angular_velocity", "time"):
                         assert np.array_equal(run[v].values, swept[v].values), v
             assert np.array_equal(z, ds["z"].sel(sel).values[:len(z)])
+    # and a point's own scene file, as the sweep wrote it, runs alone to the same frames
+    sw = read_sweep(path)
+    from ballast.sweep.runner import point_task
+    t = point_task(sw, sw.points[-1])
+    out = tmp_path / "alone.h5"
+    assert cli_main(["run", t.scene_file, "-o", str(out), "-q"]) == 0
+    with xr.open_dataset(out, engine="h5netcdf") as a, \
+            xr.open_dataset(t.run_file, engine="h5netcdf") as b:
+        assert np.array_equal(a.position.values, b.position.values)
+
+
+def test_the_example_sweep_file_reads():
+    sw = read_sweep(os.path.join(HERE, "..", "examples", "sweep_box_friction.toml"))
+    assert sw.dims == ("friction", "rolling_friction", "seed") and sw.shape == (3, 2, 2)
+    assert [o.name for o in sw.outputs] == ["bed_height", "kinetic_energy"]
 
 
 def test_latin_hypercube_sweep_on_an_embedded_cluster(tmp_path):
