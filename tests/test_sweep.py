@@ -425,3 +425,33 @@ function = "sweep_outputs:rebound"
     assert ds["restitution"].dims == ("point",)
     assert sorted(np.floor((e - 0.5) / 0.4 * 3).astype(int)) == [0, 1, 2]
     assert float(abs(ds["rebound"].sel(seed=5) / (e ** 2 * H0) - 1).max()) < 0.01
+
+
+def test_an_analysis_function_as_output(tmp_path, client):
+    # any function of the analysis package (issue 6) that takes a run file's path: here the
+    # settlement of a wall moved by a prescribed sinusoid, which is exactly -A sin(2 pi f t)
+    # (the wall's motion is imposed, so only rounding separates them: 1e-12 m)
+    pytest.importorskip("analysis.settlement")
+    scene = SCENE.replace('normal = [0.0, 0.0, 1.0]', 'normal = [0.0, 0.0, 1.0]\nmotion = '
+                          '{type = "sinusoid", amplitude = [0.0, 0.0, 0.001], frequency = 40.0}')
+    scene = scene.replace("time = 0.1", "time = 0.02").replace("history_every = 10000",
+                                                                "history_every = 100")
+    path = _write(str(tmp_path), """
+[[parameters]]
+path = "walls.0.motion.amplitude.2"
+name = "amplitude"
+values = [0.001, 0.002]
+
+[[outputs]]
+name = "settlement"
+function = "analysis.settlement:settlement"
+kwargs = {wall = "floor"}
+""", scene=scene)
+    res = run_sweep(read_sweep(path), client=client, progress=False, figure=False)
+    assert res.ok, res.failures
+    s = res.dataset["settlement"].sel(seed=1)
+    assert s.attrs["units"] == "m" and s.dims == ("amplitude", "sample")
+    t = s["settlement_time"]            # one time axis: the time step does not depend on A
+    expect = -s["amplitude"] * np.sin(2 * np.pi * 40.0 * t)
+    assert len(t.sample) > 50
+    np.testing.assert_allclose(s.values, expect.values, rtol=0, atol=1e-12)
