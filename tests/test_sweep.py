@@ -6,9 +6,10 @@ with the linear law (k = 1e6 N/m). Its rebound apex is e^2 h0 above the contact 
 restitution e, whatever the gravity g (v_out = e sqrt(2 g h0), apex v_out^2 / 2g). Tolerance
 1 % on e^2 h0, from what was measured: at dt = T_bc/100 (icont = 2) the restitution of one
 collision is within 0.3 % of e for e in [0.5, 0.9] whatever the phase of the contact within a
-step (0.6 % on the height; at icont = 1 it is 1.4 % at e = 0.5, hence icont = 2 here); frames
-every 400 steps (about 1.5 ms) put the sampled apex at most (g/2)(0.77 ms)^2 ~ 3e-6 m below
-the true one, 0.12 % of the smallest apex (2.5 mm). Measured: 0.3 % at e = 0.5, 0.06 % at 0.9.
+step (0.6 % on the height; at icont = 1 it is 1.4 % at e = 0.5, hence icont = 2 here); with
+frames every 800 steps (about 1.5 ms) some frame is within 0.77 ms of the apex, at most
+(g/2)(0.77 ms)^2 ~ 3e-6 m below it: 0.12 % of the smallest apex (2.5 mm) at g = 9.81 m/s^2,
+0.24 % at 2 g. Measured: at most 0.4 %.
 """
 import copy
 import os
@@ -53,7 +54,8 @@ normal = [0.0, 0.0, 1.0]
 
 [run]
 time = 0.1
-output_every = 400
+output_every = 800
+write_contacts = false
 history_every = 10000
 checkpoint_every = 1000
 icont = 2
@@ -143,6 +145,8 @@ BAD = [
      'path = "materials.stone.friction"\nvalues = [0.1]\n', 9, "values", "samples ranges"),
     ('[[parameters]]\npath = "materials.stone.friction"\nvalues = [0.1]\nwhat = 1\n', 7,
      "what", "unknown key"),
+    ('[[parameters]]\npath = "run.steps"\nvalues = [100, 200]\n', 5, "path",
+     "steps or by time, not both"),
 ]
 
 
@@ -417,7 +421,7 @@ stop = 0.9
 name = "rebound"
 function = "sweep_outputs:rebound"
 """)
-    assert cli_main(["sweep", path, "--workers", "2", "-q", "--no-figure"]) == 0
+    assert cli_main(["sweep", path, "--workers", "2", "-q"]) == 0
     ds = xr.open_dataset(os.path.join(str(tmp_path), "sweep-runs", "sweep.nc"),
                          engine="h5netcdf").load()
     assert ds["rebound"].dims == ("point", "seed")

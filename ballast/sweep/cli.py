@@ -55,7 +55,11 @@ def cmd_sweep(args):
         print(f"{len(done)} of {len(sweep.points)} points finished; output folder "
               f"{sweep.output_dir}")
         return 0
-    from .runner import run_sweep
-    res = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers,
-                    progress=not args.quiet, figure=not args.no_figure)
+    from .runner import SchedulerError, run_sweep
+    try:
+        res = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers,
+                        progress=not args.quiet, figure=not args.no_figure)
+    except SchedulerError as exc:
+        print(f"ballast sweep: {exc}", file=sys.stderr)
+        return 2
     return 0 if res.ok else 1

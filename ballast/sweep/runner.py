@@ -20,7 +20,11 @@ from dataclasses import dataclass, field
 
 from .point import PointTask, execute_point, write_atomic
 
-__all__ = ["run_sweep", "SweepResult", "plan", "point_task"]
+__all__ = ["run_sweep", "SweepResult", "SchedulerError", "plan", "point_task"]
+
+
+class SchedulerError(RuntimeError):
+    """The Dask scheduler given by its address could not be reached."""
 
 
 @dataclass
@@ -146,7 +150,11 @@ def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
     cluster = own_client = None
     if client is None:
         if scheduler:
-            client = own_client = Client(scheduler)
+            try:
+                client = own_client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise SchedulerError(f"cannot reach the Dask scheduler at {scheduler}: "
+                                     f"{exc}") from None
         else:
             n = workers or min(os.cpu_count() or 1, len(todo))
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,

@@ -511,6 +511,12 @@ class _Reader:
                                                       & swept):
             self.fail(f"the base scene {os.path.basename(scene_path)!r} has no [run] steps or "
                       f"time, and no parameter sets run.steps or run.time", ("sweep", "scene"))
+        for k, p in enumerate(params):
+            other = {("run", "steps"): "time", ("run", "time"): "steps"}.get(p.path)
+            if other and other in run:
+                self.fail(f"the base scene sets run.{other}: a run is given by steps or by "
+                          f"time, not both; remove {other} from its [run] table to sweep "
+                          f"{p.path_text}", ("parameters", k, "path"))
 
     def seeds(self, sw, scene_data):
         if "seeds" not in sw:
