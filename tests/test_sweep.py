@@ -422,6 +422,7 @@ name = "rebound"
 function = "sweep_outputs:rebound"
 """)
     assert cli_main(["sweep", path, "--workers", "2", "-q"]) == 0
+    assert os.path.getsize(os.path.join(str(tmp_path), "sweep-runs", "sweep.png")) > 10_000
     ds = xr.open_dataset(os.path.join(str(tmp_path), "sweep-runs", "sweep.nc"),
                          engine="h5netcdf").load()
     assert ds["rebound"].dims == ("point", "seed")
@@ -459,3 +460,57 @@ kwargs = {wall = "floor"}
     expect = -s["amplitude"] * np.sin(2 * np.pi * 40.0 * t)
     assert len(t.sample) > 50
     np.testing.assert_allclose(s.values, expect.values, rtol=0, atol=1e-12)
+
+
+def test_stacking_aligns_outputs_of_different_lengths_and_kinds():
+    from ballast.sweep.gather import _stack
+    a = xr.DataArray([1.0, 2.0, 3.0], dims="frame", coords={"time": ("frame", [0., .1, .2])})
+    b = xr.DataArray([4.0, 5.0], dims="frame", coords={"time": ("frame", [0., .2])})
+    out = _stack([(0, a), (2, b)], n=4, shape=(2, 2), dims=("p", "seed"))
+    v = out[None]
+    assert v.dims == ("p", "seed", "frame") and v.shape == (2, 2, 3)
+    np.testing.assert_array_equal(v.values[0, 0], [1, 2, 3])
+    np.testing.assert_array_equal(v.values[1, 0], [4, 5, np.nan])      # padded
+    assert np.isnan(v.values[0, 1]).all() and np.isnan(v.values[1, 1]).all()   # not run
+    # the time coordinate differs between the points: it gets the sweep's dimensions
+    np.testing.assert_array_equal(out["time"].values[1, 0], [0.0, 0.2, np.nan])
+    s = _stack([(1, xr.DataArray("granite")), (3, xr.DataArray("basalt"))], n=4,
+               shape=(4,), dims=("point",))[None]
+    assert s.values.tolist() == ["", "granite", "", "basalt"]
+
+
+def test_summary_figure_lines_per_combination(tmp_path):
+    from ballast.sweep.gather import _coords
+    path = _write(str(tmp_path), """seeds = [1, 2]
+[[parameters]]
+path = "materials.stone.friction"
+values = [0.1, 0.2, 0.3]
+
+[[parameters]]
+path = "materials.stone.restitution"
+values = [0.5, 0.9]
+
+[[parameters]]
+path = "scene.contact_law"
+values = ["linear", "hertz"]
+""")
+    sw = read_sweep(path)
+    ds = xr.Dataset(coords=_coords(sw))
+    ds["y"] = ds["friction"] * ds["restitution"] + ds["seed"] + 0 * (ds["contact_law"] == "x")
+    ds["status"] = xr.full_like(ds["y"], 0).astype(str).where(False, "ok")
+    fig = summary_figure(ds, sw)
+    assert len(fig.axes) == 3
+    fr, re_, law = fig.axes
+    # friction: 2 x 2 = 4 combinations of the others -> 4 lines, each the mean over the seeds
+    assert len(fr.lines) == 4
+    y = fr.lines[0].get_ydata()
+    np.testing.assert_allclose(y, [0.1 * 0.5 + 1.5, 0.2 * 0.5 + 1.5, 0.3 * 0.5 + 1.5])
+    assert len(re_.lines) == 6                      # 3 x 2 combinations
+    assert [t.get_text() for t in law.get_xticklabels()] == ["linear", "hertz"]
+    import ballast.sweep.figure as figmod
+    old, figmod.MAX_LINES = figmod.MAX_LINES, 3
+    try:
+        fig = summary_figure(ds, sw)                # too many combinations: their mean
+        assert [len(ax.lines) for ax in fig.axes] == [1, 1, 1]
+    finally:
+        figmod.MAX_LINES = old
