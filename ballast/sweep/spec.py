@@ -5,9 +5,11 @@ tables), how to sample them (a full grid of lists and ranges, or a Latin hypercu
 and the outputs to compute from every point's run file. The format is in docs/sweep-format.md.
 Every error is a `ballast.InputError` naming the sweep file, the line and the field.
 
->>> sweep = read_sweep("examples/sweep_restitution.toml")          # doctest: +SKIP
->>> [p.values for p in sweep.points][:2]                           # doctest: +SKIP
-[{'restitution': 0.3}, {'restitution': 0.5}]
+>>> sweep = read_sweep("examples/sweep_box_friction.toml")
+>>> sweep.dims, sweep.shape
+(('friction', 'rolling_friction', 'seed'), (3, 2, 2))
+>>> sweep.points[0].label()
+'friction=0.3, rolling_friction=0.05, seed=1'
 """
 from __future__ import annotations
 
@@ -163,9 +165,6 @@ class Sweep:
         """Hash of the output definitions: a point's result is current when it matches."""
         blob = json.dumps([o.spec() for o in self.outputs], sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
-
-    def run_path(self, point):
-        return os.path.join(self.output_dir, "points", f"{point.key}.h5")
 
 
 def set_path(data, path, value):
