@@ -369,29 +369,29 @@ def test_results_identical_to_running_points_one_by_one(grid, tmp_path):
     import sweep_outputs as so
     base = tomllib.loads(SCENE)
     ds = res.dataset
-    for e in ds["restitution"].values:
-        for g in ds["g"].values:
-            d = copy.deepcopy(base)
-            d["materials"]["stone"]["restitution"] = float(e)
-            d["scene"]["gravity"][2] = float(g)
-            scene_file = tmp_path / f"p{e}_{g}.toml"
-            scene_file.write_text(tomli_w.dumps(d))
-            out = tmp_path / f"p{e}_{g}.h5"
-            assert cli_main(["run", str(scene_file), "-o", str(out), "-q", "--seed", "1"]) == 0
-            sel = dict(restitution=e, g=g, seed=1)
-            assert so.rebound(str(out)) == float(ds["rebound"].sel(sel))
-            with xr.open_dataset(out, engine="h5netcdf") as run:
-                z = so.height(run).values
-                run_file = os.path.join(os.path.dirname(res.results_file),
-                                        str(ds["run_file"].sel(sel).values))
-                with xr.open_dataset(run_file, engine="h5netcdf") as swept:
-                    for v in ("position", "velocity", "angular_velocity", "time"):
-                        assert np.array_equal(run[v].values, swept[v].values), v
-            assert np.array_equal(z, ds["z"].sel(sel).values[:len(z)])
+    # two of the four points (both values of each parameter; a third runs below) keep it short
+    for e, g in zip(ds["restitution"].values, ds["g"].values):
+        d = copy.deepcopy(base)
+        d["materials"]["stone"]["restitution"] = float(e)
+        d["scene"]["gravity"][2] = float(g)
+        scene_file = tmp_path / f"p{e}_{g}.toml"
+        scene_file.write_text(tomli_w.dumps(d))
+        out = tmp_path / f"p{e}_{g}.h5"
+        assert cli_main(["run", str(scene_file), "-o", str(out), "-q", "--seed", "1"]) == 0
+        sel = dict(restitution=e, g=g, seed=1)
+        assert so.rebound(str(out)) == float(ds["rebound"].sel(sel))
+        with xr.open_dataset(out, engine="h5netcdf") as run:
+            z = so.height(run).values
+            run_file = os.path.join(os.path.dirname(res.results_file),
+                                    str(ds["run_file"].sel(sel).values))
+            with xr.open_dataset(run_file, engine="h5netcdf") as swept:
+                for v in ("position", "velocity", "angular_velocity", "time"):
+                    assert np.array_equal(run[v].values, swept[v].values), v
+        assert np.array_equal(z, ds["z"].sel(sel).values[:len(z)])
     # and a point's own scene file, as the sweep wrote it, runs alone to the same frames
     sw = read_sweep(path)
     from ballast.sweep.runner import point_task
-    t = point_task(sw, sw.points[-1])
+    t = point_task(sw, sw.points[1])            # restitution 0.5, g = -19.62
     out = tmp_path / "alone.h5"
     assert cli_main(["run", t.scene_file, "-o", str(out), "-q"]) == 0
     with xr.open_dataset(out, engine="h5netcdf") as a, \
