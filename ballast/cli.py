@@ -120,32 +120,6 @@ def cmd_info(args):
     return 0
 
 
-def cmd_check(args):
-    import ballast
-    scene = _load_scene(args.scene, args.structure)
-    rs = scene.run_settings
-    sim = ballast.Simulation(scene, dt=rs.get("dt"), force_dt=True, icont=rs.get("icont", 1),
-                             progress=False)
-    rep = sim.timestep
-    print(f"scene: {scene}")
-    print(f"dt rule: {rep.dt:.6g} s, set by the {rep.governing}")
-    print(f"stability limit: {rep.dt_crit:.6g} s ({rep.critical}); dt in use {sim.dt:.6g} s, "
-          f"margin x{rep.dt_crit / sim.dt:.3g}")
-    if sim.dt > rep.dt_crit:
-        print("WARNING: the time step in use is above the stability limit")
-    steps = rs.get("steps") or (int(rs["time"] / sim.dt) if "time" in rs else None)
-    t0 = time.perf_counter()
-    probe = 200
-    sim.run(steps=probe)
-    per = (time.perf_counter() - t0) / probe
-    if steps:
-        print(f"cost: {steps} steps, about {steps * per:.3g} s of wall time "
-              f"({per * 1e6:.3g} us per step measured over {probe} steps)")
-    else:
-        print(f"cost: {per * 1e6:.3g} us per step (no [run] length in the scene)")
-    return 0
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(prog="ballast", description="BallastDEM: DEM of railway ballast")
     p.add_argument("--version", action="version", version=f"ballastdem {__version__}")
@@ -172,10 +146,8 @@ def main(argv=None):
     i.add_argument("runs", nargs="+")
     i.set_defaults(func=cmd_info)
 
-    c = sub.add_parser("check", help="time step, its margin and the expected cost of a scene")
-    c.add_argument("scene")
-    c.add_argument("--structure")
-    c.set_defaults(func=cmd_check)
+    from . import check
+    check.register(sub)
 
     args = p.parse_args(argv)
     if args.command == "run" and not args.scene and not args.restart:

@@ -1,0 +1,259 @@
+"""``ballast check SCENE``: the time step, its margin, the expected cost, and warnings.
+
+What it reports (issue 8, part 4):
+
+* the rule's ``dt`` and what sets it, the single-contact stability limit and the margin of the
+  ``dt`` in use to it, and the margin to the smallest limit the stability map measured
+  (docs/stability.md: dense packings and columns are stable only up to a fraction
+  ``MAP_FRACTION`` of the single-contact limit);
+* the cost: steps for the scene's ``[run]`` length, and wall time from a short timing run;
+* warnings for scenes that model more or less than their outputs need:
+
+  - **coarse stones**: the stones are coarser (fewer spheres per stone, or single spheres
+    without rolling friction) than the convergence chart (docs/accuracy.md) allows for an
+    output named with ``--for`` (porosity, repose, settlement);
+  - **stiff materials**: the run length needs more wall time than ``--budget`` [h]; the largest
+    Young's modulus (or stiffness) that fits is given (wall time goes as ``sqrt(E)``);
+  - **small skin**: the fastest sphere (initial speeds, wall speeds, free fall over the scene's
+    height) crosses the skin in fewer than ``MIN_STEPS_PER_REBUILD`` steps, so the neighbour
+    lists are rebuilt nearly every step (docs/accuracy.md, chart (c)).
+
+Example
+-------
+>>> from ballast.check import check_scene
+>>> import ballast
+>>> s = ballast.Scene()
+>>> _ = s.add_material("g", density=2700.0, normal_stiffness=1e6)
+>>> _ = s.add_sphere((0, 0, 0.05), 0.02, "g")
+>>> rep = check_scene(s, probe_steps=10)
+>>> rep.dt > 0
+True
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: the smallest stable dt of the stability map as a fraction of the single-contact limit
+#: (benchmarks/stability_map.py; docs/stability.md); the margin to it is reported too
+MAP_FRACTION = 0.55
+#: rebuild at most every this many steps at the fastest speed (chart (c), docs/accuracy.md)
+MIN_STEPS_PER_REBUILD = 10
+#: spheres per stone needed for 2 % of the converged answer, per output (docs/accuracy.md);
+#: a single sphere with rolling friction counts as ROLLING_SPHERE. ``None``: not yet measured
+#: (clumps pending), in which case only single spheres *without* rolling friction are flagged
+SPHERES_PER_STONE = {"porosity": None, "repose": None, "settlement": None}
+OUTPUTS = tuple(SPHERES_PER_STONE)
+
+
+@dataclass
+class CheckReport:
+    """What `check_scene` found: ``dt`` [s] in use, ``dt_rule`` [s], ``dt_crit`` [s]
+    (single-contact limit), margins, ``steps``, ``seconds_per_step`` [s], ``wall_time`` [s]
+    (None without a run length) and ``warnings`` (list of str)."""
+
+    dt: float
+    dt_rule: float
+    dt_crit: float
+    governing: str
+    critical: str
+    steps: int | None
+    seconds_per_step: float
+    warnings: list = field(default_factory=list)
+
+    @property
+    def margin(self):
+        """How many times ``dt`` fits into the single-contact stability limit."""
+        return self.dt_crit / self.dt
+
+    @property
+    def map_margin(self):
+        """How many times ``dt`` fits into the smallest limit of the stability map."""
+        return MAP_FRACTION * self.dt_crit / self.dt
+
+    @property
+    def wall_time(self):
+        return None if self.steps is None else self.steps * self.seconds_per_step
+
+    def lines(self):
+        out = [f"dt rule: {self.dt_rule:.6g} s, set by the {self.governing}",
+               f"stability limit (single contact): {self.dt_crit:.6g} s ({self.critical}); "
+               f"dt in use {self.dt:.6g} s, margin x{self.margin:.3g}",
+               f"stability map (dense packing, column): limit about {MAP_FRACTION:g} x the "
+               f"single-contact one, margin x{self.map_margin:.3g}"]
+        if self.steps is not None:
+            out.append(f"cost: {self.steps} steps, about {_hms(self.wall_time)} of wall time "
+                       f"({self.seconds_per_step * 1e6:.3g} us per step from a timing run)")
+        else:
+            out.append(f"cost: {self.seconds_per_step * 1e6:.3g} us per step (no [run] length "
+                       f"in the scene)")
+        out += [f"WARNING: {w}" for w in self.warnings]
+        return out
+
+
+def _hms(s):
+    if s < 120:
+        return f"{s:.3g} s"
+    if s < 7200:
+        return f"{s / 60:.3g} min"
+    return f"{s / 3600:.3g} h"
+
+
+def _run_steps(scene, dt):
+    rs = scene.run_settings
+    if rs.get("steps"):
+        return int(rs["steps"])
+    if rs.get("time"):
+        return int(math.ceil(rs["time"] / dt))
+    return None
+
+
+def _max_speed(scene):
+    """Largest speed [m/s] a sphere can reach: initial speeds, wall speeds, free fall."""
+    s = scene.spheres
+    v = [float(np.linalg.norm(s["velocity"], axis=1).max()) if scene.n_spheres else 0.0]
+    for w in scene.walls:
+        if hasattr(w.motion, "velocity"):
+            v.append(float(np.linalg.norm(w.motion.velocity)))
+        elif hasattr(w.motion, "amplitude"):
+            v.append(float(np.linalg.norm(w.motion.amplitude) * 2 * math.pi * w.motion.frequency))
+    g = float(np.linalg.norm(scene.gravity))
+    if scene.n_spheres and g > 0:
+        c = s["center"]
+        pts = [c]
+        for w in scene.walls:
+            pts.append(np.atleast_2d(w.point if hasattr(w, "point") else w.vertices))
+        allp = np.vstack(pts)
+        gdir = np.asarray(scene.gravity) / g
+        height = float((allp @ -gdir).max() - (allp @ -gdir).min())
+        v.append(math.sqrt(2 * g * height))
+    return max(v)
+
+
+def coarse_stone_warnings(scene, outputs):
+    """Warnings for stones coarser than the convergence chart allows for ``outputs``."""
+    out = []
+    if not outputs or scene.n_spheres == 0:
+        return out
+    mats = scene.materials
+    used = np.unique(scene.spheres["material"])
+    bare = [mats[m].name for m in used if mats[m].rolling_friction == 0]
+    n_clumps = len(getattr(scene, "clumps", []) or [])
+    for o in outputs:
+        need = SPHERES_PER_STONE[o]
+        if bare and n_clumps == 0:
+            out.append(f"the stones are single spheres without rolling friction (material "
+                       f"{', '.join(bare)}); for {o} a single sphere must carry rolling friction "
+                       f"as a shape surrogate (docs/accuracy.md, chart (b))")
+        elif need is not None and n_clumps == 0:
+            out.append(f"single-sphere stones: for {o} within 2 % the convergence chart asks "
+                       f"for {need} spheres per stone (docs/accuracy.md)")
+    return out
+
+
+def stiffness_warnings(scene, steps, per_step, budget_hours):
+    """Warning when the run's wall time exceeds ``budget_hours``, with the modulus that fits."""
+    if steps is None or budget_hours is None:
+        return []
+    wall = steps * per_step
+    budget = budget_hours * 3600.0
+    if wall <= budget:
+        return []
+    # dt goes as 1/sqrt(k), k proportional to E (or the given stiffness): wall ~ sqrt(E)
+    f = (budget / wall) ** 2
+    mats = [m for m in scene.materials]
+    stiff = max(mats, key=lambda m: m.youngs_modulus or m.normal_stiffness or 0.0)
+    if stiff.youngs_modulus is not None:
+        what = f"youngs_modulus {stiff.youngs_modulus:.3g} Pa -> at most {stiff.youngs_modulus * f:.3g} Pa"
+    else:
+        what = (f"normal_stiffness {stiff.normal_stiffness:.3g} N/m -> at most "
+                f"{stiff.normal_stiffness * f:.3g} N/m")
+    return [f"the materials are so stiff that the run takes about {_hms(wall)} of wall time "
+            f"(budget {budget_hours:g} h); to fit, soften material '{stiff.name}' "
+            f"({what}; the soft-particle approach, ballast.md 2.3) or shorten the run"]
+
+
+def skin_warnings(scene, skin, dt):
+    """Warning when the fastest sphere crosses the skin in fewer than
+    ``MIN_STEPS_PER_REBUILD`` steps (the core rebuilds when a sphere has moved skin/2)."""
+    v = _max_speed(scene)
+    if v <= 0:
+        return []
+    steps_between = 0.5 * skin / (v * dt)
+    if steps_between >= MIN_STEPS_PER_REBUILD:
+        return []
+    good = 2 * MIN_STEPS_PER_REBUILD * v * dt
+    return [f"the skin {skin:.3g} m is small for the velocities: at {v:.3g} m/s a sphere moves "
+            f"half of it in {steps_between:.2g} steps, so neighbour lists are rebuilt nearly "
+            f"every step; use a skin of at least {good:.3g} m"]
+
+
+def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=None):
+    """Check a scene: dt, margins, cost from a ``probe_steps`` timing run, and warnings.
+
+    Parameters
+    ----------
+    scene : ballast.Scene
+    outputs : sequence of str
+        Outputs the run is for: any of ``porosity``, ``repose``, ``settlement``.
+    budget_hours : float
+        Wall time [h] above which the materials count as impractically stiff.
+    probe_steps : int
+        Steps of the timing run.
+    """
+    import ballast
+    for o in outputs:
+        if o not in SPHERES_PER_STONE:
+            raise ValueError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})")
+    rs = scene.run_settings
+    sim = ballast.Simulation(scene, dt=rs.get("dt"), force_dt=True, icont=rs.get("icont", 1),
+                             isearch=rs.get("isearch"), threads=threads, progress=False)
+    rep = sim.timestep
+    steps = _run_steps(scene, sim.dt)
+    t0 = time.perf_counter()
+    sim.run(steps=probe_steps)
+    per = (time.perf_counter() - t0) / max(probe_steps, 1)
+    out = CheckReport(sim.dt, rep.dt, rep.dt_crit, rep.governing, rep.critical, steps, per)
+    if sim.dt > rep.dt_crit:
+        out.warnings.append("the time step in use is above the single-contact stability limit")
+    elif sim.dt > MAP_FRACTION * rep.dt_crit:
+        out.warnings.append("the time step in use is above the smallest limit of the stability "
+                            "map (dense packings may blow up)")
+    out.warnings += coarse_stone_warnings(scene, outputs)
+    out.warnings += stiffness_warnings(scene, steps, per, budget_hours)
+    out.warnings += skin_warnings(scene, sim.skin, sim.dt)
+    return out
+
+
+def cmd_check(args):
+    from .cli import _load_scene
+    scene = _load_scene(args.scene, args.structure)
+    outputs = [o for part in (args.outputs or []) for o in part.split(",") if o]
+    try:
+        rep = check_scene(scene, outputs=outputs, budget_hours=args.budget,
+                          probe_steps=args.probe_steps)
+    except ValueError as exc:
+        print(f"ballast check: {exc}", file=sys.stderr)
+        return 2
+    print(f"scene: {scene}")
+    for line in rep.lines():
+        print(line)
+    return 0
+
+
+def register(subparsers):
+    """Add the ``check`` subcommand."""
+    c = subparsers.add_parser("check", help="time step, its margin, the expected cost and "
+                                            "warnings for a scene")
+    c.add_argument("scene")
+    c.add_argument("--structure", help="legacy structure (triangle) file for a parameter file")
+    c.add_argument("--for", dest="outputs", action="append", metavar="OUTPUT",
+                   help=f"what the run is for (repeat or comma-separate): {', '.join(OUTPUTS)}")
+    c.add_argument("--budget", type=float, default=24.0,
+                   help="wall-time budget [h] for the run length (default 24)")
+    c.add_argument("--probe-steps", type=int, default=200, help="steps of the timing run")
+    c.set_defaults(func=cmd_check)

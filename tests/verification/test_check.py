@@ -1,0 +1,70 @@
+"""`ballast check SCENE`: dt, margins, cost and the warnings of issue 8 part 4."""
+import pytest
+
+import ballast
+from ballast.check import MIN_STEPS_PER_REBUILD, check_scene
+from ballast.cli import main
+
+
+def _scene(youngs=1e8, rolling=0.1, skin=None, steps=1000, v=0.0):
+    s = ballast.Scene(gravity=(0, 0, -9.81), skin=skin)
+    s.add_material("g", density=2700.0, youngs_modulus=youngs, restitution=0.4, friction=0.6,
+                   rolling_friction=rolling)
+    for k in range(4):
+        s.add_sphere((0.05 * k, 0, 0.05), 0.02, "g", velocity=(0, 0, -v))
+    s.add_plane((0, 0, 0), (0, 0, 1), "g", name="floor")
+    s.run_settings = {"steps": steps}
+    return s
+
+
+def test_reports_rule_margin_and_cost():
+    rep = check_scene(_scene(), probe_steps=50)
+    # the rule's dt is the one Simulation uses; margin = dt_crit/dt, >= 1/SAFETY = 10
+    sim = ballast.Simulation(_scene(), progress=False)
+    assert rep.dt == rep.dt_rule == sim.dt
+    assert rep.margin == pytest.approx(sim.timestep.dt_crit / sim.dt)
+    assert rep.margin >= 10 - 1e-9
+    assert rep.steps == 1000 and rep.wall_time == pytest.approx(1000 * rep.seconds_per_step)
+    assert rep.warnings == []
+
+
+def test_warns_single_spheres_without_rolling_friction_for_shape_outputs():
+    rep = check_scene(_scene(rolling=0.0), outputs=["repose"], probe_steps=10)
+    assert any("rolling friction" in w and "repose" in w for w in rep.warnings)
+    assert not check_scene(_scene(rolling=0.0), probe_steps=10).warnings   # no output asked
+
+
+def test_warns_impractically_stiff_material_with_the_modulus_that_fits():
+    # 1e7 steps of this scene: with a budget of 1e-4 h (0.36 s) the run does not fit; wall time
+    # goes as sqrt(E), so the modulus that fits is E (budget/wall)^2
+    rep = check_scene(_scene(youngs=1e10, steps=10_000_000), budget_hours=1e-4, probe_steps=50)
+    w = [x for x in rep.warnings if "stiff" in x]
+    assert len(w) == 1
+    f = (0.36 / rep.wall_time) ** 2
+    assert f"{1e10 * f:.3g} Pa" in w[0]
+
+
+def test_warns_skin_too_small_for_the_velocities():
+    # 5 m/s impacts with a 1 um skin: a sphere crosses half the skin in far fewer than
+    # MIN_STEPS_PER_REBUILD steps
+    rep = check_scene(_scene(skin=1e-6, v=5.0), probe_steps=10)
+    w = [x for x in rep.warnings if "skin" in x]
+    assert len(w) == 1
+    # the skin it asks for lets the fastest sphere (5 m/s; free fall over the 5 cm scene gives
+    # only 1 m/s) take MIN_STEPS_PER_REBUILD steps per half skin; printed to 3 digits
+    need = 2 * MIN_STEPS_PER_REBUILD * 5.0 * rep.dt
+    assert float(w[0].split("at least ")[1].split(" m")[0]) == pytest.approx(need, rel=5e-3)
+    # a generous skin gives no warning
+    assert not [x for x in check_scene(_scene(skin=0.01, v=5.0), probe_steps=10).warnings
+                if "skin" in x]
+
+
+def test_cli_check(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    s = _scene(rolling=0.0)
+    path.write_text(s.to_toml())
+    assert main(["check", str(path), "--for", "porosity", "--probe-steps", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "dt rule:" in out and "margin x" in out and "cost: 1000 steps" in out
+    assert "WARNING" in out and "porosity" in out
+    assert main(["check", str(path), "--for", "colour"]) == 2
