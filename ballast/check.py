@@ -40,7 +40,7 @@ import numpy as np
 
 #: the smallest stable dt of the stability map as a fraction of the single-contact limit
 #: (benchmarks/stability_map.py; docs/stability.md); the margin to it is reported too
-MAP_FRACTION = 0.55
+MAP_FRACTION = 0.45
 #: rebuild at most every this many steps at the fastest speed (chart (c), docs/accuracy.md)
 MIN_STEPS_PER_REBUILD = 10
 #: spheres per stone needed for 2 % of the converged answer, per output (docs/accuracy.md);

@@ -8,7 +8,9 @@ the limit for
 * ``single``: one sphere resting on a plane under gravity (one persistent contact);
 * ``column``: ``n`` spheres stacked on a plane in a square tube as wide as a sphere (a chain
   of contacts: the top frequency of a chain of masses approaches twice that of one contact);
-* ``packing``: ``n`` polydisperse spheres settled into a box (coordination about 4-6);
+* ``packing``: ``n`` polydisperse spheres (rolling friction 0.1) settled into a box of five
+  planes (coordination about 3, plus wall contacts); rattlers that never come to rest are held
+  fixed;
 
 for the linear law (restitution ``e`` and stiffness ratio ``rns``) and Hertz-Mindlin (``rns`` does
 not apply there: ``Ks/Sn = 4 G*/E*`` is set by the Poisson ratio, 0.857 for nu = 0.25).
@@ -17,9 +19,9 @@ not apply there: ``Ks/Sn = 4 G*/E*`` is set by the Poisson ratio, 0.857 for nu =
 included) with a random kick of ``kick`` [m/s] to every sphere, normal and tangential, then runs
 ``steps`` steps without local damping. The step is unstable when the run stops with
 `ballast.StabilityError` (NaN, energy runaway, overlap) or when the kinetic energy of a sphere
-ever exceeds ``growth`` (default 100) times the largest kinetic energy of one sphere that the same kicked
-state reaches up to the same time when run at the rule's dt (one sphere: an unstable contact
-shows locally before the whole packing), so that physical growth, which both runs share, is
+ever exceeds ``growth`` (default 100) times the largest kinetic energy that sphere reaches up to the same
+time when the same kicked state is run at the rule's dt (per sphere: an unstable contact shows
+locally before the whole packing does), so that physical growth, which both runs share, is
 not counted. Below the limit a kick can only decay (e < 1) or
 oscillate in the Verlet band; above it, some mode grows geometrically. The kick is small enough
 that a growing tangential mode reaches the growth factor before the Coulomb cap turns it into
@@ -36,8 +38,10 @@ present.
 Example
 -------
 >>> from ballast.stability_map import threshold
->>> r = threshold("single", "linear", e=0.5, rns=1.0, steps=1500)   # doctest: +SKIP
->>> r["margin"] > 10                                               # doctest: +SKIP
+>>> r = threshold("single", "linear", e=0.5, rns=1.0, steps=1500)
+>>> round(r["dt_star"] / r["dt_crit"], 1)       # the single-contact Verlet limit, TS-2/TS-3
+1.0
+>>> r["margin"] > 10                            # dt*/dt_rule
 True
 """
 from __future__ import annotations
@@ -110,8 +114,10 @@ def column_scene(law, e, rns, n=8):
     return s
 
 
-def packing_scene(law, e, rns, n=64, seed=2):
-    """``n`` spheres (radii 0.8-1.0 R) on a loose lattice in a box, to be settled."""
+def packing_scene(law, e, rns, n=64, seed=2, fixed=False):
+    """``n`` spheres (radii 0.8-1.0 R) on a loose lattice in a box, to be settled.
+
+    ``fixed``: bool or (n,) mask of spheres held in place (rattlers frozen after settling)."""
     rng = np.random.default_rng(seed)
     side = int(math.ceil(math.sqrt(n / 4)))
     layers = int(math.ceil(n / side ** 2))
@@ -123,7 +129,7 @@ def packing_scene(law, e, rns, n=64, seed=2):
     # rolling friction lets the packing come to rest (frictional spheres without it keep
     # rolling slowly in their pockets); its spring is one more mode the rule covers
     _material(s, law, e, rns, rolling=ROLLING)
-    s.add_spheres(c, R * rng.uniform(0.8, 1.0, n), "b")
+    s.add_spheres(c, R * rng.uniform(0.8, 1.0, n), "b", fixed=fixed)
     for p, nrm, name in (((0, 0, 0), (0, 0, 1), "floor"), ((0, 0, 0), (1, 0, 0), "x0"),
                          ((L, 0, 0), (-1, 0, 0), "x1"), ((0, 0, 0), (0, 1, 0), "y0"),
                          ((0, L, 0), (0, -1, 0), "y1")):
@@ -150,10 +156,10 @@ def _max_overlap(sim):
 
 
 def _peak(sim):
-    """Largest kinetic energy of one sphere [J] (translation and rotation)."""
+    """Kinetic energy of each sphere [J] (translation and rotation)."""
     v, w = sim.spheres.velocity, sim.spheres.angular_velocity
     m, r = sim.spheres.mass, sim.spheres.radius
-    return float(np.max(0.5 * m * (np.sum(v * v, axis=1) + 0.4 * r * r * np.sum(w * w, axis=1))))
+    return 0.5 * m * (np.sum(v * v, axis=1) + 0.4 * r * r * np.sum(w * w, axis=1))
 
 
 class Configuration:
@@ -186,6 +192,25 @@ class Configuration:
                 self.residual_speed = float(np.abs(sim.spheres.velocity).max())
                 if self.residual_speed < 1e-4:
                     break
+            self.n_frozen = 0
+            if self.residual_speed >= 1e-4:
+                # a rattler wedged in a gap keeps falling and bouncing: hold the spheres that
+                # still move (they act as walls), so every trial starts from a true rest
+                speed = np.linalg.norm(sim.spheres.velocity, axis=1)
+                mask = speed >= 1e-4
+                self.n_frozen = int(mask.sum())
+                scene = packing_scene(law, e, rns, n=n or 64, fixed=mask)
+                self.scene, self.impact_velocity = scene, vref
+                st = sim.checkpoint_state()
+                st["v"][mask] = 0.0
+                st["w"][mask] = 0.0
+                self.state = st
+                sim = self._start(sim.dt, 0.0, 0)
+                self.settle_damped(sim, settle_steps)
+                sim.spheres.velocity = 0.0
+                sim.spheres.angular_velocity = 0.0
+                sim.run(steps=2000)
+                self.residual_speed = float(np.abs(sim.spheres.velocity).max())
             if law == "hertz":
                 # re-evaluate the rule at the stiffness of the settled packing's largest overlap
                 d = _max_overlap(sim)
@@ -213,6 +238,7 @@ class Configuration:
         rng = np.random.default_rng(seed)
         kv = rng.normal(size=st["x"].shape)
         kv *= kick / np.linalg.norm(kv, axis=1, keepdims=True)
+        kv[self.scene.spheres["fixed"]] = 0.0
         st["v"] = st["v"] + kv
         hist = {k: np.ascontiguousarray(st.pop(k)) for k in
                 ("pair_i", "pair_j", "pair_history", "wall_sphere", "wall_index", "wall_key",
@@ -233,26 +259,28 @@ class Configuration:
         while ref["t"][-1] < t_end:
             sim.run(steps=10)
             ref["t"].append(sim.time)
-            ref["ke"].append(max(ref["ke"][-1], _peak(sim)))
+            ref["ke"].append(np.maximum(ref["ke"][-1], _peak(sim)))
         return np.array(ref["t"]), np.array(ref["ke"])
 
     def trial(self, dt, steps=2000, kick=1e-6, growth=100.0, seed=0):
         """Run ``steps`` steps at ``dt`` [s] after a kick; returns (stable, worst energy ratio).
 
-        The ratio is the largest kinetic energy of one sphere over the largest such value
-        reached by the same kicked state run at the rule's dt up to the same time (one sphere,
-        since an unstable contact first shows locally), so that a physical growth
+        The ratio is, over the spheres, the largest of a sphere's kinetic energy over the
+        largest value that sphere reached in the same kicked state run at the rule's dt up to
+        the same time (per sphere, since an unstable contact first shows locally, and a sphere
+        still falling into its pocket moves alike in both runs), so that a physical growth
         (a column starting to buckle, a packing creeping) is not taken for a numerical one.
         """
         sim = self._start(dt, kick, seed)
         t_ref, ke_ref = self._reference(steps * dt, kick, seed)
         worst = 0.0
         every = 20
+        floor = 0.5 * sim.spheres.mass * kick ** 2
         try:
             for _ in range(steps // every):
                 sim.run(steps=every)
                 k = min(np.searchsorted(t_ref, sim.time, side="right"), len(t_ref) - 1)
-                worst = max(worst, _peak(sim) / ke_ref[k])
+                worst = max(worst, float(np.max(_peak(sim) / np.maximum(ke_ref[k], floor))))
                 if worst > growth:
                     return False, worst
         except StabilityError:

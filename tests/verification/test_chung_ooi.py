@@ -170,8 +170,9 @@ def test_co3_linear_restitution_sweep(name):
 def test_co3_hertz_restitution_sweep(name):
     # Hertz: elastic references delta_max, F_max, t_c (0.5 %, one step + 0.5 %); with damping
     # the paper's check is e_out against e_in, relative L1 error < 10 % (Kratos' criterion).
-    # The core's Hertz dashpot 2 sqrt(5/6) zeta sqrt(Sn M) gives a speed-independent e; with the
-    # linear zeta(e) map it lands within the 10 %
+    # The core's Hertz dashpot 2 sqrt(5/6) zeta sqrt(Sn M) gives a speed-independent e, and
+    # with the linear zeta(e) map it lands close to e_in (measured: 0.196 for 0.2, 0.0078 for
+    # 0.01): also required, |e_out - e_in| <= 0.02 as for the linear law at T/50
     E, nu, rho, dref, fref, tref = CO3[name]
     kw = dict(wall=True, law="hertz", youngs=E, wall_youngs=1e6 * E, poisson=nu, rho=rho,
               r=0.0025, v0=3.9)
@@ -182,6 +183,7 @@ def test_co3_hertz_restitution_sweep(name):
     e_out = np.array([collision(e, **kw)["e"] for e in E_IN])
     l1 = np.sum(np.abs(e_out - E_IN)) / np.sum(E_IN)
     assert l1 < 0.10, dict(zip(E_IN, e_out.round(4)))
+    assert np.max(np.abs(e_out - E_IN)) <= 0.02, dict(zip(E_IN, e_out.round(4)))
 
 
 # --------------------------------------------------------------------------------- CO-5

@@ -3,7 +3,8 @@
 A reduced map (benchmarks/stability_map.py has the full one, docs/stability.md the chart):
 the largest stable dt is bisected (to 2 %) on the blow-up criterion of `ballast.stability_map`
 for a single resting contact, a column of 8 spheres in a tube and a settled packing of 64
-spheres, for the linear law (e = 0.5 and 0.9; rns = 1 and 2) and Hertz-Mindlin (e = 0.5).
+spheres: the linear law (columns e = 0.5 and 0.9 with rns = 1 and 2; the packing at e = 0.1,
+rns = 0.5, the smallest margin of the full map) and Hertz-Mindlin (e = 0.5).
 """
 import math
 
@@ -12,8 +13,9 @@ import pytest
 from ballast.stability_map import Configuration, threshold
 
 #: the stated safety factor: the rule's dt is at least this many times below every threshold
-#: of the map (full map: smallest margin 6.3, Hertz packing at e = 0.1)
-SAFETY_FACTOR = 5.0
+#: of the map (full map, docs/stability.md: smallest margin 4.56, the linear packing at e = 0.1,
+#: rns = 0.5; bisection to 2 %)
+SAFETY_FACTOR = 4.0
 
 
 def test_single_contact_threshold_is_the_verlet_limit():
@@ -28,13 +30,13 @@ def test_single_contact_threshold_is_the_verlet_limit():
 @pytest.mark.parametrize("kind,law,e,rns", [
     ("single", "hertz", 0.5, 1.0),
     ("column", "linear", 0.5, 1.0), ("column", "linear", 0.9, 2.0), ("column", "hertz", 0.5, 1.0),
-    ("packing", "linear", 0.9, 1.0), ("packing", "hertz", 0.5, 1.0)])
+    ("packing", "linear", 0.1, 0.5), ("packing", "hertz", 0.5, 1.0)])
 def test_default_rule_is_inside_the_safe_region(kind, law, e, rns):
     r = threshold(kind, law, e, rns, steps=1500)
     assert not r["unstable_at_rule"]
     assert r["margin"] >= SAFETY_FACTOR, r
     # the map's thresholds lie below the single-contact limit (chains and packings have higher
-    # frequencies, O'Sullivan & Bray 2004); `ballast check` reports the margin to 0.55 of it
+    # frequencies, O'Sullivan & Bray 2004); `ballast check` reports the margin to 0.45 of it
     if kind != "single":
         assert r["dt_star"] <= r["dt_crit"] * 1.03
 

@@ -1,0 +1,324 @@
+"""Speed-accuracy charts (docs/accuracy.md): what each modelling choice buys for what it costs.
+
+(a) ``dt``: realised restitution error and contact-duration error of a binary collision
+    (tests/impact.py's driver, g = 0, averaged over landing phases) against dt/T_bc, and the
+    CPU time per simulated second of a 300-sphere settling bed at each dt.
+(b) stones: porosity of a poured bed, angle of repose of a collapsed column and settlement of a
+    bed whose floor vibrates for a set number of cycles, against the cost of the run, for single
+    spheres with rolling friction mu_r (the shape surrogate). The clump points (3, 4, 8, 12, 20
+    spheres per stone) need clumps (issue 3) and are not measured yet.
+(c) skin: CPU time and neighbour-list builds of the settling bed against the Verlet skin (the
+    trajectories are checked to be bitwise identical: the skin only changes the cost).
+
+From each, the default is the cheapest setting within 2 % of the converged answer. Writes
+docs/accuracy_dt.png, docs/accuracy_stones.png, docs/accuracy_skin.png, docs/accuracy.json.
+
+    python benchmarks/accuracy.py            # the short default (a few minutes on one core)
+    python benchmarks/accuracy.py --full     # finer grids, more phases, bigger beds
+    python benchmarks/accuracy.py --only dt,skin
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+from tqdm import tqdm
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "tests"))
+
+import ballast                                         # noqa: E402
+from ballast.scene import ConstantVelocity, Sinusoid   # noqa: E402
+from impact import collision, closed_form              # noqa: E402
+
+DOCS = os.path.join(HERE, "..", "docs")
+R, RHO, K, G = 0.01, 2600.0, 1e5, 9.81
+
+
+# ------------------------------------------------------------------------------ beds
+def bed_scene(n, mur=0.0, e=0.5, mu=0.5, seed=3, width=None, gate=False):
+    """``n`` spheres (radii 0.8-1.0 R) on a loose lattice above a floor in a box of planes.
+
+    ``gate=True`` makes the wall x = width a gate that opens (moves away at 2 m/s), so the
+    column collapses into a heap on a long floor."""
+    rng = np.random.default_rng(seed)
+    L = width or 6 * 2.2 * R
+    side = int(round(L / (2.2 * R)))
+    layers = int(math.ceil(n / side ** 2))
+    kz, ky, kx = np.meshgrid(np.arange(layers), np.arange(side), np.arange(side), indexing="ij")
+    c = (np.stack([kx, ky, kz], -1).reshape(-1, 3)[:n] + 0.5) * 2.2 * R
+    c += rng.uniform(-0.05, 0.05, c.shape) * R
+    s = ballast.Scene(gravity=(0, 0, -G))
+    s.add_material("stone", density=RHO, normal_stiffness=K, restitution=e, friction=mu,
+                   rolling_friction=mur)
+    s.add_spheres(c, R * rng.uniform(0.8, 1.0, n), "stone")
+    s.add_plane((0, 0, 0), (0, 0, 1), "stone", name="floor")
+    s.add_plane((0, 0, 0), (1, 0, 0), "stone", name="x0")
+    s.add_plane((0, 0, 0), (0, 1, 0), "stone", name="y0")
+    s.add_plane((0, L, 0), (0, -1, 0), "stone", name="y1")
+    s.add_plane((L, 0, 0), (-1, 0, 0), "stone", name="x1",
+                motion=ConstantVelocity((2.0, 0, 0)) if gate else None)
+    return s, L
+
+
+def solid_fraction(sim, L, n_pts=200_000, seed=0):
+    """Solid fraction [-] of the bed away from walls (2 R) and surface (3 R), Monte Carlo."""
+    from scipy.spatial import cKDTree
+    x, r = sim.spheres.position, sim.spheres.radius
+    top = np.quantile(x[:, 2], 0.9)
+    lo = np.array([2 * R, 2 * R, 2 * R])
+    hi = np.array([L - 2 * R, L - 2 * R, top - 3 * R])
+    p = np.random.default_rng(seed).uniform(lo, hi, (n_pts, 3))
+    d, idx = cKDTree(x).query(p, k=min(8, len(x)))
+    inside = np.any(d < r[idx], axis=1)
+    return float(inside.mean())
+
+
+def settle(sim, time_s):
+    sim.run(time=time_s)
+
+
+def run_porosity(n, mur, settle_time):
+    s, L = bed_scene(n, mur)
+    sim = ballast.Simulation(s, progress=False)
+    t0 = time.process_time()
+    settle(sim, settle_time)
+    cost = time.process_time() - t0
+    return dict(porosity=1 - solid_fraction(sim, L), cost=cost, sim=sim, L=L)
+
+
+def run_repose(n, mur, t_run):
+    """Column collapse: the gate opens, the heap's slope is fitted on its surface profile."""
+    width = 5 * 2.2 * R
+    s, L = bed_scene(n, mur, width=width, gate=True)
+    # a long floor beyond the gate: the floor plane is infinite; no far wall
+    sim = ballast.Simulation(s, progress=False)
+    t0 = time.process_time()
+    sim.run(time=0.15)                 # settle in the closed box first
+    sim.run(time=t_run)
+    cost = time.process_time() - t0
+    x = sim.spheres.position
+    bins = np.arange(0, x[:, 0].max() + 2 * R, 2 * R)
+    idx = np.digitize(x[:, 0], bins)
+    prof = np.array([(bins[k - 1] + R, x[idx == k, 2].max()) for k in np.unique(idx)])
+    h = prof[:, 1]
+    sel = (h > 0.2 * h.max()) & (h < 0.8 * h.max()) & (prof[:, 0] > 0)
+    if sel.sum() < 3:
+        return dict(repose=float("nan"), cost=cost)
+    slope = np.polyfit(prof[sel, 0], h[sel], 1)[0]
+    return dict(repose=float(math.degrees(math.atan(abs(slope)))), cost=cost)
+
+
+def run_settlement(n, mur, settle_time, cycles, freq=20.0, amp=5e-4):
+    """Loss of bed height [relative] after ``cycles`` vertical floor oscillations of ``amp``
+    [m] at ``freq`` [Hz] (peak acceleration 0.8 g), the bed then resting on the floor again."""
+    out = run_porosity(n, mur, settle_time)
+    sim = out["sim"]
+    h0 = float(np.quantile(sim.spheres.position[:, 2], 0.9))
+    t1 = sim.time
+    # the floor starts oscillating from its rest position (phase chosen so its offset is
+    # continuous); contact history is kept
+    motion = Sinusoid((0, 0, amp), freq, phase=(-2 * math.pi * freq * t1) % (2 * math.pi))
+    sim._core.set_wall_motion(0, motion.kind, np.ascontiguousarray(motion.params()))
+    t0 = time.process_time()
+    sim.run(time=cycles / freq)
+    sim._core.set_wall_motion(0, 0, np.zeros(7))
+    sim.run(time=0.05)
+    cost = out["cost"] + time.process_time() - t0
+    h1 = float(np.quantile(sim.spheres.position[:, 2], 0.9))
+    return dict(settlement=(h0 - h1) / h0, cost=cost)
+
+
+# ------------------------------------------------------------------------------ (a) dt
+def chart_dt(full):
+    fac = (0.1, 0.05, 0.02, 0.01, 0.005) if not full else (0.1, 0.05, 1 / 30, 0.02, 0.01,
+                                                           0.005, 0.0025)
+    phases = np.linspace(0.05, 0.95, 5 if not full else 11)
+    es = (0.2, 0.5, 0.9)
+    rows = []
+    for e in es:
+        ref = closed_form(e, 1e5, 0.5 * RHO * 4 / 3 * math.pi * 0.01 ** 3, 1.0)
+        for f in tqdm(fac, desc=f"(a) e = {e}"):
+            de, dT = [], []
+            for p in phases:
+                out = collision(e, phase=p, dt_factor=f / 0.02)
+                de.append(out["e"] - e)
+                dT.append(out["steps"] * out["dt"] / ref["T"] - 1)
+            rows.append(dict(e=e, dt_over_T=f, e_err=float(np.mean(np.abs(de))),
+                             e_err_max=float(np.max(np.abs(de))),
+                             T_err=float(np.mean(np.abs(dT)))))
+    # cost: wall time per simulated second of a settling bed at each dt
+    s, _ = bed_scene(300, 0.1)
+    base = ballast.Simulation(s, progress=False)
+    t_bc = base.timestep.contact_time
+    base.run(time=0.1)                 # into contact first, so the timing is of a bed
+    ck = base.checkpoint_state()
+    cost = {}
+    for f in fac:
+        dt = f * t_bc
+        sim = _restart(s, ck, dt)
+        n = max(200, int(0.01 / dt))
+        t0 = time.process_time()
+        sim.run(steps=n)
+        cost[f] = (time.process_time() - t0) / (n * dt)
+    for r in rows:
+        r["wall_per_sim_s"] = cost[r["dt_over_T"]]
+    return rows
+
+
+def _restart(scene, ck, dt, **kw):
+    st = {k: np.array(ck[k]) for k in ("x", "v", "w", "f", "t", "fext")}
+    hist = {k: np.ascontiguousarray(ck[k]) for k in ("pair_i", "pair_j", "pair_history",
+                                                     "wall_sphere", "wall_index", "wall_key",
+                                                     "wall_history")}
+    hist["wall_index"] = hist["wall_index"].astype(np.int32)
+    return ballast.Simulation(scene, dt=dt, force_dt=True, progress=False,
+                              _restart={**st, "history": hist, "time": 0.0, "step": 0}, **kw)
+
+
+# ------------------------------------------------------------------------------ (c) skin
+def chart_skin(full, repeat=5):
+    """CPU time of the process (best of ``repeat`` interleaved passes: the machine is shared,
+    and CPU time is less disturbed by other tenants than wall time) and builds."""
+    s, _ = bed_scene(300 if not full else 1000, 0.1)
+    d_min = 2 * 0.8 * R
+    skins = (0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
+    walls = {sk: [] for sk in skins}
+    info, ref = {}, None
+    for _ in tqdm(range(repeat), desc="(c) skin passes"):
+        for sk in skins:
+            sim = ballast.Simulation(s, skin=sk * d_min, progress=False)
+            t0 = time.process_time()
+            sim.run(time=0.2 if not full else 0.6)
+            walls[sk].append(time.process_time() - t0)
+            x = sim.spheres.position.copy()
+            same = True if ref is None else bool(np.array_equal(x, ref))
+            ref = x if ref is None else ref
+            info[sk] = dict(builds=int(sim.neighbour_builds), steps=int(sim.step),
+                            identical_to_first=same and info.get(sk, {}).get(
+                                "identical_to_first", True))
+    return [dict(skin_over_dmin=sk, wall=min(walls[sk]), walls=walls[sk], **info[sk])
+            for sk in skins]
+
+
+# ------------------------------------------------------------------------------ (b) stones
+def chart_stones(full):
+    murs = (0.0, 0.05, 0.1, 0.2) if not full else (0.0, 0.02, 0.05, 0.1, 0.2, 0.3)
+    n = 300 if not full else 1000
+    rows = []
+    for mur in tqdm(murs, desc="(b) rolling friction"):
+        p = run_porosity(n, mur, 0.5)
+        rp = run_repose(n // 2, mur, 0.6)
+        st = run_settlement(n, mur, 0.5, cycles=10 if not full else 50)
+        rows.append(dict(spheres_per_stone=1, rolling_friction=mur, porosity=p["porosity"],
+                         porosity_cost=p["cost"], repose=rp["repose"], repose_cost=rp["cost"],
+                         settlement=st["settlement"], settlement_cost=st["cost"]))
+    return rows
+
+
+# ------------------------------------------------------------------------------ charts
+def plot(res, out):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    if "dt" in res:
+        fig, ax = plt.subplots(1, 2, figsize=(11, 4))
+        for e in sorted({r["e"] for r in res["dt"]}):
+            rr = sorted((r for r in res["dt"] if r["e"] == e), key=lambda r: r["dt_over_T"])
+            c = [r["wall_per_sim_s"] for r in rr]
+            ax[0].loglog(c, [r["e_err"] / e for r in rr], "o-", label=f"e = {e}")
+            ax[1].loglog(c, [max(r["T_err"], 1e-6) for r in rr], "o-", label=f"e = {e}")
+            for r in rr:
+                ax[0].annotate(f"T/{1 / r['dt_over_T']:.0f}", (r["wall_per_sim_s"],
+                               r["e_err"] / e), fontsize=6)
+        for a, t in zip(ax, ("restitution error |de|/e [-]", "contact duration error [-]")):
+            a.axhline(0.02, color="grey", ls=":", label="2 %")
+            a.set_xlabel("CPU time per simulated second, 300-sphere bed [s/s]")
+            a.set_ylabel(t)
+            a.grid(True, which="both", alpha=0.3)
+            a.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "accuracy_dt.png"), dpi=110)
+    if "skin" in res:
+        fig, ax = plt.subplots(figsize=(5.5, 4))
+        rr = res["skin"]
+        ax.semilogx([r["skin_over_dmin"] for r in rr], [r["wall"] for r in rr], "o-")
+        for r in rr:
+            ax.annotate(f"{r['builds']} builds", (r["skin_over_dmin"], r["wall"]), fontsize=6)
+        ax.set_xlabel("skin / smallest diameter [-]")
+        ax.set_ylabel("CPU time of 0.2 s simulated, best of 5 [s]")
+        ax.grid(True, which="both", alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "accuracy_skin.png"), dpi=110)
+    if "stones" in res:
+        fig, ax = plt.subplots(1, 3, figsize=(13, 4))
+        rr = res["stones"]
+        for a, key, lab in zip(ax, ("porosity", "repose", "settlement"),
+                               ("porosity [-]", "angle of repose [deg]",
+                                "settlement / bed height [-]")):
+            a.plot([r[key + "_cost"] for r in rr], [r[key] for r in rr], "o-",
+                   label="1 sphere + rolling friction")
+            for r in rr:
+                a.annotate(f"mu_r={r['rolling_friction']:g}", (r[key + "_cost"], r[key]),
+                           fontsize=7)
+            a.set_xlabel("CPU time of the run [s]")
+            a.set_ylabel(lab)
+            a.set_title("clumps of 3-20 spheres: waiting on issue 3", fontsize=8)
+            a.grid(True, alpha=0.3)
+            a.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "accuracy_stones.png"), dpi=110)
+
+
+def choose(res):
+    """The cheapest setting within 2 % of the converged answer, per chart."""
+    out = {}
+    if "dt" in res:
+        for e in sorted({r["e"] for r in res["dt"]}):
+            ok = [r for r in res["dt"] if r["e"] == e and r["e_err"] / e <= 0.02
+                  and r["T_err"] <= 0.02]
+            best = max(ok, key=lambda r: r["dt_over_T"]) if ok else None
+            out[f"dt_over_T_bc(e={e})"] = best and best["dt_over_T"]
+    if "skin" in res:
+        rr = res["skin"]
+        best = min(rr, key=lambda r: r["wall"])
+        out["skin_over_dmin"] = best["skin_over_dmin"]
+        out["skin_wall_min"] = best["wall"]
+    return out
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--full", action="store_true")
+    p.add_argument("--only", default="dt,skin,stones")
+    p.add_argument("--out", default=DOCS)
+    a = p.parse_args(argv)
+    parts = a.only.split(",")
+    res = {}
+    t0 = time.perf_counter()
+    if "dt" in parts:
+        res["dt"] = chart_dt(a.full)
+    if "skin" in parts:
+        res["skin"] = chart_skin(a.full)
+    if "stones" in parts:
+        res["stones"] = chart_stones(a.full)
+    res["choice"] = choose(res)
+    res["seconds"] = time.perf_counter() - t0
+    os.makedirs(a.out, exist_ok=True)
+    path = os.path.join(a.out, "accuracy.json")
+    old = json.load(open(path)) if os.path.exists(path) else {}
+    old.update(res)
+    with open(path, "w") as f:
+        json.dump(old, f, indent=1)
+    plot(res, a.out)
+    print(json.dumps(res, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
