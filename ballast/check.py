@@ -25,9 +25,12 @@ Example
 >>> s = ballast.Scene()
 >>> _ = s.add_material("g", density=2700.0, normal_stiffness=1e6)
 >>> _ = s.add_sphere((0, 0, 0.05), 0.02, "g")
+>>> _ = s.add_plane((0, 0, 0), (0, 0, 1), "g")
 >>> rep = check_scene(s, probe_steps=10)
->>> rep.dt > 0
-True
+>>> round(rep.margin, 1)                 # dt_crit/dt: T/50 sits this far below the limit
+19.7
+>>> rep.warnings
+[]
 """
 from __future__ import annotations
 
@@ -209,7 +212,12 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
     for o in outputs:
         if o not in SPHERES_PER_STONE:
             raise ValueError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})")
+    from .errors import InputError
+    from .timestep import time_step
     rs = scene.run_settings
+    if rs.get("dt") is None and not math.isfinite(time_step(scene).dt):
+        raise InputError("the scene can form no contact (one sphere and no walls?), so the "
+                         "time-step rule has nothing to go on: give [run] dt", None, None, "dt")
     sim = ballast.Simulation(scene, dt=rs.get("dt"), force_dt=True, icont=rs.get("icont", 1),
                              isearch=rs.get("isearch"), threads=threads, progress=False)
     rep = sim.timestep

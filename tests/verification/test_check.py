@@ -68,3 +68,13 @@ def test_cli_check(tmp_path, capsys):
     assert "dt rule:" in out and "margin x" in out and "cost: 1000 steps" in out
     assert "WARNING" in out and "porosity" in out
     assert main(["check", str(path), "--for", "colour"]) == 2
+
+
+def test_scene_without_possible_contacts_is_a_clear_error():
+    # one sphere, no walls: the rule has no pair to take T_bc from (it would give dt = inf and
+    # the first step NaN); check names the field to give instead
+    s = ballast.Scene()
+    s.add_material("g", density=2700.0, normal_stiffness=1e6)
+    s.add_sphere((0, 0, 0), 0.02, "g")
+    with pytest.raises(ballast.InputError, match=r"\[run\] dt"):
+        check_scene(s, probe_steps=1)
