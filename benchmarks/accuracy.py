@@ -16,6 +16,7 @@ docs/accuracy_dt.png, docs/accuracy_stones.png, docs/accuracy_skin.png, docs/acc
     python benchmarks/accuracy.py            # the short default (a few minutes on one core)
     python benchmarks/accuracy.py --full     # finer grids, more phases, bigger beds
     python benchmarks/accuracy.py --only dt,skin
+    python benchmarks/accuracy.py --plot-only  # redraw from docs/accuracy.json
 """
 from __future__ import annotations
 
@@ -261,7 +262,7 @@ def plot(res, out):
         for a, key, lab in zip(ax, ("porosity", "repose", "settlement"),
                                ("porosity [-]", "angle of repose [deg]",
                                 "settlement / bed height [-]")):
-            a.plot([r[key + "_cost"] for r in rr], [r[key] for r in rr], "o-",
+            a.plot([r[key + "_cost"] for r in rr], [r[key] for r in rr], "o",
                    label="1 sphere + rolling friction")
             for r in rr:
                 a.annotate(f"mu_r={r['rolling_friction']:g}", (r[key + "_cost"], r[key]),
@@ -297,7 +298,11 @@ def main(argv=None):
     p.add_argument("--full", action="store_true")
     p.add_argument("--only", default="dt,skin,stones")
     p.add_argument("--out", default=DOCS)
+    p.add_argument("--plot-only", action="store_true", help="redraw the charts from accuracy.json")
     a = p.parse_args(argv)
+    if a.plot_only:
+        plot(json.load(open(os.path.join(a.out, "accuracy.json"))), a.out)
+        return 0
     parts = a.only.split(",")
     res = {}
     t0 = time.perf_counter()
