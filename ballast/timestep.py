@@ -158,10 +158,14 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                 best_crit = (crit, f"{name} mode of {label}")
 
     keys = sorted(reps)
+    wall_mats = {w.material for w in scene.walls} | fixed_mats
+    lone_only = not wall_mats and all(np.count_nonzero((s["material"] == a) & free) < 2
+                                      for a in keys) and len(keys) < 2
     for ai, a in enumerate(keys):
         for b in keys[ai:]:
-            if a == b and np.count_nonzero((s["material"] == a) & free) < 2:
+            if a == b and np.count_nonzero((s["material"] == a) & free) < 2 and not lone_only:
                 continue          # a lone sphere cannot collide with its own material
+                                  # (unless nothing else can collide: keep a finite rule)
             pr = pair_properties(mats[a], mats[b])
             for i in reps[a]:
                 for j in reps[b]:
@@ -171,7 +175,6 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                     ii, ij = 1.4 * mass[i] * radius[i] ** 2, 1.4 * mass[j] * radius[j] ** 2
                     consider(f"{mats[a].name}-{mats[b].name} spheres", pr, kn, M, rstar,
                              ii * ij / (ii + ij))
-    wall_mats = {w.material for w in scene.walls} | fixed_mats
     for a in keys:
         for wm in sorted(wall_mats):
             pr = pair_properties(mats[a], mats[wm], wall=True)
