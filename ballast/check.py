@@ -212,12 +212,7 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
     for o in outputs:
         if o not in SPHERES_PER_STONE:
             raise ValueError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})")
-    from .errors import InputError
-    from .timestep import time_step
     rs = scene.run_settings
-    if rs.get("dt") is None and not math.isfinite(time_step(scene).dt):
-        raise InputError("the scene can form no contact (one sphere and no walls?), so the "
-                         "time-step rule has nothing to go on: give [run] dt", None, None, "dt")
     sim = ballast.Simulation(scene, dt=rs.get("dt"), force_dt=True, icont=rs.get("icont", 1),
                              isearch=rs.get("isearch"), threads=threads, progress=False)
     rep = sim.timestep

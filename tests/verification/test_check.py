@@ -1,3 +1,4 @@
+import math
 """`ballast check SCENE`: dt, margins, cost and the warnings of issue 8 part 4."""
 import pytest
 
@@ -70,11 +71,15 @@ def test_cli_check(tmp_path, capsys):
     assert main(["check", str(path), "--for", "colour"]) == 2
 
 
-def test_scene_without_possible_contacts_is_a_clear_error():
-    # one sphere, no walls: the rule has no pair to take T_bc from (it would give dt = inf and
-    # the first step NaN); check names the field to give instead
+def test_scene_without_possible_contacts_keeps_a_finite_rule():
+    # one sphere, no walls: no contact is possible, so the rule takes T_bc from a pair of
+    # two such spheres (it must never give dt = inf, whose first step is NaN)
     s = ballast.Scene()
     s.add_material("g", density=2700.0, normal_stiffness=1e6)
     s.add_sphere((0, 0, 0), 0.02, "g")
-    with pytest.raises(ballast.InputError, match=r"\[run\] dt"):
-        check_scene(s, probe_steps=1)
+    two = ballast.Scene()
+    two.add_material("g", density=2700.0, normal_stiffness=1e6)
+    two.add_spheres([(0, 0, 0), (1, 0, 0)], 0.02, "g")
+    rep = check_scene(s, probe_steps=1)
+    assert math.isfinite(rep.dt)
+    assert rep.dt == pytest.approx(ballast.Simulation(two, progress=False).dt, rel=1e-12)
