@@ -1,5 +1,6 @@
-import math
 """`ballast check SCENE`: dt, margins, cost and the warnings of issue 8 part 4."""
+import math
+
 import pytest
 
 import ballast
