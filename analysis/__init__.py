@@ -1,0 +1,1 @@
+"""Analysis of BallastDEM run files (reads run files only; never imports `ballast`)."""

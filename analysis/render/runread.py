@@ -1,0 +1,293 @@
+"""What the renderer reads from a run file (schema ``ballastdem-run`` v1, docs/run-file.md).
+
+Reads with h5py in SWMR mode, so the same code reads a closed run, a run being written and a
+crashed writer's run. Only complete frames (``time`` written) are seen. Walls come from the
+scene TOML text stored in the file (plane point and normal, mesh vertices and triangles) and
+are moved by ``wall_position(frame) - reference`` (reference: plane point, mesh vertex mean).
+
+>>> run = RunData("run.h5")                 # doctest: +SKIP
+>>> fr = run.frame(-1); fr.position.shape   # doctest: +SKIP
+(1000, 3)
+"""
+from __future__ import annotations
+
+import os
+import socket
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+SCHEMA = "ballastdem-run"
+READ_KWARGS = {"swmr": True, "libver": "latest"}
+
+
+class RunReadError(OSError):
+    """A file that is not a readable ``ballastdem-run`` run file."""
+
+
+def _scalar(v):
+    if isinstance(v, np.ndarray) and v.size == 1:
+        v = v.reshape(-1)[0]
+    if isinstance(v, np.generic):
+        v = v.item()
+    return v.decode() if isinstance(v, bytes) else v
+
+
+def superblock_flags(path):
+    """HDF5 consistency flags (byte 11 of a v2/v3 superblock), or None if not recognised.
+
+    Bit 0 (open for write) and bit 2 (open for SWMR write) are set while a writer has the file
+    open and stay set after a crash; a clean close clears them (docs/run-file.md, "Is the
+    writer still running?").
+    """
+    sig = b"\x89HDF\r\n\x1a\n"
+    with open(path, "rb") as fh:
+        for offset in (0, 512, 1024, 2048, 4096, 8192):     # a userblock shifts the superblock
+            fh.seek(offset)
+            head = fh.read(12)
+            if head[:8] == sig:
+                return head[11] if head[8] >= 2 and len(head) == 12 else None
+    return None
+
+
+def write_state(path, pid=None, host=None):
+    """``"closed"``, ``"open"`` (a writer is running) or ``"crashed"`` (flag set, writer gone).
+
+    ``pid``/``host``: the root attributes ``writer_pid``/``writer_host``. A writer on another
+    host cannot be checked and counts as running while the flag is set.
+    """
+    flags = superblock_flags(path)
+    if flags is None or not flags & 0b101:
+        return "closed"
+    if pid is not None and host == socket.gethostname() and pid > 0:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return "crashed"
+        except PermissionError:
+            pass
+    return "open"
+
+
+@dataclass
+class Wall:
+    name: str
+    kind: str                 # "plane" or "mesh"
+    reference: np.ndarray     # (3,) plane point or mesh vertex mean [m]
+    normal: np.ndarray | None = None
+    vertices: np.ndarray | None = None
+    triangles: np.ndarray | None = None
+    frequency: float | None = None       # sinusoidal motion [Hz]
+
+
+@dataclass
+class Frame:
+    """One complete frame: arrays in SI units."""
+
+    index: int
+    time: float
+    step: int
+    position: np.ndarray          # (N, 3) [m]
+    velocity: np.ndarray          # (N, 3) [m/s]
+    wall_position: np.ndarray     # (W, 3) [m]
+    bond_intact: np.ndarray       # (n_bonds,) bool
+    orientation: np.ndarray       # (B, 4) w, x, y, z
+    contacts: dict                # i, j, normal_force (C, 3), point (C, 3), bonded
+
+
+class RunData:
+    """A run file opened for drawing (h5py, SWMR read). Use as a context manager or `close()`."""
+
+    def __init__(self, path):
+        import h5py
+        self.path = os.fspath(path)
+        if not os.path.exists(self.path):
+            raise RunReadError(f"run file '{self.path}' does not exist")
+        try:
+            self.f = h5py.File(self.path, "r", **READ_KWARGS)
+        except OSError as exc:
+            raise RunReadError(f"cannot open run file '{self.path}': {exc}") from None
+        a = self.f.attrs
+        if _scalar(a.get("schema", "")) != SCHEMA:
+            self.f.close()
+            raise RunReadError(f"'{self.path}' is not a {SCHEMA} run file (attribute 'schema' "
+                               f"is {_scalar(a.get('schema', 'missing'))!r})")
+        if int(_scalar(a.get("schema_version", -1))) != 1:
+            v = _scalar(a.get("schema_version", "missing"))
+            self.f.close()
+            raise RunReadError(f"'{self.path}': schema_version {v} is not supported (1 is)")
+        self.writer_pid = int(_scalar(a.get("writer_pid", -1)))
+        self.writer_host = str(_scalar(a.get("writer_host", "")))
+        self.radius = self.f["radius"][...].astype(float)
+        self.body_of = self.f["body_of"][...] if "body_of" in self.f else \
+            np.full(len(self.radius), -1)
+        self.agglomerate_of = self.f["agglomerate_of"][...] if "agglomerate_of" in self.f \
+            else np.full(len(self.radius), -1)
+        self.bond_pairs = self._bond_pairs()
+        self.walls = self._walls()
+        self.has_contacts = "contacts" in self.f and \
+            int(_scalar(self.f["contacts"].attrs.get("recorded", 1))) == 1
+
+    # ------------------------------------------------------------------ static information
+    def _scene(self):
+        text = _scalar(self.f.attrs.get("scene", ""))
+        try:
+            return tomllib.loads(text) if text else {}
+        except tomllib.TOMLDecodeError as exc:
+            raise RunReadError(f"'{self.path}': root attribute 'scene' is not TOML: {exc}") \
+                from None
+
+    def _bond_pairs(self):
+        """(n_bonds, 2) sphere indices of the bonds, if the file says (else None)."""
+        for name in ("bond_sphere", "bond_pair", "bond_spheres"):
+            if name in self.f and self.f[name].ndim == 2:
+                return self.f[name][...].astype(np.int64)
+        if "bond_i" in self.f and "bond_j" in self.f:
+            return np.stack([self.f["bond_i"][...], self.f["bond_j"][...]], 1).astype(np.int64)
+        bonds = self._scene().get("bonds")
+        if isinstance(bonds, list):
+            pairs = []
+            for b in bonds:
+                i, j = b.get("i"), b.get("j")
+                if i is None or j is None:
+                    return None
+                pairs.append(np.broadcast_arrays(np.atleast_1d(i), np.atleast_1d(j)))
+            if pairs:
+                return np.concatenate([np.stack(p, 1) for p in pairs]).astype(np.int64)
+        return None
+
+    def _walls(self):
+        names = [str(_scalar(v)) for v in self.f["wall_name"][...]] if "wall_name" in self.f \
+            else []
+        out = []
+        for k, w in enumerate(self._scene().get("walls", [])[:len(names) or None]):
+            motion = w.get("motion") or {}
+            freq = float(motion["frequency"]) if motion.get("type") == "sinusoid" else None
+            name = names[k] if k < len(names) else w.get("name", f"wall{k}")
+            if w.get("type") == "plane":
+                n = np.asarray(w["normal"], float)
+                out.append(Wall(name, "plane", np.asarray(w["point"], float),
+                                normal=n / np.linalg.norm(n), frequency=freq))
+            elif w.get("type") == "mesh" and "vertices" in w:
+                v = np.asarray(w["vertices"], float)
+                out.append(Wall(name, "mesh", v.mean(axis=0), vertices=v,
+                                triangles=np.asarray(w["triangles"], np.int64), frequency=freq))
+        return out
+
+    @property
+    def n_spheres(self):
+        return len(self.radius)
+
+    def load_frequency(self):
+        """Frequency [Hz] of the cyclic load: a root attribute, else a sinusoidal wall."""
+        for key in ("load_frequency", "frequency"):
+            if key in self.f.attrs:
+                return float(_scalar(self.f.attrs[key]))
+        freqs = [w.frequency for w in self.walls if w.frequency]
+        return freqs[0] if freqs else None
+
+    # ------------------------------------------------------------------------------- frames
+    def refresh(self):
+        """See frames written since the file was opened (SWMR)."""
+        for name in ("time", "step", "position", "velocity", "wall_position", "bond_intact",
+                     "orientation", "contacts/frame_start", "contacts/frame_count",
+                     "contacts/i", "contacts/j", "contacts/normal_force", "contacts/point",
+                     "contacts/bonded"):
+            if name in self.f:
+                self.f[name].refresh()
+
+    def n_frames(self):
+        """Number of complete frames (a trailing frame whose time is NaN is being written)."""
+        t = self.f["time"][...]
+        bad = np.flatnonzero(~np.isfinite(t))
+        n = int(bad[0]) if bad.size else len(t)
+        # every per-frame array must already be as long (they are resized one by one)
+        for name in ("position", "step", "contacts/frame_count"):
+            if name in self.f:
+                n = min(n, self.f[name].shape[0])
+        return n
+
+    def times(self):
+        return self.f["time"][: self.n_frames()].astype(float)
+
+    def _index(self, k):
+        n = self.n_frames()
+        if n == 0:
+            raise RunReadError(f"'{self.path}' holds no complete frame yet")
+        kk = k + n if k < 0 else k
+        if not 0 <= kk < n:
+            raise IndexError(f"frame {k} is out of range: '{self.path}' has {n} complete "
+                             f"frames (0 .. {n - 1}, or -1 .. -{n})")
+        return kk
+
+    def speeds(self, k):
+        return np.linalg.norm(self.f["velocity"][self._index(k)], axis=1)
+
+    def frame(self, k):
+        """Frame ``k`` (negative counts from the end) as a `Frame`."""
+        k = self._index(k)
+        f = self.f
+        pos = f["position"][k].astype(float)
+        vel = f["velocity"][k].astype(float)
+        nw = f["wall_position"].shape[1] if "wall_position" in f else 0
+        wp = f["wall_position"][k].astype(float) if nw else np.zeros((0, 3))
+        nb = f["bond_intact"].shape[1] if "bond_intact" in f else 0
+        bi = f["bond_intact"][k].astype(bool) if nb else np.zeros(0, bool)
+        nq = f["orientation"].shape[1] if "orientation" in f else 0
+        q = f["orientation"][k].astype(float) if nq else np.zeros((0, 4))
+        con = {"i": np.zeros(0, np.int64), "j": np.zeros(0, np.int64),
+               "normal_force": np.zeros((0, 3)), "point": np.zeros((0, 3)),
+               "bonded": np.zeros(0, bool)}
+        if self.has_contacts:
+            g = f["contacts"]
+            s, c = int(g["frame_start"][k]), int(g["frame_count"][k])
+            if c:
+                sl = slice(s, s + c)
+                con = {"i": g["i"][sl], "j": g["j"][sl],
+                       "normal_force": g["normal_force"][sl].astype(float),
+                       "point": g["point"][sl].astype(float),
+                       "bonded": g["bonded"][sl].astype(bool)}
+        return Frame(k, float(f["time"][k]), int(f["step"][k]), pos, vel, wp, bi, q, con)
+
+    def state(self):
+        return write_state(self.path, self.writer_pid, self.writer_host)
+
+    def close(self):
+        self.f.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def data_format(dimension=3):
+    """A description of the data the renderer reads, for 2D or 3D runs (option 14).
+
+    >>> print(data_format(2).splitlines()[0])
+    BallastDEM run file (HDF5, schema ballastdem-run v1), 2D data:
+    """
+    dim = int(dimension)
+    if dim not in (2, 3):
+        raise ValueError(f"dimension: expected 2 or 3, got {dimension!r}")
+    flat = ("2D data: all sphere centres lie in one plane normal to an axis (the third "
+            "coordinate is the same for every sphere); they are drawn as discs seen along "
+            "that axis with parallel projection.\n") if dim == 2 else ""
+    return (f"BallastDEM run file (HDF5, schema ballastdem-run v1), {dim}D data:\n" + flat +
+            "  radius(sphere)                      sphere radius [m]\n"
+            "  position(frame, sphere, xyz)        sphere centres [m]\n"
+            "  velocity(frame, sphere, xyz)        sphere velocities [m/s] (colour by speed)\n"
+            "  time(frame), step(frame)            simulated time [s] and step of each frame\n"
+            "  body_of(sphere)                     clump of each sphere (-1: free)\n"
+            "  agglomerate_of(sphere)              bonded agglomerate (-1: none)\n"
+            "  bond_intact(frame, bond)            intact bonds (distinct blocks)\n"
+            "  orientation(frame, body, quat)      clump orientation (members are drawn at "
+            "their positions)\n"
+            "  wall_position(frame, wall, xyz)     wall reference point [m]; geometry from the "
+            "scene TOML (root attribute 'scene')\n"
+            "  contacts/frame_start, frame_count   ragged index of each frame's contacts\n"
+            "  contacts/i, j, normal_force [N]     contact pairs and forces (force chains)\n"
+            "  contacts/bonded                     bonded contacts (distinct blocks)\n"
+            "Full schema: docs/run-file.md. Only complete frames are drawn (time not NaN).")
