@@ -47,7 +47,7 @@ def format_statistics(s):
             ("diameter", f"{s['diameter min [m]']:.3g} .. {s['diameter max [m]']:.3g} m"
                          f" (mean {s['diameter mean [m]']:.3g})"),
             ("contacts", f"{s['contacts']} ({s['sphere-sphere contacts']} sphere-sphere)"),
-            ("|Fn|", f"mean {s['normal force mean [N]']:.3g}  max "
+            ("force", f"|Fn| mean {s['normal force mean [N]']:.3g}  max "
                      f"{s['normal force max [N]']:.3g} N")]
     if "bonds" in s:
         rows.append(("bonds", f"{s['bonds intact']}/{s['bonds']} intact"))

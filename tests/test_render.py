@@ -1,0 +1,393 @@
+"""Off-screen display options (analysis.render): each option changes the picture as it should.
+
+Pictures are small (at most 200x150) and the scenes a few spheres, drawn with parallel
+projection from a preset camera, so where each sphere lands is known. Colour checks use the
+pixel at a sphere's projected centre with ``light="camera"``: the impostor shader gives the
+facing point the full colour (shade = ambient + diffuse * cos 0 = 1), so the tolerance is
+what 8-bit rounding and the centre pixel's offset of at most half a pixel from the exact
+centre can move it: 4 levels of 255.
+
+Rendering is probed in a subprocess first (a missing GL library would kill pytest); without
+it these tests are skipped with the reason, unless BALLAST_REQUIRE_RENDER=1 (CI) turns the
+skip into a failure.
+"""
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from render_runs import write_run
+
+from analysis.render import DisplayOptions, RunData, animate, headless, snapshot
+from analysis.render.draw import FrameRenderer, map_colors
+
+TOL = 4   # 8-bit levels, see the module docstring
+
+
+@pytest.fixture(scope="module", autouse=True)
+def rendering():
+    ok, detail = headless.probe()
+    if not ok:
+        if os.environ.get("BALLAST_REQUIRE_RENDER") == "1":
+            pytest.fail(f"off-screen rendering unavailable: {detail}")
+        pytest.skip(f"off-screen rendering unavailable: {detail}")
+
+
+def _row(x):
+    return np.array([[x, 0.5, 0.5] for x in x])
+
+
+def _px(r, point):
+    """Pixel (row, col) of world ``point`` in the renderer's picture."""
+    ren = r.pl.renderer
+    ren.SetWorldPoint(*point, 1.0)
+    ren.WorldToDisplay()
+    x, y, _ = ren.GetDisplayPoint()
+    h = r.o.size[1]
+    return int(round(h - 1 - y)), int(round(x))
+
+
+def _draw(path, frame=0, **opts):
+    opts.setdefault("size", (200, 150))
+    opts.setdefault("labels", False)
+    opts.setdefault("colorbar", False)
+    opts.setdefault("light", "camera")
+    run = RunData(path)
+    r = FrameRenderer(run, DisplayOptions(**opts), n_frames=run.n_frames())
+    img = r.draw(run.frame(frame))
+    return r, img, run
+
+
+def _close(r, run):
+    r.close()
+    run.close()
+
+
+@pytest.fixture(scope="module")
+def three(tmp_path_factory):
+    """Three spheres on a line along x at y = z = 0.5, speeds 0, 1, 2 m/s, radii 0.1 .. 0.14."""
+    p = tmp_path_factory.mktemp("render") / "three.h5"
+    P = _row([0.1, 0.5, 0.9])
+    V = np.array([[0, 0, 0], [1.0, 0, 0], [0, 2.0, 0]])
+    return write_run(str(p), P, V, radius=[0.1, 0.12, 0.14])
+
+
+def test_background_colour_at_corner(three):
+    for name, rgb in (("yellow", (255, 255, 0)), ("#3366cc", (0x33, 0x66, 0xCC))):
+        img = snapshot(three, background=name, size=(120, 90), labels=False, colorbar=False)
+        assert img.shape == (90, 120, 3)
+        for corner in (img[0, 0], img[-1, -1], img[0, -1]):
+            assert np.abs(corner.astype(int) - rgb).max() <= 1
+
+
+def test_colour_by_speed_ends_and_middle(three):
+    r, img, run = _draw(three, camera="front", parallel=True, cmap="jet")
+    want = map_colors([0.0, 1.0, 2.0], "jet", 0.0, 2.0)
+    for k in range(3):
+        got = img[_px(r, run.frame(0).position[k])].astype(int)
+        assert np.abs(got - want[k]).max() <= TOL, (k, got, want[k])
+    # jet's ends: dark blue for the slowest, dark red for the fastest
+    assert want[0][2] > 120 and want[0][:2].max() == 0
+    assert want[2][0] > 120 and want[2][1:].max() == 0
+    _close(r, run)
+
+
+def test_colour_by_diameter_and_constant(three):
+    r, img, run = _draw(three, camera="front", parallel=True, color_by="diameter")
+    want = map_colors([0.2, 0.24, 0.28], "jet", 0.2, 0.28)
+    pos = run.frame(0).position
+    for k in range(3):
+        assert np.abs(img[_px(r, pos[k])].astype(int) - want[k]).max() <= TOL
+    _close(r, run)
+    r, img, run = _draw(three, camera="front", parallel=True, color_by="constant",
+                        color="#33cc66")
+    for k in range(3):
+        assert np.abs(img[_px(r, pos[k])].astype(int) - (0x33, 0xCC, 0x66)).max() <= TOL
+    _close(r, run)
+
+
+def test_light_on_x_axis_lights_the_x_side(three):
+    # a point of the middle sphere at 60 % of its radius towards +x (normal (0.6, 0, 0.8)
+    # in view coordinates for the front camera) and the mirror point towards -x
+    side = {}
+    for light in ("x", "-x"):
+        r, img, run = _draw(three, camera="front", parallel=True, color_by="constant",
+                            color="white", light=light, size=(400, 300))
+        c = run.frame(0).position[1]
+        plus = img[_px(r, c + [0.6 * 0.12, 0, 0])].astype(float).mean()
+        minus = img[_px(r, c - [0.6 * 0.12, 0, 0])].astype(float).mean()
+        side[light] = (plus, minus)
+        _close(r, run)
+    amb = 0.22
+    lit, dark = 255 * (amb + (1 - amb) * 0.6), 255 * amb
+    # the sampled pixel is within half a pixel of the 60 % point; the sphere's radius is about
+    # 22 px, so the cosine there is 0.6 +- 0.023, about 5 levels, plus 2 levels of rounding
+    # and of where the impostor's pixel centres fall
+    assert abs(side["x"][0] - lit) < 8 and abs(side["x"][1] - dark) < 8
+    assert abs(side["-x"][1] - lit) < 8 and abs(side["-x"][0] - dark) < 8
+
+
+def test_section_hides_front_and_rear(tmp_path):
+    # spheres at y = 0, 0.5, 1 and x = 0, 0.5, 1: front camera sees each separately
+    P = np.array([[0.0, 0.0, 0.5], [0.5, 0.5, 0.5], [1.0, 1.0, 0.5]])
+    path = write_run(str(tmp_path / "sec.h5"), P, radius=0.1)
+    bg = np.array([255, 255, 255])
+    for front, rear, shown in ((0.0, 1.0, [1, 1, 1]), (0.25, 1.0, [0, 1, 1]),
+                               (0.0, 0.75, [1, 1, 0]), (0.25, 0.75, [0, 1, 0])):
+        r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                            color="red", section_front=front, section_rear=rear)
+        for k in range(3):
+            drawn = np.abs(img[_px(r, P[k])].astype(int) - bg).max() > 50
+            assert drawn == bool(shown[k]), (front, rear, k)
+        _close(r, run)
+
+
+def test_wall_opacity_blends_pixels_behind_it(tmp_path):
+    P = np.array([[0.5, 0.5, 0.5]])
+    lid = dict(type="mesh", name="screen", vertices=[[0, 0.1, 0], [1, 0.1, 0], [1, 0.1, 1],
+                                                     [0, 0.1, 1]],
+               triangles=[[0, 1, 2], [0, 2, 3]])
+    path = write_run(str(tmp_path / "wall.h5"), P, radius=0.2, walls=[lid])
+    vals = {}
+    for walls, a in ((False, 0.0), (True, 0.0), (True, 0.5), (True, 1.0)):
+        r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                            color="red", walls=walls, wall_opacity=a, wall_color="blue")
+        vals[(walls, a)] = img[_px(r, P[0])].astype(float)
+        _close(r, run)
+    sphere, wall = vals[(False, 0.0)], vals[(True, 1.0)]
+    assert np.abs(vals[(True, 0.0)] - sphere).max() <= 2          # invisible wall
+    assert wall[2] > wall[0] + 50                                  # the blue wall hides it
+    # alpha blending: half the wall's colour plus half the sphere's, within 4 levels
+    assert np.abs(vals[(True, 0.5)] - 0.5 * (sphere + wall)).max() <= TOL
+    r, img, run = _draw(path, walls=True, wall_opacity=1.0, wall_color="blue",
+                        camera="back", parallel=True, color_by="constant", color="red")      # from behind: sphere in front
+    assert img[_px(r, P[0])][0] > 200
+    _close(r, run)
+
+
+def _contacts(forces):
+    return {"i": np.array([0, 2]), "j": np.array([1, 3]),
+            "normal_force": np.array([[0, 0, forces[0]], [0, 0, forces[1]]])}
+
+
+def test_force_chains_only_where_contacts_carry_force(tmp_path):
+    P = np.array([[0.0, 0.5, 0.0], [0.4, 0.5, 0.0], [0.0, 0.5, 1.0], [0.4, 0.5, 1.0]])
+    path = write_run(str(tmp_path / "chain.h5"), P, radius=0.1,
+                     contacts=[_contacts([10.0, 100.0])])
+    bg = np.array([255, 255, 255])
+    r, img, run = _draw(path, camera="front", parallel=True, chains="alone",
+                        chain_threshold=50.0, chain_width=0.5)
+    weak = img[_px(r, 0.5 * (P[0] + P[1]))].astype(int)
+    strong = img[_px(r, 0.5 * (P[2] + P[3]))].astype(int)
+    assert np.abs(weak - bg).max() <= 2          # 10 N < threshold: no chain
+    assert strong[0] > 100 and strong[2] < 60    # 100 N, the top of the range: red end
+    assert r.chain_count == 1
+    # the spheres themselves are not drawn with chains="alone"
+    assert np.abs(img[_px(r, P[0])].astype(int) - bg).max() <= 2
+    _close(r, run)
+    # default threshold: the mean (55 N) keeps the 100 N contact only; with particles
+    r, img, run = _draw(path, camera="front", parallel=True, chains="with_particles",
+                        particle_opacity=0.3, color_by="constant", color="white")
+    assert r.chain_count == 1 and abs(r.chain_threshold_used - 55.0) < 1e-9
+    _close(r, run)
+
+
+def test_distinct_blocks_after_a_bond_breaks(tmp_path):
+    # two agglomerates (0-1 and 2-3) bonded; in frame 1 the bond 2-3 is broken
+    P = np.array([[0.0, 0.5, 0.5], [0.3, 0.5, 0.5], [0.7, 0.5, 0.5], [1.0, 0.5, 0.5]])
+    con = [dict(i=[0, 2], j=[1, 3], normal_force=np.zeros((2, 3)), bonded=[True, True]),
+           dict(i=[0], j=[1], normal_force=np.zeros((1, 3)), bonded=[True])]
+    path = write_run(str(tmp_path / "blocks.h5"), np.stack([P, P]), radius=0.12,
+                     contacts=con, agglomerate_of=[0, 0, 1, 1])
+    cols = []
+    for k in (0, 1):
+        r, img, run = _draw(path, frame=k, camera="front", parallel=True, color_by="blocks")
+        cols.append([img[_px(r, p)].astype(int) for p in P])
+        _close(r, run)
+
+    def same(a, b):
+        return np.abs(a - b).max() <= TOL
+    c0, c1 = cols
+    assert same(c0[0], c0[1]) and same(c0[2], c0[3]) and not same(c0[1], c0[2])
+    assert same(c1[0], c1[1]) and not same(c1[2], c1[3])
+    assert same(c1[0], c0[0]) and same(c1[2], c0[2])   # the piece with the lowest index
+
+
+def test_clump_members_drawn_and_coloured_as_one_block(tmp_path):
+    # one two-sphere clump, rotated by 90 degrees about y between the frames
+    P0 = np.array([[0.3, 0.5, 0.5], [0.7, 0.5, 0.5], [1.5, 0.5, 0.5]])
+    P1 = np.array([[0.5, 0.5, 0.3], [0.5, 0.5, 0.7], [1.5, 0.5, 0.5]])
+    q = np.array([[[1.0, 0, 0, 0]], [[np.cos(np.pi / 4), 0, np.sin(np.pi / 4), 0]]])
+    path = write_run(str(tmp_path / "clump.h5"), np.stack([P0, P1]), radius=0.2,
+                     body_of=[0, 0, -1], orientation=q)
+    for k, P in ((0, P0), (1, P1)):
+        r, img, run = _draw(path, frame=k, camera="front", parallel=True, color_by="blocks")
+        c = [img[_px(r, p)].astype(int) for p in P]
+        assert np.abs(c[0] - c[1]).max() <= TOL and np.abs(c[0] - c[2]).max() > 30
+        _close(r, run)
+
+
+def test_picture_size_zoom_and_projection(tmp_path):
+    # equal spheres at different depths: same size in parallel projection, not in perspective
+    from scipy import ndimage
+    P = np.array([[0.0, 0.0, 0.5], [1.0, 2.0, 0.6]])     # not flat: 3D data
+    path = write_run(str(tmp_path / "proj.h5"), P, radius=0.15)
+
+    def areas(**kw):
+        r, img, run = _draw(path, camera="front", color_by="constant", color="black",
+                            size=(240, 160), **kw)
+        lab, _ = ndimage.label(img.max(axis=2) < 128)
+        out = [int(np.count_nonzero(lab == lab[_px(r, p)])) for p in P]
+        dist = [np.linalg.norm(np.asarray(r.pl.camera.position) - p) for p in P]
+        _close(r, run)
+        return img.shape, out, dist
+    shape, (a, b), _ = areas(parallel=True)
+    assert shape == (160, 240, 3)
+    # parallel: depth does not change the size; a disc of ~9 px radius has a rim of ~57
+    # pixels, so rasterisation moves the area by a few per cent: 10 % allowed
+    assert abs(a / b - 1.0) < 0.10
+    _, (pa, pb), (da, db) = areas(parallel=False)
+    # perspective: the picture size goes as 1/distance, the area as its square
+    assert abs((pa / pb) / (db / da) ** 2 - 1.0) < 0.15
+    _, (za, zb), _ = areas(parallel=True, zoom=2.0)
+    assert abs(za / a - 4.0) < 0.4              # zoom 2: twice the diameter, 4 x the area
+
+
+def test_two_d_data_viewed_along_the_flat_axis(tmp_path):
+    P = np.array([[0.0, 0.3, 0.0], [1.0, 0.3, 0.0], [0.5, 0.3, 0.8]])   # all at y = 0.3
+    path = write_run(str(tmp_path / "flat.h5"), P, radius=0.1)
+    r, img, run = _draw(path, color_by="constant", color="black")
+    assert r.axis2d == 1 and r.pl.camera.parallel_projection
+    rows_cols = [_px(r, p) for p in P]
+    # seen along y: the two spheres at z = 0 on one picture row, x order kept
+    assert rows_cols[0][0] == rows_cols[1][0] and rows_cols[0][1] < rows_cols[1][1]
+    assert rows_cols[2][0] < rows_cols[0][0]
+    for rc in rows_cols:
+        assert img[rc].max() < 60
+    _close(r, run)
+
+
+def test_statistics_overlay(three):
+    r, img, run = _draw(three, stats=True)
+    s = r.last_stats
+    assert s["spheres"] == 3 and s["spheres shown"] == 3
+    assert abs(s["speed max [m/s]"] - 2.0) < 1e-12 and abs(s["speed mean [m/s]"] - 1.0) < 1e-12
+    assert abs(s["diameter max [m]"] - 0.28) < 1e-12
+    _close(r, run)
+    plain = snapshot(three, size=(200, 150), labels=False, colorbar=False)
+    with_stats = snapshot(three, size=(200, 150), labels=False, colorbar=False, stats=True)
+    corner = (slice(100, 150), slice(0, 100))          # the table is in the lower left
+    assert np.abs(plain[corner].astype(int) - with_stats[corner]).max() > 100
+
+
+def _moving_run(path, n=5):
+    P = np.stack([_row([0.1, 0.5, 0.9]) + [0, 0, 0.05 * k] for k in range(n)])
+    V = np.stack([np.array([[0, 0, 0.1 * k], [0, 0, 1], [0, 0, 2]]) for k in range(n)])
+    walls = [dict(type="plane", point=(0, 0, 0), normal=(0, 0, 1), name="floor")]
+    return write_run(path, P, V, radius=0.1, walls=walls)
+
+
+def test_animation_files_frame_count_size_fps(tmp_path):
+    import imageio.v2 as iio
+    path = _moving_run(str(tmp_path / "mov.h5"))
+    info = animate(path, str(tmp_path / "a.mp4"), size=(160, 96), fps=7, stride=2,
+                   progress=False)
+    assert info.frames == [0, 2, 4]
+    rd = iio.get_reader(str(tmp_path / "a.mp4"))
+    frames = [f for f in rd]
+    meta = rd.get_meta_data()
+    rd.close()
+    assert len(frames) == 3 and frames[0].shape == (96, 160, 3)
+    assert abs(meta["fps"] - 7) < 1e-6
+    info = animate(path, str(tmp_path / "a.gif"), size=(80, 60), fps=5, progress=False)
+    from PIL import Image
+    im = Image.open(str(tmp_path / "a.gif"))
+    assert im.n_frames == 5 and im.size == (80, 60)
+    # GIF stores the frame duration in hundredths of a second: 200 ms exactly for 5 fps
+    assert im.info["duration"] == 200
+    with pytest.raises(ValueError, match="even width and height"):
+        animate(path, str(tmp_path / "odd.mp4"), size=(81, 60), progress=False)
+
+
+def test_time_label_changes_between_frames(tmp_path):
+    path = _moving_run(str(tmp_path / "lab.h5"), n=2)
+    a = snapshot(path, frame=0, size=(200, 150), colorbar=False)
+    b = snapshot(path, frame=1, size=(200, 150), colorbar=False)
+    top = (slice(0, 20), slice(0, 120))
+    assert np.abs(a[top].astype(int) - b[top]).max() > 100
+
+
+def test_follow_renders_a_run_while_it_is_written(tmp_path):
+    """A writer process appends 6 frames, one every 0.4 s; --follow draws all of them and
+    finishes only after the writer closed the file."""
+    run = str(tmp_path / "live.h5")
+    ready = str(tmp_path / "started")
+    code = textwrap.dedent(f"""
+        import sys, time, numpy as np
+        sys.path.insert(0, {os.path.dirname(__file__)!r})
+        import ballast
+        from render_runs import ScriptedSim
+        P = np.stack([np.array([[0.1, 0.5, 0.5], [0.9, 0.5, 0.5]]) + [0, 0, 0.05 * k]
+                      for k in range(6)])
+        sim = ScriptedSim(P, np.zeros_like(P), np.array([0.1, 0.1]))
+        w = ballast.RunWriter({run!r}, every=1, checkpoint_every=0)
+        sim.add(w)
+        open({ready!r}, "w").close()
+        for k in range(5):
+            time.sleep(0.4)
+            sim.run(1)
+        w.close()
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env)
+    try:
+        import time
+        t0 = time.monotonic()
+        while not os.path.exists(ready):
+            assert proc.poll() is None, "writer died"
+            assert time.monotonic() - t0 < 60
+            time.sleep(0.05)
+        info = animate(run, str(tmp_path / "live.gif"), size=(80, 60), follow=True, poll=0.1,
+                       idle_timeout=60, progress=False)
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert info.frames == list(range(6))
+
+
+def test_missing_gl_library_is_an_error_not_a_crash(tmp_path):
+    """Force the OSMesa window: where libOSMesa is missing, VTK would segfault on the first
+    render; the API must raise RenderingUnavailable instead (or render, where it exists)."""
+    path = write_run(str(tmp_path / "one.h5"), np.array([[0.5, 0.5, 0.5]]), radius=0.1)
+    code = ("from analysis.render import snapshot, RenderingUnavailable\n"
+            "try:\n"
+            f"    snapshot({path!r}, size=(32, 24))\n"
+            "    print('RENDERED')\n"
+            "except RenderingUnavailable as e:\n"
+            "    print('UNAVAILABLE', e)\n")
+    env = dict(os.environ, VTK_DEFAULT_OPENGL_WINDOW="vtkOSOpenGLRenderWindow",
+               PYTHONPATH=os.pathsep.join(sys.path))
+    env.pop("BALLAST_RENDER_PROBE", None)
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=180)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert "RENDERED" in p.stdout or ("UNAVAILABLE" in p.stdout and "apt-get install" in
+                                      p.stdout and "vtkOSOpenGLRenderWindow" in p.stdout)
+
+
+def test_bad_options_name_the_option(three):
+    for kw, msg in ((dict(color_by="colour"), "color_by"), (dict(background="nocolour"),
+                                                            "background"),
+                    (dict(section_front=0.8, section_rear=0.2), "section_front"),
+                    (dict(size=(0, 10)), "size"), (dict(particle_opacity=2), "particle_opacity"),
+                    (dict(light="w"), "light")):
+        with pytest.raises(ValueError, match=f"display option '{msg}'"):
+            DisplayOptions(**kw)
+    with pytest.raises(ValueError, match="unknown display option 'colour'"):
+        snapshot(three, colour="red")
+    with pytest.raises(IndexError, match="has 1 complete frames"):
+        snapshot(three, frame=7)
