@@ -391,3 +391,24 @@ def test_bad_options_name_the_option(three):
         snapshot(three, colour="red")
     with pytest.raises(IndexError, match="has 1 complete frames"):
         snapshot(three, frame=7)
+
+
+def test_translucent_spheres_blend_with_what_is_behind(tmp_path):
+    """Opacity a over a white background: the facing point of an impostor shows
+    a*colour + (1-a)*white, and two overlapping layers (1-a)^2 of the white. Sphere meshes
+    (``sphere_style="mesh"``) blend their front and back surfaces, so only the order is
+    checked there: one layer lighter than two, both between the colour and the white."""
+    P = np.array([[0.0, 0.5, 0.5], [0.0, 0.0, 0.5], [1.0, 0.5, 0.5]])   # 1 in front of 0
+    path = write_run(str(tmp_path / "tr.h5"), P, radius=0.15)
+    a = 0.3
+    for style in ("impostor", "mesh"):
+        r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                            color="red", particle_opacity=a, sphere_style=style)
+        one = img[_px(r, P[2])].astype(int)        # a single layer
+        two = img[_px(r, P[1])].astype(int)        # two layers on one line of sight
+        _close(r, run)
+        if style == "impostor":
+            assert abs(one[0] - 255) <= TOL and abs(one[1] - 255 * (1 - a)) <= TOL, one
+            assert abs(two[1] - 255 * (1 - a) ** 2) <= TOL, two
+        else:
+            assert one[0] > 240 and 20 < two[1] < one[1] < 250, (one, two)

@@ -5,8 +5,9 @@ the data sets, so a movie costs one render per frame. Spheres are never one mesh
 
 * opaque spheres are point-sprite impostors (``vtkPointGaussianMapper``) with a sphere shader
   written here: per-pixel Lambert shading from the chosen light, radius in world units;
-* translucent spheres (``particle_opacity < 1``) are a ``vtkGlyph3DMapper`` of one sphere
-  source (impostors render black when translucent, ../shared/reference/ecosystem.md item 3).
+* the same impostors when translucent (``particle_opacity < 1``): pyvista's default splat
+  shader renders them black (../shared/reference/ecosystem.md item 3), ours blends them;
+* ``sphere_style="mesh"``: a ``vtkGlyph3DMapper`` of one shared sphere source (real geometry).
 
 Colours are computed here in numpy (RGB per sphere) and passed as direct colours, so what a
 sphere shows is exactly what `sphere_colors` says; the colour bars are separate actors.
@@ -141,6 +142,10 @@ class FrameRenderer:
         self.section_all = o.section_front == 0.0 and o.section_rear == 1.0
         self.freq = o.cycle_frequency or run.load_frequency()
 
+        import vtk
+        # plain FreeType text: the detecting backend hands some strings to matplotlib's
+        # mathtext, which costs about a second per frame for the statistics table
+        vtk.vtkTextRenderer.GetInstance().SetDefaultBackend(vtk.vtkTextRenderer.FreeType)
         self.pl = pl = pv.Plotter(off_screen=True, window_size=list(o.size), lighting="none")
         pl.set_background(o.background)
         self._camera()
@@ -148,7 +153,7 @@ class FrameRenderer:
         self.tcolor = text_color(o.background)
         self._walls()
         self.spheres_actor = None
-        self.chain_actor = None
+        self.chain_actors = []
         self._bars()
         self.label = pl.add_text(" ", position="upper_left", font_size=10, color=self.tcolor) \
             if o.labels else None
@@ -338,14 +343,17 @@ class FrameRenderer:
 
     def _make_spheres_actor(self, data):
         o, pv = self.o, self.pv
-        if o.particle_opacity >= 1.0:
+        if o.sphere_style == "impostor":
             a = self.pl.add_mesh(data, style="points_gaussian", render_points_as_spheres=True,
                                  emissive=False, scalars="rgb", rgb=True,
                                  show_scalar_bar=False, name="spheres")
             m = a.mapper
+            # our own splat shader shades per pixel; with it, translucent impostors blend
+            # correctly (pyvista's default one renders them black)
             m.SetSplatShaderCode(self._splat_code())
             m.SetScaleArray("radius")
             m.SetScaleFactor(1.0)
+            a.prop.opacity = o.particle_opacity
         else:
             import vtk
             src = vtk.vtkSphereSource()
@@ -370,7 +378,18 @@ class FrameRenderer:
         m.ScalarVisibilityOn()
         return a
 
+    def pixels_per_metre(self):
+        """Picture pixels per metre at the focal point (for line widths)."""
+        cam, h = self.pl.camera, self.o.size[1]
+        if cam.parallel_projection:
+            return h / (2.0 * cam.parallel_scale)
+        d = np.linalg.norm(np.subtract(cam.position, cam.focal_point))
+        return h / (2.0 * d * np.tan(np.radians(cam.view_angle) / 2.0))
+
+    CHAIN_CLASSES = 4
+
     def _chain_data(self, fr, mask):
+        """Chain lines grouped in width classes: [(width [pixel], PolyData), ...]."""
         i, j, f, thr = structure.chains(fr.contacts, self.o.chain_threshold)
         keep = mask[i] & mask[j] if len(i) else np.zeros(0, bool)
         i, j, f = i[keep], j[keep], f[keep]
@@ -382,17 +401,27 @@ class FrameRenderer:
             hi = lo + (abs(lo) * 1e-6 or 1e-12)
         self.chain_count, self.chain_threshold_used, self.chain_range = len(f), thr, (lo, hi)
         if not len(f):
-            return None
-        m = len(f)
-        pts = np.empty((2 * m, 3))
-        pts[0::2], pts[1::2] = fr.position[i], fr.position[j]
-        lines = np.c_[np.full(m, 2), np.arange(0, 2 * m, 2), np.arange(1, 2 * m, 2)].ravel()
-        d = self.pv.PolyData(pts, lines=lines)
+            return []
         fmax = max(hi, float(f.max()))
-        r = self.o.chain_width * self.mean_radius * np.repeat(f / fmax, 2)
-        d["tube_r"] = np.maximum(r, 0.05 * self.o.chain_width * self.mean_radius)
-        d["rgb"] = np.repeat(map_colors(f, self.o.cmap, lo, hi), 2, axis=0)
-        return d.tube(scalars="tube_r", absolute=True, n_sides=8, capping=False)
+        # the width goes with the force; drawn as line impostors (tubes on the GPU, nearly
+        # free) in a few classes, since one line set has one width
+        wmax = self.o.chain_width * 2.0 * self.mean_radius * self.pixels_per_metre()
+        cls = np.minimum((f / fmax * self.CHAIN_CLASSES).astype(int), self.CHAIN_CLASSES - 1)
+        rgb = map_colors(f, self.o.cmap, lo, hi)
+        out = []
+        for c in range(self.CHAIN_CLASSES):
+            sel = np.flatnonzero(cls == c)
+            if not sel.size:
+                continue
+            m = sel.size
+            pts = np.empty((2 * m, 3))
+            pts[0::2], pts[1::2] = fr.position[i[sel]], fr.position[j[sel]]
+            lines = np.c_[np.full(m, 2), np.arange(0, 2 * m, 2),
+                          np.arange(1, 2 * m, 2)].ravel()
+            d = self.pv.PolyData(pts, lines=lines)
+            d["rgb"] = np.repeat(rgb[sel], 2, axis=0)
+            out.append((max(1.0, wmax * (c + 1) / self.CHAIN_CLASSES), d))
+        return out
 
     def draw(self, fr):
         """Draw frame ``fr`` (a `runread.Frame`) and return the picture, (H, W, 3) uint8."""
@@ -410,13 +439,13 @@ class FrameRenderer:
             if self.bar_dummy is not None and crange is not None:
                 self.bar_dummy.mapper.scalar_range = crange
         if o.chains != "off":
-            tubes = self._chain_data(fr, mask)
-            if self.chain_actor is not None:
-                pl.remove_actor(self.chain_actor, render=False)
-                self.chain_actor = None
-            if tubes is not None:
-                self.chain_actor = pl.add_mesh(tubes, scalars="rgb", rgb=True, ambient=0.3,
-                                               show_scalar_bar=False, name="chains")
+            for a in self.chain_actors:
+                pl.remove_actor(a, render=False)
+            self.chain_actors = [
+                pl.add_mesh(d, scalars="rgb", rgb=True, line_width=w,
+                            render_lines_as_tubes=True, ambient=0.3, show_scalar_bar=False,
+                            name=f"chains{k}", render=False)
+                for k, (w, d) in enumerate(self._chain_data(fr, mask))]
             if self.chain_dummy is not None:
                 self.chain_dummy.mapper.scalar_range = self.chain_range
         for k, w, mesh, base, _ in self.wall_items:

@@ -25,6 +25,7 @@ LIGHTS = ("kit", "camera", "x", "y", "z", "-x", "-y", "-z")
 CAMERAS = ("iso", "front", "back", "left", "right", "top", "bottom")
 CHAINS = ("off", "with_particles", "alone")
 AXES = ("x", "y", "z")
+SPHERE_STYLES = ("impostor", "mesh")
 
 
 @dataclass(frozen=True)
@@ -111,10 +112,9 @@ class DisplayOptions:
     chains : ``"off"`` (default), ``"with_particles"`` or ``"alone"``  [3.2.6]
     chain_threshold : contacts whose normal force exceeds this are chains [N]; None: the
         frame's mean normal force over sphere-sphere contacts  [3.2.6]
-    chain_width : tube radius of the strongest chain as a fraction of the mean sphere radius;
-        the radius is proportional to the force, default 0.4  [3.2.6]
-    particle_opacity : 1 opaque (default); below 1 the spheres are translucent (drawn as
-        sphere meshes, which is slower)  [3.2.6]
+    chain_width : line width of the strongest chain as a fraction of the mean sphere
+        diameter; the width is proportional to the force (in 4 classes), default 0.4  [3.2.6]
+    particle_opacity : 1 opaque (default); below 1 the spheres are translucent  [3.2.6]
     section_axis : ``"x"``, ``"y"`` (default) or ``"z"``: the depth axis of the section  [3.2.7]
     section_front, section_rear : fractions in [0, 1] of the spheres' extent along
         ``section_axis`` (0 at the low-coordinate side, the front), defaults 0 and 1. Spheres
@@ -136,7 +136,10 @@ class DisplayOptions:
     labels : time (and load cycle) label on every frame, default True
     cycle_frequency : load frequency [Hz] for the cycle label; None: from the scene (a wall
         with sinusoidal motion), or no cycle label
-    sphere_resolution : segments of the sphere meshes used for translucent particles, default 10
+    sphere_style : ``"impostor"`` (default: shaded point sprites, fast, opaque or translucent)
+        or ``"mesh"`` (one shared sphere mesh drawn at every centre by a glyph mapper: real
+        geometry, where impostors' flat depth matters, e.g. spheres cut by walls; slower)
+    sphere_resolution : segments around a sphere for ``sphere_style="mesh"``, default 8
     """
 
     background: object = "white"
@@ -171,14 +174,16 @@ class DisplayOptions:
     stats: bool = False
     labels: bool = True
     cycle_frequency: float | None = None
-    sphere_resolution: int = 10
+    sphere_style: str = "impostor"
+    sphere_resolution: int = 8
     extra: dict = field(default_factory=dict, compare=False, repr=False)
 
     def __post_init__(self):
         for name in ("background", "color", "wall_color"):
             _check_color(name, getattr(self, name))
         for name, allowed in (("color_by", COLOR_BY), ("light", LIGHTS), ("camera", CAMERAS),
-                              ("chains", CHAINS), ("section_axis", AXES)):
+                              ("chains", CHAINS), ("section_axis", AXES),
+                              ("sphere_style", SPHERE_STYLES)):
             if getattr(self, name) not in allowed:
                 _fail(name, "one of " + ", ".join(allowed), getattr(self, name))
         import matplotlib
