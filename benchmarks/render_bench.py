@@ -57,18 +57,20 @@ def bench(path, label, frames, **opts):
     before = rss_mb()
     t0 = time.perf_counter()
     r = FrameRenderer(run, DisplayOptions(**opts), n_frames=run.n_frames())
-    times = []
+    times, cpu = [], []
     for k in range(frames):
         fr = run.frame(k)
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         img = r.draw(fr)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     setup = time.perf_counter() - t0 - sum(times)
     r.close()
     run.close()
     after = rss_mb()
     nxt = float(np.median(times[1:])) if len(times) > 1 else times[0]
     return dict(label=label, first=times[0], next=nxt, setup=setup,
+                cpu=float(np.median(cpu[1:])) if len(cpu) > 1 else cpu[0],
                 rss_per_sphere=(after - before) * 1e6 / run.n_spheres, shape=img.shape)
 
 
@@ -102,14 +104,15 @@ def main(argv=None):
             ("section 0.25-0.75, opaque", 1.0, dict(section_front=0.25, section_rear=0.75)),
         ]
         print(f"\n{'case':34s} {'first [s]':>9s} {'next [s]':>9s} {'fps':>6s} "
-              f"{'target [s]':>10s} {'next/target':>11s} {'RSS/sphere':>11s}")
+              f"{'CPU [s]':>8s} {'target [s]':>10s} {'next/target':>11s} {'RSS/sphere':>11s}")
         for label, target, kw in cases:
             res = bench(path, label, args.frames, **common, **kw)
             print(f"{label:34s} {res['first']:9.3f} {res['next']:9.3f} "
-                  f"{1 / res['next']:6.2f} {target:10.1f} {res['next'] / target:11.2f} "
+                  f"{1 / res['next']:6.2f} {res['cpu']:8.3f} {target:10.1f} {res['next'] / target:11.2f} "
                   f"{res['rss_per_sphere']:8.0f} B")
         print(f"\npicture {w}x{h}; 'next' is the median time of frames 2..{args.frames} "
-              "(swap data, render, read back); RSS/sphere is the growth of the peak resident "
+              "(swap data, render, read back), wall time; CPU is the process time of the same frames (all "
+          "threads), which other load on the machine does not inflate; RSS/sphere is the growth of the peak resident "
               "memory of this process divided by the sphere count (0 once an earlier case has "
               "already reached the peak)")
 

@@ -254,7 +254,7 @@ class FrameRenderer:
         if not o.colorbar:
             return
         common = dict(font_family="times", color=self.tcolor, title_font_size=14,
-                      label_font_size=12, n_labels=5, fmt="%.3g")
+                      label_font_size=12, n_labels=5 if o.size[0] >= 800 else 3, fmt="%.3g")
         if o.color_by in ("speed", "diameter") and o.chains != "alone":
             title = "speed [m/s]" if o.color_by == "speed" else "diameter [m]"
             d = pv.PolyData(np.zeros((1, 3)))
@@ -262,9 +262,11 @@ class FrameRenderer:
             self.bar_dummy = self.pl.add_mesh(d, scalars="v", cmap=o.cmap, clim=(0, 1),
                                               show_scalar_bar=False, name="bar_dummy")
             self.bar_dummy.SetVisibility(False)
+            # the bar sits below the picture's middle: shift the view up by 6 % of the height
+            self.pl.camera.SetWindowCenter(0.0, -0.12)
             self.sphere_bar = self.pl.add_scalar_bar(
-                title, mapper=self.bar_dummy.mapper, position_x=0.56 if o.stats else 0.3, position_y=0.03,
-                width=0.4, height=0.07, **common)
+                title, mapper=self.bar_dummy.mapper, position_x=0.56 if o.stats else 0.3, position_y=0.02,
+                width=0.4, height=0.06, **common)
         if o.chains != "off":
             d = pv.PolyData(np.zeros((1, 3)))
             d["f"] = np.zeros(1)
@@ -306,9 +308,8 @@ class FrameRenderer:
             lo, hi = self.fixed_range
         else:
             lo, hi = (float(v.min()), float(v.max())) if len(v) else (0.0, 1.0)
-        if not hi > lo:            # all equal: widen symmetrically so the bar has a range
-            w = abs(lo) * 1e-6 or 1e-12
-            lo, hi = lo - w, hi + w
+        if not hi > lo:            # all equal (e.g. all at rest): they take the low end
+            hi = lo + (abs(lo) if lo else 1.0)
         return map_colors(v, o.cmap, lo, hi), (lo, hi)
 
     def visible(self, fr):
