@@ -120,7 +120,7 @@ STILLS = [
      "`ballast snapshot run.h5 --frame 0`: a still of any frame (here the first)"),
     ("14-2d.png", 14, "3.1", "flat", dict(),
      "2D data (all centres in the plane y = 0): seen along y with parallel projection"),
-    ("15-statistics.png", 15, "1.5", "box", dict(stats=True, frame=20),
+    ("15-statistics.png", 15, "1.5", "box", dict(stats=True, frame=20, size=(640, 360)),
      "`stats=True`: a table of summary statistics of the frame"),
 ]
 
