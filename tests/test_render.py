@@ -412,3 +412,34 @@ def test_translucent_spheres_blend_with_what_is_behind(tmp_path):
             assert abs(two[1] - 255 * (1 - a) ** 2) <= TOL, two
         else:
             assert one[0] > 240 and 20 < two[1] < one[1] < 250, (one, two)
+
+
+def test_command_line_snapshot_and_animate(tmp_path, capsys):
+    from ballast.cli import main
+    import imageio.v2 as iio
+    path = _moving_run(str(tmp_path / "cli.h5"), n=4)
+    png = str(tmp_path / "s.png")
+    assert main(["snapshot", path, "-o", png, "--frame", "1", "--size", "96x64",
+                 "--background", "red", "--no-labels", "--no-colorbar"]) == 0
+    img = iio.imread(png)
+    assert img.shape[:2] == (64, 96) and tuple(img[0, 0, :3]) == (255, 0, 0)
+    gif = str(tmp_path / "a.gif")
+    assert main(["animate", path, "-o", gif, "--size", "64x48", "--stride", "3", "-q",
+                 "--fps", "4"]) == 0
+    assert len(iio.mimread(gif)) == 2                   # frames 0 and 3
+    assert main(["snapshot", path, "-o", png, "--frame", "9"]) == 2
+    assert "out of range" in capsys.readouterr().err
+    assert main(["snapshot", "--data-format", "3d"]) == 0
+    assert "position(frame, sphere, xyz)" in capsys.readouterr().out
+
+
+def test_load_cycle_label(tmp_path):
+    from ballast.scene import Sinusoid
+    P = np.stack([_row([0.1, 0.5, 0.9])] * 3)
+    walls = [dict(type="plane", point=(0, 0, 0), normal=(0, 0, 1), name="floor",
+                  motion=Sinusoid((0, 0, 0.001), 5.0))]
+    path = write_run(str(tmp_path / "cyc.h5"), P, radius=0.1, walls=walls, dt=0.15)
+    r, img, run = _draw(path, frame=2, labels=True)
+    # t = 0.3 s at 5 Hz: 1.5 cycles done, in the second cycle
+    assert r.freq == 5.0 and "load cycle 2 (1.50 cycles at 5 Hz)" in r.label_text(run.frame(2))
+    _close(r, run)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .options import AXES, CAMERAS, CHAINS, COLOR_BY, LIGHTS, OPTIONS
+from .options import AXES, CAMERAS, CHAINS, COLOR_BY, LIGHTS, OPTIONS, SPHERE_STYLES
 
 
 def _triple(text):
@@ -95,6 +95,10 @@ def _add_display_options(p, animation):
                    help=h("dimension", "2D or 3D data (default auto)"))
     g.add_argument("--stats", action="store_true", default=None,
                    help=h("stats", "overlay a table of summary statistics"))
+    g.add_argument("--sphere-style", choices=SPHERE_STYLES,
+                   help="impostor (default, fast) or mesh (real sphere geometry)")
+    g.add_argument("--sphere-resolution", type=int,
+                   help="segments around a sphere for --sphere-style mesh (default 8)")
     g.add_argument("--no-labels", dest="labels", action="store_false", default=None,
                    help="no time / cycle label")
     g.add_argument("--cycle-frequency", type=float, metavar="HZ",
@@ -113,7 +117,8 @@ _FIELDS = ("background", "color_by", "cmap", "color_range", "colorbar", "color",
            "chains", "chain_threshold", "chain_width", "particle_opacity", "section_axis",
            "section_front", "section_rear", "walls", "wall_color", "wall_opacity", "size",
            "camera", "camera_position", "focal_point", "view_up", "zoom", "parallel",
-           "dimension", "stats", "labels", "cycle_frequency", "fps", "stride", "follow")
+           "dimension", "stats", "labels", "cycle_frequency", "fps", "stride", "follow",
+           "sphere_style", "sphere_resolution")
 
 
 def _options(args):
