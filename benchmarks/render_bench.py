@@ -91,6 +91,9 @@ def main(argv=None):
         print(f"run file: {args.n} spheres, {args.frames} frames, {2 * args.n} contacts per "
               f"frame, written in {time.perf_counter() - t:.1f} s")
         common = dict(size=(w, h), stats=True)
+        # warm-up: load the GL libraries and h5py caches, so the memory growth below is the
+        # renderer's own
+        bench(path, "warm-up", 2, size=(64, 64))
         cases = [
             ("opaque, colour by speed", 1.0, dict()),
             ("opaque + force chains", 1.0, dict(chains="with_particles")),
