@@ -28,7 +28,7 @@ class ScriptedSim(FakeSim):
 
     def __init__(self, positions, velocities, radius, walls=(), contacts=None,
                  bond_intact=None, n_bonds=0, body_of=None, agglomerate_of=None,
-                 orientation=None, dt=1e-3):
+                 orientation=None, dt=1e-3, wall_offsets=None):
         self.seed, self.dt, self.step = 1, float(dt), 0
         self.max_contacts = 0
         self.P = np.asarray(positions, float)
@@ -53,6 +53,7 @@ class ScriptedSim(FakeSim):
         self._body = body_of
         self._agg = agglomerate_of
         self._orient = orientation
+        self._wall_off = None if wall_offsets is None else np.asarray(wall_offsets, float)
         self.n_bodies = 0 if orientation is None else np.asarray(orientation).shape[1]
         self.spheres = self._spheres_at(0)
         self._sync(0)
@@ -77,8 +78,11 @@ class ScriptedSim(FakeSim):
         self._sync(self.step)
 
     def wall_positions(self):
-        return np.array([w.point if hasattr(w, "normal") else w.vertices.mean(axis=0)
-                         for w in self.scene.walls]).reshape(-1, 3)
+        ref = np.array([w.point if hasattr(w, "normal") else w.vertices.mean(axis=0)
+                        for w in self.scene.walls]).reshape(-1, 3)
+        if self._wall_off is not None:      # (F, W, 3) translation of each wall per frame
+            ref = ref + self._wall_off[self.step]
+        return ref
 
     def wall_forces(self):
         return np.zeros((self.n_walls, 3))

@@ -443,3 +443,22 @@ def test_load_cycle_label(tmp_path):
     # t = 0.3 s at 5 Hz: 1.5 cycles done, in the second cycle
     assert r.freq == 5.0 and "load cycle 2 (1.50 cycles at 5 Hz)" in r.label_text(run.frame(2))
     _close(r, run)
+
+
+def test_walls_move_with_wall_position(tmp_path):
+    """A lid (mesh) at z = 1 hides a sphere below it (top at z = 0.95) when seen from above;
+    lowered by 0.3 m (wall_position of frame 1) it is below the sphere, which shows."""
+    P = np.stack([np.array([[0.5, 0.5, 0.3], [0.5, 0.5, 0.85]])] * 2)
+    lid = dict(type="mesh", name="lid", vertices=[[0, 0, 1], [1, 0, 1], [1, 1, 1], [0, 1, 1]],
+               triangles=[[0, 1, 2], [0, 2, 3]])
+    off = np.array([[[0, 0, 0]], [[0, 0, -0.3]]])           # lid at z = 1, then z = 0.7
+    path = write_run(str(tmp_path / "lid.h5"), P, radius=0.1, walls=[lid], wall_offsets=off)
+    seen = []
+    for k in (0, 1):
+        r, img, run = _draw(path, frame=k, camera="top", parallel=True, color_by="constant",
+                            color="red", wall_color="blue", wall_opacity=1.0)
+        assert np.allclose(run.frame(k).wall_position[0], [0.5, 0.5, 1.0 - 0.3 * k])
+        seen.append(img[_px(r, P[0, 1] + [0, 0, 0.1])].astype(int))   # the sphere's top
+        _close(r, run)
+    assert seen[0][2] > 200 and seen[0][0] < 60       # frame 0: the blue lid on top
+    assert seen[1][0] > 200 and seen[1][2] < 60       # frame 1: the red sphere above the lid
