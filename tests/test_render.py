@@ -462,3 +462,39 @@ def test_walls_move_with_wall_position(tmp_path):
         _close(r, run)
     assert seen[0][2] > 200 and seen[0][0] < 60       # frame 0: the blue lid on top
     assert seen[1][0] > 200 and seen[1][2] < 60       # frame 1: the red sphere above the lid
+
+
+def test_follow_stops_when_the_writer_dies(tmp_path):
+    """A writer killed (SIGKILL) after 3 frames leaves the file's 'open for write' flag set;
+    following ends anyway (the writer's pid is gone) with the 3 flushed frames."""
+    import signal
+    import time
+    run = str(tmp_path / "dead.h5")
+    ready = str(tmp_path / "three")
+    code = textwrap.dedent(f"""
+        import sys, time, numpy as np
+        sys.path.insert(0, {os.path.dirname(__file__)!r})
+        import ballast
+        from render_runs import ScriptedSim
+        P = np.stack([np.array([[0.1, 0.5, 0.5], [0.9, 0.5, 0.5]])] * 10)
+        sim = ScriptedSim(P, np.zeros_like(P), np.array([0.1, 0.1]))
+        sim.add(ballast.RunWriter({run!r}, every=1, checkpoint_every=0))
+        sim.run(2)
+        open({ready!r}, "w").close()
+        time.sleep(600)
+    """)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-c", code], env=env)
+    try:
+        t0 = time.monotonic()
+        while not os.path.exists(ready):
+            assert proc.poll() is None and time.monotonic() - t0 < 60
+            time.sleep(0.05)
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+        info = animate(run, str(tmp_path / "dead.gif"), size=(64, 48), follow=True, poll=0.1,
+                       idle_timeout=60, progress=False)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert info.frames == [0, 1, 2] and info.seconds < 50
