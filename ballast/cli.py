@@ -152,6 +152,8 @@ def main(argv=None):
 
     from .sweep import register as register_sweep
     register_sweep(sub)
+    from analysis.render.cli import register as register_render   # snapshot, animate
+    register_render(sub)
 
     args = p.parse_args(argv)
     if args.command == "run" and not args.scene and not args.restart:
