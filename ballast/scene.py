@@ -218,6 +218,10 @@ class Scene:
         #: legacy parameter-file keys kept as given, and those whose physics is not used yet
         self.legacy: dict = {}
         self.unused_keys: list[str] = []
+        from .bonds import BondTable
+        #: bonds in the order added (docs/bonds.md)
+        self.bonds = BondTable()
+        self._agglomerate: dict[int, int] = {}   # sphere -> agglomerate id
 
     # ---- materials
     def add_material(self, name, density, youngs_modulus=None, normal_stiffness=None, **props):
@@ -298,6 +302,58 @@ class Scene:
                 self._cache = {k: np.concatenate([b[k] for b in self._blocks]) for k in keys}
             self._blocks = [dict(self._cache)]
         return self._cache
+
+    # ---- bonds and agglomerates
+    def add_bond(self, i, j, model="parallel", radius_multiplier=1.0, normal_stiffness=None,
+                 shear_stiffness=None, tensile_strength=None, shear_strength=None,
+                 bond_modulus=None, kn_over_ks=None):
+        """Bond spheres ``i`` and ``j``; returns the bond index.
+
+        ``model="parallel"``: stiffnesses per area [Pa/m] (default ``bond_modulus/(Ri+Rj)``
+        with ``bond_modulus`` [Pa] defaulting to sphere i's Young's modulus, and
+        ``shear = normal/kn_over_ks``, ``kn_over_ks`` = 2.5), strengths [Pa].
+        ``model="contact"``: stiffnesses [N/m] (default the contact law's ``Kn`` and
+        ``rns Kn``), strengths as forces [N]. ``inf`` makes a strength unbreakable.
+        Bond radius ``Rb = radius_multiplier min(Ri, Rj)`` [m].
+        """
+        from .bonds import resolve_bond
+        row = resolve_bond(self, i, j, model, radius_multiplier, normal_stiffness,
+                           shear_stiffness, tensile_strength, shear_strength, bond_modulus,
+                           kn_over_ks)
+        key = (min(row[0], row[1]), max(row[0], row[1]))
+        if not hasattr(self, "_bond_keys") or len(self._bond_keys) != len(self.bonds):
+            c = self.bonds.cols
+            self._bond_keys = {(min(a, b), max(a, b)) for a, b in zip(c["i"], c["j"])}
+        if key in self._bond_keys:
+            raise InputError(f"spheres {key[0]} and {key[1]} are already bonded", None, None,
+                             "j")
+        self._bond_keys.add(key)
+        return self.bonds.add(*row)
+
+    @property
+    def n_bonds(self):
+        return len(self.bonds)
+
+    def set_agglomerate(self, spheres, agglomerate_id):
+        """Mark spheres as members of the agglomerate (bonded stone) ``agglomerate_id`` >= 0."""
+        a = int(agglomerate_id)
+        if a < 0:
+            raise InputError(f"expected an agglomerate id >= 0, got {agglomerate_id!r}", None,
+                             None, "agglomerate")
+        for k in np.atleast_1d(spheres):
+            self._agglomerate[int(k)] = a
+
+    @property
+    def agglomerate(self):
+        """(N,) agglomerate id of each sphere, -1 for none."""
+        out = np.full(self.n_spheres, -1, np.int64)
+        for k, a in self._agglomerate.items():
+            out[k] = a
+        return out
+
+    @property
+    def n_agglomerates(self):
+        return len(set(self._agglomerate.values()))
 
     # ---- walls
     def _wall_name(self, name, kind):
@@ -394,6 +450,10 @@ class Scene:
                               "triangles": w.triangles.tolist()})
         if walls:
             d["walls"] = walls
+        if len(self.bonds):
+            d["bonds"] = self.bonds.to_dict()
+        if self._agglomerate:
+            d["agglomerates"] = {"of": self.agglomerate.tolist()}
         if self.run_settings:
             d["run"] = dict(self.run_settings)
         if self.legacy:
@@ -407,4 +467,4 @@ class Scene:
 
     def __repr__(self):
         return (f"Scene({self.n_spheres} spheres, {len(self.materials)} materials, "
-                f"{len(self.walls)} walls, law={self.contact_law})")
+                f"{len(self.walls)} walls, {len(self.bonds)} bonds, law={self.contact_law})")

@@ -103,6 +103,96 @@ class SphereView:
         return len(self._sim._state["radius"])
 
 
+class BondView:
+    """Live views of the bonds (empty arrays in a scene without bonds).
+
+    ``intact`` (B,) bool; ``i``, ``j`` sphere indices; ``model`` ("parallel"/"contact");
+    ``radius`` Rb [m]; ``tensile_strength``, ``shear_strength`` ([Pa] parallel, [N] contact);
+    ``force`` (B, 3) [N] and ``moment`` (B, 3) [N m] the bond exerts on sphere j (sphere i
+    receives the opposite plus the lever-arm torque); ``stresses()`` -> (sigma, tau) [Pa],
+    tension-positive sigma; ``n_broken``."""
+
+    def __init__(self, sim):
+        self._sim = sim
+        b = sim._bonds
+        nb = sim.n_bonds
+        self._empty = b is None
+        self._nb = nb
+
+    def _get(self, key):
+        b = self._sim._bonds
+        return b[key] if b is not None else None
+
+    @property
+    def intact(self):
+        it = self._get("intact")
+        if it is None:
+            return np.zeros(0, bool)
+        v = it.view(np.bool_)
+        v.flags.writeable = False
+        return v
+
+    @property
+    def i(self):
+        ij = self._get("ij")
+        return np.zeros(0, np.int64) if ij is None else ij[:, 0]
+
+    @property
+    def j(self):
+        ij = self._get("ij")
+        return np.zeros(0, np.int64) if ij is None else ij[:, 1]
+
+    @property
+    def model(self):
+        m = self._get("model")
+        return np.zeros(0, object) if m is None else np.where(m == 0, "parallel", "contact")
+
+    def _par(self, k):
+        p = self._get("par")
+        return np.zeros(0) if p is None else p[:, k]
+
+    @property
+    def radius(self):
+        return self._par(0)
+
+    @property
+    def normal_stiffness(self):
+        return self._par(1)
+
+    @property
+    def shear_stiffness(self):
+        return self._par(2)
+
+    @property
+    def tensile_strength(self):
+        return self._par(3)
+
+    @property
+    def shear_strength(self):
+        return self._par(4)
+
+    @property
+    def force(self):
+        st = self._get("state")
+        return np.zeros((0, 3)) if st is None else st[:, 0:3]
+
+    @property
+    def moment(self):
+        st = self._get("state")
+        return np.zeros((0, 3)) if st is None else st[:, 3:6]
+
+    def stresses(self):
+        """(sigma, tau) [Pa] of every bond now (broken bonds: 0, 0)."""
+        return self._sim._core.bond_stresses(self._nb)
+
+    @property
+    def n_broken(self):
+        return int(self._nb - np.count_nonzero(self.intact))
+
+    def __len__(self):
+        return self._nb
+
+
 class WallView:
     """One wall: ``force`` [N] exerted on it by the spheres, ``position`` [m] of its reference
     point (a plane's point, a mesh's vertex centroid), ``displacement`` [m] from t = 0."""
@@ -301,6 +391,11 @@ class Simulation:
         t0, step0 = (0.0, 0) if _restart is None else (_restart["time"], _restart["step"])
         self._core = _core.Core(st, walls, tri, tri_wall, pp, pw, params, float(t0), int(step0))
         self._off0 = np.array([_offset_at(w.motion, 0.0) for w in scene.walls]).reshape(-1, 3)
+        self._bonds = None
+        self.bond_events = _empty_events()
+        if len(scene.bonds):
+            self._bonds = _bond_arrays(scene, st["x"], _restart)
+            self._core.set_bonds(self._bonds)
         if _restart is None:
             self._guard(self._core.init_forces)
         else:
@@ -309,6 +404,7 @@ class Simulation:
             self._core.import_history(_restart["history"])
         self.spheres = SphereView(self)
         self.walls = WallsView(self)
+        self.bonds = BondView(self)
         self.wall_time = 0.0
 
     # ------------------------------------------------------------------ properties
@@ -330,6 +426,10 @@ class Simulation:
     @property
     def n_spheres(self):
         return len(self._state["radius"])
+
+    @property
+    def n_bonds(self):
+        return len(self.scene.bonds)
 
     @property
     def n_walls(self):
@@ -389,6 +489,8 @@ class Simulation:
                 todo = min(nxt - self.step, chunk)
                 t0 = _time.perf_counter()
                 self._guard(self._core.advance, todo)
+                if self._bonds is not None:
+                    self._drain_events()
                 el = _time.perf_counter() - t0
                 # keep each C call near 0.2 s so Ctrl-C and the bar respond promptly
                 chunk = max(1, min(chunk * 4, int(todo * 0.2 / el) if el > 0 else chunk * 4))
@@ -404,6 +506,18 @@ class Simulation:
                 bar.close()
             for op in self.operations:
                 op.finish(self)
+
+    def _drain_events(self):
+        """Move the core's break events into ``bond_events`` and every writer's events group."""
+        ev = self._core.drain_bond_events()
+        if not len(ev["bond"]):
+            return
+        self.bond_events = {k: np.concatenate([self.bond_events[k], ev[k]])
+                            for k in self.bond_events}
+        for op in self.operations:
+            if hasattr(op, "add_events"):
+                op.add_events(ev["step"], ev["time"], ev["bond"], ev["mode"], ev["position"],
+                              ev["normal_stress"], ev["shear_stress"])
 
     def _guard(self, fn, *args):
         try:
@@ -429,6 +543,12 @@ class Simulation:
         ``bonded``."""
         c = self._core.contacts()
         c["bonded"] = np.zeros(len(c["i"]), dtype=bool)
+        if self._bonds is not None and len(c["i"]):
+            ij = self._bonds["ij"][self._bonds["intact"] == 1]
+            n = self.n_spheres
+            keys = np.minimum(ij[:, 0], ij[:, 1]) * n + np.maximum(ij[:, 0], ij[:, 1])
+            sel = c["j"] >= 0
+            c["bonded"][sel] = np.isin(c["i"][sel] * n + c["j"][sel], keys)
         return c
 
     @property
@@ -471,12 +591,21 @@ class Simulation:
     }
 
     def checkpoint_layout(self):
-        return {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+        out = {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+        if self._bonds is not None:
+            out["bond_state"] = (np.dtype("f8"), (9,), "N, N m, 1: force and moment on j, "
+                                 "reference normal")
+            out["bond_intact"] = (np.dtype("i1"), (), "1")
+        return out
 
     def checkpoint_state(self):
-        """Everything needed to continue bitwise: float64 state, forces, contact history."""
+        """Everything needed to continue bitwise: float64 state, forces, contact history,
+        bond state."""
         out = {k: self._state[k].copy() for k in ("x", "v", "w", "f", "t", "fext")}
         out.update(self._core.export_history())
+        if self._bonds is not None:
+            out["bond_state"] = self._bonds["state"].copy()
+            out["bond_intact"] = self._bonds["intact"].astype(np.int8)
         out["scalars"] = {"step": int(self.step), "time": float(self.time), "dt": float(self._dt)}
         return out
 
@@ -501,6 +630,12 @@ class Simulation:
                 ("pair_i", "pair_j", "pair_history", "wall_sphere", "wall_index", "wall_key",
                  "wall_history")}
         hist["wall_index"] = hist["wall_index"].astype(np.int32)
+        if "bond_state" in ck:
+            if len(ck["bond_state"]) != scene.n_bonds:
+                raise InputError(f"checkpoint holds {len(ck['bond_state'])} bonds, the scene "
+                                 f"{scene.n_bonds}", str(path), None, "checkpoint")
+            state["bond_state"] = np.asarray(ck["bond_state"], np.float64)
+            state["bond_intact"] = np.asarray(ck["bond_intact"])
         kwargs.setdefault("dt", sc["dt"])
         kwargs.setdefault("force_dt", True)
         kwargs.setdefault("seed", max(int(sc.get("seed", 1)), 0))
@@ -510,6 +645,33 @@ class Simulation:
     def __repr__(self):
         return (f"Simulation({self.n_spheres} spheres, {self.n_walls} walls, step {self.step}, "
                 f"t = {self.time:.6g} s, dt = {self._dt:.4g} s)")
+
+
+def _empty_events():
+    return {"step": np.zeros(0, np.int64), "time": np.zeros(0), "bond": np.zeros(0, np.int64),
+            "mode": np.zeros(0, np.int8), "position": np.zeros((0, 3)),
+            "normal_stress": np.zeros(0), "shear_stress": np.zeros(0)}
+
+
+def _bond_arrays(scene, x, restart):
+    """Arrays of the bonds for the core: the table, and the state (zero force and moment,
+    reference normal i -> j from the current positions) or the restart's."""
+    b = scene.bonds.arrays(scene)
+    nb = len(b["model"])
+    state = np.zeros((nb, 9))
+    d = x[b["ij"][:, 1]] - x[b["ij"][:, 0]]
+    L = np.linalg.norm(d, axis=1)
+    if np.any(L == 0):
+        k = int(np.flatnonzero(L == 0)[0])
+        raise InputError(f"bond {k}: spheres {b['ij'][k, 0]} and {b['ij'][k, 1]} are at the "
+                         "same place", None, None, "bonds")
+    state[:, 6:9] = d / L[:, None]
+    intact = np.ones(nb, np.uint8)
+    if restart is not None and "bond_state" in restart:
+        state[...] = restart["bond_state"]
+        intact[...] = np.asarray(restart["bond_intact"]).astype(np.uint8)
+    b.update(state=state, intact=intact)
+    return b
 
 
 def _offset_at(motion, t):

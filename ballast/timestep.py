@@ -7,7 +7,14 @@ material, three modes are considered:
 * normal: ``omega_n = sqrt(Kn/M)``, contact duration ``T_bc = pi/(omega_n sqrt(1 - zeta^2))``;
 * tangential stick (when ``mu > 0``): solid spheres have a tangential effective inverse mass 3.5x
   the normal one, so ``omega_t = sqrt(3.5 Ks/M)`` (1.87 omega_n for ``rns = 1``);
-* rolling (when ``mu_r > 0``): ``omega_r = sqrt(kr/Ir)``.
+* rolling (when ``mu_r > 0``): ``omega_r = sqrt(kr/Ir)``;
+* bonds (docs/bonds.md), four modes per bond: normal ``kn A (1/mi + 1/mj)``, shear
+  ``ks A (1/mi + 1/mj + ai^2/Ii + aj^2/Ij)``, bending ``kn I (1/Ii + 1/Ij)`` and twisting
+  ``ks J (1/Ii + 1/Ij)`` (contact bonds: ``kn``, ``ks`` [N/m], no moment modes). The rule's
+  ``T/50`` uses the stiffest single bond; the stability limit uses the Gershgorin bound
+  ``omega^2 <= max over spheres of sum over its bonds k c (1 + [partner free])`` (``c`` the
+  inverse mass or inertia term of the sphere), so a sphere with many bonds (an agglomerate)
+  lowers dt as it must. Bonds are undamped (zeta = 0).
 
 The rule is ``dt = min over modes of T_mode / (50 icont)`` (``T_mode = pi/omega_d``, the legacy
 ``icont`` refines it further), capped at 1/10 of the stability limit so that a tiny restitution
@@ -180,4 +187,45 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                 kn = 2 * kb[i] * kw / (kb[i] + kw)
                 consider(f"{mats[a].name} sphere on a {mats[wm].name} wall", pr, kn, mass[i],
                          radius[i], 1.4 * mass[i] * radius[i] ** 2)
+    for name, w_one, w_bound in bond_modes(scene, mass, radius, free):
+        crit = 2.0 / w_bound
+        dt = min(math.pi / w_one / (STEPS_PER_CONTACT * icont), SAFETY * crit)
+        if dt < best_dt[0]:
+            best_dt = (dt, f"{name} mode of the bonds")
+        if crit < best_crit[0]:
+            best_crit = (crit, f"{name} mode of the bonds")
     return TimeStepReport(best_dt[0], best_crit[0], best_dt[1], best_crit[1], tbc_min)
+
+
+def bond_modes(scene, mass, radius, free):
+    """(mode, largest single-bond omega, Gershgorin bound of omega) [rad/s] of the bonds."""
+    nb = len(scene.bonds)
+    if nb == 0:
+        return []
+    b = scene.bonds.arrays(scene)
+    i, j = b["ij"][:, 0], b["ij"][:, 1]
+    par = b["par"]
+    contact = b["model"] == 1
+    im = np.where(free, 1.0 / mass, 0.0)
+    iI = np.where(free, 1.0 / (0.4 * mass * radius ** 2), 0.0)
+    x = scene.spheres["center"]
+    L = np.linalg.norm(x[j] - x[i], axis=1)
+    delta = radius[i] + radius[j] - L
+    ai, aj = radius[i] - 0.5 * delta, radius[j] - 0.5 * delta
+    area = np.where(contact, 1.0, par[:, 5])
+    kn, ks = par[:, 1] * area, par[:, 2] * area
+    kb = np.where(contact, 0.0, par[:, 1] * par[:, 6])
+    kt = np.where(contact, 0.0, par[:, 2] * par[:, 7])
+    out = []
+    n = len(mass)
+    for name, k, ci, cj in (("normal", kn, im[i], im[j]),
+                            ("shear", ks, im[i] + ai ** 2 * iI[i], im[j] + aj ** 2 * iI[j]),
+                            ("bending", kb, iI[i], iI[j]), ("twisting", kt, iI[i], iI[j])):
+        w2_one = k * (ci + cj)
+        if not np.any(w2_one > 0):
+            continue
+        row = np.zeros(n)
+        np.add.at(row, i, k * ci * (1.0 + free[j]))
+        np.add.at(row, j, k * cj * (1.0 + free[i]))
+        out.append((name, math.sqrt(w2_one.max()), math.sqrt(max(row.max(), w2_one.max()))))
+    return out

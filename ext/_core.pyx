@@ -7,7 +7,7 @@ passed by pointer: they must be C-contiguous and of the exact dtype, never copie
 """
 import numpy as np
 cimport numpy as cnp
-from libc.stdint cimport int32_t, int64_t
+from libc.stdint cimport int8_t, int32_t, int64_t, uint8_t
 from libc.string cimport memset
 
 from ballast_core cimport *
@@ -16,6 +16,8 @@ from ballast_core cimport *
 cnp.import_array()
 
 VERSION = BC_VERSION
+BOND_NPAR = BC_BOND_NPAR
+BOND_NSTATE = BC_BOND_NSTATE
 
 WALL_FIELDS = ("type", "mat", "motion", "mparam", "k_const", "k_per_radius", "point", "normal",
                "tri_start", "tri_count")
@@ -294,3 +296,63 @@ cdef class Core:
             st = bc_import_history(self.sys, n1, &a[0], &b[0], &h1[0, 0], n2, &c[0], &d[0],
                                    &e[0], &h2[0, 0])
         self._check(st)
+
+    def set_bonds(self, dict b):
+        """Hand the bond arrays to the core (kept alive here, never copied): ij (nb, 2) int64,
+        model (nb,) int32, par (nb, BOND_NPAR) float64, state (nb, BOND_NSTATE) float64
+        (writable), intact (nb,) uint8 (writable)."""
+        nb = len(b["model"])
+        keep = {"ij": _arr(b["ij"], np.int64, (nb, 2), "bond ij"),
+                "model": _arr(b["model"], np.int32, (nb,), "bond model"),
+                "par": _arr(b["par"], np.float64, (nb, BC_BOND_NPAR), "bond par"),
+                "state": _arr(b["state"], np.float64, (nb, BC_BOND_NSTATE), "bond state",
+                              writable=True),
+                "intact": _arr(b["intact"], np.uint8, (nb,), "bond intact", writable=True)}
+        self._keep["bonds"] = keep
+        cdef bc_bonds cb
+        cb.n = nb
+        cdef int64_t[:, ::1] ij = keep["ij"]
+        cdef int32_t[::1] mo = keep["model"]
+        cdef double[:, ::1] pa = keep["par"], stt = keep["state"]
+        cdef uint8_t[::1] it = keep["intact"]
+        cb.ij = &ij[0, 0] if nb else NULL
+        cb.model = &mo[0] if nb else NULL
+        cb.par = &pa[0, 0] if nb else NULL
+        cb.state = &stt[0, 0] if nb else NULL
+        cb.intact = &it[0] if nb else NULL
+        cdef bc_status st
+        with nogil:
+            st = bc_set_bonds(self.sys, &cb)
+        self._check(st)
+
+    def bond_stresses(self, int64_t nb):
+        """Current (sigma, tau) [Pa] of every bond (tension-positive sigma)."""
+        sig = np.zeros(nb)
+        tau = np.zeros(nb)
+        cdef double[::1] a = sig, c = tau
+        if nb:
+            with nogil:
+                bc_bond_stresses(self.sys, &a[0], &c[0])
+        return sig, tau
+
+    def drain_bond_events(self):
+        """Break events since the last call: dict of step, time, bond, mode, position,
+        normal_stress, shear_stress; the core's buffer is emptied."""
+        cdef int64_t c = bc_bond_event_count(self.sys)
+        step = np.zeros(c, np.int64)
+        tm = np.zeros(c)
+        bond = np.zeros(c, np.int64)
+        mode = np.zeros(c, np.int8)
+        pos = np.zeros((c, 3))
+        sig = np.zeros(c)
+        tau = np.zeros(c)
+        cdef int64_t[::1] a = step, b_ = bond
+        cdef double[::1] t_ = tm, s_ = sig, u_ = tau
+        cdef int8_t[::1] m_ = mode
+        cdef double[:, ::1] p_ = pos
+        if c:
+            with nogil:
+                bc_bond_events_drain(self.sys, &a[0], &t_[0], &b_[0], &m_[0], &p_[0, 0],
+                                     &s_[0], &u_[0])
+        return {"step": step, "time": tm, "bond": bond, "mode": mode, "position": pos,
+                "normal_stress": sig, "shear_stress": tau}

@@ -98,6 +98,21 @@ typedef struct {
     double local_damping;  /* Cundall non-viscous damping coefficient alpha in [0, 1) */
 } bc_params;
 
+/* Bonds (bonds.c), arrays owned by the caller. i, j: sphere indices of each bond. */
+enum { BC_BOND_PARALLEL = 0, BC_BOND_CONTACT = 1 };
+#define BC_BOND_NPAR 8    /* radius Rb [m], kn, ks (parallel: [Pa/m]; contact: [N/m]),
+                             tensile and shear strength (parallel: [Pa]; contact: [N]),
+                             A [m^2], I [m^4], J [m^4] */
+#define BC_BOND_NSTATE 9  /* force on j [N] (3), moment on j [N m] (3), reference normal (3) */
+typedef struct {
+    int64_t n;
+    const int64_t *ij;      /* n x 2 */
+    const int32_t *model;   /* BC_BOND_* */
+    const double *par;      /* n x BC_BOND_NPAR */
+    double *state;          /* n x BC_BOND_NSTATE, float64 restart state */
+    uint8_t *intact;        /* 1 intact, 0 broken */
+} bc_bonds;
+
 typedef struct bc_system bc_system;
 
 /* Create a system. Walls and triangles (ntri x 9 doubles: 3 vertices of 3 coordinates, in the
@@ -143,6 +158,14 @@ void bc_export_wall_history(const bc_system *sys, int64_t *sphere, int32_t *wall
 bc_status bc_import_history(bc_system *sys, int64_t np, const int64_t *pi, const int64_t *pj,
                             const double *ph, int64_t nw, const int64_t *sphere,
                             const int32_t *wall, const int64_t *key, const double *wh);
+
+/* Bonds: set once after bc_create (arrays kept by pointer); stresses now (tension-positive
+ * sigma, tau [Pa]); break events since the last drain (drain empties the buffer). */
+bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b);
+void bc_bond_stresses(const bc_system *sys, double *sigma, double *tau);
+int64_t bc_bond_event_count(const bc_system *sys);
+void bc_bond_events_drain(bc_system *sys, int64_t *step, double *time, int64_t *bond,
+                          int8_t *mode, double *pos, double *sigma, double *tau);
 
 #ifdef __cplusplus
 }

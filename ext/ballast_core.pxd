@@ -1,5 +1,5 @@
 # ballast_core.pxd: mirror of ballast_core.h for the Cython wrapper.
-from libc.stdint cimport int32_t, int64_t
+from libc.stdint cimport int8_t, int32_t, int64_t, uint8_t
 
 cdef extern from "ballast_core.h" nogil:
     int BC_VERSION
@@ -59,6 +59,19 @@ cdef extern from "ballast_core.h" nogil:
         int32_t nslot
         double local_damping
 
+    int BC_BOND_PARALLEL
+    int BC_BOND_CONTACT
+    int BC_BOND_NPAR
+    int BC_BOND_NSTATE
+
+    ctypedef struct bc_bonds:
+        int64_t n
+        const int64_t *ij
+        const int32_t *model
+        const double *par
+        double *state
+        uint8_t *intact
+
     ctypedef struct bc_system:
         pass
 
@@ -91,3 +104,8 @@ cdef extern from "ballast_core.h" nogil:
     bc_status bc_import_history(bc_system *sys, int64_t np, const int64_t *pi, const int64_t *pj,
                                 const double *ph, int64_t nw, const int64_t *sphere,
                                 const int32_t *wall, const int64_t *key, const double *wh)
+    bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b)
+    void bc_bond_stresses(const bc_system *sys, double *sigma, double *tau)
+    int64_t bc_bond_event_count(const bc_system *sys)
+    void bc_bond_events_drain(bc_system *sys, int64_t *step, double *time, int64_t *bond,
+                              int8_t *mode, double *pos, double *sigma, double *tau)

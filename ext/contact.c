@@ -162,7 +162,7 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
         double d[3] = {x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1], x[3 * j + 2] - x[3 * i + 2]};
         double d2 = dot3(d, d);
         double rs = s->radius[i] + s->radius[j];
-        if (d2 >= rs * rs || d2 == 0.0) {
+        if (d2 >= rs * rs || d2 == 0.0 || (sys->pbond && sys->pbond[k])) {
             if (sys->pact[k]) {
                 sys->pact[k] = 0;
                 if (upd) memset(sys->ph + PH * k, 0, sizeof(double) * PH);
@@ -409,6 +409,10 @@ bc_status bc__forces(bc_system *sys, int update_history) {
     bc_spheres *s = &sys->s;
     int err = 0;
     sys->err_particle = INT64_MAX;
+    if (sys->bd.n) {
+        bc_status st = bc__bond_forces(sys, update_history);
+        if (st != BC_OK) return st;
+    }
 #pragma omp parallel num_threads(NT(sys)) if(n >= 1024)
     {
 #pragma omp for schedule(dynamic, 128)
@@ -426,6 +430,7 @@ bc_status bc__forces(bc_system *sys, int update_history) {
                 const double *pf = sys->pf + PF * k;
                 for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[3 + q]; }
             }
+            if (sys->bd.n) bc__bond_gather(sys, i, F, T);
             wall_forces(sys, i, update_history, F, T, &err);
             for (int q = 0; q < 3; q++) { s->f[3 * i + q] = F[q]; s->t[3 * i + q] = T[q]; }
         }

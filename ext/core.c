@@ -41,6 +41,7 @@ static double move_walls(bc_system *sys, double t) {
 
 void bc_destroy(bc_system *sys) {
     if (!sys) return;
+    bc__bonds_free(sys);
     free(sys->walls); free(sys->tri); free(sys->tri_wall); free(sys->pp); free(sys->pw);
     free(sys->wall_off); free(sys->wall_vel); free(sys->wall_off_build); free(sys->planes);
     free(sys->x_build); free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pk);
@@ -323,6 +324,7 @@ void bc_energies(const bc_system *sys, double *kinetic, double *elastic) {
     const int64_t ns = sys->s.n * sys->p.nslot;
     for (int64_t k = 0; k < ns; k++)
         if (sys->sw[k] >= 0) e += sys->sf[SF * k + 9];
+    if (sys->bd.n) e += bc__bond_energy(sys);
     *elastic = e;
 }
 

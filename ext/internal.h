@@ -72,6 +72,18 @@ struct bc_system {
     int32_t *old_j;
     double *old_h;
 
+    /* bonds (bonds.c): bd.n == 0 in a scene without bonds */
+    bc_bonds bd;
+    int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
+    int64_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
+    double *bres;           /* nb x 12 result slots */
+    int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
+    uint8_t *pbond;         /* cap_pairs: 1 if the pair's contact law is replaced by a bond */
+    int64_t pbond_cap, pbond_builds;
+    int has_cbond;
+    double *bev;            /* break events waiting to be drained */
+    int64_t nev, cap_ev;
+
     double ke_prev;
     int64_t err_step, err_particle;
     double err_value;
@@ -83,6 +95,12 @@ bc_status bc__build(bc_system *sys);
 /* contact.c */
 bc_status bc__forces(bc_system *sys, int update_history);
 void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out);
+
+/* bonds.c */
+bc_status bc__bond_forces(bc_system *sys, int update_history);
+void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T);
+double bc__bond_energy(const bc_system *sys);
+void bc__bonds_free(bc_system *sys);
 
 /* helpers */
 static inline double dot3(const double *a, const double *b) {

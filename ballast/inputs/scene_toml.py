@@ -28,7 +28,7 @@ from .toml_locator import TomlLocator
 __all__ = ["read_scene_toml", "read_scene_toml_string", "TABLES", "RUN_KEYS"]
 
 #: top-level tables of a scene file
-TABLES = ("scene", "materials", "spheres", "walls", "run", "legacy")
+TABLES = ("scene", "materials", "spheres", "walls", "bonds", "agglomerates", "run", "legacy")
 SCENE_KEYS = ("gravity", "contact_law", "skin")
 SPHERE_KEYS = ("material", "center", "radius", "velocity", "angular_velocity", "fixed", "file")
 PLANE_KEYS = ("type", "name", "material", "point", "normal", "motion")
@@ -262,6 +262,10 @@ class _Reader:
             self.spheres(scene, block, ("spheres", k))
         for k, wall in enumerate(data.get("walls", [])):
             self.wall(scene, wall, ("walls", k))
+        if "bonds" in data:
+            self.bond_table(scene, data["bonds"])
+        if "agglomerates" in data:
+            self.agglomerates(scene, data["agglomerates"])
         scene.run_settings = self.run(data.get("run", {}))
         scene.legacy = self.legacy(data.get("legacy", {}))
         scene.unused_keys = [k for k in scene.legacy if k in UNUSED_KEYS]
@@ -547,6 +551,63 @@ class _Reader:
                           path + (j,), "triangles")
             out[j] = e
         return out
+
+    # -------------------------------------------------------------------- bonds
+    def bond_table(self, scene, t):
+        """[bonds]: equal-length columns (docs/bonds.md), checked all at once."""
+        from ..bonds import COLUMNS, MODELS, BondTable
+        if not isinstance(t, dict):
+            self.fail(f"expected a table [bonds], got {_kind(t)}", ("bonds",), "bonds")
+        self.unknown(t, COLUMNS, ("bonds",), "the [bonds] table")
+        for c in COLUMNS:
+            if c not in t:
+                self.fail(f"the [bonds] table needs the column '{c}'", ("bonds",), c)
+            if not isinstance(t[c], list):
+                self.fail(f"expected an array, got {_kind(t[c])}", ("bonds", c), c)
+        nb = len(t["i"])
+        for c in COLUMNS:
+            if len(t[c]) != nb:
+                self.fail(f"expected {nb} values (as many as bonds.i), got {len(t[c])}",
+                          ("bonds", c), c)
+        n = scene.n_spheres
+        for c in ("i", "j"):
+            for k, v in enumerate(t[c]):
+                if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < n:
+                    self.fail(f"bond {k}: expected a sphere index 0..{n - 1}, got {v!r}",
+                              ("bonds", c, k), c)
+        for k, v in enumerate(t["model"]):
+            if v not in MODELS:
+                self.fail(f"bond {k}: expected 'parallel' or 'contact', got {v!r}",
+                          ("bonds", "model", k), "model")
+        for c in COLUMNS[3:]:
+            for k, v in enumerate(t[c]):
+                if not _is_number(v) or not v > 0 or (v == float("inf") and c in COLUMNS[3:6]):
+                    self.fail(f"bond {k}: expected a positive number, got {v!r}",
+                              ("bonds", c, k), c)
+        keys = {}
+        for k, (a, b) in enumerate(zip(t["i"], t["j"])):
+            key = (min(a, b), max(a, b))
+            if a == b or key in keys:
+                self.fail(f"bond {k}: spheres {a} and {b} "
+                          + ("are the same" if a == b else f"are bonded already (bond {keys[key]})"),
+                          ("bonds", "j", k), "j")
+            keys[key] = k
+        scene.bonds = BondTable.from_dict(t)
+        scene._bond_keys = set(keys)
+
+    def agglomerates(self, scene, t):
+        if not isinstance(t, dict) or set(t) != {"of"} or not isinstance(t["of"], list):
+            self.fail("expected a table [agglomerates] with one array 'of' (agglomerate id per "
+                      "sphere, -1 for none)", ("agglomerates",), "agglomerates")
+        if len(t["of"]) != scene.n_spheres:
+            self.fail(f"expected {scene.n_spheres} ids (one per sphere), got {len(t['of'])}",
+                      ("agglomerates", "of"), "of")
+        for k, v in enumerate(t["of"]):
+            if isinstance(v, bool) or not isinstance(v, int) or v < -1:
+                self.fail(f"sphere {k}: expected an agglomerate id >= -1, got {v!r}",
+                          ("agglomerates", "of", k), "of")
+            if v >= 0:
+                scene._agglomerate[k] = v
 
     # -------------------------------------------------------------------- run, legacy
     def run(self, t):
