@@ -99,6 +99,14 @@ class SphereView:
     def material(self):
         return self._ro("mat")
 
+    @property
+    def agglomerate(self):
+        """(N,) agglomerate (bonded stone) of each sphere, -1 for none."""
+        if getattr(self, "_agg", None) is None:
+            self._agg = self._sim.scene.agglomerate
+            self._agg.flags.writeable = False
+        return self._agg
+
     def __len__(self):
         return len(self._sim._state["radius"])
 
@@ -515,7 +523,7 @@ class Simulation:
         self.bond_events = {k: np.concatenate([self.bond_events[k], ev[k]])
                             for k in self.bond_events}
         for op in self.operations:
-            if hasattr(op, "add_events"):
+            if hasattr(op, "add_events") and getattr(op, "attached", True):
                 op.add_events(ev["step"], ev["time"], ev["bond"], ev["mode"], ev["position"],
                               ev["normal_stress"], ev["shear_stress"])
 

@@ -176,6 +176,11 @@ class RunWriter(Operation):
         if self._h5 is not None:
             self._h5.flush()
 
+    @property
+    def attached(self):
+        """True while the file is open for writing."""
+        return self._h5 is not None
+
     def add_events(self, step, time, bond, mode, position, normal_stress, shear_stress):
         """Append bond-break events (group ``events``) and flush.
 
@@ -406,7 +411,16 @@ class RunWriter(Operation):
         sp = sim.spheres
         body = getattr(sp, "body", None)
         agg = getattr(sp, "agglomerate", None)
-        return {
+        out = {}
+        if int(getattr(sim, "n_bonds", 0) or 0):
+            b = sim.bonds
+            area = np.where(np.asarray(b.model) == "contact", np.pi * b.radius ** 2, 1.0)
+            out = {"bond_i": np.asarray(b.i, np.int64), "bond_j": np.asarray(b.j, np.int64),
+                   "bond_model": (np.asarray(b.model) == "contact").astype(np.int8),
+                   "bond_radius": np.asarray(b.radius, np.float64),
+                   "bond_tensile_strength": np.asarray(b.tensile_strength) / area,
+                   "bond_shear_strength": np.asarray(b.shear_strength) / area}
+        return out | {
             "xyz": np.array(["x", "y", "z"], dtype=object),
             "quat": np.array(["w", "x", "y", "z"], dtype=object),
             "radius": np.asarray(sp.radius, dtype=np.float64).reshape(n),

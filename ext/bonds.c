@@ -81,9 +81,9 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
 /* Contact bonds replace the ordinary contact of their pair while intact: flag those pairs of the
  * neighbour list (re-done after every rebuild, which renumbers the pairs). */
 static bc_status map_contact_bonds(bc_system *sys) {
-    if (sys->pbond_cap < sys->cap_pairs || !sys->pbond) {
+    if (sys->pbond_cap < sys->npairs || !sys->pbond) {
         free(sys->pbond);
-        sys->pbond_cap = sys->cap_pairs > 0 ? sys->cap_pairs : 1;
+        sys->pbond_cap = sys->npairs + sys->npairs / 4 + 64;
         sys->pbond = malloc((size_t)sys->pbond_cap);
         if (!sys->pbond) return BC_ERR_NOMEM;
     }

@@ -78,7 +78,7 @@ struct bc_system {
     int64_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
     double *bres;           /* nb x 12 result slots */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
-    uint8_t *pbond;         /* cap_pairs: 1 if the pair's contact law is replaced by a bond */
+    uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
     int has_cbond;
     double *bev;            /* break events waiting to be drained */
