@@ -14,7 +14,8 @@ material, three modes are considered:
   ``T/50`` uses the stiffest single bond; the stability limit uses the Gershgorin bound
   ``omega^2 <= max over spheres of sum over its bonds k c (1 + [partner free])`` (``c`` the
   inverse mass or inertia term of the sphere), so a sphere with many bonds (an agglomerate)
-  lowers dt as it must. Bonds are undamped (zeta = 0).
+  lowers dt as it must. Bonds are undamped (zeta = 0); as the bound is rigorous, the rule
+  caps dt at ``SAFETY_BONDS = 0.2`` of it (0.1 for contacts).
 
 The rule is ``dt = min over modes of T_mode / (50 icont)`` (``T_mode = pi/omega_d``, the legacy
 ``icont`` refines it further), capped at 1/10 of the stability limit so that a tiny restitution
@@ -35,6 +36,9 @@ import numpy as np
 from .materials import damping_ratio_from_restitution
 
 SAFETY = 0.1          # the rule stays below this fraction of the stability limit
+#: for bonds the limit is a rigorous upper bound of the frequency (Gershgorin), so a larger
+#: fraction of it is safe: omega_max dt <= 0.4, energy band (omega dt)^2/4 <= 4 %
+SAFETY_BONDS = 0.2
 STEPS_PER_CONTACT = 50
 HERTZ_DURATION = 2.9433
 
@@ -189,7 +193,7 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                          radius[i], 1.4 * mass[i] * radius[i] ** 2)
     for name, w_one, w_bound in bond_modes(scene, mass, radius, free):
         crit = 2.0 / w_bound
-        dt = min(math.pi / w_one / (STEPS_PER_CONTACT * icont), SAFETY * crit)
+        dt = min(math.pi / w_one / (STEPS_PER_CONTACT * icont), SAFETY_BONDS * crit / icont)
         if dt < best_dt[0]:
             best_dt = (dt, f"{name} mode of the bonds")
         if crit < best_crit[0]:

@@ -1,0 +1,147 @@
+"""Single-stone crushing between two platens, and the calibrated default stone strength.
+
+`crush` squeezes one agglomerate between a fixed floor and a platen moving down at constant
+speed, records the platen force against its displacement, and reports the peak force and the
+characteristic stress ``sigma = F_peak / d^2`` (McDowell & Amon 2000; d the stone's equivalent
+diameter). Over a population, ``P_s(sigma) = exp(-(sigma/sigma0)^m)``; `weibull_fit` gives m and
+the 37 % strength sigma0.
+
+Default strengths (`stone_bond_strength`): bond strengths follow the weakest-link size law
+``sigma_bond(d) = SIGMA_BOND_40 (d / 40 mm)^(-3/M_STONE)`` with Weibull scatter of modulus
+``M_BOND`` between bonds; geometrically similar stones (sphere size proportional to the stone
+size) then carry the size law into the stone strengths (docs/bonds.md, "Calibration").
+
+Example
+-------
+>>> from ballast.crushing import crush_population
+>>> res = crush_population(0.04, 2, seed=1, spheres_per_stone=40)   # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .agglomerate import SphereShape, add_agglomerate, build_stone
+
+#: target Weibull modulus of stone strength (middle of 2.35-3, ballast.md 5.3)
+M_STONE = 2.7
+#: Weibull modulus of the bond strengths inside a stone (calibrated: docs/bonds.md). The
+#: stone modulus comes out at 2.2-2.35 for any M_BOND from 1.5 to 20 (packing disorder
+#: dominates); 4 gives 2.33, inside the published 2.35-3 within its fit error (+-0.3, 30 stones)
+M_BOND = 4.0
+#: target characteristic (37 %) stress F/d^2 [Pa] of a 40 mm stone (a chosen default, see
+#: docs/bonds.md: the reference data give m and the size law, not this value)
+SIGMA37_40 = 20e6
+#: calibrated ratio sigma37(stone) / mean bond strength for the default stones (60 spheres,
+#: radii 0.6-1 r0, solid fraction 0.55, E_ROCK, mu = 0.5, M_BOND = 4, platen at 10 d/s):
+#: 36.3 MPa / 380 MPa over 20 stones of 40 mm (docs/bonds.md)
+STONE_TO_BOND = 0.0955
+#: mean bond strength [Pa] of a 40 mm stone
+SIGMA_BOND_40 = SIGMA37_40 / STONE_TO_BOND
+#: bond modulus and contact Young's modulus of the crushing agglomerates [Pa]. A DEM
+#: parameter, 10x granite's modulus: the stones must stay brittle (bond strain at break
+#: below 1e-3); at 5e10 Pa with strengths of 20 MPa stones the failure turns ductile and the
+#: Weibull modulus falls to about 1.4 (docs/bonds.md)
+E_ROCK = 5e11
+
+
+def stone_bond_strength(d):
+    """Default mean bond strength [Pa] of a stone of equivalent diameter d [m]."""
+    return SIGMA_BOND_40 * (d / 0.04) ** (-3.0 / M_STONE)
+
+
+@dataclass
+class CrushResult:
+    """``displacement`` [m] and ``force`` [N] of the platen, ``peak_force`` [N],
+    ``stress`` = F_peak/d^2 [Pa], ``diameter`` d [m], bonds broken at the end, bond count."""
+
+    displacement: np.ndarray
+    force: np.ndarray
+    peak_force: float
+    stress: float
+    diameter: float
+    broken: int
+    n_bonds: int
+
+
+def crush(stone, tensile_strength, shear_strength=None, strength_scatter=None, seed=1,
+          speed=None, youngs_modulus=E_ROCK, density=2650.0, friction=0.5, record_every=20,
+          max_strain=0.15, drop=0.5, local_damping=0.2, threads=None):
+    """Crush ``stone`` (a `Stone`) between a fixed floor and a platen moving down at ``speed``
+    [m/s] (default ``2e-3 d`` per millisecond of ... see docs: ``0.5 d`` per second).
+
+    Stops once the force has fallen below ``drop`` times its peak after at least 20 % more
+    displacement than at the peak, or at ``max_strain`` of d. Returns a `CrushResult`.
+    """
+    import ballast
+    d = stone.size
+    speed = 10.0 * d if speed is None else float(speed)
+    sc = ballast.Scene(gravity=(0, 0, 0))
+    sc.add_material("rock", density=density, youngs_modulus=youngs_modulus, restitution=0.3,
+                    friction=friction)
+    sc.add_material("steel", density=7800.0, youngs_modulus=10 * youngs_modulus,
+                    restitution=0.3, friction=friction)
+    add_agglomerate(sc, stone, (0, 0, 0), "rock", tensile_strength=tensile_strength,
+                    shear_strength=shear_strength or tensile_strength,
+                    strength_scatter=strength_scatter, seed=seed,
+                    bond_modulus=youngs_modulus)
+    z = stone.centers[:, 2]
+    lo = float(np.min(z - stone.radii))
+    hi = float(np.max(z + stone.radii))
+    sc.add_plane((0, 0, lo), (0, 0, 1), "steel", name="floor")
+    sc.add_plane((0, 0, hi), (0, 0, -1), "steel", name="platen",
+                 motion=ballast.ConstantVelocity((0, 0, -speed)))
+    sim = ballast.Simulation(sc, seed=seed, local_damping=local_damping, threads=threads,
+                             progress=False, impact_velocity=max(1.0, speed))
+    disp, force = [0.0], [0.0]
+    peak = [0.0, 0.0]
+    done = [False]
+
+    def record(s):
+        u = -float(s.walls["platen"].displacement[2])
+        f = float(s.walls["platen"].force[2])
+        disp.append(u)
+        force.append(f)
+        if f > peak[0]:
+            peak[0], peak[1] = f, u
+        if (peak[0] > 0 and f < drop * peak[0] and u > 1.2 * peak[1]) or u > max_strain * d:
+            done[0] = True
+
+    sim.add(ballast.Callback(record, ballast.Periodic(record_every)))
+    chunk = record_every * 50
+    while not done[0]:
+        sim.run(steps=chunk)
+    disp, force = np.array(disp), np.array(force)
+    k = int(np.argmax(force))
+    return CrushResult(disp, force, float(force[k]), float(force[k]) / d ** 2, d,
+                       int(sim.bonds.n_broken), sim.n_bonds)
+
+
+def weibull_fit(stress):
+    """(m, sigma0) of ``P_s = exp(-(sigma/sigma0)^m)`` fitted by maximum likelihood (scipy)."""
+    from scipy.stats import weibull_min
+    m, _, s0 = weibull_min.fit(np.asarray(stress, float), floc=0)
+    return float(m), float(s0)
+
+
+def crush_population(d, n, seed=1, spheres_per_stone=60, strength=None, m_bond=None,
+                     **kw):
+    """Crush ``n`` stones of equivalent diameter d [m] (spherical shape, radii in
+    [0.6, 1] r0 with r0 set for about ``spheres_per_stone`` spheres), the bond strengths
+    from `stone_bond_strength` with Weibull scatter ``M_BOND``; returns the `CrushResult` list.
+    """
+    # radii scale with d (geometrically similar stones)
+    frac = 0.55
+    r_mean3 = frac * (d / 2) ** 3 / spheres_per_stone       # mean r^3
+    r0 = (r_mean3 / 0.544) ** (1 / 3)                        # <r^3> of U(0.6, 1) r0 is 0.544 r0^3
+    out = []
+    sigma = stone_bond_strength(d) if strength is None else strength
+    mb = M_BOND if m_bond is None else m_bond
+    for k in range(n):
+        stone = build_stone(SphereShape(d / 2), 0.6 * r0, r0, seed=seed * 1000 + k,
+                            fraction=frac)
+        out.append(crush(stone, sigma, strength_scatter=("weibull", mb),
+                         seed=seed * 1000 + k, **kw))
+    return out

@@ -1,0 +1,50 @@
+"""Single-stone crushing and the strength statistics of a population (ballast.md 5.3, 5.4).
+
+Targets: single-agglomerate crushing gives a Weibull modulus within 2-4 and a 37 % strength
+that falls with size as d^(-3/m) (ballast.md 5.4 (a)); the defaults put 40 mm stones at
+sigma37 = SIGMA37_40 (docs/bonds.md, "Calibration").
+"""
+import math
+
+import numpy as np
+import pytest
+
+from ballast.agglomerate import SphereShape, build_stone
+from ballast.crushing import (M_STONE, SIGMA37_40, crush, crush_population,
+                              stone_bond_strength, weibull_fit)
+
+
+def test_single_stone_force_displacement_and_peak():
+    stone = build_stone(SphereShape(0.02), 0.0029, 0.0049, seed=1)
+    r = crush(stone, stone_bond_strength(0.04), strength_scatter=("weibull", 4.0), seed=1)
+    k = int(np.argmax(r.force))
+    # loading branch rises, then the stone fails: force falls to half the peak or less
+    assert k > 5 and r.force[-1] <= 0.5 * r.peak_force
+    assert np.all(np.diff(r.displacement) > 0)
+    assert r.stress == pytest.approx(r.peak_force / 0.04 ** 2, rel=1e-12)
+    assert r.diameter == pytest.approx(0.04, rel=1e-12)
+    assert 0 < r.broken < r.n_bonds
+    # initial stiffness positive and the curve below the peak roughly linear (brittle stone)
+    assert r.force[k // 2] == pytest.approx(r.peak_force * r.displacement[k // 2]
+                                            / r.displacement[k], rel=0.5)
+
+
+def test_population_weibull_modulus_and_size_effect():
+    # 10 stones at each of 30, 40 and 60 mm. Tolerances from the sampling error of 10
+    # stones: sigma0 to about 15 % (1.05/(m sqrt n)), so the log-log slope over 30..60 mm to
+    # about 0.3 (we allow 0.45, 1.5 standard errors); m of the pooled size-normalised
+    # strengths (30 stones, error ~ 0.35) must lie in the target band 2-4.
+    sizes = (0.03, 0.04, 0.06)
+    s37, pooled = [], []
+    for d in sizes:
+        st = np.array([r.stress for r in crush_population(d, 10, seed=3)])
+        m, s0 = weibull_fit(st)
+        s37.append(s0)
+        pooled.extend(st * (d / 0.04) ** (3.0 / M_STONE))
+    slope = np.polyfit(np.log(sizes), np.log(s37), 1)[0]
+    assert slope == pytest.approx(-3.0 / M_STONE, abs=0.45), (slope, s37)
+    assert s37[0] > s37[1] > s37[2]
+    m, s0 = weibull_fit(pooled)
+    assert 2.0 <= m <= 4.0, m
+    # the calibrated 40 mm strength (pooled, normalised to 40 mm), to the sampling error
+    assert s0 == pytest.approx(SIGMA37_40, rel=0.25), s0
