@@ -183,6 +183,9 @@ class MeshShape:
         self.triangles = t
         self._vol = float(vol)
         self._abc = [self.vertices[t[:, k]] for k in range(3)]
+        c0 = self._closest(np.zeros((1, 3)))[0]
+        self._r_in = float(np.linalg.norm(c0)) if self.winding(np.zeros((1, 3)))[0] > 0.5 \
+            else 0.0
         # a closed mesh has an integer winding number everywhere off its surface
         probe = np.vstack([np.zeros(3), 0.5 * self.vertices[:8]])
         w = self.winding(probe)
@@ -223,20 +226,31 @@ class MeshShape:
         return q
 
     def contains(self, x, r):
-        inside = self.winding(x) > 0.5
-        d = np.linalg.norm(self._closest(x) - x, axis=1)
-        return inside & (d >= r)
+        out = np.linalg.norm(x, axis=1) + r <= self._r_in
+        k = np.flatnonzero(~out)
+        if len(k):
+            d = np.linalg.norm(self._closest(x[k]) - x[k], axis=1)
+            out[k] = (self.winding(x[k]) > 0.5) & (d >= r[k])
+        return out
 
     def project(self, x, r):
-        inside = self.winding(x) > 0.5
-        q = self._closest(x)
-        dv = x - q
-        d = np.linalg.norm(dv, axis=1)
-        bad = ~inside | (d < r)
-        if not bad.any():
-            return x
-        inward = np.where(inside[:, None], dv, -dv) / np.maximum(d, 1e-300)[:, None]
-        x[bad] = q[bad] + r[bad, None] * inward[bad]
+        """Move spheres inside: onto the closest surface point plus r along the inward
+        direction; repeated for the few that then cross another face (corners)."""
+        # a ball around the centroid that touches no face is inside (the centroid is inside):
+        # spheres within it need no test
+        idx = np.flatnonzero(np.linalg.norm(x, axis=1) + r > self._r_in)
+        for _ in range(6):
+            xs = x[idx]
+            inside = self.winding(xs) > 0.5
+            q = self._closest(xs)
+            dv = xs - q
+            d = np.linalg.norm(dv, axis=1)
+            bad = ~inside | (d < r[idx] * (1 - 1e-9))
+            if not bad.any():
+                break
+            inward = np.where(inside[:, None], dv, -dv) / np.maximum(d, 1e-300)[:, None]
+            x[idx[bad]] = q[bad] + r[idx[bad], None] * inward[bad]
+            idx = idx[bad]
         return x
 
 

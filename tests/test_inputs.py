@@ -507,8 +507,8 @@ def test_legacy_mapping_lands_where_stated():
     assert scene.legacy == dict(read_legacy_parameters(EXAMPLES / "parameters.txt"))
     assert scene.unused_keys == [k for k in LEGACY_KEYS if k in UNUSED_KEYS]
     assert set(scene.unused_keys) == {
-        "restart", "pattern", "BOND_MODEL", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D",
-        "cc", "GROWTH", "RPBN", "BSTRENGTH", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "D"}
+        "restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D",
+        "cc", "GROWTH", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "D"}   # bond keys: docs/bonds.md
     (mesh,) = scene.walls
     assert isinstance(mesh, Mesh) and mesh.name == "structure" and mesh.material == 1
     assert mesh.triangles.shape == (10, 3) and scene.n_spheres == 0
@@ -729,4 +729,4 @@ def test_the_documented_example_parses():
     assert [w.name for w in scene.walls] == ["floor", "sleeper"]
     assert scene.spheres["fixed"].tolist() == [False, False, True, False]
     assert scene.run_settings["steps"] == 100000 and scene.legacy["DMAX/D"] == 1.25
-    assert scene.unused_keys == ["NFILL", "DMAX/D", "BOND_MODEL"]
+    assert scene.unused_keys == ["NFILL", "DMAX/D"]   # BOND_MODEL sets bond defaults

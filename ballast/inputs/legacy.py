@@ -74,9 +74,10 @@ _WHY = {  # what a bound means, for the messages
 #: every key of the parameter file, canonical spelling, in the manual's order
 LEGACY_KEYS = tuple(_SPEC)
 #: keys kept in ``scene.legacy`` whose physics is not used by the solver yet
-UNUSED_KEYS = ("restart", "pattern", "BOND_MODEL", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D",
-               "DMIN/D", "cc", "D", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "GROWTH", "RPBN",
-               "BSTRENGTH")
+#: (BOND_MODEL, RPBN and BSTRENGTH are used: they set the bond defaults of the agglomerates
+#: added to the scene, ballast.bonds.legacy_bond_settings, docs/bonds.md)
+UNUSED_KEYS = ("restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D",
+               "DMIN/D", "cc", "D", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "GROWTH")
 #: keys the mapping onto a Scene cannot do without
 REQUIRED_KEYS = ("dens", "YoungM", "rns", "rzs", "amu", "eps", "nu_Wall", "eps_Wall", "gz",
                  "TContact")
