@@ -1,0 +1,108 @@
+"""Benchmark S3 of shared/peers/README.md: a bonded cylinder compressed between two plates.
+
+6,800-odd spheres of r = 5 mm in a hexagonal packing inside a cylinder R = 0.09 m, H = 0.22 m,
+every touching pair bonded by a parallel bond (force and moment), compressed by two plates
+moving towards each other at v each. The YADE settings (peers/yade/s3_bonded.py) are mapped:
+contact kn = 1e5 N/m (material normal_stiffness), kt/kn = 2/7, mu = 0.5, rho = 2600 kg/m^3,
+dt = 5e-6 s, damping 0.2 (Cundall local damping), gravity on; bond stiffness per area
+kn/A, kt/A with A = pi r^2, bond strength cohesion * r^2 as a force, i.e. cohesion/pi in Pa.
+
+Variants: strong (cohesion 2e5 Pa, v = 0.1 m/s: no break in the timed window) and progressive
+(5e4 Pa: bonds break while timed). Prints particle-steps/s for 1 and 2 threads (median of the
+timed blocks, wall clock, measured in this one run), the same scene without bonds as the
+baseline ratio, and memory per particle of the core's bond arrays.
+
+    PYTHONPATH=. python benchmarks/s3_bonded_cylinder.py [--steps 1000] [--blocks 3]
+
+YADE's figure (peers/results/summary.md): 8.6e5 particle-steps/s intact, 1.23e6 progressive,
+1 thread. Target: 5x YADE's intact figure, 4.3e6.
+"""
+import argparse
+import math
+import time
+
+import numpy as np
+
+import ballast
+
+R, RHO, KN, KT, MU = 0.005, 2600.0, 1.0e5, 2.0 / 7.0 * 1.0e5, 0.5
+
+
+def hexa_cylinder(rc, hc, r):
+    """Hexagonal close packing of radius-r spheres inside a cylinder (axis z, base at 0)."""
+    n = int(2 * rc / r) + 3
+    nz = int(hc / (2 * math.sqrt(6) / 3 * r)) + 3
+    i, j, k = np.meshgrid(np.arange(-n, n), np.arange(-n, n), np.arange(nz), indexing="ij")
+    x = (2 * i + (j + k) % 2) * r
+    y = math.sqrt(3) * (j + (k % 2) / 3.0) * r
+    z = 2 * math.sqrt(6) / 3 * k * r + r
+    p = np.stack([x.ravel(), y.ravel(), z.ravel()], 1)
+    keep = (np.hypot(p[:, 0], p[:, 1]) <= rc - r) & (p[:, 2] <= hc - r)
+    return p[keep]
+
+
+def scene(cohesion, v, bonds=True):
+    x = hexa_cylinder(0.09, 0.22, R)
+    sc = ballast.Scene(gravity=(0, 0, -9.81), skin=0.0005)
+    sc.add_material("rock", density=RHO, normal_stiffness=KN, stiffness_ratio=KT / KN,
+                    friction=MU, restitution=0.5)
+    sc.add_material("plate", density=RHO, normal_stiffness=KN, stiffness_ratio=KT / KN,
+                    friction=MU, restitution=0.5)
+    idx = sc.add_spheres(x, R, "rock")
+    if bonds:
+        from ballast.agglomerate import bonded_pairs
+        pairs = bonded_pairs(x, np.full(len(x), R), 1e-6)
+        A = math.pi * R * R
+        for a, b in pairs:
+            sc.add_bond(int(idx[a]), int(idx[b]), normal_stiffness=KN / A,
+                        shear_stiffness=KT / A, tensile_strength=cohesion / math.pi,
+                        shear_strength=cohesion / math.pi)
+        sc.set_agglomerate(idx, 0)
+    zmin, zmax = x[:, 2].min() - R, x[:, 2].max() + R
+    sc.add_plane((0, 0, zmin), (0, 0, 1), "plate", name="bottom",
+                 motion=ballast.ConstantVelocity((0, 0, v)))
+    sc.add_plane((0, 0, zmax), (0, 0, -1), "plate", name="top",
+                 motion=ballast.ConstantVelocity((0, 0, -v)))
+    return sc
+
+
+def measure(sc, threads, warm, steps, blocks):
+    sim = ballast.Simulation(sc, dt=5e-6, local_damping=0.2, threads=threads, progress=False,
+                             force_dt=True)
+    sim.run(steps=warm)
+    b0 = sim.n_bonds - sim.bonds.n_broken
+    rates = []
+    for _ in range(blocks):
+        t = time.perf_counter()
+        sim.run(steps=steps)
+        rates.append(sim.n_spheres * steps / (time.perf_counter() - t))
+    return float(np.median(rates)), b0, sim.n_bonds - sim.bonds.n_broken, sim
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--warm", type=int, default=1000)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--blocks", type=int, default=3)
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    a = ap.parse_args()
+    for name, coh, v in (("strong", 2e5, 0.1), ("progressive", 5e4, 0.1)):
+        sc = scene(coh, v)
+        print(f"S3 {name}: {sc.n_spheres} spheres, {sc.n_bonds} bonds "
+              f"({2 * sc.n_bonds / sc.n_spheres:.2f} per sphere)", flush=True)
+        for th in a.threads:
+            rate, b0, b1, sim = measure(sc, th, a.warm, a.steps, a.blocks)
+            print(f"  threads {th}: {rate:.3g} particle-steps/s; bonds {b0} -> {b1} in the "
+                  f"timed blocks; {rate / 8.6e5:.2f}x YADE intact (8.6e5)", flush=True)
+        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (12 + 3) * 8
+        print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
+              f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
+    base = scene(0, 0.1, bonds=False)
+    for th in a.threads:
+        rate, *_ = measure(base, th, a.warm, a.steps, a.blocks)
+        print(f"S3 without bonds (baseline, same spheres and plates), threads {th}: "
+              f"{rate:.3g} particle-steps/s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
