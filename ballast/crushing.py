@@ -18,7 +18,6 @@ Example
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +69,8 @@ def crush(stone, tensile_strength, shear_strength=None, strength_scatter=None, s
           speed=None, youngs_modulus=E_ROCK, density=2650.0, friction=0.5, record_every=20,
           max_strain=0.15, drop=0.5, local_damping=0.2, threads=None):
     """Crush ``stone`` (a `Stone`) between a fixed floor and a platen moving down at ``speed``
-    [m/s] (default ``2e-3 d`` per millisecond of ... see docs: ``0.5 d`` per second).
+    [m/s] (default 10 d per second: about 40 elastic wave transits of the stone before the
+    peak, so the test is quasi-static). Bond strengths [Pa] as `add_agglomerate`.
 
     Stops once the force has fallen below ``drop`` times its peak after at least 20 % more
     displacement than at the peak, or at ``max_strain`` of d. Returns a `CrushResult`.

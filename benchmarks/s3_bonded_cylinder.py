@@ -9,8 +9,9 @@ kn/A, kt/A with A = pi r^2, bond strength cohesion * r^2 as a force, i.e. cohesi
 
 Variants: strong (cohesion 2e5 Pa, v = 0.1 m/s: no break in the timed window) and progressive
 (5e4 Pa: bonds break while timed). Prints particle-steps/s for 1 and 2 threads (median of the
-timed blocks, wall clock, measured in this one run), the same scene without bonds as the
-baseline ratio, and memory per particle of the core's bond arrays.
+timed blocks, wall clock, and per CPU second: on a shared machine the latter is the fair
+single-thread figure), the same scene without bonds as the baseline ratio, and the memory of
+the bond arrays per particle.
 
     PYTHONPATH=. python benchmarks/s3_bonded_cylinder.py [--steps 1000] [--blocks 3]
 
@@ -71,12 +72,14 @@ def measure(sc, threads, warm, steps, blocks):
                              force_dt=True)
     sim.run(steps=warm)
     b0 = sim.n_bonds - sim.bonds.n_broken
-    rates = []
+    rates, cpu = [], []
     for _ in range(blocks):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         sim.run(steps=steps)
         rates.append(sim.n_spheres * steps / (time.perf_counter() - t))
-    return float(np.median(rates)), b0, sim.n_bonds - sim.bonds.n_broken, sim
+        cpu.append(sim.n_spheres * steps / (time.process_time() - c))
+    return (float(np.median(rates)), float(np.median(cpu)), b0,
+            sim.n_bonds - sim.bonds.n_broken, sim)
 
 
 def main():
@@ -91,17 +94,18 @@ def main():
         print(f"S3 {name}: {sc.n_spheres} spheres, {sc.n_bonds} bonds "
               f"({2 * sc.n_bonds / sc.n_spheres:.2f} per sphere)", flush=True)
         for th in a.threads:
-            rate, b0, b1, sim = measure(sc, th, a.warm, a.steps, a.blocks)
-            print(f"  threads {th}: {rate:.3g} particle-steps/s; bonds {b0} -> {b1} in the "
-                  f"timed blocks; {rate / 8.6e5:.2f}x YADE intact (8.6e5)", flush=True)
+            rate, cpu, b0, b1, sim = measure(sc, th, a.warm, a.steps, a.blocks)
+            print(f"  threads {th}: {rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU "
+                  f"second); bonds {b0} -> {b1} in the timed blocks; {rate / 8.6e5:.2f}x "
+                  f"YADE intact (8.6e5)", flush=True)
         nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (12 + 3) * 8
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
     base = scene(0, 0.1, bonds=False)
     for th in a.threads:
-        rate, *_ = measure(base, th, a.warm, a.steps, a.blocks)
+        rate, cpu, *_ = measure(base, th, a.warm, a.steps, a.blocks)
         print(f"S3 without bonds (baseline, same spheres and plates), threads {th}: "
-              f"{rate:.3g} particle-steps/s", flush=True)
+              f"{rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU second)", flush=True)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import ballast
-from bondpair import A, L, R, Driver, pair_scene
+from bondpair import A, R, Driver, pair_scene
 
 KN_C, KS_C = 1.5708e7, 6.2832e6
 FT, FS = 200.0, 150.0

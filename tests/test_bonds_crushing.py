@@ -4,7 +4,6 @@ Targets: single-agglomerate crushing gives a Weibull modulus within 2-4 and a 37
 that falls with size as d^(-3/m) (ballast.md 5.4 (a)); the defaults put 40 mm stones at
 sigma37 = SIGMA37_40 (docs/bonds.md, "Calibration").
 """
-import math
 
 import numpy as np
 import pytest
