@@ -20,7 +20,7 @@ Example
 >>> scene.add_bond(a, b, normal_stiffness=5e10, shear_stiffness=2e10,
 ...                tensile_strength=1e6, shear_strength=1e6)
 0
->>> round(scene.bonds.arrays(scene)["par"][0, 5], 10)    # A = pi Rb^2 [m^2]
+>>> round(float(scene.bonds.arrays(scene)["par"][0, 5]), 10)    # A = pi Rb^2 [m^2]
 0.0003141593
 """
 from __future__ import annotations
