@@ -288,7 +288,8 @@ class FrameRenderer:
 
     def fragment_labels(self, fr):
         run = self.run
-        if run.bond_pairs is not None and len(fr.bond_intact) == len(run.bond_pairs):
+        if (run.bond_pairs is not None and len(run.bond_pairs)
+                and len(fr.bond_intact) == len(run.bond_pairs)):
             pairs, intact = run.bond_pairs, fr.bond_intact
         else:           # intact bonds are the bonded sphere-sphere contacts of the frame
             c = fr.contacts
