@@ -54,6 +54,7 @@ cdef class Core:
 
     cdef bc_system *sys
     cdef object _keep
+    cdef object _keep_bodies
     cdef public int64_t n
     cdef public int32_t nwalls
 
@@ -160,6 +161,45 @@ cdef class Core:
         if self.sys != NULL:
             bc_error_info(self.sys, &step, &particle, &value)
         raise CoreError(st, step, particle, value)
+
+    def set_bodies(self, dict b):
+        """Declare rigid clumps: arrays x, v, w, f, t, fext, text, tbody (B, 3), q (B, 4),
+        mass, inv_mass (B,), inertia (B, 3), mstart (B+1,) int64, members (M,) int32,
+        local (M, 3), body (N,) int32. They are kept alive and used in place."""
+        cdef bc_bodies cb
+        memset(&cb, 0, sizeof(cb))
+        nb = len(b["mass"])
+        keep = {}
+        for name in ("x", "v", "w", "f", "t", "fext", "text", "tbody"):
+            keep[name] = _arr(b[name], np.float64, (nb, 3), name, writable=True)
+        keep["q"] = _arr(b["q"], np.float64, (nb, 4), "q", writable=True)
+        keep["mass"] = _arr(b["mass"], np.float64, (nb,), "mass")
+        keep["inv_mass"] = _arr(b["inv_mass"], np.float64, (nb,), "inv_mass")
+        keep["inertia"] = _arr(b["inertia"], np.float64, (nb, 3), "inertia")
+        keep["mstart"] = _arr(b["mstart"], np.int64, (nb + 1,), "mstart")
+        nm = len(b["members"])
+        keep["members"] = _arr(b["members"], np.int32, (nm,), "members")
+        keep["local"] = _arr(b["local"], np.float64, (nm, 3), "local")
+        keep["body"] = _arr(b["body"], np.int32, (self.n,), "body")
+        self._keep_bodies = keep
+        cdef double[:, ::1] x, v, w, f, t, fe, te, tb, q, ine, loc
+        cdef double[::1] ms, im
+        cdef int64_t[::1] mst
+        cdef int32_t[::1] mem, bod
+        cb.nb = nb
+        if nb:
+            x = keep["x"]; v = keep["v"]; w = keep["w"]; f = keep["f"]; t = keep["t"]
+            fe = keep["fext"]; te = keep["text"]; tb = keep["tbody"]; q = keep["q"]
+            ine = keep["inertia"]; loc = keep["local"]; ms = keep["mass"]; im = keep["inv_mass"]
+            mst = keep["mstart"]; mem = keep["members"]; bod = keep["body"]
+            cb.x = &x[0, 0]; cb.v = &v[0, 0]; cb.w = &w[0, 0]; cb.f = &f[0, 0]; cb.t = &t[0, 0]
+            cb.fext = &fe[0, 0]; cb.text = &te[0, 0]; cb.tbody = &tb[0, 0]; cb.q = &q[0, 0]
+            cb.mass = &ms[0]; cb.inv_mass = &im[0]; cb.inertia = &ine[0, 0]
+            cb.mstart = &mst[0]; cb.members = &mem[0]; cb.local = &loc[0, 0]; cb.body = &bod[0]
+        cdef bc_status st
+        with nogil:
+            st = bc_set_bodies(self.sys, &cb)
+        self._check(st)
 
     def init_forces(self):
         cdef bc_status st

@@ -98,6 +98,24 @@ typedef struct {
     double local_damping;  /* Cundall non-viscous damping coefficient alpha in [0, 1) */
 } bc_params;
 
+/* Rigid clumps (ext/clumps.c), all arrays owned by the caller. Members of body k are the
+ * spheres members[mstart[k] .. mstart[k+1]) in increasing index; their body-frame offsets from
+ * the centroid are local (3 per member, principal frame). body[i] is sphere i's body or -1. */
+typedef struct {
+    int64_t nb;
+    double *x, *v, *q, *w;    /* centroid [m], velocity [m/s], quaternion w,x,y,z, ang. vel. [rad/s] */
+    double *f, *t;            /* total force [N] and torque about the centroid [N m], last evaluation */
+    double *fext, *text;      /* external force [N] and torque [N m], global frame */
+    double *tbody;            /* external torque in the body (principal) frame [N m] */
+    const double *mass;       /* [kg] */
+    const double *inv_mass;   /* [1/kg], 0 for a fixed body */
+    const double *inertia;    /* principal moments [kg m^2], 3 per body */
+    const int64_t *mstart;    /* nb+1 */
+    const int32_t *members;
+    const double *local;      /* [m] */
+    const int32_t *body;      /* per sphere */
+} bc_bodies;
+
 typedef struct bc_system bc_system;
 
 /* Create a system. Walls and triangles (ntri x 9 doubles: 3 vertices of 3 coordinates, in the
@@ -108,6 +126,10 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s,
                     int64_t ntri, const double *tri, const int32_t *tri_wall,
                     const bc_pair *pp, const bc_pair *pw, double time, int64_t step);
 void bc_destroy(bc_system *sys);
+
+/* Declare rigid clumps (after bc_create, before the first force evaluation); members are placed
+ * from the body pose at once. nb = 0 removes them. */
+bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b);
 
 /* Rebuild neighbour lists and evaluate forces at the current state without advancing the
  * tangential springs (the set-up evaluation before the first step). */

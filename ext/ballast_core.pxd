@@ -59,8 +59,29 @@ cdef extern from "ballast_core.h" nogil:
         int32_t nslot
         double local_damping
 
+    ctypedef struct bc_bodies:
+        int64_t nb
+        double *x
+        double *v
+        double *q
+        double *w
+        double *f
+        double *t
+        double *fext
+        double *text
+        double *tbody
+        const double *mass
+        const double *inv_mass
+        const double *inertia
+        const int64_t *mstart
+        const int32_t *members
+        const double *local
+        const int32_t *body
+
     ctypedef struct bc_system:
         pass
+
+    bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b)
 
     bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s,
                         int32_t nwalls, const bc_wall *walls,

@@ -117,14 +117,17 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
 bc_status bc_init_forces(bc_system *sys) {
     bc_status st = bc__build(sys);
     if (st != BC_OK) return st;
-    return bc__forces(sys, 0);
+    st = bc__forces(sys, 0);
+    if (sys->b.nb) bc__bodies_gather(sys);
+    return st;
 }
 
 static double kinetic_energy(const bc_system *sys) {
     const bc_spheres *s = &sys->s;
-    double ke = 0.0;
+    const int32_t *body = sys->b.body;
+    double ke = sys->b.nb ? bc__bodies_kinetic(sys) : 0.0;
     for (int64_t i = 0; i < s->n; i++) {
-        if (s->inv_mass[i] == 0.0) continue;
+        if (s->inv_mass[i] == 0.0 || (body && body[i] >= 0)) continue;
         const double *v = s->v + 3 * i, *w = s->w + 3 * i;
         ke += 0.5 * s->mass[i] * dot3(v, v) + 0.5 * dot3(w, w) / s->inv_inertia[i];
     }
@@ -142,6 +145,7 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     const int64_t n = s->n;
     const double dt = sys->p.dt, hdt = 0.5 * dt, skin = sys->p.skin;
     const double alpha = sys->p.local_damping;
+    const int32_t *body = sys->b.body;   /* NULL without clumps: members are skipped below */
     if (sys->need_build && !sys->old_start && sys->nb_start == NULL) {
         bc_status st = bc__build(sys);
         if (st != BC_OK) return st;
@@ -151,7 +155,7 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
 #pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(n >= 1024)
         for (int64_t i = 0; i < n; i++) {
             const double im = s->inv_mass[i];
-            if (im == 0.0) continue;
+            if (im == 0.0 || (body && body[i] >= 0)) continue;
             const double ii = s->inv_inertia[i];
             double d2 = 0.0;
             for (int q = 0; q < 3; q++) {
@@ -163,6 +167,10 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
                 d2 += d * d;
             }
             if (d2 > maxd2) maxd2 = d2;
+        }
+        if (sys->b.nb) {
+            double md2 = bc__bodies_drift(sys);
+            if (md2 > maxd2) maxd2 = md2;
         }
         sys->step++;
         sys->time += dt;
@@ -176,11 +184,15 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
         }
         bc_status st = bc__forces(sys, 1);
         if (st != BC_OK) return st;
+        if (sys->b.nb) {
+            bc__bodies_gather(sys);
+            bc__bodies_kick(sys);
+        }
         int64_t bad = INT64_MAX;
 #pragma omp parallel for schedule(static) reduction(min : bad) num_threads(NT(sys)) if(n >= 1024)
         for (int64_t i = 0; i < n; i++) {
-            const double im = s->inv_mass[i];
-            const double ii = s->inv_inertia[i];
+            const double im = (body && body[i] >= 0) ? 0.0 : s->inv_mass[i];
+            const double ii = im == 0.0 ? 0.0 : s->inv_inertia[i];
             double chk = 0.0;
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;

@@ -72,6 +72,8 @@ struct bc_system {
     int32_t *old_j;
     double *old_h;
 
+    bc_bodies b;            /* rigid clumps (clumps.c); b.nb == 0 and b.body == NULL without */
+
     double ke_prev;
     int64_t err_step, err_particle;
     double err_value;
@@ -83,6 +85,13 @@ bc_status bc__build(bc_system *sys);
 /* contact.c */
 bc_status bc__forces(bc_system *sys, int update_history);
 void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out);
+
+/* clumps.c */
+void bc__bodies_place(bc_system *sys);
+double bc__bodies_drift(bc_system *sys);     /* returns the members' max squared displacement */
+void bc__bodies_gather(bc_system *sys);
+void bc__bodies_kick(bc_system *sys);
+double bc__bodies_kinetic(const bc_system *sys);
 
 /* helpers */
 static inline double dot3(const double *a, const double *b) {

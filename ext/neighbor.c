@@ -88,6 +88,7 @@ static int64_t pairs_of(const bc_system *sys, const grid_t *g, int64_t i, int32_
     const double *x = sys->s.x;
     const double *r = sys->s.radius;
     const double skin = sys->p.skin;
+    const int32_t *body = sys->b.body;
     int64_t c[3];
     for (int d = 0; d < 3; d++) c[d] = cell_coord(g, x[3 * i + d], d);
     int64_t m = 0;
@@ -102,6 +103,7 @@ static int64_t pairs_of(const bc_system *sys, const grid_t *g, int64_t i, int32_
                     int64_t j = sys->cell_items[k];
                     if (j <= i) continue;
                     if (sys->s.inv_mass[i] == 0.0 && sys->s.inv_mass[j] == 0.0) continue;
+                    if (body && body[i] >= 0 && body[i] == body[j]) continue;  /* one clump */
                     double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
                            dz = x[3 * j + 2] - x[3 * i + 2];
                     double cut = r[i] + r[j] + skin;

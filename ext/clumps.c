@@ -1,0 +1,244 @@
+/* clumps.c: rigid bodies made of overlapping member spheres ("inlaid" clumps).
+ *
+ * Member spheres stay in the sphere arrays, so every contact routine is unchanged; a sphere's
+ * body index says which clump it belongs to (-1: a free sphere). Pairs of one body are left out
+ * of the neighbour lists. Each step:
+ *   1. half kick of the body: V += dt/2 F/m, L_b += dt/2 T_b (body-frame angular momentum);
+ *   2. free rotation for dt by the symmetric splitting of Dullweber, Leimkuhler & McLachlan
+ *      (J. Chem. Phys. 107:5840, 1997): exact rotations about the principal axes
+ *      x(dt/2) y(dt/2) z(dt) y(dt/2) x(dt/2); drift X += dt V; members placed from the pose;
+ *   3. forces on the spheres (contact.c), then summed per body in member order (fixed order,
+ *      so bitwise the same for any thread count): F = m g + Fext + sum (f_i - m g),
+ *      T = Text + R Tbody + sum (t_i + (x_i - X) x (f_i - m g));
+ *   4. half kick as in 1; member velocities from the body.
+ * The scheme is second order, time-reversible and symplectic: in torque-free motion each
+ * sub-rotation is an exact flow that keeps the spatial angular momentum (to round-off) and the
+ * energy oscillates within O(dt^2) without drift. For a body of isotropic inertia it reduces to
+ * w += dt/2 T/I per half kick, as for a sphere.
+ * Body state: X [m], V [m/s], q (w, x, y, z; body principal frame to global), w [rad/s] in the
+ * global frame. Members carry the body mass as their mass (the contact's effective mass is that
+ * of the whole clump, see docs/clumps.md) and gravity is applied once at the centroid.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "internal.h"
+
+static inline void quat_to_mat(const double *q, double *R) {
+    const double w = q[0], x = q[1], y = q[2], z = q[3];
+    R[0] = 1.0 - 2.0 * (y * y + z * z); R[1] = 2.0 * (x * y - w * z); R[2] = 2.0 * (x * z + w * y);
+    R[3] = 2.0 * (x * y + w * z); R[4] = 1.0 - 2.0 * (x * x + z * z); R[5] = 2.0 * (y * z - w * x);
+    R[6] = 2.0 * (x * z - w * y); R[7] = 2.0 * (y * z + w * x); R[8] = 1.0 - 2.0 * (x * x + y * y);
+}
+
+static inline void mat_vec(const double *R, const double *a, double *b) {
+    for (int r = 0; r < 3; r++) b[r] = R[3 * r] * a[0] + R[3 * r + 1] * a[1] + R[3 * r + 2] * a[2];
+}
+
+static inline void mat_t_vec(const double *R, const double *a, double *b) {
+    for (int c = 0; c < 3; c++) b[c] = R[c] * a[0] + R[3 + c] * a[1] + R[6 + c] * a[2];
+}
+
+/* Cundall's non-viscous damping, as for spheres (core.c). */
+static inline double damped(double f, double v, double alpha) {
+    if (alpha == 0.0 || v == 0.0) return f;
+    return f - alpha * fabs(f) * (v > 0.0 ? 1.0 : -1.0);
+}
+
+/* Exact rotation of the body about its principal axis k by the angle w_b[k] h: the body-frame
+ * angular momentum turns the other way, the quaternion is right-multiplied. */
+static void rotate_axis(int k, double h, const double *I, double *L, double *q) {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    const double phi = L[k] / I[k] * h;
+    if (phi == 0.0) return;
+    const double c = cos(phi), s = sin(phi);
+    const double la = L[a], lb = L[b];
+    L[a] = c * la + s * lb;
+    L[b] = -s * la + c * lb;
+    const double ch = cos(0.5 * phi), sh = sin(0.5 * phi);
+    double e[3] = {0.0, 0.0, 0.0};
+    e[k] = sh;
+    /* q <- q (ch, e) */
+    const double w = q[0], x = q[1], y = q[2], z = q[3];
+    q[0] = w * ch - x * e[0] - y * e[1] - z * e[2];
+    q[1] = w * e[0] + x * ch + y * e[2] - z * e[1];
+    q[2] = w * e[1] - x * e[2] + y * ch + z * e[0];
+    q[3] = w * e[2] + x * e[1] - y * e[0] + z * ch;
+}
+
+/* Half kick of body k's angular velocity; on return Lb holds the body-frame momentum. */
+static void kick_rot(const bc_bodies *B, int64_t k, double hdt, double alpha, const double *R,
+                     double *Lb) {
+    double *w = B->w + 3 * k;
+    const double *I = B->inertia + 3 * k;
+    double Tg[3], Tb[3], wb[3];
+    for (int q = 0; q < 3; q++) Tg[q] = damped(B->t[3 * k + q], w[q], alpha);
+    mat_t_vec(R, Tg, Tb);
+    mat_t_vec(R, w, wb);
+    for (int q = 0; q < 3; q++) Lb[q] = I[q] * wb[q] + hdt * Tb[q];
+}
+
+static void place_members(bc_system *sys, int64_t k, const double *R, int with_x, double *maxd2) {
+    const bc_bodies *B = &sys->b;
+    bc_spheres *s = &sys->s;
+    const double *X = B->x + 3 * k, *V = B->v + 3 * k, *W = B->w + 3 * k;
+    for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
+        const int64_t i = B->members[m];
+        double r[3], wxr[3];
+        mat_vec(R, B->local + 3 * m, r);
+        cross3(W, r, wxr);
+        double d2 = 0.0;
+        for (int q = 0; q < 3; q++) {
+            if (with_x) {
+                s->x[3 * i + q] = X[q] + r[q];
+                double d = s->x[3 * i + q] - sys->x_build[3 * i + q];
+                d2 += d * d;
+            }
+            s->v[3 * i + q] = V[q] + wxr[q];
+            s->w[3 * i + q] = W[q];
+        }
+        if (d2 > *maxd2) *maxd2 = d2;
+    }
+}
+
+bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
+    const int64_t n = sys->s.n;
+    if (b->nb < 0) return BC_ERR_ARG;
+    if (b->nb == 0) { memset(&sys->b, 0, sizeof sys->b); return BC_OK; }
+    if (b->mstart[0] != 0) return BC_ERR_ARG;
+    for (int64_t k = 0; k < b->nb; k++) {
+        if (b->mstart[k + 1] <= b->mstart[k]) return BC_ERR_ARG;
+        for (int64_t m = b->mstart[k]; m < b->mstart[k + 1]; m++) {
+            int32_t i = b->members[m];
+            if (i < 0 || i >= n || b->body[i] != k) return BC_ERR_ARG;
+            if (m > b->mstart[k] && i <= b->members[m - 1]) return BC_ERR_ARG;
+        }
+        if (!(b->mass[k] > 0.0)) return BC_ERR_ARG;
+    }
+    sys->b = *b;
+    sys->need_build = 1;
+    bc__bodies_place(sys);
+    return BC_OK;
+}
+
+void bc__bodies_place(bc_system *sys) {
+    const bc_bodies *B = &sys->b;
+    double dummy = 0.0;
+    for (int64_t k = 0; k < B->nb; k++) {
+        double R[9];
+        quat_to_mat(B->q + 4 * k, R);
+        place_members(sys, k, R, 1, &dummy);
+    }
+}
+
+double bc__bodies_drift(bc_system *sys) {
+    const bc_bodies *B = &sys->b;
+    const int64_t nb = B->nb;
+    const double dt = sys->p.dt, hdt = 0.5 * dt, alpha = sys->p.local_damping;
+    double maxd2 = 0.0;
+#pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(nb >= 256)
+    for (int64_t k = 0; k < nb; k++) {
+        double R[9];
+        double *q = B->q + 4 * k;
+        quat_to_mat(q, R);
+        if (B->inv_mass[k] != 0.0) {
+            const double *I = B->inertia + 3 * k;
+            double L[3];
+            kick_rot(B, k, hdt, alpha, R, L);
+            rotate_axis(0, hdt, I, L, q);
+            rotate_axis(1, hdt, I, L, q);
+            rotate_axis(2, dt, I, L, q);
+            rotate_axis(1, hdt, I, L, q);
+            rotate_axis(0, hdt, I, L, q);
+            double nq = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+            for (int a = 0; a < 4; a++) q[a] *= nq;
+            quat_to_mat(q, R);
+            double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
+            mat_vec(R, wb, B->w + 3 * k);
+            for (int a = 0; a < 3; a++) {
+                const int64_t j = 3 * k + a;
+                B->v[j] += hdt * damped(B->f[j], B->v[j], alpha) * B->inv_mass[k];
+                B->x[j] += dt * B->v[j];
+            }
+        }
+        place_members(sys, k, R, 1, &maxd2);
+    }
+    return maxd2;
+}
+
+void bc__bodies_gather(bc_system *sys) {
+    const bc_bodies *B = &sys->b;
+    const bc_spheres *s = &sys->s;
+    const int64_t nb = B->nb;
+    const double *g = sys->p.gravity;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
+    for (int64_t k = 0; k < nb; k++) {
+        const double *X = B->x + 3 * k;
+        const double mb = B->mass[k];
+        double F[3], T[3], R[9], tb[3];
+        quat_to_mat(B->q + 4 * k, R);
+        mat_vec(R, B->tbody + 3 * k, tb);
+        for (int q = 0; q < 3; q++) {
+            F[q] = B->fext[3 * k + q];
+            T[q] = B->text[3 * k + q] + tb[q];
+        }
+        for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
+            const int64_t i = B->members[m];
+            const double mi = s->mass[i];
+            double fc[3], r[3], rxf[3];
+            for (int q = 0; q < 3; q++) {
+                fc[q] = s->f[3 * i + q] - mi * g[q];
+                r[q] = s->x[3 * i + q] - X[q];
+            }
+            cross3(r, fc, rxf);
+            for (int q = 0; q < 3; q++) {
+                F[q] += fc[q];
+                T[q] += s->t[3 * i + q] + rxf[q];
+            }
+        }
+        for (int q = 0; q < 3; q++) {
+            B->f[3 * k + q] = F[q] + mb * g[q];
+            B->t[3 * k + q] = T[q];
+        }
+    }
+}
+
+void bc__bodies_kick(bc_system *sys) {
+    const bc_bodies *B = &sys->b;
+    const int64_t nb = B->nb;
+    const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
+    for (int64_t k = 0; k < nb; k++) {
+        double R[9];
+        quat_to_mat(B->q + 4 * k, R);
+        if (B->inv_mass[k] != 0.0) {
+            const double *I = B->inertia + 3 * k;
+            double L[3];
+            kick_rot(B, k, hdt, alpha, R, L);
+            double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
+            mat_vec(R, wb, B->w + 3 * k);
+            for (int a = 0; a < 3; a++) {
+                const int64_t j = 3 * k + a;
+                B->v[j] += hdt * damped(B->f[j], B->v[j], alpha) * B->inv_mass[k];
+            }
+        }
+        double dummy = 0.0;
+        place_members(sys, k, R, 0, &dummy);
+    }
+}
+
+double bc__bodies_kinetic(const bc_system *sys) {
+    const bc_bodies *B = &sys->b;
+    double ke = 0.0;
+    for (int64_t k = 0; k < B->nb; k++) {
+        if (B->inv_mass[k] == 0.0) continue;
+        double R[9], wb[3];
+        quat_to_mat(B->q + 4 * k, R);
+        mat_t_vec(R, B->w + 3 * k, wb);
+        const double *I = B->inertia + 3 * k, *v = B->v + 3 * k;
+        ke += 0.5 * B->mass[k] * dot3(v, v) +
+              0.5 * (I[0] * wb[0] * wb[0] + I[1] * wb[1] * wb[1] + I[2] * wb[2] * wb[2]);
+    }
+    return ke;
+}
