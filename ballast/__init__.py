@@ -9,6 +9,8 @@ __version__ = "0.1.0"
 from .errors import BallastError, InputError, StabilityError, TimeStepError  # noqa: F401
 from .materials import Material  # noqa: F401
 from .scene import Scene, Fixed, ConstantVelocity, Sinusoid, Plane, Mesh  # noqa: F401
+from .clumps import ClumpTemplate  # noqa: F401
+from . import clumps, shapes  # noqa: F401
 
 try:
     from .simulation import Simulation  # noqa: F401

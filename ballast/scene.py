@@ -212,6 +212,9 @@ class Scene:
         self._mat_index: dict[str, int] = {}
         self.walls: list = []
         self._blocks: list[dict] = []   # appended sphere data, concatenated lazily
+        #: clump templates (`ballast.ClumpTemplate`) and clumps (dicts), see `add_clump`
+        self.templates: list = []
+        self.clumps: list[dict] = []
         self._cache = None
         #: run controls read from a scene file (steps, dt, output intervals, ...)
         self.run_settings: dict = {}
@@ -298,6 +301,66 @@ class Scene:
                 self._cache = {k: np.concatenate([b[k] for b in self._blocks]) for k in keys}
             self._blocks = [dict(self._cache)]
         return self._cache
+
+    # ---- clumps
+    def add_template(self, template):
+        """Register a `ballast.ClumpTemplate` (done by `add_clump`); returns its index."""
+        for k, t in enumerate(self.templates):
+            if t is template:
+                return k
+        from .clumps import ClumpTemplate
+        if not isinstance(template, ClumpTemplate):
+            raise InputError(f"expected a ballast.ClumpTemplate, got {type(template).__name__}",
+                             None, None, "template")
+        names = {t.name for t in self.templates}
+        if template.name is None or template.name in names:
+            base = template.name or "template"
+            k = len(self.templates)
+            while f"{base}{k}" in names:
+                k += 1
+            template.name = f"{base}{k}"
+        self.templates.append(template)
+        return len(self.templates) - 1
+
+    def add_clump(self, template, center, orientation=(1, 0, 0, 0), material=None,
+                  velocity=(0, 0, 0), angular_velocity=(0, 0, 0), fixed=False):
+        """Add a rigid clump of a template's member spheres; returns its body index.
+
+        ``center`` [m]: where the template's centroid (of the union, by grid integration)
+        goes; ``orientation``: unit quaternion (w, x, y, z) turning the template's own frame
+        (the one its centres are given in) into the global frame (normalised here);
+        ``velocity`` [m/s] of the centroid, ``angular_velocity`` [rad/s] in the global frame;
+        ``fixed=True`` holds the clump in place. Member spheres follow all free spheres in the
+        simulation's sphere arrays, clump by clump, members in template order.
+        """
+        if material is None:
+            raise InputError("a clump needs a material", None, None, "material")
+        ti = template if isinstance(template, (int, np.integer)) else self.add_template(template)
+        if not 0 <= ti < len(self.templates):
+            raise InputError(f"unknown template index {ti}", None, None, "template")
+        q = np.asarray(orientation, dtype=float).reshape(-1)
+        if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) == 0:
+            raise InputError(f"expected a non-zero quaternion (w, x, y, z), got "
+                             f"{np.asarray(orientation).tolist()}", None, None, "orientation")
+        self.clumps.append(dict(template=int(ti), center=np.array(_vec3(center, "center")),
+                                # a unit quaternion is kept bit for bit (scene round trips)
+                                orientation=q if abs(q @ q - 1.0) < 4e-16 else
+                                q / np.linalg.norm(q),
+                                material=self.material_index(material),
+                                velocity=np.array(_vec3(velocity, "velocity")),
+                                angular_velocity=np.array(_vec3(angular_velocity,
+                                                                "angular_velocity")),
+                                fixed=bool(fixed)))
+        return len(self.clumps) - 1
+
+    @property
+    def n_clumps(self):
+        return len(self.clumps)
+
+    @property
+    def n_members(self):
+        """Number of member spheres of all clumps."""
+        return sum(len(self.templates[c["template"]]) for c in self.clumps)
 
     # ---- walls
     def _wall_name(self, name, kind):
@@ -394,6 +457,9 @@ class Scene:
                               "triangles": w.triangles.tolist()})
         if walls:
             d["walls"] = walls
+        if self.clumps:
+            from .inputs.clumps_toml import clumps_to_dict
+            d.update(clumps_to_dict(self))
         if self.run_settings:
             d["run"] = dict(self.run_settings)
         if self.legacy:
@@ -406,5 +472,6 @@ class Scene:
         return tomli_w.dumps(self.to_dict())
 
     def __repr__(self):
-        return (f"Scene({self.n_spheres} spheres, {len(self.materials)} materials, "
-                f"{len(self.walls)} walls, law={self.contact_law})")
+        return (f"Scene({self.n_spheres} spheres, {self.n_clumps} clumps, "
+                f"{len(self.materials)} materials, {len(self.walls)} walls, "
+                f"law={self.contact_law})")

@@ -23,6 +23,7 @@ import numpy as np
 from . import __version__
 from . import _core
 from .errors import BallastError, InputError, StabilityError, TimeStepError
+from .bodies import BODY_STATE, BodyView, build_bodies
 from .operations import Operation
 from .scene import Mesh, Plane
 from .timestep import PAIR_FIELDS, pair_properties, time_step
@@ -98,6 +99,16 @@ class SphereView:
     @property
     def material(self):
         return self._ro("mat")
+
+    @property
+    def body(self):
+        """(N,) clump (body) index of each sphere, -1 for a free sphere."""
+        b = self._sim._bodies
+        if b is None:
+            return np.full(len(self), -1, np.int32)
+        a = b["body"].view()
+        a.flags.writeable = False
+        return a
 
     def __len__(self):
         return len(self._sim._state["radius"])
@@ -222,10 +233,18 @@ class Simulation:
         }
         for k in ("v", "w"):
             st[k] = np.ascontiguousarray(st[k])
+        self._n_free = n
+        self._bodies = None
+        if scene.clumps:      # member spheres follow the free ones (ballast/bodies.py)
+            st, self._bodies = _with_members(st, scene)
+            n = len(st["radius"])
+            radius = st["radius"]
         self._state = st
-        self.total_mass = float(mass[~fixed].sum()) if n else 0.0
+        self.total_mass = float(mass[~fixed].sum()) if self._n_free else 0.0
+        if self._bodies is not None:
+            self.total_mass += float(self._bodies["mass"][self._bodies["inv_mass"] > 0].sum())
 
-        speeds = [np.linalg.norm(sp["velocity"], axis=1).max() if n else 0.0]
+        speeds = [np.linalg.norm(st["v"], axis=1).max() if n else 0.0]
         for w in scene.walls:
             if hasattr(w.motion, "velocity"):
                 speeds.append(np.linalg.norm(w.motion.velocity))
@@ -301,6 +320,11 @@ class Simulation:
         t0, step0 = (0.0, 0) if _restart is None else (_restart["time"], _restart["step"])
         self._core = _core.Core(st, walls, tri, tri_wall, pp, pw, params, float(t0), int(step0))
         self._off0 = np.array([_offset_at(w.motion, 0.0) for w in scene.walls]).reshape(-1, 3)
+        if self._bodies is not None:
+            if _restart is not None:
+                for k in BODY_STATE:
+                    self._bodies[k][...] = _restart["body_" + k]
+            self._core.set_bodies(self._bodies)
         if _restart is None:
             self._guard(self._core.init_forces)
         else:
@@ -308,6 +332,7 @@ class Simulation:
                 st[k][...] = _restart[k]
             self._core.import_history(_restart["history"])
         self.spheres = SphereView(self)
+        self.bodies = BodyView(self)
         self.walls = WallsView(self)
         self.wall_time = 0.0
 
@@ -330,6 +355,11 @@ class Simulation:
     @property
     def n_spheres(self):
         return len(self._state["radius"])
+
+    @property
+    def n_bodies(self):
+        """Number of rigid clumps."""
+        return 0 if self._bodies is None else len(self._bodies["mass"])
 
     @property
     def n_walls(self):
@@ -470,12 +500,22 @@ class Simulation:
         "wall_history": ("f8", (6,)),
     }
 
+    BODY_UNITS = {"x": "m", "v": "m/s", "q": "1", "w": "rad/s", "f": "N", "t": "N m",
+                  "fext": "N", "text": "N m", "tbody": "N m"}
+
     def checkpoint_layout(self):
-        return {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+        out = {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+        if self.n_bodies:
+            for k in BODY_STATE:
+                out["body_" + k] = (np.dtype("f8"), (4,) if k == "q" else (3,),
+                                    self.BODY_UNITS[k])
+        return out
 
     def checkpoint_state(self):
         """Everything needed to continue bitwise: float64 state, forces, contact history."""
         out = {k: self._state[k].copy() for k in ("x", "v", "w", "f", "t", "fext")}
+        if self.n_bodies:
+            out.update({"body_" + k: self._bodies[k].copy() for k in BODY_STATE})
         out.update(self._core.export_history())
         out["scalars"] = {"step": int(self.step), "time": float(self.time), "dt": float(self._dt)}
         return out
@@ -494,9 +534,16 @@ class Simulation:
         scene = Scene.from_toml_string(read_scene_text(path), source=f"{path}:scene")
         sc = ck["scalars"]
         state = {k: np.asarray(ck[k]) for k in ("x", "v", "w", "f", "t", "fext")}
-        if len(state["x"]) != scene.n_spheres:
+        if scene.clumps:
+            for k in BODY_STATE:
+                if "body_" + k not in ck:
+                    raise InputError(f"the checkpoint lacks body_{k} for the scene's "
+                                     f"{scene.n_clumps} clumps", str(path), None, "checkpoint")
+                state["body_" + k] = np.asarray(ck["body_" + k])
+        if len(state["x"]) != scene.n_spheres + scene.n_members:
             raise InputError(f"checkpoint holds {len(state['x'])} spheres, the scene "
-                             f"{scene.n_spheres}", str(path), None, "checkpoint")
+                             f"{scene.n_spheres + scene.n_members}", str(path), None,
+                             "checkpoint")
         hist = {k: np.ascontiguousarray(ck[k]) for k in
                 ("pair_i", "pair_j", "pair_history", "wall_sphere", "wall_index", "wall_key",
                  "wall_history")}
@@ -508,8 +555,29 @@ class Simulation:
                                     "step": sc["step"]}, **kwargs)
 
     def __repr__(self):
-        return (f"Simulation({self.n_spheres} spheres, {self.n_walls} walls, step {self.step}, "
+        return (f"Simulation({self.n_spheres} spheres, {self.n_bodies} clumps, {self.n_walls} "
+                f"walls, step {self.step}, "
                 f"t = {self.time:.6g} s, dt = {self._dt:.4g} s)")
+
+
+def _with_members(st, scene):
+    """The state arrays with the clump members appended, and the body arrays."""
+    mem, b = build_bodies(scene)
+    mats = scene.materials
+    add = {"x": mem["center"], "v": mem["velocity"], "w": mem["angular_velocity"],
+           "radius": mem["radius"], "mass": mem["mass"], "inv_mass": mem["inv_mass"],
+           "inv_inertia": mem["inv_inertia"], "mat": mem["material"],
+           "kbody": np.array([mats[m].body_stiffness(r) for m, r in
+                              zip(mem["material"], mem["radius"])], dtype=np.float64)}
+    m = len(mem["radius"])
+    for k in ("f", "t", "fext"):
+        add[k] = np.zeros((m, 3))
+    out = {k: np.ascontiguousarray(np.concatenate([st[k], add[k].astype(st[k].dtype)]))
+           for k in st}
+    n_free = len(st["radius"])
+    b["body"] = np.concatenate([np.full(n_free, -1, np.int32), mem["body"]])
+    b["members"] = (np.arange(m) + n_free).astype(np.int32)
+    return out, b
 
 
 def _offset_at(motion, t):

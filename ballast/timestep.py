@@ -112,6 +112,34 @@ def _modes(law, pr, kn, M, rstar, ir, v_ref):
     return out
 
 
+def _entries(scene):
+    """Sphere-like entries of the rule: free spheres, then one per clump member with the
+    smallest effective mass a contact on that clump can have,
+    ``1/M = 1/m + rho_max^2/I_min`` (rho_max: the farthest member surface point from the
+    centroid, I_min: the smallest principal moment), which covers the clump's rotation at
+    off-centre contacts; the rolling inertia of a member is I_min."""
+    s = scene.spheres
+    mats = scene.materials
+    dens = np.array([mats[m].density for m in s["material"]])
+    mass = dens * 4.0 / 3.0 * math.pi * s["radius"] ** 3
+    irr = 1.4 * mass * s["radius"] ** 2
+    if not scene.clumps:
+        return s, mass, irr
+    rad, mat, fx, ms, ir = [s["radius"]], [s["material"]], [s["fixed"]], [mass], [irr]
+    for c in scene.clumps:
+        t = scene.templates[c["template"]]
+        m, I, _, _ = t.mass_properties(mats[c["material"]].density)
+        meff = 1.0 / (1.0 / m + t.bounding_radius() ** 2 / I.min())
+        n = len(t)
+        rad.append(t.radii)
+        mat.append(np.full(n, c["material"], np.int32))
+        fx.append(np.full(n, c["fixed"]))
+        ms.append(np.full(n, meff))
+        ir.append(np.full(n, I.min()))
+    return ({"radius": np.concatenate(rad), "material": np.concatenate(mat),
+             "fixed": np.concatenate(fx)}, np.concatenate(ms), np.concatenate(ir))
+
+
 def time_step(scene, icont=1, impact_velocity=1.0):
     """Apply the rule to a scene; returns a `TimeStepReport`.
 
@@ -125,16 +153,14 @@ def time_step(scene, icont=1, impact_velocity=1.0):
     """
     if int(icont) != icont or icont < 1:
         raise ValueError(f"icont must be an integer >= 1, got {icont!r}")
-    s = scene.spheres
     mats = scene.materials
     best_dt = (math.inf, "none")
     best_crit = (math.inf, "none")
     tbc_min = math.inf
-    if scene.n_spheres == 0:
+    s, mass, irr = _entries(scene)
+    if len(s["radius"]) == 0:
         return TimeStepReport(1e-5, math.inf, "no spheres", "none", math.inf)
     radius = s["radius"]
-    dens = np.array([mats[m].density for m in s["material"]])
-    mass = dens * 4.0 / 3.0 * math.pi * radius ** 3
     kb = np.array([mats[m].body_stiffness(r) for m, r in zip(s["material"], radius)])
     free = ~s["fixed"]
     reps = {}
@@ -168,7 +194,7 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                     kn = 2 * kb[i] * kb[j] / (kb[i] + kb[j])
                     M = mass[i] * mass[j] / (mass[i] + mass[j])
                     rstar = radius[i] * radius[j] / (radius[i] + radius[j])
-                    ii, ij = 1.4 * mass[i] * radius[i] ** 2, 1.4 * mass[j] * radius[j] ** 2
+                    ii, ij = irr[i], irr[j]
                     consider(f"{mats[a].name}-{mats[b].name} spheres", pr, kn, M, rstar,
                              ii * ij / (ii + ij))
     wall_mats = {w.material for w in scene.walls} | fixed_mats
@@ -179,5 +205,5 @@ def time_step(scene, icont=1, impact_velocity=1.0):
                 kw = mats[wm].body_stiffness(radius[i])
                 kn = 2 * kb[i] * kw / (kb[i] + kw)
                 consider(f"{mats[a].name} sphere on a {mats[wm].name} wall", pr, kn, mass[i],
-                         radius[i], 1.4 * mass[i] * radius[i] ** 2)
+                         radius[i], irr[i])
     return TimeStepReport(best_dt[0], best_crit[0], best_dt[1], best_crit[1], tbc_min)

@@ -28,7 +28,7 @@ from .toml_locator import TomlLocator
 __all__ = ["read_scene_toml", "read_scene_toml_string", "TABLES", "RUN_KEYS"]
 
 #: top-level tables of a scene file
-TABLES = ("scene", "materials", "spheres", "walls", "run", "legacy")
+TABLES = ("scene", "materials", "spheres", "walls", "templates", "clumps", "run", "legacy")
 SCENE_KEYS = ("gravity", "contact_law", "skin")
 SPHERE_KEYS = ("material", "center", "radius", "velocity", "angular_velocity", "fixed", "file")
 PLANE_KEYS = ("type", "name", "material", "point", "normal", "motion")
@@ -248,10 +248,10 @@ class _Reader:
     # ----------------------------------------------------------------------- tables
     def build(self, data):
         self.unknown(data, TABLES, (), "the scene file (top-level tables)")
-        for name in ("scene", "materials", "run", "legacy"):
+        for name in ("scene", "materials", "templates", "run", "legacy"):
             if name in data and not isinstance(data[name], dict):
                 self.fail(f"expected a table [{name}], got {_kind(data[name])}", (name,), name)
-        for name in ("spheres", "walls"):
+        for name in ("spheres", "walls", "clumps"):
             if name in data and not (isinstance(data[name], list)
                                      and all(isinstance(b, dict) for b in data[name])):
                 self.fail(f"expected [[{name}]] blocks (an array of tables), got "
@@ -262,6 +262,11 @@ class _Reader:
             self.spheres(scene, block, ("spheres", k))
         for k, wall in enumerate(data.get("walls", [])):
             self.wall(scene, wall, ("walls", k))
+        if "templates" in data or "clumps" in data:
+            from .clumps_toml import read_clumps, read_templates
+            templates = read_templates(self, scene, data.get("templates", {}))
+            for k, block in enumerate(data.get("clumps", [])):
+                read_clumps(self, scene, block, ("clumps", k), templates)
         scene.run_settings = self.run(data.get("run", {}))
         scene.legacy = self.legacy(data.get("legacy", {}))
         scene.unused_keys = [k for k in scene.legacy if k in UNUSED_KEYS]
