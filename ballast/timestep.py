@@ -128,7 +128,7 @@ def _entries(scene):
     rad, mat, fx, ms, ir = [s["radius"]], [s["material"]], [s["fixed"]], [mass], [irr]
     for c in scene.clumps:
         t = scene.templates[c["template"]]
-        m, I, _, _ = t.mass_properties(mats[c["material"]].density)
+        m, _, I, _ = t.mass_properties(mats[c["material"]].density)
         meff = 1.0 / (1.0 / m + t.bounding_radius() ** 2 / I.min())
         n = len(t)
         rad.append(t.radii)

@@ -201,6 +201,11 @@ cdef class Core:
             st = bc_set_bodies(self.sys, &cb)
         self._check(st)
 
+    def place_bodies(self):
+        """Set member positions and velocities from the body state."""
+        with nogil:
+            bc_place_bodies(self.sys)
+
     def init_forces(self):
         cdef bc_status st
         with nogil:

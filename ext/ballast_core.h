@@ -130,6 +130,7 @@ void bc_destroy(bc_system *sys);
 /* Declare rigid clumps (after bc_create, before the first force evaluation); members are placed
  * from the body pose at once. nb = 0 removes them. */
 bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b);
+void bc_place_bodies(bc_system *sys);   /* after the caller changed a body pose or velocity */
 
 /* Rebuild neighbour lists and evaluate forces at the current state without advancing the
  * tangential springs (the set-up evaluation before the first step). */

@@ -82,6 +82,7 @@ cdef extern from "ballast_core.h" nogil:
         pass
 
     bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b)
+    void bc_place_bodies(bc_system *sys)
 
     bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s,
                         int32_t nwalls, const bc_wall *walls,

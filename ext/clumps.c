@@ -122,6 +122,8 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
     return BC_OK;
 }
 
+void bc_place_bodies(bc_system *sys) { bc__bodies_place(sys); }
+
 void bc__bodies_place(bc_system *sys) {
     const bc_bodies *B = &sys->b;
     double dummy = 0.0;
