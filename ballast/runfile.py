@@ -68,6 +68,7 @@ DIMENSIONS = {
     "contacts": {"contact": None},
     "history": {"sample": None},
     "events": {"event": None},
+    "templates": {"template": "number of clump templates", "member": "members of all templates"},
     "checkpoint": {},
     "checkpoint/slot0": {"ckpt_<name>": None},
     "checkpoint/slot1": {"ckpt_<name>": None},
@@ -84,6 +85,10 @@ ROOT_VARIABLES = (
     Variable("agglomerate_of", ("sphere",), "i8", "1",
              "bonded agglomerate of the sphere, -1 if none"),
     Variable("wall_name", ("wall",), "str", "1", "wall name"),
+    Variable("template_of", ("body",), "i8", "1", "clump template of the body (templates group)"),
+    Variable("body_mass", ("body",), "f8", "kg", "mass of the rigid body"),
+    Variable("body_inertia", ("body", "xyz"), "f8", "kg m^2",
+             "principal moments of inertia of the body (ascending; body frame axes x, y, z)"),
     Variable("time", _F, "f8", "s", "simulated time of the frame (NaN: frame not complete)",
              fill=float("nan")),
     Variable("step", _F, "i8", "1", "time step number of the frame"),
@@ -93,6 +98,7 @@ ROOT_VARIABLES = (
              "sphere angular velocity (global frame)"),
     Variable("orientation", _F + ("body", "quat"), "f8", "1",
              "rigid body orientation, unit quaternion w, x, y, z"),
+    Variable("body_position", _F + ("body", "xyz"), "f8", "m", "rigid body centroid"),
     Variable("bond_intact", _F + ("bond",), "i1", "1", "1 while the bond is intact, 0 broken"),
     Variable("wall_position", _F + ("wall", "xyz"), "f8", "m", "wall reference point"),
     Variable("wall_force", _F + ("wall", "xyz"), "f8", "N",
@@ -155,8 +161,19 @@ CHECKPOINT_VARIABLES = (
 #: the checkpoint's two slots (subgroups of ``checkpoint``), written in turn
 CHECKPOINT_SLOTS = ("slot0", "slot1")
 
+TEMPLATE_VARIABLES = (
+    Variable("template_name", ("template",), "str", "1", "template name"),
+    Variable("member_start", ("template",), "i8", "1", "index of the template's first member"),
+    Variable("member_count", ("template",), "i8", "1", "number of members of the template"),
+    Variable("member_center", ("member", "xyz"), "f8", "m",
+             "member centre in the body's principal frame, relative to the centroid: "
+             "position = body_position + R(orientation) member_center"),
+    Variable("member_radius", ("member",), "f8", "m", "member radius"),
+)
+
 GROUPS = {"/": ROOT_VARIABLES, "contacts": CONTACT_VARIABLES, "history": HISTORY_VARIABLES,
-          "events": EVENT_VARIABLES, "checkpoint": CHECKPOINT_VARIABLES,
+          "events": EVENT_VARIABLES, "templates": TEMPLATE_VARIABLES,
+          "checkpoint": CHECKPOINT_VARIABLES,
           "checkpoint/slot0": CHECKPOINT_SCALARS, "checkpoint/slot1": CHECKPOINT_SCALARS}
 
 #: root attributes every run file has

@@ -361,6 +361,34 @@ class Simulation:
         """Number of rigid clumps."""
         return 0 if self._bodies is None else len(self._bodies["mass"])
 
+    def body_static_data(self):
+        """Per-body arrays of the run file: template_of, body_mass, body_inertia."""
+        if not self.n_bodies:
+            return {}
+        b = self._bodies
+        return {"template_of": b["template"].astype(np.int64), "body_mass": b["mass"].copy(),
+                "body_inertia": b["inertia"].copy()}
+
+    def template_data(self):
+        """The run file's templates group: names, member offsets in the body frame, radii."""
+        if not self.n_bodies:
+            return {}
+        from .clumps import quat_mul  # noqa: F401  (frame as used by the core)
+        names, start, count, centers, radii = [], [], [], [], []
+        for t in self.scene.templates:
+            dens = [self.scene.materials[c["material"]].density for c in self.scene.clumps
+                    if self.scene.templates[c["template"]] is t]
+            _, _, local, _, _ = t.body_frame(dens[0] if dens else 1000.0)
+            names.append(str(t.name))
+            start.append(sum(count))
+            count.append(len(t))
+            centers.append(local)
+            radii.append(t.radii)
+        return {"template_name": np.array(names, dtype=object),
+                "member_start": np.array(start, np.int64),
+                "member_count": np.array(count, np.int64),
+                "member_center": np.vstack(centers), "member_radius": np.concatenate(radii)}
+
     @property
     def n_walls(self):
         return len(self.scene.walls)

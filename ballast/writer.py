@@ -347,6 +347,13 @@ class RunWriter(Operation):
         g.attrs["description"] = "one row per bond break"
         for v in rf.EVENT_VARIABLES:
             make(g, v)
+        # ---- clump templates (members in the body frame; docs/run-file.md)
+        tdata = sim.template_data() if hasattr(sim, "template_data") else {}
+        g = nc.create_group("templates")
+        g.dimensions = {"template": len(tdata.get("template_name", ())),
+                        "member": len(tdata.get("member_radius", ()))}
+        for v in rf.TEMPLATE_VARIABLES:
+            make(g, v, tdata.get(v.name))
         # ---- checkpoint: two slots, written in turn
         g = nc.create_group("checkpoint")
         self._layout = self._checkpoint_layout(sim) if self.checkpoint_every else {}
@@ -417,6 +424,7 @@ class RunWriter(Operation):
                                else np.asarray(agg, dtype=np.int64).reshape(n)),
             "wall_name": np.array([str(sim.scene.walls[k].name) for k in range(w)],
                                   dtype=object),
+            **(sim.body_static_data() if hasattr(sim, "body_static_data") else {}),
         }
 
     @staticmethod
@@ -481,6 +489,7 @@ class RunWriter(Operation):
             ds["angular_velocity"][k] = np.asarray(sp.angular_velocity, np.float64)
         if ds["orientation"].shape[1]:
             ds["orientation"][k] = np.asarray(sim.bodies.orientation, np.float64)
+            ds["body_position"][k] = np.asarray(sim.bodies.position, np.float64)
         if ds["bond_intact"].shape[1]:
             ds["bond_intact"][k] = np.asarray(sim.bonds.intact).astype(np.int8)
         if ds["wall_position"].shape[1]:

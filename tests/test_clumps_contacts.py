@@ -307,3 +307,34 @@ center = [0.2, 0, 0.1]
     with pytest.raises(ballast.InputError) as exc:
         ballast.shapes.template_from_sphere_file(tmp_path / "bad.txt")
     assert exc.value.line == 2
+
+
+def test_run_file_holds_what_draws_a_clump(tmp_path):
+    # orientation, body_position, body_of and the templates group rebuild every member centre
+    # from the body pose: x = X + R(q) member_center (to 1e-15 m)
+    import h5py
+    sc = _pile(2)
+    sim = ballast.Simulation(sc, progress=False)
+    path = tmp_path / "run.h5"
+    w = sim.add(ballast.RunWriter(path, every=200))
+    sim.run(steps=400)
+    w.close()
+    with h5py.File(path, "r") as f:
+        q = f["orientation"][-1]
+        X = f["body_position"][-1]
+        pos = f["position"][-1]
+        body = f["body_of"][:]
+        tof = f["template_of"][:]
+        g = f["templates"]
+        ms, mc = g["member_start"][:], g["member_count"][:]
+        cen, rad = g["member_center"][:], g["member_radius"][:]
+        assert f["body_mass"][:] == pytest.approx(sim.bodies.mass)
+    for b in range(sim.n_bodies):
+        t = tof[b]
+        loc = cen[ms[t]:ms[t] + mc[t]]
+        idx = np.flatnonzero(body == b)
+        assert np.allclose(pos[idx], X[b] + loc @ quat_to_matrix(q[b]).T, atol=1e-15, rtol=0)
+        assert np.array_equal(rad[ms[t]:ms[t] + mc[t]], sim.spheres.radius[idx])
+    import xarray as xr
+    ds = xr.open_dataset(path, engine="h5netcdf", group="templates")
+    assert ds["member_center"].dims == ("member", "xyz")
