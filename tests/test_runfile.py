@@ -115,7 +115,7 @@ def test_layout_dims_units_dtypes_and_values(tmp_path):
         walk(f)
     assert no_units == []
     tree = xr.open_datatree(path, engine="h5netcdf", driver_kwds=SWMR)
-    assert set(tree.children) == {"contacts", "history", "events", "checkpoint"}
+    assert set(tree.children) == {"contacts", "history", "events", "templates", "checkpoint"}
     assert tree["contacts"].dataset["point"].dims == ("contact", "xyz")
     assert tree["history"].dataset["wall_force"].dims == ("sample", "wall", "xyz")
     assert tree["events"].dataset["position"].dims == ("event", "xyz")
