@@ -101,7 +101,12 @@ class BodyView:
         self._sim = sim
 
     def _b(self, name):
-        return self._sim._bodies[name]
+        b = self._sim._bodies
+        if b is None:      # a scene without clumps: empty arrays of the documented shapes
+            shape = {"q": (0, 4), "mass": (0,), "template": (0,), "mstart": (1,)}.get(name,
+                                                                                    (0, 3))
+            return np.zeros(shape, np.int64 if name in ("template", "mstart") else np.float64)
+        return b[name]
 
     def _ro(self, name):
         a = self._b(name).view()

@@ -16,10 +16,10 @@ Example
 >>> import ballast
 >>> t = ballast.ClumpTemplate(centers=[(0, 0, 0), (0, 0, 1.0)], radii=[1.0, 1.0])
 >>> m, c, I, axes = t.mass_properties(density=1.0)
->>> round(m, 2), round(float(c[2]), 3)        # union volume 7.0686, centroid halfway
+>>> round(float(m), 2), round(float(c[2]), 3)    # union volume 7.0686, centroid halfway
 (7.07, 0.5)
 >>> exact = ballast.clumps.two_sphere_properties(1.0, 1.0, 1.0)
->>> abs(m / exact["volume"] - 1) < 5e-4
+>>> bool(abs(m / exact["volume"] - 1) < 5e-4)
 True
 """
 from __future__ import annotations
@@ -288,4 +288,5 @@ def two_sphere_properties(r1, r2, d):
     zc = M1 / V
     # transverse inertia about the centroid: sum of disc transverse moments (axial/2) + z^2 dm
     It = Ia / 2 + (M2 - V * zc * zc)
-    return {"volume": V, "lens": lens, "centroid": zc, "I_axial": Ia, "I_transverse": It}
+    return {"volume": float(V), "lens": float(lens), "centroid": float(zc),
+            "I_axial": float(Ia), "I_transverse": float(It)}

@@ -25,7 +25,7 @@ Example
 >>> len(t)
 8
 >>> d = shapes.descriptors(t)
->>> 0 < d["volume_ratio"] <= 1.0
+>>> bool(0 < d["volume_ratio"] <= 1.0)
 True
 """
 from __future__ import annotations

@@ -30,10 +30,12 @@ for p, nrm in (((0, 0, 0), (0, 0, 1)), ((0, 0, 0), (1, 0, 0)), ((L, 0, 0), (-1, 
     sc.add_plane(p, nrm, "g")
 sim = ballast.Simulation(sc, dt=5e-6, force_dt=True, threads=1, progress=False)
 sim.run(steps=300)
-rates = []
+rates, cpu = [], []
 for _ in range(3):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     sim.run(steps=1000)
     rates.append(len(x) * 1000 / (time.perf_counter() - t0))
-print(f"{ballast.__file__}: {statistics.median(rates):.3e} sphere-steps/s "
-      f"(blocks {', '.join(f'{r:.2e}' for r in rates)})")
+    cpu.append(len(x) * 1000 / (time.process_time() - c0))
+# on a shared machine the CPU-time rate (sphere-steps per CPU second) is the steadier figure
+print(f"{ballast.__file__}: {statistics.median(rates):.3e} sphere-steps/s wall, "
+      f"{statistics.median(cpu):.3e} per CPU s (blocks {', '.join(f'{r:.2e}' for r in cpu)})")
