@@ -48,23 +48,33 @@ static inline double damped(double f, double v, double alpha) {
 
 /* Exact rotation of the body about its principal axis k by the angle w_b[k] h: the body-frame
  * angular momentum turns the other way, the quaternion is right-multiplied. */
-static void rotate_axis(int k, double h, const double *I, double *L, double *q) {
+static inline __attribute__((always_inline)) void rotate_axis(const int k, double h,
+                                                               const double *iI, double *L,
+                                                               double *q) {
     const int a = (k + 1) % 3, b = (k + 2) % 3;
-    const double phi = L[k] / I[k] * h;
-    if (phi == 0.0) return;
-    const double c = cos(phi), s = sin(phi);
+    /* half-angle sine and cosine; below |phi/2| = 2e-3 (every DEM step: w dt ~ 1e-3 or
+     * less) their Taylor series to the 7th/8th order term is exact to round-off (truncation
+     * below 1e-22 relative), which spares the sincos call */
+    const double x = 0.5 * h * L[k] * iI[k], x2 = x * x;
+    if (x == 0.0) return;
+    double sh, ch;
+    if (fabs(x) < 2e-3) {
+        sh = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0))));
+        ch = 1.0 - x2 * 0.5 * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0)));
+    } else {
+        sh = sin(x);
+        ch = cos(x);
+    }
+    const double c = 1.0 - 2.0 * sh * sh, s = 2.0 * sh * ch;   /* cos phi, sin phi */
     const double la = L[a], lb = L[b];
     L[a] = c * la + s * lb;
     L[b] = -s * la + c * lb;
-    const double ch = cos(0.5 * phi), sh = sin(0.5 * phi);
-    double e[3] = {0.0, 0.0, 0.0};
-    e[k] = sh;
-    /* q <- q (ch, e) */
-    const double w = q[0], x = q[1], y = q[2], z = q[3];
-    q[0] = w * ch - x * e[0] - y * e[1] - z * e[2];
-    q[1] = w * e[0] + x * ch + y * e[2] - z * e[1];
-    q[2] = w * e[1] - x * e[2] + y * ch + z * e[0];
-    q[3] = w * e[2] + x * e[1] - y * e[0] + z * ch;
+    /* q <- q (ch, sh e_k): with (i, j) = (a, b) cyclic after k */
+    const double qw = q[0], qk = q[1 + k], qa = q[1 + a], qb = q[1 + b];
+    q[0] = qw * ch - qk * sh;
+    q[1 + k] = qk * ch + qw * sh;
+    q[1 + a] = qa * ch + qb * sh;
+    q[1 + b] = qb * ch - qa * sh;
 }
 
 /* Half kick of body k's angular velocity; on return Lb holds the body-frame momentum. */
@@ -146,17 +156,18 @@ double bc__bodies_drift(bc_system *sys) {
         quat_to_mat(q, R);
         if (B->inv_mass[k] != 0.0) {
             const double *I = B->inertia + 3 * k;
+            const double iI[3] = {1.0 / I[0], 1.0 / I[1], 1.0 / I[2]};
             double L[3];
             kick_rot(B, k, hdt, alpha, R, L);
-            rotate_axis(0, hdt, I, L, q);
-            rotate_axis(1, hdt, I, L, q);
-            rotate_axis(2, dt, I, L, q);
-            rotate_axis(1, hdt, I, L, q);
-            rotate_axis(0, hdt, I, L, q);
+            rotate_axis(0, hdt, iI, L, q);
+            rotate_axis(1, hdt, iI, L, q);
+            rotate_axis(2, dt, iI, L, q);
+            rotate_axis(1, hdt, iI, L, q);
+            rotate_axis(0, hdt, iI, L, q);
             double nq = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
             for (int a = 0; a < 4; a++) q[a] *= nq;
             quat_to_mat(q, R);
-            double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
+            double wb[3] = {L[0] * iI[0], L[1] * iI[1], L[2] * iI[2]};
             mat_vec(R, wb, B->w + 3 * k);
             for (int a = 0; a < 3; a++) {
                 const int64_t j = 3 * k + a;

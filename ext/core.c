@@ -191,13 +191,16 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
         int64_t bad = INT64_MAX;
 #pragma omp parallel for schedule(static) reduction(min : bad) num_threads(NT(sys)) if(n >= 1024)
         for (int64_t i = 0; i < n; i++) {
-            const double im = (body && body[i] >= 0) ? 0.0 : s->inv_mass[i];
-            const double ii = im == 0.0 ? 0.0 : s->inv_inertia[i];
+            const double im = s->inv_mass[i];
+            const double ii = s->inv_inertia[i];
+            const int kick = !(body && body[i] >= 0);   /* members move with their body */
             double chk = 0.0;
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
-                s->v[k] += hdt * damped(s->f[k], s->v[k], alpha) * im;
-                s->w[k] += hdt * damped(s->t[k], s->w[k], alpha) * ii;
+                if (kick) {
+                    s->v[k] += hdt * damped(s->f[k], s->v[k], alpha) * im;
+                    s->w[k] += hdt * damped(s->t[k], s->w[k], alpha) * ii;
+                }
                 chk += s->x[k] + s->v[k] + s->w[k] + s->f[k];
             }
             if (!isfinite(chk) && i < bad) bad = i;
