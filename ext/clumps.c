@@ -115,6 +115,8 @@ static void place_members(bc_system *sys, int64_t k, const double *R, int with_x
 bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
     const int64_t n = sys->s.n;
     if (b->nb < 0) return BC_ERR_ARG;
+    free(sys->bR);
+    sys->bR = NULL;
     if (b->nb == 0) { memset(&sys->b, 0, sizeof sys->b); return BC_OK; }
     if (b->mstart[0] != 0) return BC_ERR_ARG;
     for (int64_t k = 0; k < b->nb; k++) {
@@ -126,6 +128,8 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
         }
         if (!(b->mass[k] > 0.0)) return BC_ERR_ARG;
     }
+    sys->bR = malloc(sizeof(double) * 9 * (size_t)b->nb);
+    if (!sys->bR) return BC_ERR_NOMEM;
     sys->b = *b;
     sys->need_build = 1;
     bc__bodies_place(sys);
@@ -134,11 +138,13 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
 
 void bc_place_bodies(bc_system *sys) { bc__bodies_place(sys); }
 
+/* Members from the body pose; also refreshes the stored rotation matrices R(q), which the
+ * step functions reuse while q is unchanged (kicks and the force sum do not change q). */
 void bc__bodies_place(bc_system *sys) {
     const bc_bodies *B = &sys->b;
     double dummy = 0.0;
     for (int64_t k = 0; k < B->nb; k++) {
-        double R[9];
+        double *R = sys->bR + 9 * k;
         quat_to_mat(B->q + 4 * k, R);
         place_members(sys, k, R, 1, &dummy);
     }
@@ -151,9 +157,8 @@ double bc__bodies_drift(bc_system *sys) {
     double maxd2 = 0.0;
 #pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(nb >= 256)
     for (int64_t k = 0; k < nb; k++) {
-        double R[9];
+        double *R = sys->bR + 9 * k;
         double *q = B->q + 4 * k;
-        quat_to_mat(q, R);
         if (B->inv_mass[k] != 0.0) {
             const double *I = B->inertia + 3 * k;
             const double iI[3] = {1.0 / I[0], 1.0 / I[1], 1.0 / I[2]};
@@ -180,51 +185,54 @@ double bc__bodies_drift(bc_system *sys) {
     return maxd2;
 }
 
-void bc__bodies_gather(bc_system *sys) {
+/* Sum of the member forces and torques of body k into B->f, B->t (members in index order). */
+static void gather_one(bc_system *sys, int64_t k, const double *R) {
     const bc_bodies *B = &sys->b;
     const bc_spheres *s = &sys->s;
-    const int64_t nb = B->nb;
     const double *g = sys->p.gravity;
-#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
-    for (int64_t k = 0; k < nb; k++) {
-        const double *X = B->x + 3 * k;
-        const double mb = B->mass[k];
-        double F[3], T[3], R[9], tb[3];
-        quat_to_mat(B->q + 4 * k, R);
-        mat_vec(R, B->tbody + 3 * k, tb);
+    const double *X = B->x + 3 * k;
+    const double mb = B->mass[k];
+    double F[3], T[3], tb[3];
+    mat_vec(R, B->tbody + 3 * k, tb);
+    for (int q = 0; q < 3; q++) {
+        F[q] = B->fext[3 * k + q];
+        T[q] = B->text[3 * k + q] + tb[q];
+    }
+    for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
+        const int64_t i = B->members[m];
+        const double mi = s->mass[i];
+        double fc[3], r[3], rxf[3];
         for (int q = 0; q < 3; q++) {
-            F[q] = B->fext[3 * k + q];
-            T[q] = B->text[3 * k + q] + tb[q];
+            fc[q] = s->f[3 * i + q] - mi * g[q];
+            r[q] = s->x[3 * i + q] - X[q];
         }
-        for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
-            const int64_t i = B->members[m];
-            const double mi = s->mass[i];
-            double fc[3], r[3], rxf[3];
-            for (int q = 0; q < 3; q++) {
-                fc[q] = s->f[3 * i + q] - mi * g[q];
-                r[q] = s->x[3 * i + q] - X[q];
-            }
-            cross3(r, fc, rxf);
-            for (int q = 0; q < 3; q++) {
-                F[q] += fc[q];
-                T[q] += s->t[3 * i + q] + rxf[q];
-            }
-        }
+        cross3(r, fc, rxf);
         for (int q = 0; q < 3; q++) {
-            B->f[3 * k + q] = F[q] + mb * g[q];
-            B->t[3 * k + q] = T[q];
+            F[q] += fc[q];
+            T[q] += s->t[3 * i + q] + rxf[q];
         }
+    }
+    for (int q = 0; q < 3; q++) {
+        B->f[3 * k + q] = F[q] + mb * g[q];
+        B->t[3 * k + q] = T[q];
     }
 }
 
-void bc__bodies_kick(bc_system *sys) {
+void bc__bodies_gather(bc_system *sys) {
+    const int64_t nb = sys->b.nb;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
+    for (int64_t k = 0; k < nb; k++) gather_one(sys, k, sys->bR + 9 * k);
+}
+
+/* Force sum, then the closing half kick and the member velocities, in one pass per body. */
+void bc__bodies_gather_kick(bc_system *sys) {
     const bc_bodies *B = &sys->b;
     const int64_t nb = B->nb;
     const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
     for (int64_t k = 0; k < nb; k++) {
-        double R[9];
-        quat_to_mat(B->q + 4 * k, R);
+        const double *R = sys->bR + 9 * k;
+        gather_one(sys, k, R);
         if (B->inv_mass[k] != 0.0) {
             const double *I = B->inertia + 3 * k;
             double L[3];
@@ -246,9 +254,8 @@ double bc__bodies_kinetic(const bc_system *sys) {
     double ke = 0.0;
     for (int64_t k = 0; k < B->nb; k++) {
         if (B->inv_mass[k] == 0.0) continue;
-        double R[9], wb[3];
-        quat_to_mat(B->q + 4 * k, R);
-        mat_t_vec(R, B->w + 3 * k, wb);
+        double wb[3];
+        mat_t_vec(sys->bR + 9 * k, B->w + 3 * k, wb);
         const double *I = B->inertia + 3 * k, *v = B->v + 3 * k;
         ke += 0.5 * B->mass[k] * dot3(v, v) +
               0.5 * (I[0] * wb[0] * wb[0] + I[1] * wb[1] * wb[1] + I[2] * wb[2] * wb[2]);

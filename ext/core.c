@@ -46,7 +46,7 @@ void bc_destroy(bc_system *sys) {
     free(sys->x_build); free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pk);
     free(sys->pact); free(sys->inc_start); free(sys->acc); free(sys->pmask); free(sys->inc); free(sys->mc_start); free(sys->mc_tri);
     free(sys->cell_start); free(sys->cell_items); free(sys->sw); free(sys->sk); free(sys->sh);
-    free(sys->sf); free(sys->old_start); free(sys->old_j); free(sys->old_h);
+    free(sys->sf); free(sys->old_start); free(sys->old_j); free(sys->old_h); free(sys->bR);
     free(sys);
 }
 
@@ -185,8 +185,7 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
         bc_status st = bc__forces(sys, 1);
         if (st != BC_OK) return st;
         if (sys->b.nb) {
-            bc__bodies_gather(sys);
-            bc__bodies_kick(sys);
+            bc__bodies_gather_kick(sys);
         }
         int64_t bad = INT64_MAX;
 #pragma omp parallel for schedule(static) reduction(min : bad) num_threads(NT(sys)) if(n >= 1024)

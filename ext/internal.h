@@ -73,6 +73,7 @@ struct bc_system {
     double *old_h;
 
     bc_bodies b;            /* rigid clumps (clumps.c); b.nb == 0 and b.body == NULL without */
+    double *bR;             /* nb x 9: rotation matrix of each body's current q */
 
     double ke_prev;
     int64_t err_step, err_particle;
@@ -90,7 +91,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
 void bc__bodies_place(bc_system *sys);
 double bc__bodies_drift(bc_system *sys);     /* returns the members' max squared displacement */
 void bc__bodies_gather(bc_system *sys);
-void bc__bodies_kick(bc_system *sys);
+void bc__bodies_gather_kick(bc_system *sys);
 double bc__bodies_kinetic(const bc_system *sys);
 
 /* helpers */
