@@ -489,7 +489,8 @@ class RunWriter(Operation):
             ds["angular_velocity"][k] = np.asarray(sp.angular_velocity, np.float64)
         if ds["orientation"].shape[1]:
             ds["orientation"][k] = np.asarray(sim.bodies.orientation, np.float64)
-            ds["body_position"][k] = np.asarray(sim.bodies.position, np.float64)
+            if hasattr(sim.bodies, "position"):      # simulations without it leave NaN
+                ds["body_position"][k] = np.asarray(sim.bodies.position, np.float64)
         if ds["bond_intact"].shape[1]:
             ds["bond_intact"][k] = np.asarray(sim.bonds.intact).astype(np.int8)
         if ds["wall_position"].shape[1]:
