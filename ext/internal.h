@@ -83,6 +83,8 @@ struct bc_system {
     int has_cbond;
     double *bev;            /* break events waiting to be drained */
     int64_t nev, cap_ev;
+    bc_bodies b;            /* rigid clumps (clumps.c); b.nb == 0 and b.body == NULL without */
+    double *bR;             /* nb x 9: rotation matrix of each body's current q */
 
     double ke_prev;
     int64_t err_step, err_particle;
@@ -101,6 +103,12 @@ bc_status bc__bond_forces(bc_system *sys, int update_history);
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T);
 double bc__bond_energy(const bc_system *sys);
 void bc__bonds_free(bc_system *sys);
+/* clumps.c */
+void bc__bodies_place(bc_system *sys);
+double bc__bodies_drift(bc_system *sys);     /* returns the members' max squared displacement */
+void bc__bodies_gather(bc_system *sys);
+void bc__bodies_gather_kick(bc_system *sys);
+double bc__bodies_kinetic(const bc_system *sys);
 
 /* helpers */
 static inline double dot3(const double *a, const double *b) {
