@@ -3,6 +3,7 @@
     ballast run SCENE -o run.h5 [--steps N | --time T] [options]   run a scene to a run file
     ballast info run.h5                                            what a run file holds
     ballast check SCENE                                            dt, its margin, the cost
+    ballast report run.h5 -o report.pdf                            PDF report (analysis)
 
 SCENE is a scene TOML file, or a BallastDEM 1.0 parameter file (with ``--structure`` for its
 triangle file). Ctrl-C stops a run cleanly: the run file is flushed and valid, with every frame
@@ -176,6 +177,9 @@ def main(argv=None):
     c.add_argument("scene")
     c.add_argument("--structure")
     c.set_defaults(func=cmd_check)
+
+    from analysis.cli import register as _register_analysis
+    _register_analysis(sub)
 
     args = p.parse_args(argv)
     if args.command == "run" and not args.scene and not args.restart:

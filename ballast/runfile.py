@@ -511,37 +511,3 @@ def describe(path):
                  "a 'units' attribute; read with swmr=True):")
     lines += _format_lines(path)
     return "\n".join(lines)
-
-
-# ------------------------------------------------------------------------------ xarray backend
-def _make_backend():
-    from xarray.backends import BackendEntrypoint
-
-    class RunFileBackend(BackendEntrypoint):
-        """xarray backend ``engine="ballast"``: `open_group` with only complete frames."""
-
-        description = "BallastDEM run files (schema ballastdem-run), SWMR-safe"
-        open_dataset_parameters = ("filename_or_obj", "drop_variables", "group", "complete")
-
-        def open_dataset(self, filename_or_obj, *, drop_variables=None, group=None,
-                         complete=True):
-            ds = open_group(filename_or_obj, group, complete=complete)
-            return ds.drop_vars(drop_variables or [], errors="ignore")
-
-        def guess_can_open(self, filename_or_obj):
-            try:
-                open_h5(filename_or_obj).close()
-                return True
-            except Exception:
-                return False
-
-    return RunFileBackend
-
-
-def __getattr__(name):
-    # built on first use, so that importing ballast does not import xarray (0.4 s)
-    if name == "RunFileBackend":
-        cls = _make_backend()
-        globals()["RunFileBackend"] = cls
-        return cls
-    raise AttributeError(name)

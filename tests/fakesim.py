@@ -21,14 +21,27 @@ WALL_NAMES = ("floor", "lid", "left", "right", "front", "back")
 
 
 class FakeSpheres:
-    """The ``sim.spheres`` view: position, velocity, angular_velocity (N, 3); radius, material."""
+    """The ``sim.spheres`` view: position, velocity, angular_velocity (N, 3); radius, material;
+    body (rigid body of each sphere, -1 free) and agglomerate (-1 none) when the sim has them."""
 
-    def __init__(self, position, velocity, angular_velocity, radius, material):
+    def __init__(self, position, velocity, angular_velocity, radius, material, body=None,
+                 agglomerate=None):
         self.position = position
         self.velocity = velocity
         self.angular_velocity = angular_velocity
         self.radius = radius
         self.material = material
+        if body is not None:
+            self.body = body
+        if agglomerate is not None:
+            self.agglomerate = agglomerate
+
+
+class _View:
+    """``sim.bodies`` / ``sim.bonds``: attributes computed for the current step."""
+
+    def __init__(self, **values):
+        self.__dict__.update(values)
 
 
 class FakeSim:
@@ -39,16 +52,35 @@ class FakeSim:
     there, and calls `finish` on all of them when the run ends.
     """
 
-    def __init__(self, n_spheres=12, n_walls=2, seed=3, dt=1e-4, step=0, max_contacts=9):
+    def __init__(self, n_spheres=12, n_walls=2, seed=3, dt=1e-4, step=0, max_contacts=9,
+                 centers=None, radii=None, n_bodies=0, n_bonds=0, body=None, agglomerate=None,
+                 script=None):
+        """``centers``/``radii`` replace the random spheres of the scene; ``n_bodies``,
+        ``n_bonds``, ``body`` (N,), ``agglomerate`` (N,) give the clump and bond dimensions;
+        ``script`` maps a quantity to a function ``f(sim, step)`` that replaces the random
+        value: ``position``, ``velocity``, ``contacts`` (dict as `contacts_at`),
+        ``wall_position``, ``wall_force``, ``wall_displacement`` (W, 3), ``orientation``
+        (B, 4), ``bond_intact`` (n_bonds,) bool. Without them the fake is as before."""
         self.seed, self.dt, self.step = int(seed), float(dt), int(step)
         self.max_contacts = int(max_contacts)
+        self.script = dict(script or {})
+        self.n_bodies, self.n_bonds = int(n_bodies), int(n_bonds)
         scene = ballast.Scene(gravity=(0.0, 0.0, -9.81))
         scene.add_material("granite", density=2700.0, youngs_modulus=1e9, restitution=0.5)
         scene.add_material("steel", density=7800.0, youngs_modulus=2e11, restitution=0.8)
         rng = np.random.default_rng([self.seed, 99])
+        if centers is not None:
+            centers = np.asarray(centers, float).reshape(-1, 3)
+            n_spheres = len(centers)
         half = n_spheres // 2
-        centers = rng.random((n_spheres, 3))
-        radii = 0.01 + 0.01 * rng.random(n_spheres)
+        if centers is None:
+            centers = rng.random((n_spheres, 3))
+            radii = 0.01 + 0.01 * rng.random(n_spheres)
+        else:
+            half = n_spheres
+            radii = np.broadcast_to(np.asarray(radii, float), (n_spheres,)).copy()
+        self._body = None if body is None else np.asarray(body, np.int64)
+        self._agglomerate = None if agglomerate is None else np.asarray(agglomerate, np.int64)
         scene.add_spheres(centers[:half], radii[:half], "granite")
         scene.add_spheres(centers[half:], radii[half:], "steel")
         for k in range(n_walls):
@@ -74,13 +106,36 @@ class FakeSim:
         return len(self.scene.walls)
 
     def wall_positions(self):
+        if "wall_position" in self.script:
+            return np.asarray(self.script["wall_position"](self, self.step), float)
         return self._rng(2).normal(size=(self.n_walls, 3))
 
     def wall_forces(self):
+        if "wall_force" in self.script:
+            return np.asarray(self.script["wall_force"](self, self.step), float)
         return self._rng(3).normal(size=(self.n_walls, 3)) * 1e3
 
     def wall_displacements(self):
+        if "wall_displacement" in self.script:
+            return np.asarray(self.script["wall_displacement"](self, self.step), float)
         return self._rng(4).normal(size=(self.n_walls, 3)) * 1e-3
+
+    @property
+    def bodies(self):
+        if "orientation" in self.script:
+            q = np.asarray(self.script["orientation"](self, self.step), float)
+        else:
+            q = self._rng(6).normal(size=(self.n_bodies, 4))
+            q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-300)
+        return _View(orientation=q.reshape(self.n_bodies, 4))
+
+    @property
+    def bonds(self):
+        if "bond_intact" in self.script:
+            intact = np.asarray(self.script["bond_intact"](self, self.step), bool)
+        else:
+            intact = self._rng(7).random(self.n_bonds) < 0.9
+        return _View(intact=intact.reshape(self.n_bonds))
 
     def contacts(self):
         return self.contacts_at(self.step)
@@ -115,16 +170,29 @@ class FakeSim:
     def _spheres_at(self, step):
         rng = self._rng(0, step)
         n = self.n_spheres
-        return FakeSpheres(rng.normal(size=(n, 3)), rng.normal(size=(n, 3)),
-                           rng.normal(size=(n, 3)), self._radius, self._material)
+        x, v, w = rng.normal(size=(n, 3)), rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+        if "position" in self.script:
+            x = np.asarray(self.script["position"](self, step), float).reshape(n, 3)
+        if "velocity" in self.script:
+            v = np.asarray(self.script["velocity"](self, step), float).reshape(n, 3)
+        return FakeSpheres(x, v, w, self._radius, self._material, self._body, self._agglomerate)
 
     def spheres_at(self, step):
         return self._spheres_at(step)
 
     def n_contacts_at(self, step):
+        if "contacts" in self.script:
+            return len(self.script["contacts"](self, step)["i"])
         return (7 * step + step // 10 + 3) % (self.max_contacts + 1)
 
     def contacts_at(self, step):
+        if "contacts" in self.script:
+            c = dict(self.script["contacts"](self, step))
+            m = len(c["i"])
+            for key, shape in (("point", (m, 3)), ("normal_force", (m, 3)),
+                               ("tangential_force", (m, 3)), ("bonded", (m,))):
+                c[key] = np.zeros(shape) if key not in c else np.asarray(c[key]).reshape(shape)
+            return c
         rng = self._rng(1, step)
         c = self.n_contacts_at(step)
         n, w = max(self.n_spheres, 1), max(self.n_walls, 1)

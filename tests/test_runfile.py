@@ -291,11 +291,13 @@ def test_not_a_run_file(tmp_path):
 
 
 def test_backend_entrypoint(tmp_path):
-    """The xarray backend class opens any group with only complete frames."""
+    """The xarray backend (analysis.backend, engine="ballast") opens any group with only
+    complete frames."""
+    from analysis.backend import BallastBackend
     _, path = written(tmp_path)
-    ds = xr.open_dataset(path, engine=runfile.RunFileBackend, group="history")
+    ds = xr.open_dataset(path, engine=BallastBackend, group="history")
     assert ds.sizes["sample"] == 10
-    assert xr.open_dataset(path, engine=runfile.RunFileBackend).sizes["frame"] == 5
+    assert xr.open_dataset(path, engine=BallastBackend).sizes["frame"] == 5
 
 
 # ------------------------------------------------------------------------------ bad paths

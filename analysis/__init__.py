@@ -1,0 +1,61 @@
+"""BallastDEM analysis: the xarray view of run files and the numbers and figures of a study.
+
+Reads run files (schema ``ballastdem-run``, ``docs/run-file.md``) by their schema with h5py,
+h5netcdf and xarray and never imports the solver, so it works on a run written by another
+process, a run still being written (SWMR) and a run left by a crashed writer.
+
+Opening (`analysis.io`)
+    `open_run(path)` -> `xarray.DataTree` (root: frames; ``contacts``, ``history``,
+    ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` (backend in
+    `analysis.backend`); the ``.ballast`` accessor on Dataset, DataArray and DataTree
+    (`analysis.accessor`); `frame_contacts(run, k)`, `contacts_dataframe(run, frames)`.
+Computations (xarray objects with ``units`` attributes)
+    `analysis.settlement`: settlement vs time, `cycles` (permanent / resilient displacement,
+    stiffness and resilient modulus per cycle), `settlement_fit` (S = a + b ln N);
+    `analysis.packing`: axial and volumetric strain, porosity, coordination number;
+    `analysis.breakage`: bond failures over time, by mode, per agglomerate, against strain;
+    `analysis.fragments`: fragments, size distributions, ballast breakage index;
+    `analysis.forcechains`: force networks (networkx) and chains (Peters et al. 2005);
+    `analysis.stats`: summary tables (pandas), contact-force statistics.
+Figures, report, exports
+    `analysis.figures` (each returns a matplotlib Figure), `report(run, "report.pdf")`
+    (also ``ballast report run.h5 -o report.pdf``), `analysis.export` (Parquet, GraphML, VTU).
+
+Stable names for other packages (the off-screen renderer in ``analysis.render``):
+
+- ``analysis.fragments.fragment_labels(run, frame)`` -> DataArray (sphere,) of fragment ids
+  0..F-1 ("distinct blocks"), numbered by each fragment's lowest sphere index;
+- ``analysis.forcechains.chain_edges(run, frame, angle=45.0, min_length=3)`` -> Dataset
+  along ``edge``: ``i``, ``j`` (spheres), ``force`` [N], ``chain``;
+- ``analysis.forcechains.force_network(run, frame)`` -> networkx.Graph of all contacts;
+- ``analysis.open_run(path)``, ``analysis.frame_contacts(run, frame)``.
+
+``run`` is everywhere a path, the DataTree of `open_run`, or a Dataset opened from a run file.
+
+>>> import analysis
+>>> run = analysis.open_run("run.h5")                                   # doctest: +SKIP
+>>> c = analysis.settlement.cycles(run, wall="sleeper")                  # doctest: +SKIP
+>>> analysis.settlement.settlement_fit(c)["b"]                            # doctest: +SKIP
+>>> analysis.report(run, "report.pdf")                                  # doctest: +SKIP
+"""
+import importlib
+
+_SUBMODULES = ("accessor", "backend", "breakage", "export", "figures", "forcechains",
+               "fragments", "io", "packing", "reporting", "settlement", "stats")
+_FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")
+__all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report"]
+
+
+def __getattr__(name):
+    # submodules load on first use, so that `ballast` (whose CLI registers `ballast report`
+    # from analysis.cli) starts without importing xarray and matplotlib
+    if name in _FROM_IO:
+        value = getattr(importlib.import_module(".io", __name__), name)
+    elif name == "report":
+        value = importlib.import_module(".reporting", __name__).report
+    elif name in _SUBMODULES:
+        value = importlib.import_module("." + name, __name__)
+    else:
+        raise AttributeError(f"module 'analysis' has no attribute {name!r}")
+    globals()[name] = value
+    return value

@@ -1,0 +1,108 @@
+"""Exports: contacts to a DataFrame and Parquet, force networks to GraphML, frames to VTU.
+
+>>> to_parquet("run.h5", "contacts.parquet")              # all frames      # doctest: +SKIP
+>>> to_graphml("run.h5", "network.graphml", frame=-1)                      # doctest: +SKIP
+>>> to_vtu("run.h5", "frames/run")   # frames/run_0000.vtu ... + run.pvd   # doctest: +SKIP
+"""
+from __future__ import annotations
+
+import os
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .io import as_run, contacts_dataframe, frames, n_frames, _frame_index
+
+
+def to_parquet(run, path, frames_=None):
+    """Write the contacts of the given frames (default all) to a Parquet file, one row group
+    per frame (one frame in memory at a time); columns as `analysis.contacts_dataframe`,
+    with the units in the schema metadata. Returns the number of rows written."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    tree = as_run(run)
+    ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
+                                                         np.atleast_1d(frames_)]
+    units = {"time": "s", "px": "m", "py": "m", "pz": "m", **{k: "N" for k in (
+        "fnx", "fny", "fnz", "ftx", "fty", "ftz", "fn", "ft")}}
+    writer, rows = None, 0
+    try:
+        for k in list(ks) or [None]:
+            df = contacts_dataframe(tree, [k]) if k is not None else contacts_dataframe(tree, [])
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            meta = dict(table.schema.metadata or {})
+            meta[b"units"] = repr(units).encode()
+            meta[b"source"] = str(tree.attrs.get("source", "")).encode()
+            table = table.replace_schema_metadata(meta)
+            if writer is None:
+                writer = pq.ParquetWriter(os.fspath(path), table.schema)
+            writer.write_table(table)
+            rows += len(df)
+    finally:
+        if writer is not None:
+            writer.close()
+    return rows
+
+
+def to_graphml(run, path, frame=-1, chains_only=False):
+    """Write the force network of a frame (`force_network`) to GraphML; with
+    ``chains_only`` only the force-chain links, with a ``chain`` attribute on each edge."""
+    import networkx as nx
+    from .forcechains import chain_edges, force_network
+    g = force_network(run, frame)
+    if chains_only:
+        e = chain_edges(run, frame)
+        keep = {(min(a, b), max(a, b)): int(ch) for a, b, ch in
+                zip(e["i"].values, e["j"].values, e["chain"].values)}
+        h = nx.Graph(**g.graph)
+        h.graph["criterion"] = e.attrs["criterion"]
+        h.add_nodes_from(g.nodes(data=True))
+        for (a, b), ch in keep.items():
+            h.add_edge(a, b, **g.edges[a, b], chain=ch)
+        g = h
+    nx.write_graphml(g, os.fspath(path))
+    return g
+
+
+def frame_mesh(run, frame):
+    """A `meshio.Mesh` of one frame: one vertex per sphere, point data ``radius`` [m],
+    ``velocity`` [m/s], ``angular_velocity`` [rad/s], ``speed`` [m/s], ``fragment``,
+    ``agglomerate``, ``body``, ``material``."""
+    import meshio
+    from .fragments import fragment_labels
+    tree = as_run(run)
+    k = _frame_index(tree, frame)
+    ds = frames(tree)
+    x = ds["position"].isel(frame=k).values
+    v = ds["velocity"].isel(frame=k).values
+    n = len(x)
+    data = {"radius": ds["radius"].values, "velocity": v,
+            "angular_velocity": ds["angular_velocity"].isel(frame=k).values,
+            "speed": np.linalg.norm(v, axis=1),
+            "fragment": fragment_labels(tree, k).values.astype(np.int64),
+            "agglomerate": ds["agglomerate_of"].values, "body": ds["body_of"].values,
+            "material": ds["material_of"].values.astype(np.int64)}
+    return meshio.Mesh(x, [("vertex", np.arange(n).reshape(-1, 1))], point_data=data)
+
+
+def to_vtu(run, prefix, frames_=None):
+    """Write frames to ``<prefix>_<k>.vtu`` (VTK unstructured grids of sphere vertices, see
+    `frame_mesh`) and a ParaView collection ``<prefix>.pvd`` with their times; returns the
+    list of files written. In ParaView, apply the Glyph filter (sphere, scale by radius)."""
+    tree = as_run(run)
+    ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
+                                                         np.atleast_1d(frames_)]
+    prefix = os.fspath(prefix)
+    os.makedirs(os.path.dirname(os.path.abspath(prefix)), exist_ok=True)
+    files, entries = [], []
+    for k in ks:
+        p = f"{prefix}_{k:04d}.vtu"
+        frame_mesh(tree, k).write(p)
+        files.append(p)
+        entries.append(f'    <DataSet timestep="{float(tree["time"][k])!r}" part="0" '
+                       f'file={quoteattr(os.path.basename(p))}/>')
+    pvd = prefix + ".pvd"
+    with open(pvd, "w") as fh:
+        fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                 "  <Collection>\n" + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
+    return files + [pvd]

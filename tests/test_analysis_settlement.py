@@ -1,0 +1,102 @@
+"""Settlement, cycles, resilient displacement and modulus on a synthetic sleeper record.
+
+`analysis_runs.Sleeper` writes (through the real RunWriter) a sleeper whose settlement is
+s(t) = D(t) + A (1 - cos 2 pi f t)/2 under the load F(t) = F0 + F1 (1 - cos 2 pi f t)/2,
+sampled 40 times per cycle so the samples fall on every peak and valley. Hand results:
+
+* permanent settlement after cycle N: D(N/f) = a + b ln N (the valley of cycle N);
+* resilient displacement of cycle N: A + D((N - 1/2)/f) - (D((N - 1)/f) + D(N/f))/2
+  (the chord correction of the log drift, computed here from D itself);
+* load amplitude F1; modulus (F1 / 0.05 m^2) / (s_r / 0.30 m).
+
+Everything is float64 arithmetic on the same numbers, so the tolerance is 1e-9 relative
+(a few hundred rounding steps of 1e-16); the fit of a + b ln N to exact points returns a and
+b to 1e-9 relative as well.
+"""
+import numpy as np
+import pytest
+import xarray as xr
+
+import analysis
+from analysis import settlement as st
+from analysis_runs import Sleeper
+
+
+@pytest.fixture(scope="module")
+def sleeper(tmp_path_factory):
+    sl = Sleeper()
+    return sl, sl.make(tmp_path_factory.mktemp("sl") / "run.h5")
+
+
+def test_settlement_vs_time(sleeper):
+    sl, path = sleeper
+    s = st.settlement(path)          # the default wall is the one named 'sleeper'
+    assert s.attrs["units"] == "m" and s.attrs["wall"] == "sleeper"
+    np.testing.assert_allclose(s.values, sl.s(s["time"].values), rtol=1e-12, atol=1e-18)
+    F = st.load(path)
+    assert F.attrs["units"] == "N"
+    np.testing.assert_allclose(F.values, sl.F(F["time"].values), rtol=1e-12)
+
+
+def test_cycles_permanent_resilient_modulus(sleeper):
+    sl, path = sleeper
+    c = st.cycles(path)              # frequency from the scene's wall motion, area from mesh
+    N = c["cycle"].values
+    assert list(N) == list(range(1, 13))
+    assert c.attrs["frequency"] == 5.0
+    assert c.attrs["area"] == pytest.approx(sl.footprint, rel=1e-12)    # closed box: half
+    assert c.attrs["depth"] == pytest.approx(sl.depth, rel=1e-12)
+    f = sl.f
+    np.testing.assert_allclose(c["permanent"].values, sl.a + sl.b * np.log(N), rtol=1e-9)
+    res = sl.A + sl.D((N - 0.5) / f) - 0.5 * (sl.D((N - 1) / f) + sl.D(N / f))
+    np.testing.assert_allclose(c["resilient"].values, res, rtol=1e-9)
+    np.testing.assert_allclose(c["load_amplitude"].values, sl.F1, rtol=1e-12)
+    np.testing.assert_allclose(c["stiffness"].values, sl.F1 / res, rtol=1e-9)
+    np.testing.assert_allclose(c["modulus"].values,
+                               (sl.F1 / sl.footprint) / (res / sl.depth), rtol=1e-9)
+    for v, u in (("permanent", "m"), ("resilient", "m"), ("modulus", "Pa"),
+                 ("stiffness", "N/m"), ("t_peak", "s")):
+        assert c[v].attrs["units"] == u
+    # after many cycles the chord correction vanishes: s_r -> A (exactly A in cycle 1,
+    # where the drift is linear)
+    assert c["resilient"].values[0] == pytest.approx(sl.A, rel=1e-9)
+
+
+def test_settlement_fit(sleeper):
+    sl, path = sleeper
+    fit = st.settlement_fit(st.cycles(path))
+    assert float(fit["a"]) == pytest.approx(sl.a, rel=1e-9)
+    assert float(fit["b"]) == pytest.approx(sl.b, rel=1e-9)
+    assert float(fit["r2"]) == pytest.approx(1.0, abs=1e-12)
+    assert fit["b"].attrs["units"] == "m" and int(fit["n"]) == 12
+
+
+def test_explicit_arguments_and_estimated_frequency(sleeper):
+    """Given area/depth are used as given; without a scene frequency the mean crossings of
+    the load give f (to 1e-9: the crossings are interpolated on an exact cosine, and the
+    linear interpolation error cancels between the crossings, one period apart)."""
+    sl, path = sleeper
+    run = analysis.open_run(path)
+    h = run["history"]
+    f = st.estimate_frequency(h["time"].values, st.load(run).values)
+    assert f == pytest.approx(sl.f, rel=1e-9)
+    c = st.cycles(run, wall="sleeper", frequency=f, area=0.1, depth=0.6)
+    np.testing.assert_allclose(c["modulus"].values,
+                               (sl.F1 / 0.1) / (c["resilient"].values / 0.6), rtol=1e-12)
+    # starting later drops the cycles before: the first is then the one starting at 1.0 s
+    late = st.cycles(run, start=1.0)
+    assert late.sizes["cycle"] == 7
+    np.testing.assert_allclose(late["permanent"].values, sl.a + sl.b * np.log(np.arange(6, 13)),
+                               rtol=1e-9)
+
+
+def test_accessor_and_errors(sleeper):
+    sl, path = sleeper
+    run = analysis.open_run(path)
+    assert float(run.ballast.settlement_fit()["b"]) == pytest.approx(sl.b, rel=1e-9)
+    ds = xr.open_dataset(path, engine=analysis.backend.BallastBackend)
+    assert float(ds.ballast.settlement_fit()["a"]) == pytest.approx(sl.a, rel=1e-9)
+    with pytest.raises(KeyError, match="no wall named 'nope'.*floor, sleeper"):
+        st.settlement(path, wall="nope")
+    with pytest.raises(ValueError, match="axis must be"):
+        st.settlement(path, axis="w")
