@@ -84,9 +84,13 @@ def open_h5(path):
         if missing:
             raise RunFileError(f"'{path}' is a damaged {SCHEMA} file: missing "
                                f"{', '.join(missing)}")
-    except BaseException:
+    except RunFileError:
         f.close()
         raise
+    except Exception as exc:       # HDF5 metadata cut off or overwritten
+        f.close()
+        raise RunFileError(f"cannot read run file '{path}' ({os.path.getsize(path)} bytes): "
+                           f"truncated or damaged ({type(exc).__name__}: {exc})") from None
     return f
 
 
@@ -114,16 +118,48 @@ def _open_xr(path, group):
                                f"{exc}") from None
 
 
+def release(path):
+    """Close this process's cached HDF5 handles of a run file.
+
+    HDF5 shares one handle (and its metadata cache) among all opens of a file in a process,
+    so while an earlier open is alive a new one would see the file as it was then. xarray
+    keeps its files in an LRU cache and reopens an evicted file on demand, so closing them is
+    safe for trees still in use. `open_run` and `open_group` call this first, so each sees
+    the file as it is now.
+    """
+    try:
+        from xarray.backends.file_manager import FILE_CACHE
+    except ImportError:          # pragma: no cover - other xarray layouts
+        return
+    real = os.path.realpath(path)
+    for key in list(FILE_CACHE.keys()):
+        try:
+            args = key[1]
+            if not any(isinstance(a, str) and os.path.realpath(a) == real for a in args):
+                continue
+            f = FILE_CACHE.pop(key)
+        except (TypeError, IndexError, KeyError):
+            continue
+        try:
+            f.close()
+        except Exception:        # already closed
+            pass
+
+
 def _limits(path):
     """Counts of complete frames, contacts, samples and events, read in one SWMR open."""
     with open_h5(path) as f:
-        n = complete_count(f["time"][...])
-        start = f["contacts/frame_start"][:n]
-        count = f["contacts/frame_count"][:n]
-        nc = int(start[-1] + count[-1]) if n else 0
-        return {"frame": n, "contact": nc,
-                "sample": complete_count(f["history/time"][...]),
-                "event": complete_count(f["events/time"][...])}
+        try:
+            n = complete_count(f["time"][...])
+            start = f["contacts/frame_start"][:n]
+            count = f["contacts/frame_count"][:n]
+            nc = int(start[-1] + count[-1]) if n else 0
+            return {"frame": n, "contact": nc,
+                    "sample": complete_count(f["history/time"][...]),
+                    "event": complete_count(f["events/time"][...])}
+        except (OSError, RuntimeError, KeyError, ValueError) as exc:
+            raise RunFileError(f"cannot read run file '{path}': truncated or damaged "
+                               f"({type(exc).__name__}: {exc})") from None
 
 
 def open_group(path, group=None, complete=True, _limits_=None):
@@ -135,6 +171,8 @@ def open_group(path, group=None, complete=True, _limits_=None):
     """
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
+    if _limits_ is None:
+        release(path)
     lim = _limits(path) if _limits_ is None else _limits_
     grp = None if group in (None, "/") else str(group).strip("/")
     ds = _open_xr(path, grp)
@@ -161,6 +199,7 @@ def open_run(path, complete=True):
     import xarray as xr
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
+    release(path)
     lim = _limits(path)
     root = open_group(path, None, complete, lim)
     parts = {"/": root}
