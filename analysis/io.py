@@ -14,7 +14,9 @@ last complete frame.
 """
 from __future__ import annotations
 
+import functools
 import os
+import re
 import time as _time
 import tomllib
 
@@ -326,11 +328,32 @@ def _contact_table(c):
 
 
 # --------------------------------------------------------------------------- scene, walls
-def scene(run):
-    """The scene stored in the run (root attribute ``scene``) as a dict (parsed TOML)."""
+_HEADER = re.compile(r"^\[\[?\s*([A-Za-z0-9_.\"' -]+?)\s*\]\]?\s*(#.*)?$")
+
+
+@functools.lru_cache(maxsize=16)
+def _parse_scene(text, spheres):
+    if not spheres:
+        # the sphere tables of a large bed are most of the text and nothing here needs them:
+        # drop every [[spheres]] table before parsing (a table runs to the next header line)
+        keep, skipping = [], False
+        for line in text.splitlines():
+            m = _HEADER.match(line)
+            if m:
+                skipping = m.group(1).strip() == "spheres"
+            if not skipping:
+                keep.append(line)
+        text = "\n".join(keep)
+    return tomllib.loads(text)
+
+
+def scene(run, spheres=False):
+    """The scene stored in the run (root attribute ``scene``) as a dict (parsed TOML); the
+    ``[[spheres]]`` tables are left out unless ``spheres=True`` (the file's ``radius``,
+    ``material_of`` and frames hold the same data)."""
     text = as_run(run).attrs.get("scene", "")
     try:
-        return tomllib.loads(_str(text)) if text else {}
+        return _parse_scene(_str(text), bool(spheres)) if text else {}
     except tomllib.TOMLDecodeError as exc:
         raise RunFileError(f"the 'scene' attribute of run file '{source_of(run)}' is not "
                            f"valid TOML: {exc}") from None
