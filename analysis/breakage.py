@@ -96,13 +96,18 @@ def failures_by_agglomerate(run):
     ids = ids[ids >= 0]
     if len(a) and np.any(a < 0):
         ids = np.union1d(ids, [-1])
-    broken = np.array([int(np.sum(a == i)) for i in ids], np.int64)
+    # counts per id by sorted search (the ids can be many: one per stone)
+    sa = np.sort(a)
+    broken = (np.searchsorted(sa, ids, "right") - np.searchsorted(sa, ids, "left")).astype(
+        np.int64)
     out = xr.Dataset({"broken": ("agglomerate", broken, {"units": "1"})},
                      coords={"agglomerate": ids})
     pairs = bond_pairs(tree)
     if pairs is not None:
         agg = frames(tree)["agglomerate_of"].values
-        nb = np.array([int(np.sum(agg[pairs[:, 0]] == i)) for i in ids], np.int64)
+        sb = np.sort(agg[pairs[:, 0]])
+        nb = (np.searchsorted(sb, ids, "right") - np.searchsorted(sb, ids, "left")).astype(
+            np.int64)
         out["bonds"] = ("agglomerate", nb, {"units": "1"})
         with np.errstate(invalid="ignore", divide="ignore"):
             out["fraction"] = ("agglomerate", broken / nb, {"units": "1"})
