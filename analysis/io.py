@@ -104,18 +104,17 @@ def complete_count(time_values):
 
 
 def _open_xr(path, group):
-    import xarray as xr
+    from . import h5view
     for attempt in range(50):
         try:
-            return xr.open_dataset(path, engine="h5netcdf", group=group,
-                                   driver_kwds=dict(READ_KWARGS), cache=False)
+            return h5view.open_dataset(path, group, READ_KWARGS)
         except ValueError as exc:
             # a writer resizes the datasets along an unlimited dimension one by one: a reader
             # may catch them at different lengths between two flushes; look again
             if "conflicting sizes" not in str(exc) or attempt == 49:
                 raise
             _time.sleep(0.01)
-        except OSError as exc:
+        except (OSError, KeyError, RuntimeError) as exc:
             raise RunFileError(f"cannot read group '{group or '/'}' of run file '{path}': "
                                f"{exc}") from None
 

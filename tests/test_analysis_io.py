@@ -305,3 +305,26 @@ def test_file_of_a_killed_writer(tmp_path):
     s = analysis.settlement.settlement(run, wall="lid")
     assert s.sizes["sample"] == run["history"].sizes["sample"] > 0
     assert float(analysis.packing.coordination_number(run)[n - 1]) >= 0
+
+
+def test_reader_agrees_with_h5netcdf(fake):
+    """analysis reads groups straight through h5py (analysis.h5view); every variable,
+    its dims and its attributes equal what xarray's h5netcdf engine reads."""
+    _, p = fake
+    run = analysis.open_run(p)
+    for grp in (None, "contacts", "history", "events"):
+        ref = xr.open_dataset(p, engine="h5netcdf", group=grp,
+                              driver_kwds={"swmr": True, "libver": "latest"})
+        ours = run.to_dataset(inherit=False) if grp is None else run[grp].to_dataset(
+            inherit=False)
+        assert set(ours.variables) == set(ref.variables), grp
+        for name, v in ref.variables.items():
+            assert ours[name].dims == v.dims, (grp, name)
+            assert ours[name].attrs.get("units") == v.attrs.get("units"), (grp, name)
+            a, b = ours[name].values, v.values
+            if a.dtype.kind in "OU":
+                assert a.astype(str).tolist() == b.astype(str).tolist()
+            else:
+                np.testing.assert_array_equal(a, b)
+        assert set(ours.coords) == set(ref.coords), grp
+        ref.close()

@@ -1,0 +1,102 @@
+"""A lazy `xarray.Dataset` of one group of a run file, read straight through h5py.
+
+The run file is netCDF4 (HDF5 dimension scales), so h5netcdf reads it; but h5netcdf finds
+the length of every unlimited dimension by scanning all variables, on every variable, which
+makes an open cost seconds under SWMR. This reader takes each variable's dimension names from
+its attached dimension scales and its shape from HDF5, and wraps the dataset in a lazily
+indexed array: opening reads metadata only, and indexing reads the selected hyperslab.
+The file handle lives in xarray's file cache (`CachingFileManager`), opened in SWMR read mode.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import xarray as xr
+from xarray.backends import BackendArray
+from xarray.backends.file_manager import CachingFileManager
+from xarray.core import indexing
+
+_PURE_DIM = b"This is a netCDF dimension but not a netCDF variable"
+_HIDDEN = {"CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST", "_Netcdf4Dimid",
+           "_Netcdf4Coordinates", "_nc3_strict", "_NCProperties"}
+_LOCK = threading.Lock()
+
+
+def _decode(v):
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.ndarray) and v.dtype.kind in "OS":
+        return [x.decode() if isinstance(x, bytes) else x for x in v.tolist()]
+    if isinstance(v, np.ndarray) and v.size == 1:
+        return v.reshape(-1)[0]
+    return v
+
+
+class H5Array(BackendArray):
+    """One HDF5 dataset as a lazily indexed array (basic slicing, read on demand)."""
+
+    def __init__(self, manager, name, shape, dtype, strings):
+        self.manager, self.name, self.strings = manager, name, strings
+        self.shape = tuple(shape)
+        self.dtype = np.dtype(object) if strings else np.dtype(dtype)
+
+    def __getitem__(self, key):
+        return indexing.explicit_indexing_adapter(key, self.shape,
+                                                  indexing.IndexingSupport.BASIC, self._raw)
+
+    def _raw(self, key):
+        with _LOCK:
+            ds = self.manager.acquire()[self.name]
+            if self.strings:
+                a = np.asarray(ds.asstr()[key], dtype=object)
+            else:
+                a = np.asarray(ds[key])
+        return a
+
+
+def _dims(ds, own):
+    out = []
+    for k, ax in enumerate(ds.dims):
+        if len(ax):
+            out.append(ax[0].name.rsplit("/", 1)[-1])
+        elif own is not None:
+            out.append(own)
+        else:
+            out.append(f"dim_{k}")
+    return out
+
+
+def open_dataset(path, group=None, read_kwargs=None):
+    """The variables of one group (None: root) as a lazy Dataset; subgroups are not read."""
+    import h5py
+    manager = CachingFileManager(h5py.File, path, mode="r", kwargs=dict(read_kwargs or {}))
+    f = manager.acquire()
+    g = f if group in (None, "/") else f[group]
+    variables, coords = {}, set()
+    for key, ds in g.items():
+        if not isinstance(ds, h5py.Dataset):
+            continue
+        attrs = ds.attrs
+        name_attr = attrs.get("NAME", b"")
+        is_scale = attrs.get("CLASS", b"") == b"DIMENSION_SCALE"
+        if is_scale and isinstance(name_attr, bytes) and name_attr.startswith(_PURE_DIM):
+            continue                  # a dimension only, no data
+        strings = h5py.check_string_dtype(ds.dtype) is not None
+        dims = _dims(ds, key if is_scale else None)
+        a = {k: _decode(v) for k, v in attrs.items() if k not in _HIDDEN}
+        for c in str(a.pop("coordinates", "")).split():
+            coords.add(c)
+        data = indexing.LazilyIndexedArray(H5Array(manager, ds.name, ds.shape, ds.dtype,
+                                                   strings))
+        fill = a.pop("_FillValue", None)
+        variables[key] = xr.Variable(dims, data, attrs=a,
+                                     encoding={} if fill is None else {"_FillValue": fill})
+        if is_scale:
+            coords.add(key)
+    out = xr.Dataset(variables, attrs={k: _decode(v) for k, v in g.attrs.items()
+                                       if k not in _HIDDEN})
+    out = out.set_coords([c for c in coords if c in out.variables])
+    out.set_close(manager.close)
+    out.encoding["source"] = path
+    return out
