@@ -48,18 +48,8 @@ def to_graphml(run, path, frame=-1, chains_only=False):
     """Write the force network of a frame (`force_network`) to GraphML; with
     ``chains_only`` only the force-chain links, with a ``chain`` attribute on each edge."""
     import networkx as nx
-    from .forcechains import chain_edges, force_network
-    g = force_network(run, frame)
-    if chains_only:
-        e = chain_edges(run, frame)
-        keep = {(min(a, b), max(a, b)): int(ch) for a, b, ch in
-                zip(e["i"].values, e["j"].values, e["chain"].values)}
-        h = nx.Graph(**g.graph)
-        h.graph["criterion"] = e.attrs["criterion"]
-        h.add_nodes_from(g.nodes(data=True))
-        for (a, b), ch in keep.items():
-            h.add_edge(a, b, **g.edges[a, b], chain=ch)
-        g = h
+    from .forcechains import chain_network, force_network
+    g = chain_network(run, frame) if chains_only else force_network(run, frame)
     nx.write_graphml(g, os.fspath(path))
     return g
 

@@ -168,6 +168,22 @@ def chain_edges(run, frame=-1, angle=45.0, min_length=3):
                              "min_length": int(min_length)})
 
 
+def chain_network(run, frame=-1, angle=45.0, min_length=3):
+    """The force chains of a frame as a `networkx.Graph`: the chain links only, with the
+    contact attributes of `force_network` and ``chain`` (index) on each edge, and
+    ``chain`` on each node (-1 for spheres in no chain); graph attribute ``criterion``."""
+    import networkx as nx
+    g = force_network(run, frame)
+    e = chain_edges(run, frame, angle, min_length)
+    h = nx.Graph(**g.graph)
+    h.graph["criterion"] = CRITERION
+    h.add_nodes_from((n, {**d, "chain": -1}) for n, d in g.nodes(data=True))
+    for a, b, ch in zip(e["i"].values, e["j"].values, e["chain"].values):
+        h.add_edge(int(a), int(b), **g.edges[int(a), int(b)], chain=int(ch))
+        h.nodes[int(a)]["chain"] = h.nodes[int(b)]["chain"] = int(ch)
+    return h
+
+
 def chain_statistics(run, frame=-1, angle=45.0, min_length=3, axis=(0.0, 0.0, 1.0)):
     """Per-chain statistics of a frame (Dataset along ``chain``): ``n_particles`` [1],
     ``length`` [m] (sum of branch lengths), ``span`` [m] (end to end), ``orientation`` [deg]

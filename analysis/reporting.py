@@ -54,6 +54,15 @@ def scene_summary(run):
                      f"{mo.get('type', 'fixed')}" + (f" ({desc})" if desc else ""))
     if not sc.get("walls"):
         lines += [f"  {w}" for w in wall_names(tree)] or ["  none"]
+    h = tree["history"]
+    if h.sizes.get("sample", 0):
+        ld = h["load"].values
+        if np.any(np.isfinite(ld)):
+            lines.append(f"applied load (history): {np.nanmin(ld):.4g} .. {np.nanmax(ld):.4g} N")
+        wf = h["wall_force"].values
+        for k, name in enumerate(wall_names(tree)):
+            fz = wf[:, k, 2]
+            lines.append(f"  force on wall '{name}' along z: {fz.min():.4g} .. {fz.max():.4g} N")
     run_table = sc.get("run", {})
     if run_table:
         lines += ["", "run settings: " + ", ".join(f"{k} = {v}" for k, v in run_table.items())]

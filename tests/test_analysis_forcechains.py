@@ -80,3 +80,6 @@ def test_network_and_graphml(column, tmp_path):
     ch = nx.read_graphml(tmp_path / "chains.graphml")
     assert ch.number_of_edges() == 6
     assert {int(d["chain"]) for _, _, d in ch.edges(data=True)} == {0, 1}
+    net = fc.chain_network(run, -1)
+    assert [net.nodes[n]["chain"] for n in range(10)] == [0] * 5 + [-1, -1] + [1] * 3
+    assert net.graph["criterion"] == fc.CRITERION
