@@ -327,22 +327,26 @@ def _contact_table(c):
 
 
 # --------------------------------------------------------------------------- scene, walls
-_HEADER = re.compile(r"^\[\[?\s*([A-Za-z0-9_.\"' -]+?)\s*\]\]?\s*(#.*)?$")
+# a table header at the start of a line (Scene.to_toml writes them so; array elements are
+# indented and end with a comma)
+_HEADER = re.compile(r"^\[\[?[ \t]*([A-Za-z0-9_.\"' -]+?)[ \t]*\]\]?[ \t]*(#.*)?$",
+                     re.MULTILINE)
 
 
 @functools.lru_cache(maxsize=16)
 def _parse_scene(text, spheres):
     if not spheres:
         # the sphere tables of a large bed are most of the text and nothing here needs them:
-        # drop every [[spheres]] table before parsing (a table runs to the next header line)
-        keep, skipping = [], False
-        for line in text.splitlines():
-            m = _HEADER.match(line)
-            if m:
-                skipping = m.group(1).strip() == "spheres"
+        # drop every [[spheres]] table (it runs to the next table header) before parsing
+        parts, pos, skipping = [], 0, False
+        for m in _HEADER.finditer(text):
             if not skipping:
-                keep.append(line)
-        text = "\n".join(keep)
+                parts.append(text[pos:m.start()])
+            skipping = m.group(1).strip() == "spheres"
+            pos = m.start()
+        if not skipping:
+            parts.append(text[pos:])
+        text = "".join(parts)
     return tomllib.loads(text)
 
 
