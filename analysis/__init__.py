@@ -41,7 +41,8 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
 import importlib
 
 _SUBMODULES = ("accessor", "backend", "breakage", "export", "figures", "forcechains",
-               "fragments", "io", "packing", "reporting", "settlement", "stats")
+               "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
+               "stats")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")
 __all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report"]
 
