@@ -100,8 +100,14 @@ def measure(path):
     from analysis import breakage, settlement
     small = path + ".warm.h5"
     out = {}
-    # imports and first-use costs outside the measurement: one pass on the same file
-    analysis.open_run(path).close()
+    # imports and first-use costs (xarray loads dask on its first array operation) outside
+    # the measurement: one full pass on the same file first
+    warm = analysis.open_run(path)
+    settlement.settlement_fit(settlement.cycles(warm, wall="lid"))
+    breakage.bond_failures(warm), breakage.failures_by_mode(warm)
+    breakage.failures_by_agglomerate(warm)
+    warm.close()
+    del warm
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
     steps = [("open_run", lambda: analysis.open_run(path)),

@@ -121,7 +121,18 @@ class FakeSim:
         return self._rng(4).normal(size=(self.n_walls, 3)) * 1e-3
 
     @property
+    def script(self):
+        # subclasses that do not call __init__ (tests/render_runs.py) have no script
+        return self.__dict__.get("_script", {})
+
+    @script.setter
+    def script(self, value):
+        self.__dict__["_script"] = value
+
+    @property
     def bodies(self):
+        if "_bodies" in self.__dict__:        # set by a subclass
+            return self.__dict__["_bodies"]
         if "orientation" in self.script:
             q = np.asarray(self.script["orientation"](self, self.step), float)
         else:
@@ -129,13 +140,23 @@ class FakeSim:
             q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-300)
         return _View(orientation=q.reshape(self.n_bodies, 4))
 
+    @bodies.setter
+    def bodies(self, value):
+        self.__dict__["_bodies"] = value
+
     @property
     def bonds(self):
+        if "_bonds" in self.__dict__:
+            return self.__dict__["_bonds"]
         if "bond_intact" in self.script:
             intact = np.asarray(self.script["bond_intact"](self, self.step), bool)
         else:
             intact = self._rng(7).random(self.n_bonds) < 0.9
         return _View(intact=intact.reshape(self.n_bonds))
+
+    @bonds.setter
+    def bonds(self, value):
+        self.__dict__["_bonds"] = value
 
     def contacts(self):
         return self.contacts_at(self.step)
