@@ -5,13 +5,13 @@
 
 Phase 1 writes a run file with the real `ballast.RunWriter` (driven by the test suite's
 `FakeSim` with a scripted cyclic sleeper: 10 history samples per frame, 40 per load cycle,
-60,000 bonds with a bond table, of which 20,000 break during the run, no contacts
-recorded). Phase 2 runs in a
-fresh process and measures, for each step, the wall time and the memory: the growth of the
-peak resident set (ru_maxrss) over the process after imports, and the peak of Python/numpy
-allocations (tracemalloc). The claim checked: none of open / settlement curve / bond counts
-needs memory proportional to the file (they read the history and events groups and no
-frame), so the peak growth is printed next to the file size and the size of one frame.
+60,000 bonds with a bond table, of which 20,000 break during the run, no contacts recorded).
+Phase 2 runs in a fresh process and measures, for each step, the wall time, the peak of
+Python/numpy allocations during the step (tracemalloc), and the growth of the process's peak
+resident set (ru_maxrss) since the imports, which includes a warm-up pass of all steps. The
+claim checked: none of open / settlement curve / bond counts needs memory proportional to the
+file (they read the history and events groups; the settlement's default bed depth reads one
+frame), so the memory is printed next to the file size and the size of one frame.
 """
 from __future__ import annotations
 
@@ -100,15 +100,15 @@ def measure(path):
     from analysis import breakage, settlement
     small = path + ".warm.h5"
     out = {}
-    # imports and first-use costs (xarray loads dask on its first array operation) outside
-    # the measurement: one full pass on the same file first
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss      # after imports
+    # first-use costs (xarray loads dask on its first array operation) outside the timings:
+    # one full pass on the same file first
     warm = analysis.open_run(path)
     settlement.settlement_fit(settlement.cycles(warm, wall="lid"))
     breakage.bond_failures(warm), breakage.failures_by_mode(warm)
     breakage.failures_by_agglomerate(warm)
     warm.close()
     del warm
-    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
     steps = [("open_run", lambda: analysis.open_run(path)),
              ("settlement curve (cycles + S = a + b ln N fit)",
@@ -167,8 +167,8 @@ def main():
     for name, v in res.items():
         if name == "result":
             continue
-        print(f"  {name:52s} {v['seconds']:8.3f} s   peak RSS +{v['peak_rss_growth_MiB']:7.1f} "
-              f"MiB   tracemalloc peak {v['tracemalloc_peak_MiB']:7.2f} MiB")
+        print(f"  {name:52s} {v['seconds']:8.3f} s   peak RSS since imports +{v['peak_rss_growth_MiB']:6.1f} "
+              f"MiB   step's allocations peak {v['tracemalloc_peak_MiB']:7.2f} MiB")
     print(f"  result: {res['result']}")
     if not a.keep:
         os.remove(path)
