@@ -32,10 +32,13 @@ from .io import as_run, frame_contacts, frames, material_densities, n_frames, _f
 
 
 def bond_pairs(run):
-    """(n_bonds, 2) sphere indices of each bond from the run's bond table, or None."""
+    """(n_bonds, 2) sphere indices of each bond from the run's bond table, or None (no
+    table, or no bonds)."""
     tree = as_run(run)
     ds = frames(tree)
     if "bond_i" in ds and "bond_j" in ds:
+        if ds.sizes.get("bond", 0) == 0:
+            return None
         return np.column_stack([ds["bond_i"].values, ds["bond_j"].values]).astype(np.int64)
     if "bonds" in tree.children:
         b = tree["bonds"].to_dataset(inherit=False)

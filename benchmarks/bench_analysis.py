@@ -48,7 +48,9 @@ def build(path, frames, spheres, bonds=60_000, broken=20_000):
     pos = lambda s, k: x0 - [0, 0, settle(k * dt)]                      # noqa: E731
     zeros = np.zeros((spheres, 3))
     br_step = np.sort(np.random.default_rng(1).integers(1, frames * every, broken))
+    b = np.arange(bonds)
     sim = FakeSim(centers=x0, radii=0.02, n_walls=2, dt=dt, n_bonds=bonds,
+                  bond_pairs=np.column_stack([b % spheres, (b + 1) % spheres]),
                   agglomerate=np.arange(spheres) // 10, script={
                       "position": pos, "velocity": lambda s, k: zeros,
                       "contacts": lambda s, k: {"i": np.zeros(0, int), "j": np.zeros(0, int)},
@@ -70,13 +72,6 @@ def build(path, frames, spheres, bonds=60_000, broken=20_000):
             w.add_events(br_step[b], br_step[b] * dt, b, b % 2, x0[b % spheres], 2e6, 1e6)
             done = n
     w.close()
-    # the bond table (bond_i, bond_j), as the bonds branch writes it (docs/analysis.md)
-    import h5netcdf
-    b = np.arange(bonds)
-    with h5netcdf.File(path, "a") as fh:
-        for name, col in (("bond_i", b % spheres), ("bond_j", (b + 1) % spheres)):
-            v = fh.create_variable(name, ("bond",), "i8", data=col)
-            v.attrs["units"] = "1"
 
 
 def _fast_spheres(sim):

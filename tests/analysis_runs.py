@@ -168,8 +168,13 @@ class Stones:
                 "normal_force": np.tile([0.0, 0.0, 1.0], (len(p), 1))}
 
     def make(self, path, with_table=False, steps=1200):
+        """``with_table``: the bonds are in the run file's bond table (as RunWriter writes
+        them); otherwise the file has no bonds and the bonded pairs appear only as contacts
+        flagged ``bonded`` (the fallback for files without a bond table)."""
+        nb = len(self.pairs) if with_table else 0
         sim = FakeSim(centers=self.x, radii=self.D / 20, n_walls=1, dt=self.dt,
-                      n_bonds=len(self.pairs), agglomerate=self.agg, script={
+                      n_bonds=nb, bond_pairs=self.pairs if with_table else None,
+                      agglomerate=self.agg, script={
                           "position": lambda s_, k: self.x,
                           "bond_intact": lambda s_, k: self.intact(k),
                           "contacts": lambda s_, k: self.contacts(k)})
@@ -184,20 +189,7 @@ class Stones:
                              self.modes[new], self.x[self.pairs[new, 0]], 2e6, 1e6)
                 done = new[-1] + 1
         w.close()
-        if with_table:
-            add_bond_table(path, self.pairs)
         return path
-
-
-def add_bond_table(path, pairs):
-    """Append root variables bond_i, bond_j (bond) to a closed run file (the layout proposed
-    for the bond table; RunWriter v1 does not write one)."""
-    import h5netcdf
-    with h5netcdf.File(path, "a") as f:
-        for name, col in (("bond_i", 0), ("bond_j", 1)):
-            v = f.create_variable(name, ("bond",), "i8", data=np.asarray(pairs)[:, col])
-            v.attrs["units"] = "1"
-            v.attrs["long_name"] = f"sphere {name[-1]} of the bond"
 
 
 # ------------------------------------------------------------------------- force chains

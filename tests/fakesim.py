@@ -54,17 +54,21 @@ class FakeSim:
 
     def __init__(self, n_spheres=12, n_walls=2, seed=3, dt=1e-4, step=0, max_contacts=9,
                  centers=None, radii=None, n_bodies=0, n_bonds=0, body=None, agglomerate=None,
-                 script=None):
+                 script=None, bond_pairs=None):
         """``centers``/``radii`` replace the random spheres of the scene; ``n_bodies``,
         ``n_bonds``, ``body`` (N,), ``agglomerate`` (N,) give the clump and bond dimensions;
         ``script`` maps a quantity to a function ``f(sim, step)`` that replaces the random
         value: ``position``, ``velocity``, ``contacts`` (dict as `contacts_at`),
         ``wall_position``, ``wall_force``, ``wall_displacement`` (W, 3), ``orientation``
-        (B, 4), ``bond_intact`` (n_bonds,) bool. Without them the fake is as before."""
+        (B, 4), ``bond_intact`` (n_bonds,) bool. ``bond_pairs`` (n_bonds, 2): the spheres of
+        each bond (default sphere k % N with (k + 1) % N); the bond table the writer reads
+        also has model "parallel", radius 1 mm and strengths 1 MPa. Without them the fake is
+        as before."""
         self.seed, self.dt, self.step = int(seed), float(dt), int(step)
         self.max_contacts = int(max_contacts)
         self.script = dict(script or {})
         self.n_bodies, self.n_bonds = int(n_bodies), int(n_bonds)
+        self._bond_pairs = None if bond_pairs is None else np.asarray(bond_pairs, np.int64)
         scene = ballast.Scene(gravity=(0.0, 0.0, -9.81))
         scene.add_material("granite", density=2700.0, youngs_modulus=1e9, restitution=0.5)
         scene.add_material("steel", density=7800.0, youngs_modulus=2e11, restitution=0.8)
@@ -152,7 +156,14 @@ class FakeSim:
             intact = np.asarray(self.script["bond_intact"](self, self.step), bool)
         else:
             intact = self._rng(7).random(self.n_bonds) < 0.9
-        return _View(intact=intact.reshape(self.n_bonds))
+        nb = self.n_bonds
+        pairs = self.__dict__.get("_bond_pairs")
+        if pairs is None:
+            k = np.arange(nb)
+            pairs = np.column_stack([k % max(self.n_spheres, 1), (k + 1) % max(self.n_spheres, 1)])
+        return _View(intact=intact.reshape(nb), i=pairs[:, 0], j=pairs[:, 1],
+                     model=np.array(["parallel"] * nb), radius=np.full(nb, 1e-3),
+                     tensile_strength=np.full(nb, 1e6), shear_strength=np.full(nb, 1e6))
 
     @bonds.setter
     def bonds(self, value):

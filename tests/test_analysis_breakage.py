@@ -15,7 +15,7 @@ import pytest
 
 import analysis
 from analysis import breakage, fragments
-from analysis_runs import Stones, add_bond_table, write
+from analysis_runs import Stones, write
 from fakesim import FakeSim
 
 CHAIN = np.array([[0, 1], [1, 2], [2, 3], [3, 4], [4, 5], [6, 7], [7, 8]])
@@ -23,20 +23,21 @@ BROKEN = [2, 6]            # bonds 2-3 and 7-8
 
 
 def chain_run(path, table, body=None):
+    """``table``: the 7 bonds in the run file's bond table (bond_i, bond_j, bond_intact);
+    otherwise no bonds in the file, the intact ones only as contacts flagged bonded."""
     x = np.column_stack([np.arange(9) * 0.02, np.zeros(9), np.zeros(9)])
     intact = lambda s, k: np.isin(np.arange(7), BROKEN, invert=True) | (k < 5)  # noqa: E731
 
     def contacts(s, k):
         p = CHAIN[intact(s, k)]
         return {"i": p[:, 0], "j": p[:, 1], "bonded": np.ones(len(p), bool)}
-    sim = FakeSim(centers=x, radii=0.01, n_walls=1, n_bonds=7, body=body,
+    sim = FakeSim(centers=x, radii=0.01, n_walls=1, n_bonds=7 if table else 0,
+                  bond_pairs=CHAIN if table else None, body=body,
                   n_bodies=0 if body is None else int(max(body)) + 1,
                   agglomerate=[0] * 6 + [1] * 3,
                   script={"position": lambda s, k: x, "bond_intact": intact,
                           "contacts": contacts})
     write(sim, path, 10, every=5)
-    if table:
-        add_bond_table(path, CHAIN)
     return path
 
 
@@ -112,6 +113,7 @@ def test_bond_failures_over_time_mode_and_agglomerate(stones):
         assert a["agglomerate"].values.tolist() == [0, 1]
         assert a["broken"].values.tolist() == [999, 0]
     a = breakage.failures_by_agglomerate(p_table)
+    np.testing.assert_array_equal(p_table["bond_i"].values, st.pairs[:, 0])
     assert a["bonds"].values.tolist() == [999, 999]
     np.testing.assert_allclose(a["fraction"].values, [1.0, 0.0])
 
@@ -125,3 +127,37 @@ def test_broken_fraction_vs_strain(stones):
     assert list(steps) == list(range(0, 1201, 50))
     np.testing.assert_allclose(bf.values, np.searchsorted(st.break_step, steps, "right") / 1998)
     np.testing.assert_allclose(bf["axial_strain"].values, 0.0, atol=1e-15)   # spheres fixed
+
+
+def test_real_simulation_bond_break(tmp_path):
+    """`ballast.Simulation`: a bonded chain 0-1-2-3 (no gravity) whose halves fly apart at
+    1 m/s each, the middle bond weak (1e5 Pa), the outer ones unbreakable in practice
+    (1e12 Pa). The middle bond breaks in tension and nothing else: one event, mode tension;
+    fragments {0, 1} and {2, 3} at the end (one before); agglomerate 0 lost 1 of its 3 bonds."""
+    ballast = pytest.importorskip("ballast")
+    try:
+        Simulation = ballast.Simulation
+    except ImportError as exc:
+        pytest.skip(str(exc))
+    scene = ballast.Scene(gravity=(0, 0, 0))
+    scene.add_material("granite", density=2700.0, youngs_modulus=1e8, restitution=0.5)
+    for k in range(4):
+        scene.add_sphere(center=(0.02 * k, 0, 0), radius=0.01, material="granite",
+                         velocity=(-1.0 if k < 2 else 1.0, 0, 0))
+    for k in range(3):
+        scene.add_bond(k, k + 1, model="parallel", tensile_strength=1e5 if k == 1 else 1e12,
+                       shear_strength=1e12)
+    scene.set_agglomerate([0, 1, 2, 3], 0)
+    sim = Simulation(scene, seed=1, progress=False)
+    w = sim.add(ballast.RunWriter(tmp_path / "run.h5", every=200, history_every=50))
+    sim.run(steps=2000)
+    w.close()
+    run = analysis.open_run(tmp_path / "run.h5")
+    assert run["bond_i"].values.tolist() == [0, 1, 2]
+    assert run["bond_intact"].values[-1].tolist() == [1, 0, 1]
+    assert fragments.fragment_labels(run, 0).values.tolist() == [0, 0, 0, 0]
+    assert fragments.fragment_labels(run, -1).values.tolist() == [0, 0, 1, 1]
+    assert breakage.failures_by_mode(run).values.tolist() == [1, 0]
+    a = breakage.failures_by_agglomerate(run)
+    assert a["broken"].values.tolist() == [1] and a["bonds"].values.tolist() == [3]
+    assert breakage.bond_failures(run)["total"].values[-1] == 1
