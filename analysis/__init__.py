@@ -27,7 +27,8 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
   0..F-1 ("distinct blocks"), numbered by each fragment's lowest sphere index;
 - ``analysis.forcechains.chain_edges(run, frame, angle=45.0, min_length=3)`` -> Dataset
   along ``edge``: ``i``, ``j`` (spheres), ``force`` [N], ``chain``;
-- ``analysis.forcechains.force_network(run, frame)`` -> networkx.Graph of all contacts;
+- ``analysis.forcechains.force_network(run, frame)`` -> networkx.Graph of all contacts,
+  ``analysis.forcechains.chain_network(run, frame)`` -> networkx.Graph of the chains;
 - ``analysis.open_run(path)``, ``analysis.frame_contacts(run, frame)``.
 
 ``run`` is everywhere a path, the DataTree of `open_run`, or a Dataset opened from a run file.
