@@ -4,6 +4,7 @@
     ballast info run.h5                                            what a run file holds
     ballast check SCENE                                            dt, its margin, the cost
     ballast sweep SWEEP.toml [--scheduler ADDR] [--workers N]      a parameter study on Dask
+    ballast report run.h5 -o report.pdf                            PDF report (analysis)
 
 SCENE is a scene TOML file, or a BallastDEM 1.0 parameter file (with ``--structure`` for its
 triangle file). Ctrl-C stops a run cleanly: the run file is flushed and valid, with every frame
@@ -154,6 +155,9 @@ def main(argv=None):
     register_sweep(sub)
     from analysis.render.cli import register as register_render   # snapshot, animate
     register_render(sub)
+
+    from analysis.cli import register as _register_analysis
+    _register_analysis(sub)
 
     args = p.parse_args(argv)
     if args.command == "run" and not args.scene and not args.restart:
