@@ -52,6 +52,30 @@ def _scalar(v):
     return v
 
 
+def _check_not_truncated(path):
+    """Refuse a file shorter than the end-of-file address in its superblock.
+
+    A truncated file can still open, and then every metadata read of an SWMR reader fails its
+    checksum and is retried with growing sleeps for minutes; the superblock (version 2 or 3,
+    the layout of run files) states where the file ends, so compare that with the size.
+    """
+    sig = b"\x89HDF\r\n\x1a\n"
+    size = os.path.getsize(path)
+    with open(path, "rb") as fh:
+        for offset in (0, 512, 1024, 2048, 4096, 8192):     # after a possible user block
+            fh.seek(offset)
+            head = fh.read(48)
+            if head[:8] != sig:
+                continue
+            if len(head) < 36 or head[8] < 2 or head[9] != 8:
+                return          # another superblock layout: let HDF5 judge
+            eof = int.from_bytes(head[28:36], "little")
+            if offset + eof > size:
+                raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, "
+                                   f"the superblock says {offset + eof})")
+            return
+
+
 def open_h5(path):
     """The run file as a read-only ``h5py.File`` in SWMR read mode, after checking the schema.
 
@@ -64,6 +88,7 @@ def open_h5(path):
         raise RunFileError(f"run file '{path}' does not exist")
     if os.path.isdir(path):
         raise RunFileError(f"run file '{path}' is a directory")
+    _check_not_truncated(path)
     try:
         f = h5py.File(path, "r", **READ_KWARGS)
     except OSError as exc:
