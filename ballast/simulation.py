@@ -448,6 +448,39 @@ class Simulation:
         """(W, 3) reference point [m] of each wall now (plane point, mesh vertex centroid)."""
         return self._wall_ref + self._core.wall_offsets()
 
+    def set_wall_velocity(self, wall, velocity):
+        """Move a wall (name or index) at ``velocity`` (3,) [m/s] from now on.
+
+        The wall continues from where it is (no jump): its motion becomes a constant velocity
+        whose offset at t = 0 is chosen so that the current position is kept. Servos call this
+        every few steps. The change is not stored in the scene, so a restart from a checkpoint
+        starts the wall with the scene's motion again.
+
+        >>> import ballast
+        >>> sc = ballast.Scene(gravity=(0, 0, 0))
+        >>> _ = sc.add_material("m", density=1000.0, normal_stiffness=1e4)
+        >>> _ = sc.add_sphere(center=(0, 0, 1), radius=0.1, material="m")
+        >>> _ = sc.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="m", name="floor")
+        >>> sim = ballast.Simulation(sc, progress=False)
+        >>> sim.set_wall_velocity("floor", (0, 0, 0.5))
+        >>> sim.run(steps=100)
+        >>> bool(abs(sim.walls["floor"].displacement[2] - 0.5 * sim.time) < 1e-12)
+        True
+        """
+        k = self.scene.wall_index(wall) if isinstance(wall, str) else int(wall)
+        if not 0 <= k < self.n_walls:
+            raise InputError(f"no wall {wall!r} (the scene has {self.n_walls} walls)", None,
+                             None, "wall")
+        v = np.asarray(velocity, dtype=np.float64).reshape(-1)
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise InputError(f"expected a finite velocity of 3 numbers [m/s], got {velocity!r}",
+                             None, None, "velocity")
+        off = self._core.wall_offsets()[k]
+        mp = np.zeros(7)
+        mp[:3] = v
+        mp[3:6] = off - v * self.time
+        self._core.set_wall_motion(k, 1, mp)
+
     def energies(self):
         """Kinetic (translation + rotation) and elastic (springs) energy [J]."""
         ke, el = self._core.energies()
@@ -515,7 +548,7 @@ class Simulation:
 def _offset_at(motion, t):
     p = motion.params()
     if motion.kind == 1:
-        return p[:3] * t
+        return p[:3] * t + p[3:6]
     if motion.kind == 2:
         return p[:3] * math.sin(p[3] * t + p[4])
     return np.zeros(3)

@@ -73,7 +73,7 @@ typedef struct {
     int32_t mat;           /* material index */
     int32_t motion;        /* BC_MOTION_* */
     int32_t pad;
-    double mparam[7];      /* velocity: v[3]; sinusoid: A[3], omega [rad/s], phase [rad] */
+    double mparam[7];      /* velocity: v[3], offset at t=0 [3]; sinusoid: A[3], omega [rad/s], phase [rad] */
     double k_const;        /* body stiffness [N/m] if > 0 ...                     */
     double k_per_radius;   /* ... else k = k_per_radius * R of the touching sphere */
     double point[3];       /* plane: a point [m] */

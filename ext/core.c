@@ -10,7 +10,8 @@ static void motion_at(const bc_wall *w, double t, double *off, double *vel) {
     for (int d = 0; d < 3; d++) {
         switch (w->motion) {
         case BC_MOTION_VELOCITY:
-            off[d] = m[d] * t;
+            /* m[3..5]: offset at t = 0, so a servo can change the velocity without a jump */
+            off[d] = m[d] * t + m[3 + d];
             vel[d] = m[d];
             break;
         case BC_MOTION_SINUSOID:
