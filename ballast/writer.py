@@ -509,6 +509,9 @@ class RunWriter(Operation):
             count = len(sim.contacts()["i"]) if count is None else int(count)
         ds["history/contact_count"][j] = count
         ds["history/broken_bonds"][j] = self.events_written
+        load = getattr(sim, "load", None)      # set by a loading operation (e.g. a servo) [N]
+        if load is not None:
+            ds["history/load"][j] = float(load)
         if ds["history/wall_force"].shape[1]:
             ds["history/wall_force"][j] = np.asarray(sim.wall_forces(), np.float64)
             ds["history/wall_displacement"][j] = np.asarray(sim.wall_displacements(),

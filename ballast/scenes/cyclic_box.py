@@ -1,0 +1,400 @@
+"""Ballast box under cyclic load: box walls, a sleeper resting on the bed, a force servo.
+
+The sleeper is a rigid cuboid mesh (wall ``sleeper``) placed on the bed surface. A
+`ForceServo` drives it so that the force the bed exerts on it follows a load program
+(`SinusoidLoad` or the several-axle `TrainLoad`). The run file's history group then holds, at
+every sample, the sleeper force (``wall_force``), its displacement (``wall_displacement``) and
+the target (``load``), so `cycle_metrics` gets the settlement per cycle and the effective
+elasticity from the file alone.
+
+Control law (every ``every`` steps, update interval Tu = every * dt)::
+
+    e   = L(t) - F_z                     target minus measured force [N] (F_z > 0: bed pushes up)
+    k   = max(Nc, 1) * kn                stiffness estimate [N/m]: Nc sleeper contacts of stiffness kn
+    v_z = -(alpha * e / (k Tu) + (L(t + Tu) - L(t)) / (k Tu))     [m/s], |v_z| <= v_max
+
+the servo of Itasca's PFC (gain alpha A/(kn Nc dt), here for a force instead of a stress),
+plus a feed-forward of the target's change. ``alpha = 0.5`` corrects half the error per update
+if the bed were as stiff as its contacts in parallel; the bed is softer (contacts in series
+through the depth), so the correction is slower but never overshoots. ``v_max`` (default
+0.05 m/s) bounds the speed while the sleeper is still out of contact.
+
+Example
+-------
+>>> from ballast.scenes.cyclic_box import SinusoidLoad, TrainLoad
+>>> L = SinusoidLoad(mean=10e3, amplitude=8e3, frequency=5.0)
+>>> round(L(0.0)), round(L(0.1))          # starts at the minimum, peaks half a period later
+(2000, 18000)
+>>> T = TrainLoad(peak=20e3, base=2e3, speed=25.0)
+>>> round(T.frequency, 2)                 # one car (25 m) per period
+1.0
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..operations import Operation, Periodic
+
+
+# ---------------------------------------------------------------------------- load programs
+@dataclass(frozen=True)
+class SinusoidLoad:
+    """``L(t) = mean - amplitude cos(2 pi f t)`` [N] for t >= 0: starts at the minimum."""
+
+    mean: float
+    amplitude: float
+    frequency: float
+
+    def __post_init__(self):
+        if not (self.frequency > 0):
+            raise InputError(f"expected a positive frequency [Hz], got {self.frequency!r}",
+                             None, None, "frequency")
+        if not (0 <= self.amplitude <= self.mean):
+            raise InputError(f"expected 0 <= amplitude <= mean (the sleeper is pushed, never "
+                             f"pulled), got mean {self.mean}, amplitude {self.amplitude}", None,
+                             None, "amplitude")
+
+    def __call__(self, t):
+        return self.mean - self.amplitude * np.cos(2 * math.pi * self.frequency * np.asarray(t))
+
+    @property
+    def minimum(self):
+        return self.mean - self.amplitude
+
+    @property
+    def maximum(self):
+        return self.mean + self.amplitude
+
+    def to_dict(self):
+        return {"type": "sinusoid", "mean": self.mean, "amplitude": self.amplitude,
+                "frequency": self.frequency}
+
+
+@dataclass(frozen=True)
+class TrainLoad:
+    """Load on one sleeper from a train of identical cars passing at ``speed`` [m/s].
+
+    Each axle adds a bell ``(peak - base) exp(-(x / w)^2)`` [N] as it passes at distance x [m]
+    (``w = influence_length``, about two sleeper spacings: the rail spreads an axle load over
+    3-5 sleepers); ``base`` [N] is the static preload. Axle positions within a car
+    ``axles`` [m] default to a 25 m passenger car with bogie centres 17.5 m apart and 2.5 m
+    axle spacing (typical of Chinese CRH and European coaches). The period is one car,
+    ``frequency = speed / car_length``.
+    """
+
+    peak: float
+    base: float
+    speed: float
+    car_length: float = 25.0
+    axles: tuple = (2.5, 5.0, 20.0, 22.5)
+    influence_length: float = 1.2
+
+    def __post_init__(self):
+        if not (self.speed > 0 and self.car_length > 0 and self.influence_length > 0):
+            raise InputError("train load: speed, car_length and influence_length must be > 0",
+                             None, None, "train")
+        if not (0 <= self.base <= self.peak):
+            raise InputError("train load: expected 0 <= base <= peak [N]", None, None, "peak")
+
+    @property
+    def frequency(self):
+        return self.speed / self.car_length
+
+    def __call__(self, t):
+        x = (self.speed * np.asarray(t, float)) % self.car_length
+        s = 0.0
+        for a in self.axles:
+            for shift in (-self.car_length, 0.0, self.car_length):
+                s = s + np.exp(-((x - a - shift) / self.influence_length) ** 2)
+        return self.base + (self.peak - self.base) * s
+
+    @property
+    def minimum(self):
+        return float(np.min(self(np.linspace(0, 1 / self.frequency, 2001))))
+
+    @property
+    def maximum(self):
+        return float(np.max(self(np.linspace(0, 1 / self.frequency, 2001))))
+
+    @property
+    def mean(self):
+        return float(np.mean(self(np.linspace(0, 1 / self.frequency, 2001))))
+
+    @property
+    def amplitude(self):
+        return 0.5 * (self.maximum - self.minimum)
+
+    def to_dict(self):
+        return {"type": "train", "peak": self.peak, "base": self.base, "speed": self.speed,
+                "car_length": self.car_length, "axles": list(self.axles),
+                "influence_length": self.influence_length}
+
+
+def load_from_dict(d):
+    """A load program from its ``to_dict`` form (the scene file's ``[load]`` table)."""
+    d = dict(d)
+    t = d.pop("type", "sinusoid")
+    try:
+        if t == "sinusoid":
+            return SinusoidLoad(float(d["mean"]), float(d["amplitude"]), float(d["frequency"]))
+        if t == "train":
+            if "axles" in d:
+                d["axles"] = tuple(d["axles"])
+            return TrainLoad(**d)
+    except KeyError as exc:
+        raise InputError(f"load type {t!r} needs {exc.args[0]!r}", None, None, "load") from None
+    except TypeError as exc:
+        raise InputError(f"load: {exc}", None, None, "load") from None
+    raise InputError(f"unknown load type {t!r} (expected sinusoid or train)", None, None,
+                     "load.type")
+
+
+# ---------------------------------------------------------------------------- the servo
+class ForceServo(Operation):
+    """Drive wall ``wall`` vertically so that the bed's force on it follows ``program``.
+
+    Parameters
+    ----------
+    wall : str
+        Wall name (a mesh or plane whose normal force is vertical).
+    program : callable
+        Target load L(t) [N] (downward on the bed), t counted from ``t0`` [s].
+    t0 : float or None
+        Simulated time [s] at which the program starts. None: first seat the sleeper (hold
+        the target L(0) until the force has stayed within 10 % of it for 10 updates), then
+        start the program there.
+    every : int
+        Steps between updates.
+    alpha : float
+        Fraction of the error corrected per update for a bed as stiff as its contacts.
+    kn : float
+        Normal contact stiffness [N/m] of a sphere-sleeper contact (the gain's scale).
+    v_max : float
+        Largest sleeper speed [m/s].
+
+    Statistics: ``errors`` holds the relative tracking error ``(F_z - L)/amplitude`` at every
+    update after ``t0``.
+    """
+
+    def __init__(self, wall, program, kn, t0=None, every=10, alpha=0.5, v_max=0.05,
+                 amplitude=None):
+        self.wall = wall
+        self.program = program
+        self.kn = float(kn)
+        self.t0 = None if t0 is None else float(t0)
+        self.every = int(every)
+        self.alpha = float(alpha)
+        self.v_max = float(v_max)
+        if not (0 < self.alpha <= 1):
+            raise InputError(f"expected 0 < alpha <= 1, got {alpha!r}", None, None, "alpha")
+        self.trigger = Periodic(self.every)
+        self.amplitude = amplitude
+        self.times, self.targets, self.forces = [], [], []
+
+    def target(self, t):
+        if self.t0 is None:          # seating: hold the program's starting load
+            return float(self.program(0.0))
+        return float(self.program(max(t - self.t0, 0.0)))
+
+    def attach(self, sim):
+        self._k = sim.scene.wall_index(self.wall)
+        self._ok = 0
+        self.act(sim)
+
+    def act(self, sim):
+        t = sim.time
+        tu = self.every * sim.dt
+        L = self.target(t)
+        F = float(sim.wall_forces()[self._k][2])
+        c = sim.contacts()
+        nc = int(np.count_nonzero(c["j"] == -(self._k + 1)))
+        k = max(nc, 1) * self.kn
+        e = L - F
+        ff = 0.0 if self.t0 is None else self.target(t + tu) - L
+        v = -(self.alpha * e + ff) / (k * tu)
+        v = max(-self.v_max, min(self.v_max, v))
+        sim.set_wall_velocity(self._k, (0.0, 0.0, v))
+        sim.load = L
+        if self.t0 is None:
+            # seated once the force has stayed within 10 % of L(0) for 10 updates
+            self._ok = self._ok + 1 if abs(e) <= 0.1 * max(abs(L), 1e-300) else 0
+            if self._ok >= 10:
+                self.t0 = t
+        else:
+            self.times.append(t)
+            self.targets.append(L)
+            self.forces.append(F)
+
+    def tracking(self):
+        """(times [s], targets [N], measured forces [N]) at the updates after t0."""
+        return np.array(self.times), np.array(self.targets), np.array(self.forces)
+
+
+# ---------------------------------------------------------------------------- the scene
+def sleeper_mesh(lo, hi):
+    """Closed cuboid ``lo``..``hi`` [m] as 8 vertices and 12 outward triangles."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    v = np.array([[lo[0], lo[1], lo[2]], [hi[0], lo[1], lo[2]], [hi[0], hi[1], lo[2]],
+                  [lo[0], hi[1], lo[2]], [lo[0], lo[1], hi[2]], [hi[0], lo[1], hi[2]],
+                  [hi[0], hi[1], hi[2]], [lo[0], hi[1], hi[2]]])
+    t = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                  [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    return v, t
+
+
+@dataclass
+class CyclicBox:
+    """A built cyclic box test: the `ballast.Simulation`, its servo and the geometry."""
+
+    sim: object
+    servo: ForceServo
+    program: object
+    sleeper_area: float
+    bed_depth: float
+    sleeper_bottom: float
+    cycles: int
+    info: dict = field(default_factory=dict)
+    max_seating_time: float = 2.0
+
+    @property
+    def period(self):
+        return 1.0 / self.program.frequency
+
+    def run(self, path, samples_per_cycle=40, frames_per_cycle=2, progress=None):
+        """Seat the sleeper, run ``cycles`` load cycles, writing the run file ``path``; then store
+        the test description (`info`) in the file's root attribute ``cyclic_test`` (JSON)."""
+        import ballast
+        sim = self.sim
+        spc = int(round(self.period / sim.dt))
+        w = sim.add(ballast.RunWriter(path, every=max(spc // frames_per_cycle, 1),
+                                      history_every=max(spc // samples_per_cycle, 1)))
+        try:
+            chunk = 0.1 * self.period
+            while self.servo.t0 is None:
+                if sim.time > self.max_seating_time:
+                    raise InputError(f"the sleeper did not seat on the bed within "
+                                     f"{self.max_seating_time:g} s of simulated time", None,
+                                     None, "seating")
+                sim.run(time=chunk, progress=False)
+            self.info["t0"] = self.servo.t0
+            sim.run(time=self.servo.t0 - sim.time + self.cycles * self.period, progress=progress)
+        finally:
+            w.close()
+        write_test_info(path, self.info)
+        return path
+
+
+def write_test_info(path, info):
+    import h5py
+    with h5py.File(path, "a") as f:
+        f.attrs["cyclic_test"] = json.dumps(info)
+
+
+def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,
+          sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=10, alpha=0.5, local_damping=0.0, contact_law="linear", dt_factor=0.2,
+          seed=1, progress=False):
+    """A `CyclicBox` on a packed ``specimen`` (made in a `Box` region).
+
+    The sleeper spans the box along y (less ``gap`` [m] each side, so it never touches the side
+    walls) and is ``sleeper_width`` [m] wide along x (default: 0.4 of the box length), centred,
+    its bottom at the highest sphere top under its footprint; the servo first seats it (see
+    `ForceServo`), and the load cycles start there.
+    """
+    import ballast
+    from .specimen import build_scene, stable_dt
+    box = specimen.region
+    lo, hi = box.bounds
+    L = hi - lo
+    sw = 0.4 * L[0] if sleeper_width is None else float(sleeper_width)
+    sl = L[1] - 2 * gap if sleeper_length is None else float(sleeper_length)
+    cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
+    x, r = specimen.centers, specimen.radii
+    under = (np.abs(x[:, 0] - cx) < 0.5 * sw + r) & (np.abs(x[:, 1] - cy) < 0.5 * sl + r)
+    z_bot = float(np.max((x[:, 2] + r)[under])) + 1e-4
+    sc = build_scene(box.with_top(z_bot + sleeper_height + 0.1), material, wall_material,
+                     contact_law)
+    v, t = sleeper_mesh((cx - 0.5 * sw, cy - 0.5 * sl, z_bot),
+                        (cx + 0.5 * sw, cy + 0.5 * sl, z_bot + sleeper_height))
+    sc.add_mesh(v, t, material="wall", name="sleeper")
+    specimen.add_to(sc, "ballast")
+    dt = stable_dt(None, sc, dt_factor)
+    sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,
+                             progress=progress)
+    kn = _wall_kn(sc, material, wall_material)
+    servo = ForceServo("sleeper", program, kn=kn, every=servo_every, alpha=alpha)
+    sim.add(servo)
+    area = sw * sl
+    info = dict(program=program.to_dict(), frequency=program.frequency, t0=None,
+                cycles=int(cycles), sleeper_area=area, sleeper_width=sw, sleeper_length=sl,
+                bed_depth=z_bot - float(lo[2]), sleeper_wall="sleeper", kn=kn,
+                servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max),
+                porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt)
+    return CyclicBox(sim, servo, program, area, z_bot - float(lo[2]), z_bot, int(cycles), info)
+
+
+def _wall_kn(scene, material, wall_material):
+    """Sphere-wall normal stiffness [N/m] (series springs, as the contact law combines them)."""
+    ka = material.get("normal_stiffness")
+    kb = wall_material.get("normal_stiffness")
+    if ka and kb:
+        return 2 * ka * kb / (ka + kb)
+    # Hertz: a representative secant stiffness is not defined; use the ballast's E * d50 scale
+    E = material.get("youngs_modulus", 1e9)
+    return float(E) * 0.02
+
+
+# ---------------------------------------------------------------------------- metrics
+def cycle_metrics(path):
+    """Settlement per cycle and effective elasticity from a cyclic box run file.
+
+    Returns a dict of arrays over cycles n = 1..N: ``settlement`` [m] (sleeper descent at the
+    end of cycle n, from its position at the first load minimum, t0), ``resilient`` [m]
+    (rebound on the unloading branch, from the peak force to the lowest force after it),
+    ``load_amplitude`` [N] (that force range), ``stiffness`` [N/m] = force range / resilient displacement,
+    ``modulus`` [Pa] = (force range / sleeper area) / (resilient / bed depth), and the
+    tracking error of the force (max |F - L| / (L_max - L_min) per cycle).
+    """
+    import h5py
+    with h5py.File(path, "r") as f:
+        info = json.loads(f.attrs["cyclic_test"])
+        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["wall_name"][()]] \
+            if "wall_name" in f else None
+        h = f["history"]
+        t = h["time"][()]
+        wf = h["wall_force"][()]
+        wd = h["wall_displacement"][()]
+        load = h["load"][()]
+    k = names.index(info["sleeper_wall"]) if names else -1
+    F, z = wf[:, k, 2], wd[:, k, 2]
+    T = 1.0 / info["frequency"]
+    t0 = info["t0"]
+    out = {key: [] for key in ("settlement", "resilient", "load_amplitude", "stiffness",
+                               "modulus", "tracking_error")}
+    z0 = float(np.interp(t0, t, z))
+    for n in range(int(info["cycles"])):
+        sel = (t >= t0 + n * T - 1e-12) & (t <= t0 + (n + 1) * T + 1e-12)
+        if np.count_nonzero(sel) < 4:
+            break
+        Fi, zi, Li = F[sel], z[sel], load[sel]
+        # resilient part: the rebound on the unloading branch, peak force to the lowest
+        # force after it (the permanent part of the cycle is excluded)
+        imax = int(np.argmax(Fi))
+        imin = imax + int(np.argmin(Fi[imax:]))
+        dF = float(Fi[imax] - Fi[imin])
+        dz = float(zi[imin] - zi[imax])
+        out["settlement"].append(z0 - float(zi[-1]))
+        out["resilient"].append(dz)
+        out["load_amplitude"].append(dF)
+        out["stiffness"].append(dF / dz if dz > 0 else np.nan)
+        out["modulus"].append((dF / info["sleeper_area"]) / (dz / info["bed_depth"])
+                              if dz > 0 else np.nan)
+        out["tracking_error"].append(float(np.sqrt(np.mean((Fi - Li) ** 2)) /
+                                           max(np.ptp(Li), 1e-300)))
+    res = {k_: np.array(v) for k_, v in out.items()}
+    res["info"] = info
+    return res
