@@ -177,6 +177,9 @@ def main(argv=None):
     c.add_argument("--structure")
     c.set_defaults(func=cmd_check)
 
+    from . import demo
+    demo.register(sub)
+
     args = p.parse_args(argv)
     if args.command == "run" and not args.scene and not args.restart:
         p.error("ballast run needs a SCENE (or --restart RUN.h5)")

@@ -166,7 +166,7 @@ class ForceServo(Operation):
         Target load L(t) [N] (downward on the bed), t counted from ``t0`` [s].
     t0 : float or None
         Simulated time [s] at which the program starts. None: first seat the sleeper (hold
-        the target L(0) until the force has stayed within 10 % of it for 10 updates), then
+        the target L(0) until the force, averaged over 5 ms, reaches 0.9 L(0)), then
         start the program there.
     every : int
         Steps between updates.
@@ -203,7 +203,7 @@ class ForceServo(Operation):
 
     def attach(self, sim):
         self._k = sim.scene.wall_index(self.wall)
-        self._ok = 0
+        self._favg = 0.0
         self.act(sim)
 
     def act(self, sim):
@@ -221,9 +221,10 @@ class ForceServo(Operation):
         sim.set_wall_velocity(self._k, (0.0, 0.0, v))
         sim.load = L
         if self.t0 is None:
-            # seated once the force has stayed within 10 % of L(0) for 10 updates
-            self._ok = self._ok + 1 if abs(e) <= 0.1 * max(abs(L), 1e-300) else 0
-            if self._ok >= 10:
+            # seated once the force, averaged over about 5 ms (single stones rattle), has
+            # reached 0.9 L(0)
+            self._favg += (F - self._favg) * min(1.0, tu / 0.005)
+            if self._favg >= 0.9 * L:
                 self.t0 = t
         else:
             self.times.append(t)
@@ -314,6 +315,9 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     sl = L[1] - 2 * gap if sleeper_length is None else float(sleeper_length)
     cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
     x, r = specimen.centers, specimen.radii
+    if specimen.is_sand is not None:       # seat on the stones; sand on top is pushed aside
+        keep = ~np.asarray(specimen.is_sand, bool)
+        x, r = x[keep], r[keep]
     under = (np.abs(x[:, 0] - cx) < 0.5 * sw + r) & (np.abs(x[:, 1] - cy) < 0.5 * sl + r)
     z_bot = float(np.max((x[:, 2] + r)[under])) + 1e-4
     sc = build_scene(box.with_top(z_bot + sleeper_height + 0.1), material, wall_material,
@@ -321,6 +325,10 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     v, t = sleeper_mesh((cx - 0.5 * sw, cy - 0.5 * sl, z_bot),
                         (cx + 0.5 * sw, cy + 0.5 * sl, z_bot + sleeper_height))
     sc.add_mesh(v, t, material="wall", name="sleeper")
+    if specimen.is_sand is not None:
+        if sand_material is None:
+            raise InputError("a fouled specimen needs sand_material", None, None, "sand")
+        sc.add_material("sand", **sand_material)
     specimen.add_to(sc, "ballast")
     dt = stable_dt(None, sc, dt_factor)
     sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,

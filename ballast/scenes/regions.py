@@ -230,6 +230,10 @@ class FunnelHopper(Region):
                 scene.add_mesh(v, t, material=material, name=prefix + "hopper")]
 
     def with_top(self, z_top):
+        """Cut at ``z_top`` [m]: the base box alone if that is below the funnel (the flare
+        stays that of the full funnel only when z_top is the original top)."""
+        if z_top <= self.base.hi[2]:
+            return self.base.with_top(z_top)
         return FunnelHopper(self.base, z_top, self.flare)
 
     def __repr__(self):

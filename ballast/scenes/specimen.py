@@ -53,7 +53,8 @@ from .kinds import SphereKind
 def place(region, diameters, cc, rng, pattern=0, max_tries=400):
     """Centres [m] for spheres of ``diameters`` [m] in ``region`` at concentration ``cc``.
 
-    The region is cut (or extended upwards) so that the spheres' volume is ``cc`` of it.
+    The region is cut (or extended upwards) so that the spheres' volume is ``cc`` of it (but
+    at least two largest diameters high).
     Returns (N, 3) in the order of ``diameters``.
     """
     cc = float(cc)
@@ -63,7 +64,8 @@ def place(region, diameters, cc, rng, pattern=0, max_tries=400):
     d = np.asarray(diameters, float)
     vol = math.pi / 6 * np.sum(d ** 3)
     lo, _ = region.bounds
-    reg = region.with_top(lo[2] + vol / (cc * region.footprint))
+    # at least two diameters high, so a thin bed still has room (cc is then lower)
+    reg = region.with_top(lo[2] + max(vol / (cc * region.footprint), 2 * float(d.max())))
     if pattern == 0:
         return _random_addition(reg, d, rng, max_tries, cc)
     if pattern == 1:
@@ -172,6 +174,8 @@ class Specimen:
     bed_depth: float
     porosity: float
     meta: dict = field(default_factory=dict)
+    #: (N,) bool: which spheres are fouling sand (material "sand"); None for a clean bed
+    is_sand: object = None
 
     @property
     def n(self):
@@ -180,7 +184,8 @@ class Specimen:
     @property
     def d50(self):
         """Mass-median diameter [m]."""
-        d = 2 * np.sort(self.radii)
+        r = self.radii if self.is_sand is None else self.radii[~np.asarray(self.is_sand, bool)]
+        d = 2 * np.sort(r)
         m = np.cumsum(d ** 3)
         return float(np.interp(0.5, m / m[-1], d))
 
@@ -191,9 +196,14 @@ class Specimen:
             math.pi * self.radii ** 2)))
         return float(np.mean(np.sort(top)[-k:]))
 
-    def add_to(self, scene, material):
-        """Add the specimen's spheres to ``scene``; returns their indices."""
-        return scene.add_spheres(self.centers, self.radii, material)
+    def add_to(self, scene, material, sand_material="sand"):
+        """Add the specimen's spheres to ``scene`` (sand spheres with ``sand_material``)."""
+        if self.is_sand is None:
+            return scene.add_spheres(self.centers, self.radii, material)
+        s = np.asarray(self.is_sand, bool)
+        a = scene.add_spheres(self.centers[~s], self.radii[~s], material)
+        b = scene.add_spheres(self.centers[s], self.radii[s], sand_material)
+        return np.r_[a, b]
 
     def save(self, path):
         """Write to ``path`` (.npz) with the inputs as JSON."""

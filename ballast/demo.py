@@ -1,0 +1,83 @@
+"""``ballast demo`` and ``ballast study``: run the default cyclic box (or a study file) end to end.
+
+``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
+writes ``demo.h5``; then, if the analysis package provides ``analysis.report`` and the display
+package ``analysis.render``, also ``demo-report.pdf`` and ``demo.mp4`` (otherwise it says
+they are not installed yet). ``ballast study FILE.toml`` runs any study file.
+"""
+from __future__ import annotations
+
+import os
+
+
+def _function(name, inner):
+    """``analysis.<name>`` as a callable (a function, or a module holding ``inner``)."""
+    try:
+        import analysis
+    except ImportError:
+        return None
+    obj = getattr(analysis, name, None)
+    if obj is not None and not callable(obj):
+        obj = getattr(obj, inner, None)
+    return obj if callable(obj) else None
+
+
+def _extras(run, outdir, stem):
+    made = []
+    report = _function("report", "report")
+    if report is None:
+        print("ballast demo: analysis.report is not available yet (issue 6): no report written")
+    else:
+        pdf = os.path.join(outdir, f"{stem}-report.pdf")
+        report(run, pdf)
+        made.append(pdf)
+    render = _function("render", "animate")
+    if render is None:
+        print("ballast demo: analysis.render is not available yet (issue 7): no animation "
+              "written")
+    else:
+        mp4 = os.path.join(outdir, f"{stem}.mp4")
+        render(run, mp4)
+        made.append(mp4)
+    return made
+
+
+def cmd_demo(args):
+    from .scenes.cyclic_box import cycle_metrics
+    from .scenes.study import DEMO, run_study
+    import copy
+    os.makedirs(args.output, exist_ok=True)
+    study = copy.deepcopy(DEMO)
+    study["_base"] = os.path.abspath(args.output)
+    if args.cycles:
+        study["test"]["cycles"] = args.cycles
+    run = run_study(study, output=os.path.join(args.output, "demo.h5"),
+                    progress=not args.quiet)
+    m = cycle_metrics(run)
+    print(f"ballast demo: wrote {run}")
+    for n, (s, e) in enumerate(zip(m["settlement"], m["modulus"]), 1):
+        print(f"  cycle {n:3d}: settlement {s * 1e3:7.3f} mm, effective modulus "
+              f"{e / 1e6:8.2f} MPa")
+    for f in _extras(run, args.output, "demo"):
+        print(f"ballast demo: wrote {f}")
+    return 0
+
+
+def cmd_study(args):
+    from .scenes.study import read_study, run_study
+    out = run_study(read_study(args.file), output=args.output, progress=not args.quiet)
+    print(f"ballast study: wrote {out}")
+    return 0
+
+
+def register(subparsers):
+    d = subparsers.add_parser("demo", help="run the default cyclic ballast box end to end")
+    d.add_argument("-o", "--output", default=".", help="directory for the files (default .)")
+    d.add_argument("--cycles", type=int, help="load cycles (default 10)")
+    d.add_argument("-q", "--quiet", action="store_true")
+    d.set_defaults(func=cmd_demo)
+    s = subparsers.add_parser("study", help="run an engineering study file (examples/*.toml)")
+    s.add_argument("file")
+    s.add_argument("-o", "--output", help="run file (default: [study] output)")
+    s.add_argument("-q", "--quiet", action="store_true")
+    s.set_defaults(func=cmd_study)

@@ -1,0 +1,156 @@
+"""Sand penetration: fine particles rained onto a ballast bed and worked in by vibration, and
+the fouling indices (/work/shared/reference/ballast.md sec. 4.1).
+
+Indices (Rojas-Vivanco et al. 2025, *Transp. Geotech.* 55:101701, as tabulated in ballast.md 4.1):
+
+* Fouling Index (Selig & Waters 1994): ``FI = P4.75 + P0.075`` [%], percent by mass passing the
+  4.75 mm and 75 um sieves; classes clean 0-1, moderately clean 1-10, moderately fouled 10-20,
+  fouled 20-40, highly fouled > 40.
+* Void Contaminant Index (Tennakoon et al. 2012):
+  ``VCI = (1 + e_f)/e_b * (Gs_b/Gs_f) * (M_f/M_b) * 100`` [%], e void ratios of the fouling
+  material (f) and of the ballast (b), Gs specific gravities, M dry masses.
+
+Explicit sand: real wind-blown sand (0.075-2 mm) against 40 mm ballast is a size ratio of 20 to
+500, beyond what a box of a few hundred stones can carry. The scene therefore uses
+*coarse-grained* sand: each DEM sand sphere of diameter ``d50_ballast / size_ratio`` (ratio
+<= 20, default 8) stands for many real grains; its mass is what counts in VCI, and FI is
+computed for the real sand it represents (all passing 4.75 mm, ``p0075`` percent passing
+75 um). Implicit fouling (`implicit_friction`) instead lowers the ballast friction with VCI,
+as Wang, Meguid & Mitri (2021) do, scaled so that tan(phi) falls from 64.5 deg (clean) to
+53.4 deg at VCI 40 % (Sweta & Hussaini, direct shear on soil-fouled ballast, ballast.md 4.2).
+
+Example
+-------
+>>> from ballast.scenes.sand import fouling_index, fouling_class, vci
+>>> fouling_index(18.48, 7.0)                   # the worked example of ballast.md 4.1
+25.48
+>>> fouling_class(25.48)
+'fouled'
+>>> round(vci(e_f=0.7, e_b=0.75, gs_b=2.7, gs_f=2.65, m_f=10.0, m_b=100.0), 2)
+23.09
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+
+FI_CLASSES = ((1.0, "clean"), (10.0, "moderately clean"), (20.0, "moderately fouled"),
+              (40.0, "fouled"), (math.inf, "highly fouled"))
+
+
+def fouling_index(p475, p0075):
+    """Selig & Waters FI [%] from percent passing 4.75 mm and 75 um."""
+    for v, n in ((p475, "p475"), (p0075, "p0075")):
+        if not (0 <= v <= 100):
+            raise InputError(f"expected a percentage in [0, 100], got {v!r}", None, None, n)
+    if p0075 > p475:
+        raise InputError("percent passing 75 um cannot exceed percent passing 4.75 mm", None,
+                         None, "p0075")
+    return round(float(p475) + float(p0075), 10)
+
+
+def fouling_class(fi):
+    """Selig & Waters class of a fouling index [%]."""
+    for lim, name in FI_CLASSES:
+        if fi <= lim:
+            return name
+
+
+def vci(e_f, e_b, gs_b, gs_f, m_f, m_b):
+    """Void Contaminant Index [%] (Tennakoon et al. 2012)."""
+    if not (e_b > 0 and m_b > 0 and gs_f > 0):
+        raise InputError("VCI needs e_b > 0, m_b > 0 and gs_f > 0", None, None, "vci")
+    return (1.0 + e_f) / e_b * (gs_b / gs_f) * (m_f / m_b) * 100.0
+
+
+def fouling_mass(target_vci, e_f, e_b, gs_b, gs_f, m_b):
+    """Mass of fouling material [kg] that gives ``target_vci`` [%] (VCI solved for M_f)."""
+    return target_vci / 100.0 * e_b / (1.0 + e_f) * (gs_f / gs_b) * m_b
+
+
+def fi_of_mix(m_ballast, m_sand, p0075_sand=0.0):
+    """FI [%] of ballast (all retained on 4.75 mm) mixed with sand (all passing 4.75 mm, of
+    which ``p0075_sand`` percent passes 75 um)."""
+    tot = m_ballast + m_sand
+    p475 = 100.0 * m_sand / tot
+    return fouling_index(p475, p475 * p0075_sand / 100.0)
+
+
+def implicit_friction(mu_clean, vci_percent, phi_clean=64.5, phi_40=53.4):
+    """Ballast friction coefficient for a bed fouled to ``vci_percent`` [%] (implicit model):
+    ``mu = mu_clean * (1 - (1 - tan(phi_40)/tan(phi_clean)) * VCI/40)``."""
+    if not (0 <= vci_percent <= 100):
+        raise InputError(f"expected 0 <= VCI <= 100 [%], got {vci_percent!r}", None, None, "vci")
+    drop = 1.0 - math.tan(math.radians(phi_40)) / math.tan(math.radians(phi_clean))
+    return float(mu_clean) * (1.0 - drop * vci_percent / 40.0)
+
+
+def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0, size_ratio=8.0,
+              e_f=0.7, gs_f=2.65, cc=0.2, vibration=(0.001, 30.0), vibrate_time=0.3,
+              local_damping=0.1, dt_factor=0.2, seed=1, progress=False):
+    """Rain coarse-grained sand onto a packed ``specimen`` and vibrate it into the voids.
+
+    The sand mass comes from ``target_vci`` (VCI solved for M_f with the bed's void ratio
+    e_b = n/(1-n) from ``specimen.porosity``, sand void ratio ``e_f``, specific gravities
+    from the materials' densities). The sand spheres (diameter d50/size_ratio) are placed at
+    concentration ``cc`` in a layer above the bed, then the floor vibrates vertically with
+    ``vibration`` = (amplitude [m], frequency [Hz]) for ``vibrate_time`` [s] and the bed comes
+    to rest. Returns dict: centers, radii, is_sand (bool), vci (from the masses placed),
+    fi (for sand of ``p0075`` = 0), n_sand, and the fraction of sand that entered the bed
+    (centre below the bed depth).
+    """
+    import ballast
+    from .regions import Box
+    from .specimen import build_scene, place, stable_dt
+    if not (1 < size_ratio <= 20):
+        raise InputError(f"expected a size ratio in (1, 20], got {size_ratio!r}", None, None,
+                         "size_ratio")
+    rng = np.random.default_rng(seed)
+    box = specimen.region
+    lo, hi = box.bounds
+    n_b = specimen.porosity
+    e_b = n_b / (1 - n_b)
+    rho_b, rho_f = material["density"], sand_material["density"]
+    m_b = float(np.sum(rho_b * 4 / 3 * math.pi * specimen.radii ** 3))
+    m_f = fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
+    ds = specimen.d50 / size_ratio
+    ns = max(1, int(round(m_f / (rho_f * math.pi / 6 * ds ** 3))))
+    top = float(np.max(specimen.centers[:, 2] + specimen.radii))
+    layer = Box((lo[0], lo[1], top + ds), (hi[0], hi[1], top + 2 * ds))
+    xs = place(layer, np.full(ns, ds), cc, rng, pattern=1)
+    sc = ballast.Scene(gravity=(0, 0, -9.81))
+    sc.add_material("ballast", **material)
+    sc.add_material("wall", **wall_material)
+    sc.add_material("sand", **sand_material)
+    amp, freq = vibration
+    full = box.with_top(float(xs[:, 2].max()) + ds)
+    for name, p, nrm in (("floor", lo, (0, 0, 1)), ("wall_x0", lo, (1, 0, 0)),
+                         ("wall_x1", full.hi, (-1, 0, 0)), ("wall_y0", lo, (0, 1, 0)),
+                         ("wall_y1", full.hi, (0, -1, 0))):
+        motion = ballast.scene.Sinusoid((0, 0, amp), freq) if name == "floor" else None
+        sc.add_plane(point=p, normal=nrm, material="wall", name=name, motion=motion)
+    nb = specimen.n
+    sc.add_spheres(specimen.centers, specimen.radii, "ballast")
+    sc.add_spheres(xs, 0.5 * ds, "sand")
+    sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
+                             local_damping=local_damping, progress=progress)
+    sim.run(time=vibrate_time)
+    sim.set_wall_velocity("floor", (0, 0, 0))
+    fall = math.sqrt(2 * (xs[:, 2].max() - lo[2]) / 9.81)
+    sim.run(time=max(0.1, 0.5 * fall))
+    x = np.array(sim.spheres.position)
+    r = np.array(sim.spheres.radius)
+    is_sand = np.arange(len(r)) >= nb
+    m_f_placed = float(np.sum(rho_f * 4 / 3 * math.pi * r[is_sand] ** 3))
+    inside = float(np.mean(x[is_sand, 2] < lo[2] + specimen.bed_depth))
+    from .specimen import Specimen
+    fouled = Specimen(x, r, box, specimen.bed_depth, specimen.porosity,
+                      dict(specimen.meta, target_vci=target_vci, size_ratio=size_ratio),
+                      is_sand=is_sand)
+    return dict(specimen=fouled, centers=x, radii=r, is_sand=is_sand, n_sand=int(ns),
+                sand_diameter=ds,
+                vci=vci(e_f, e_b, rho_b / 1000, gs_f, m_f_placed, m_b),
+                fi=fi_of_mix(m_b, m_f_placed), fraction_in_bed=inside, e_b=e_b)

@@ -1,0 +1,136 @@
+"""Study files: one TOML file describes a whole engineering test (specimen, materials, load).
+
+Format (see examples/cyclic_box.toml for every key with its source)::
+
+    [study]
+    type = "cyclic_box"            # or "sand" (cyclic box on beds fouled to several VCI)
+    seed = 1
+    output = "cyclic_box.h5"       # run file (sand: one per VCI, suffixed _vciNN)
+    [materials.ballast]            # keyword arguments of Scene.add_material
+    [materials.wall]
+    [materials.sand]               # sand study only
+    [specimen]                     # arguments of ballast.scenes.specimen.generate
+    region = {type = "box", lo = [0, 0, 0], hi = [0.45, 0.25, 0.6]}
+    gradation = "tbt2140_special"
+    bed_depth = 0.18
+    cc = 0.3                       # legacy cc; also pattern, GROWTH, NGROWTH, NFILL, restart
+    [load]                         # type = "sinusoid" (mean, amplitude, frequency) or "train"
+    [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha
+    [sand]                         # vci = [0, 10, 25], size_ratio, e_f, gs_f, vibration
+
+Legacy key names are accepted in [specimen] (``GROWTH``, ``NGROWTH``, ``NFILL``, ``restart``,
+``IPATTERN``, ``DMAX/D``, ``DMIN/D``, ``D``).
+
+Example
+-------
+>>> from ballast.scenes.study import DEMO
+>>> DEMO["study"]["type"]
+'cyclic_box'
+"""
+from __future__ import annotations
+
+import copy
+import os
+
+import numpy as np
+
+from ..errors import InputError
+
+#: The default study of ``ballast demo``: a small single-sleeper box, 10 cycles at 5 Hz
+#: (sources of every number: examples/cyclic_box.toml).
+DEMO = {
+    "study": {"type": "cyclic_box", "seed": 1, "output": "demo.h5"},
+    "materials": {
+        "ballast": {"density": 2700.0, "normal_stiffness": 1e6, "restitution": 0.4,
+                    "friction": 0.6},
+        "wall": {"density": 7800.0, "normal_stiffness": 1e6, "restitution": 0.4,
+                 "friction": 0.4},
+    },
+    "specimen": {"region": {"type": "box", "lo": [0, 0, 0], "hi": [0.45, 0.25, 0.6]},
+                 "gradation": "tbt2140_special", "bed_depth": 0.18, "cc": 0.3, "pattern": 0,
+                 "restart": True, "cache": "demo_specimen.npz"},
+    "load": {"type": "sinusoid", "mean": 3000.0, "amplitude": 2500.0, "frequency": 5.0},
+    "test": {"cycles": 10},
+}
+
+_LEGACY = {"GROWTH": "growth", "NGROWTH": "ngrowth", "NFILL": "nfill", "restart": "restart",
+           "pattern": "pattern", "cc": "cc"}
+
+
+def read_study(path):
+    """Read a study TOML file into a dict (errors name the file)."""
+    import tomllib
+    try:
+        with open(path, "rb") as f:
+            d = tomllib.load(f)
+    except OSError as exc:
+        raise InputError(f"cannot read the study file: {exc.strerror}", str(path), None,
+                         None) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML: {exc}", str(path), None, None) from None
+    for key in ("study", "materials", "specimen"):
+        if key not in d:
+            raise InputError(f"missing table [{key}]", str(path), None, key)
+    d["_base"] = os.path.dirname(os.path.abspath(path))
+    return d
+
+
+def _region(d):
+    from .regions import Box, Cylinder
+    t = d.get("type", "box")
+    if t == "box":
+        return Box(d["lo"], d["hi"])
+    if t == "cylinder":
+        return Cylinder(d["center"], d["radius"], d["z0"], d["z1"])
+    raise InputError(f"unknown region type {t!r} (expected box or cylinder)", None, None,
+                     "specimen.region.type")
+
+
+def _specimen(study, progress):
+    from .specimen import generate
+    sp = dict(study["specimen"])
+    region = _region(sp.pop("region"))
+    legacy = {k: sp.pop(k) for k in ("IPATTERN", "D", "DMAX/D", "DMIN/D") if k in sp}
+    for old, new in _LEGACY.items():
+        if old in sp and old != new:
+            sp[new] = sp.pop(old)
+    if sp.get("cache") and "_base" in study:
+        sp["cache"] = os.path.join(study["_base"], sp["cache"])
+    m = study["materials"]
+    return generate(region, m["ballast"], m.get("wall"), legacy=legacy or None,
+                    seed=study["study"].get("seed", 1), progress=progress, **sp)
+
+
+def run_study(study, output=None, progress=None):
+    """Run a study (dict from `read_study`, or `DEMO`); returns the run file path(s)."""
+    from . import cyclic_box as cb
+    study = copy.deepcopy(study)
+    kind = study["study"].get("type", "cyclic_box")
+    seed = study["study"].get("seed", 1)
+    out = output or study["study"].get("output", f"{kind}.h5")
+    m = study["materials"]
+    specimen = _specimen(study, progress)
+    program = cb.load_from_dict(study.get("load", {}))
+    test = dict(study.get("test", {}))
+    if kind == "cyclic_box":
+        box = cb.build(specimen, m["ballast"], m.get("wall", m["ballast"]), program, seed=seed,
+                       progress=progress, **test)
+        return box.run(out, progress=progress)
+    if kind == "sand":
+        from .sand import rain_sand
+        sand = dict(study.get("sand", {}))
+        outs = []
+        for v in sand.pop("vci", [0, 25]):
+            if v == 0:
+                bed = specimen
+            else:
+                bed = rain_sand(specimen, m["ballast"], m.get("wall"), m["sand"], target_vci=v,
+                                seed=seed, **sand)["specimen"]
+            box = cb.build(bed, m["ballast"], m.get("wall"), program, seed=seed,
+                           sand_material=m.get("sand"), progress=progress, **test)
+            p = f"{os.path.splitext(out)[0]}_vci{int(round(v)):02d}.h5"
+            box.info["vci_target"] = v
+            outs.append(box.run(p, progress=progress))
+        return outs
+    raise InputError(f"unknown study type {kind!r} (expected cyclic_box or sand; the crushing "
+                     "test needs the bonds work)", None, None, "study.type")
