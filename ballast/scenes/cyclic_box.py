@@ -10,14 +10,20 @@ elasticity from the file alone.
 Control law (every ``every`` steps, update interval Tu = every * dt)::
 
     e   = L(t) - F_z                     target minus measured force [N] (F_z > 0: bed pushes up)
-    k   = max(Nc, 1) * kn                stiffness estimate [N/m]: Nc sleeper contacts of stiffness kn
-    v_z = -(alpha * e / (k Tu) + (L(t + Tu) - L(t)) / (k Tu))     [m/s], |v_z| <= v_max
+    n   = max(Nc, 1)                     Nc: contacts on the sleeper now
+    k   = n kn / layers                  stiffness estimate [N/m] (contacts of stiffness kn)
+    c   = n cn                           dashpot estimate [N s/m], cn = 2 zeta sqrt(m kn)
+    v_z = -(alpha * e + L(t + Tu) - L(t)) / (k Tu + c)      [m/s], |v_z| <= v_max
 
-the servo of Itasca's PFC (gain alpha A/(kn Nc dt), here for a force instead of a stress),
-plus a feed-forward of the target's change. ``alpha = 0.5`` corrects half the error per update
-if the bed were as stiff as its contacts in parallel; the bed is softer (contacts in series
-through the depth), so the correction is slower but never overshoots. ``v_max`` (default
-0.05 m/s) bounds the speed while the sleeper is still out of contact.
+The servo of Itasca's PFC (gain alpha A/(kn Nc dt), for a force instead of a stress) with a
+feed-forward of the target's change, and with the contact dashpots in the plant: a velocity v
+held for Tu changes the force by about (k Tu + c) v, so ``alpha = 1`` would cancel the error
+in one update for a bed as stiff as its sleeper contacts. Without the c term the dashpot force
+(proportional to v) makes the loop oscillate at the update rate once c / (k Tu) > 1/alpha,
+which happens on a few-contact sleeper. A real bed is softer than its contacts in parallel, so
+the correction is slower than one update but does not overshoot. ``v_max`` (default
+0.1 m/s) bounds the speed while the sleeper is out of contact or catching up after stones
+slip under it.
 
 Example
 -------
@@ -176,13 +182,18 @@ class ForceServo(Operation):
         Normal contact stiffness [N/m] of a sphere-sleeper contact (the gain's scale).
     v_max : float
         Largest sleeper speed [m/s].
+    layers : float
+        Number of grain layers the load passes through in series (bed depth / d50): the
+        stiffness estimate is Nc kn / layers.
+    cn : float
+        Normal dashpot [N s/m] of one sphere-sleeper contact.
 
     Statistics: ``errors`` holds the relative tracking error ``(F_z - L)/amplitude`` at every
     update after ``t0``.
     """
 
-    def __init__(self, wall, program, kn, t0=None, every=10, alpha=0.5, v_max=0.05,
-                 amplitude=None):
+    def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
+                 layers=1.0, cn=0.0, amplitude=None):
         self.wall = wall
         self.program = program
         self.kn = float(kn)
@@ -190,6 +201,8 @@ class ForceServo(Operation):
         self.every = int(every)
         self.alpha = float(alpha)
         self.v_max = float(v_max)
+        self.layers = float(layers)
+        self.cn = float(cn)
         if not (0 < self.alpha <= 1):
             raise InputError(f"expected 0 < alpha <= 1, got {alpha!r}", None, None, "alpha")
         self.trigger = Periodic(self.every)
@@ -213,10 +226,11 @@ class ForceServo(Operation):
         F = float(sim.wall_forces()[self._k][2])
         c = sim.contacts()
         nc = int(np.count_nonzero(c["j"] == -(self._k + 1)))
-        k = max(nc, 1) * self.kn
+        k = max(nc, 1) * self.kn / self.layers
+        cd = max(nc, 1) * self.cn
         e = L - F
         ff = 0.0 if self.t0 is None else self.target(t + tu) - L
-        v = -(self.alpha * e + ff) / (k * tu)
+        v = -(self.alpha * e + ff) / (k * tu + cd)
         v = max(-self.v_max, min(self.v_max, v))
         sim.set_wall_velocity(self._k, (0.0, 0.0, v))
         sim.load = L
@@ -297,8 +311,9 @@ def write_test_info(path, info):
 
 
 def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,
-          sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=10, alpha=0.5, local_damping=0.0, contact_law="linear", dt_factor=0.2,
-          seed=1, progress=False):
+          sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=5, alpha=1.0,
+          v_max=0.1, layers=1.0, local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
+          sand_material=None, progress=False):
     """A `CyclicBox` on a packed ``specimen`` (made in a `Box` region).
 
     The sleeper spans the box along y (less ``gap`` [m] each side, so it never touches the side
@@ -334,13 +349,19 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,
                              progress=progress)
     kn = _wall_kn(sc, material, wall_material)
-    servo = ForceServo("sleeper", program, kn=kn, every=servo_every, alpha=alpha)
+    from ..materials import damping_ratio_from_restitution
+    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
+    m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
+    cn = 2 * zeta * np.sqrt(m_mean * kn)
+    servo = ForceServo("sleeper", program, kn=kn, every=servo_every, alpha=alpha, v_max=v_max,
+                       layers=layers, cn=cn)
     sim.add(servo)
     area = sw * sl
     info = dict(program=program.to_dict(), frequency=program.frequency, t0=None,
                 cycles=int(cycles), sleeper_area=area, sleeper_width=sw, sleeper_length=sl,
                 bed_depth=z_bot - float(lo[2]), sleeper_wall="sleeper", kn=kn,
-                servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max),
+                servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max, layers=layers,
+                           cn=cn),
                 porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt)
     return CyclicBox(sim, servo, program, area, z_bot - float(lo[2]), z_bot, int(cycles), info)
 

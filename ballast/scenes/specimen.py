@@ -334,10 +334,11 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     sp = Specimen(x, r, region, float(bed_depth), 0.0, meta)
     d50 = sp.d50
     sp.meta["porosity_slab"] = porosity(x, r, base.footprint, z0, z0 + bed_depth - d50)
+    from .regions import Box
     blo, bhi = base.bounds
     ilo = np.array([blo[0] + d50, blo[1] + d50, z0 + d50])
     ihi = np.array([bhi[0] - d50, bhi[1] - d50, z0 + bed_depth - d50])
-    if np.all(ihi > ilo):
+    if isinstance(base, Box) and np.all(ihi > ilo):
         sp.porosity = porosity_in_box(x, r, ilo, ihi, seed=seed)
     else:
         sp.porosity = sp.meta["porosity_slab"]

@@ -3,7 +3,8 @@
 Format (see examples/cyclic_box.toml for every key with its source)::
 
     [study]
-    type = "cyclic_box"            # or "sand" (cyclic box on beds fouled to several VCI)
+    type = "cyclic_box"            # or "sand" (cyclic box on beds fouled to several VCI),
+                                   # or "crushing" (agglomerates in a cylinder, needs bonds)
     seed = 1
     output = "cyclic_box.h5"       # run file (sand: one per VCI, suffixed _vciNN)
     [materials.ballast]            # keyword arguments of Scene.add_material
@@ -42,7 +43,7 @@ DEMO = {
     "study": {"type": "cyclic_box", "seed": 1, "output": "demo.h5"},
     "materials": {
         "ballast": {"density": 2700.0, "normal_stiffness": 1e6, "restitution": 0.4,
-                    "friction": 0.6},
+                    "friction": 0.6, "rolling_friction": 0.2},
         "wall": {"density": 7800.0, "normal_stiffness": 1e6, "restitution": 0.4,
                  "friction": 0.4},
     },
@@ -132,5 +133,23 @@ def run_study(study, output=None, progress=None):
             box.info["vci_target"] = v
             outs.append(box.run(p, progress=progress))
         return outs
-    raise InputError(f"unknown study type {kind!r} (expected cyclic_box or sand; the crushing "
-                     "test needs the bonds work)", None, None, "study.type")
+    if kind == "crushing":
+        import json
+        import h5py
+        import ballast
+        from . import crushing
+        c = dict(study.get("crushing", {}))
+        bond = c.pop("bond")
+        sim, v, steps, info = crushing.build(specimen, m["ballast"], m.get("wall"),
+                                             bond=bond, seed=seed, progress=progress, **c)
+        w = sim.add(ballast.RunWriter(out, every=max(steps // 40, 1),
+                                      history_every=max(steps // 400, 1)))
+        try:
+            sim.run(steps=steps, progress=progress)
+        finally:
+            w.close()
+        with h5py.File(out, "a") as f:
+            f.attrs["crushing_test"] = json.dumps(info)
+        return out
+    raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand or crushing)",
+                     None, None, "study.type")

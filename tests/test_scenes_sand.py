@@ -1,0 +1,36 @@
+"""Explicit sand penetration: coarse-grained sand rained on a small bed and vibrated in.
+
+Checks: the sand mass gives the requested VCI (formula of ballast.md 4.1) to within one sand
+sphere; the sand works into the bed (its centres end below the struck-off bed surface); FI of
+the mix follows from the masses (all sand passes 4.75 mm, all ballast is retained).
+"""
+import math
+
+import numpy as np
+import pytest
+
+from ballast.scenes import sand
+from ballast.scenes.regions import Box
+from ballast.scenes.specimen import generate
+
+MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
+           rolling_friction=0.2)
+WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5)
+
+
+def test_sand_reaches_vci_and_enters_the_bed():
+    bed = generate(Box((0, 0, 0), (0.25, 0.2, 0.5)), MAT, WALL, bed_depth=0.12, cc=0.3, seed=2)
+    out = sand.rain_sand(bed, MAT, WALL, SAND, target_vci=10.0, size_ratio=4.0,
+                         vibrate_time=0.15, seed=2)
+    m_b = 2700 * 4 / 3 * math.pi * np.sum(bed.radii ** 3)
+    one = 2650 * math.pi / 6 * out["sand_diameter"] ** 3
+    # one sand sphere changes VCI by (1+e_f)/e_b * Gs_b/Gs_f * m1/M_b * 100
+    dv = (1 + 0.7) / out["e_b"] * (2.7 / 2.65) * one / m_b * 100
+    assert abs(out["vci"] - 10.0) <= dv
+    assert out["fraction_in_bed"] > 0.9
+    m_s = out["n_sand"] * one
+    assert out["fi"] == pytest.approx(100 * m_s / (m_s + m_b), rel=1e-9)
+    fouled = out["specimen"]
+    assert fouled.is_sand.sum() == out["n_sand"]
+    assert fouled.d50 == pytest.approx(bed.d50, rel=0.05)   # d50 of the stones, not the sand
