@@ -286,18 +286,23 @@ class CyclicBox:
         import ballast
         sim = self.sim
         spc = int(round(self.period / sim.dt))
-        w = sim.add(ballast.RunWriter(path, every=max(spc // frames_per_cycle, 1),
-                                      history_every=max(spc // samples_per_cycle, 1)))
+        # samples on servo updates, so the recorded load is the target at that very step
+        q = self.servo.every
+        hist = max(spc // samples_per_cycle // q, 1) * q
+        w = sim.add(ballast.RunWriter(path, every=max(spc // frames_per_cycle // hist, 1) * hist,
+                                      history_every=hist))
         try:
-            chunk = 0.1 * self.period
+            chunk = max(int(0.1 * spc) // hist, 1) * hist     # steps, whole samples
             while self.servo.t0 is None:
                 if sim.time > self.max_seating_time:
                     raise InputError(f"the sleeper did not seat on the bed within "
                                      f"{self.max_seating_time:g} s of simulated time", None,
                                      None, "seating")
-                sim.run(time=chunk, progress=False)
+                sim.run(steps=chunk, progress=False)
             self.info["t0"] = self.servo.t0
-            sim.run(time=self.servo.t0 - sim.time + self.cycles * self.period, progress=progress)
+            end = self.servo.t0 + self.cycles * self.period
+            sim.run(steps=int(math.ceil((end - sim.time) / sim.dt / hist)) * hist,
+                    progress=progress)
         finally:
             w.close()
         write_test_info(path, self.info)
