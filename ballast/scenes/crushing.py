@@ -23,8 +23,8 @@ Example
 -------
 >>> import numpy as np
 >>> from ballast.scenes.crushing import agglomerate_layout
->>> c, r, pairs = agglomerate_layout(0.04, 0.005, np.random.default_rng(0))
->>> bool(len(c) > 50 and np.all(np.linalg.norm(c, axis=1) + r <= 0.02 + 1e-12))
+>>> c, r, pairs = agglomerate_layout(0.04, 0.0025, np.random.default_rng(0))
+>>> bool(len(c) > 200 and np.all(np.linalg.norm(c, axis=1) + r <= 0.02 + 1e-12))
 True
 """
 from __future__ import annotations
