@@ -56,8 +56,8 @@ def cmd_demo(args):
     m = cycle_metrics(run)
     print(f"ballast demo: wrote {run}")
     for n, (s, e) in enumerate(zip(m["settlement"], m["modulus"]), 1):
-        print(f"  cycle {n:3d}: settlement {s * 1e3:7.3f} mm, effective modulus "
-              f"{e / 1e6:8.2f} MPa")
+        mod = f"{e / 1e6:8.2f} MPa" if e == e else "   n/a (no rebound in this cycle)"
+        print(f"  cycle {n:3d}: settlement {s * 1e3:7.3f} mm, effective modulus {mod}")
     for f in _extras(run, args.output, "demo"):
         print(f"ballast demo: wrote {f}")
     return 0

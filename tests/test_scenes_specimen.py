@@ -138,3 +138,24 @@ def test_generation_reproducible_and_porosity_plausible(tmp_path):
     d = generate(box, MAT, WALL, cache=str(tmp_path / "a.npz"), restart=True,
                  **dict(kw, seed=6))            # other inputs: the cache is not reused
     assert not (d.n == a.n and np.array_equal(a.centers, d.centers))
+
+
+def test_legacy_parameter_file_drives_generation():
+    """The legacy keys of examples/legacy/parameters.txt map onto generate(): cc 0.30,
+    pattern 1, NFILL 20000, NGROWTH 10000, GROWTH 1.02, IPATTERN 1 sizes on [0.75, 1.25] D
+    with D = 40 mm."""
+    import os
+    import ballast
+    from ballast.scenes.specimen import generate_kwargs_from_legacy
+    here = os.path.join(os.path.dirname(__file__), "..", "examples", "legacy")
+    sc = ballast.Scene.from_legacy(os.path.join(here, "parameters.txt"))
+    kw = generate_kwargs_from_legacy(sc.legacy)
+    assert kw == {"restart": False, "pattern": 1, "nfill": 20000, "ngrowth": 10000,
+                  "growth": 1.02, "cc": 0.3,
+                  "legacy": {"IPATTERN": 1, "D": 0.04, "DMAX/D": 1.25, "DMIN/D": 0.75}}
+    lg = kw["legacy"]
+    d = gr.legacy_diameters(lg["IPATTERN"], lg["D"], lg["DMAX/D"], lg["DMIN/D"], 2000,
+                            np.random.default_rng(0))
+    assert d.min() >= 0.03 and d.max() <= 0.05
+    # uniform in number: mean 40 mm, sd (20 mm)/sqrt(12) = 5.77 mm; 4 SE of the mean = 0.5 mm
+    assert abs(d.mean() - 0.04) < 4 * 0.00577 / math.sqrt(2000)

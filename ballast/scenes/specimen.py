@@ -379,3 +379,25 @@ def _run_stage(region, x, r, v, material, wall_material, law, dt_factor, damping
     if steps:
         sim.run(steps=steps)
     return np.array(sim.spheres.position), np.array(sim.spheres.velocity)
+
+
+_LEGACY_KEYS = {"restart": "restart", "pattern": "pattern", "NFILL": "nfill",
+                "NGROWTH": "ngrowth", "GROWTH": "growth", "cc": "cc"}
+
+
+def generate_kwargs_from_legacy(legacy):
+    """Keyword arguments of `generate` from a legacy parameter file's keys (``scene.legacy``
+    of `Scene.from_legacy`): restart, pattern, NFILL, NGROWTH, GROWTH, cc, and the sizes
+    IPATTERN, D, DMAX/D, DMIN/D.
+
+    >>> generate_kwargs_from_legacy({"cc": 0.3, "IPATTERN": 1, "D": 0.04, "DMAX/D": 1.25,
+    ...                              "DMIN/D": 0.75, "GROWTH": 1.02, "NGROWTH": 10000})
+    {'ngrowth': 10000, 'growth': 1.02, 'cc': 0.3, 'legacy': {'IPATTERN': 1, 'D': 0.04, 'DMAX/D': 1.25, 'DMIN/D': 0.75}}
+    """
+    out = {new: legacy[old] for old, new in _LEGACY_KEYS.items() if old in legacy}
+    sizes = {k: legacy[k] for k in ("IPATTERN", "D", "DMAX/D", "DMIN/D") if k in legacy}
+    if sizes:
+        if "D" not in sizes:
+            raise InputError("the legacy sizes need D [m]", None, None, "D")
+        out["legacy"] = sizes
+    return out
