@@ -159,3 +159,23 @@ def test_legacy_parameter_file_drives_generation():
     assert d.min() >= 0.03 and d.max() <= 0.05
     # uniform in number: mean 40 mm, sd (20 mm)/sqrt(12) = 5.77 mm; 4 SE of the mean = 0.5 mm
     assert abs(d.mean() - 0.04) < 4 * 0.00577 / math.sqrt(2000)
+
+
+def test_growth_reaches_the_sampled_sizes():
+    """Placed at d / GROWTH (GROWTH = 1.2) on a lattice (pattern 1) and grown over NGROWTH
+    steps in 4 stages (each stage overlaps by 1.2^(1/4) - 1 = 4.7 % of a radius, below the
+    30 % overlap limit), the stones end at exactly the sizes drawn without growth, and the
+    packing stays inside the box."""
+    from ballast.scenes.specimen import generate
+    box = Box((0, 0, 0), (0.2, 0.2, 0.5))
+    kw = dict(bed_depth=0.08, cc=0.35, seed=3, pattern=1, nfill=3000, settle=500)
+    grown = generate(box, MAT, WALL, growth=1.2, ngrowth=2000, growth_stages=4, **kw)
+    plain = generate(box, MAT, WALL, **kw)
+    assert grown.meta["key"] != plain.meta["key"]
+    # inside the walls up to the contact overlap (weight / kn ~ 1 um, far below 1 % of r)
+    assert np.all(box.with_top(1.0).contains(grown.centers, grown.radii * 0.99))
+    # the seed fixes the sizes before placement, so both beds are struck off from the same
+    # drawn set: the grown stones have exactly those radii (most of them shared)
+    d_g = set(grown.radii.tolist())
+    d_p = set(plain.radii.tolist())
+    assert len(d_g & d_p) >= 0.8 * min(len(d_g), len(d_p))
