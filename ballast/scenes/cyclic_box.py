@@ -335,9 +335,8 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     sl = L[1] - 2 * gap if sleeper_length is None else float(sleeper_length)
     cx, cy = 0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])
     x, r = specimen.centers, specimen.radii
-    if specimen.is_sand is not None:       # seat on the stones; sand on top is pushed aside
-        keep = ~np.asarray(specimen.is_sand, bool)
-        x, r = x[keep], r[keep]
+    # the sleeper starts above everything under it (sand left on top included): the servo
+    # then seats it through whatever lies there
     under = (np.abs(x[:, 0] - cx) < 0.5 * sw + r) & (np.abs(x[:, 1] - cy) < 0.5 * sl + r)
     z_bot = float(np.max((x[:, 2] + r)[under])) + 1e-4
     sc = build_scene(box.with_top(z_bot + sleeper_height + 0.1), material, wall_material,
