@@ -110,6 +110,11 @@ def run_study(study, output=None, progress=None):
     seed = study["study"].get("seed", 1)
     out = output or study["study"].get("output", f"{kind}.h5")
     m = study["materials"]
+    if kind == "crushing":
+        import ballast
+        if not hasattr(ballast.Scene, "add_bond"):      # fail before the costly generation
+            raise InputError("the crushing study needs Scene.add_bond (the bonds work, issue 4, "
+                             "is not merged yet)", None, None, "study.type")
     specimen = _specimen(study, progress)
     program = cb.load_from_dict(study.get("load", {}))
     test = dict(study.get("test", {}))
