@@ -3,6 +3,7 @@
     ballast run SCENE -o run.h5 [--steps N | --time T] [options]   run a scene to a run file
     ballast info run.h5                                            what a run file holds
     ballast check SCENE                                            dt, its margin, the cost
+    ballast sweep SWEEP.toml [--scheduler ADDR] [--workers N]      a parameter study on Dask
 
 SCENE is a scene TOML file, or a BallastDEM 1.0 parameter file (with ``--structure`` for its
 triangle file). Ctrl-C stops a run cleanly: the run file is flushed and valid, with every frame
@@ -149,6 +150,10 @@ def main(argv=None):
     from . import check
     check.register(sub)
 
+    from .sweep import register as register_sweep
+    register_sweep(sub)
+    from analysis.render.cli import register as register_render   # snapshot, animate
+    register_render(sub)
     from . import demo
     demo.register(sub)
 
