@@ -15,9 +15,9 @@ Bond strengths are scene inputs: ballast.md 5.3 gives no published bond values; 
 on single-agglomerate crushing (target Weibull modulus 2-4 and sigma37 ~ d^-1.3, Chen et al.
 2023).
 
-Status: the scene builder below is written against the bond API of DESIGN.md sec. 3; it needs
-``Scene.add_bond`` and ``Simulation.bonds`` from the bonds branch and raises a clear error
-without them.
+The stones are the bonds work's agglomerates (`ballast.agglomerate`) with its calibrated
+default strengths (`ballast.crushing`); `agglomerate_layout` below is a simpler fcc layout
+kept for builders that want a regular lattice.
 
 Example
 -------
@@ -79,19 +79,26 @@ def agglomerate_builder(sub_radius, bond):
     return build
 
 
-def build(specimen, material, wall_material, sub_radius, bond, strain_rate=0.5,
-          final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3, progress=False):
+def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
+          strain_rate=10.0, final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3,
+          sub_radius=None, progress=False):
     """The crushing test on a packed ``specimen`` (spheres in a `Cylinder` region).
 
-    Returns ``(sim, platen_speed [m/s], steps, info)``; the platen starts on the top stone
-    and moves down at ``strain_rate * height`` [m/s] (quasi-static: 0.5 /s, with local
-    damping) until ``final_strain``.
+    Every stone of diameter d becomes a bonded agglomerate (`ballast.agglomerate.build_stone`
+    in a sphere of diameter d, about ``spheres_per_stone`` spheres of radii 0.6-1 r0, bonds of
+    `ballast.crushing` defaults: mean strength ``stone_bond_strength(d)``, Weibull scatter
+    M_BOND, bond modulus E_ROCK, all calibrated to the stone Weibull modulus and size law of
+    ballast.md 5.3) at a random orientation; ``bond`` overrides the keyword arguments of
+    `add_agglomerate` (model, tensile_strength [Pa] ...). A platen (plane ``platen``) starts on
+    the top stone and moves down at ``strain_rate * height`` [m/s] (10 /s as the bonds work's
+    single-stone test, 10 d per second: the elastic wave crosses the specimen thousands of
+    times before 8 %, so the loading is quasi-static; local damping 0.3) to ``final_strain`` (>= 0.08). Returns ``(sim, platen_speed [m/s], steps, info)``.
     """
     import ballast
-    from .specimen import build_scene, stable_dt
-    if not hasattr(ballast.Scene, "add_bond"):
-        raise InputError("the crushing test needs Scene.add_bond (bonds work, issue 4, not "
-                         "merged yet)", None, None, "bond")
+    from ballast import crushing as bc
+    from ballast.agglomerate import SphereShape, add_agglomerate, build_stone
+    from .kinds import random_quaternions
+    from .specimen import stable_dt
     if final_strain < 0.08:
         raise InputError(f"expected a final strain >= 0.08, got {final_strain!r}", None, None,
                          "final_strain")
@@ -99,23 +106,73 @@ def build(specimen, material, wall_material, sub_radius, bond, strain_rate=0.5,
     rng = np.random.default_rng(seed)
     top = float(np.max(specimen.centers[:, 2] + specimen.radii))
     height = top - cyl.z0
-    sc = build_scene(cyl.with_top(top + 0.01), material, wall_material)
-    b = agglomerate_builder(sub_radius, bond)
-    for c, r in zip(specimen.centers, specimen.radii):
-        b(sc, c, 2 * r, "ballast", rng)
-    v = strain_rate * height
+    sc = ballast.Scene(gravity=(0, 0, -9.81))
+    sc.add_material("ballast", **material)
+    sc.add_material("wall", **wall_material)
+    v, t = cyl.mesh(32, top + 0.05)
+    sc.add_plane(point=(0, 0, cyl.z0), normal=(0, 0, 1), material="wall", name="floor")
+    sc.add_mesh(v, t, material="wall", name="side")
+    q = random_quaternions(rng, specimen.n)
+    for k, (c, r) in enumerate(zip(specimen.centers, specimen.radii)):
+        r0 = r * (0.55 / spheres_per_stone) ** (1 / 3) / 0.82 if sub_radius is None \
+            else float(sub_radius)
+        stone = build_stone(SphereShape(r), rmin=0.6 * r0, rmax=r0, seed=seed + k)
+        kw = dict(tensile_strength=bc.stone_bond_strength(2 * r),
+                  shear_strength=bc.stone_bond_strength(2 * r),
+                  strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
+                  model="parallel")
+        kw.update(bond or {})
+        add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
+                        seed=seed + k, **kw)
+    speed = strain_rate * height
     sc.add_plane(point=(0, 0, top), normal=(0, 0, -1), material="wall", name="platen",
-                 motion=ballast.scene.ConstantVelocity((0, 0, -v)))
+                 motion=ballast.scene.ConstantVelocity((0, 0, -speed)))
     sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
                              local_damping=local_damping, progress=progress)
     steps = int(math.ceil(final_strain / strain_rate / sim.dt))
     info = dict(height=height, area=math.pi * cyl.radius ** 2, platen="platen",
-                strain_rate=strain_rate, final_strain=final_strain)
-    return sim, v, steps, info
+                strain_rate=strain_rate, final_strain=final_strain, n_stones=int(specimen.n),
+                n_bonds=int(sim.n_bonds))
+    return sim, speed, steps, info
+
+
+def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, **kw):
+    """Build and run the crushing test to the run file ``path``; returns it.
+
+    The platen first descends until the axial stress reaches ``seat_stress`` [Pa] (50 kPa:
+    it rests on the stones, not on the one that sticks out highest); that position is zero
+    strain, and it then goes on to ``final_strain`` of the seated height. The history is
+    sampled ``records`` times over the loading; ``crushing_test`` (JSON) stores the seat
+    (time, displacement, height)."""
+    import json
+    import h5py
+    import ballast
+    sim, speed, steps, info = build(specimen, material, wall_material, **kw)
+    k = sim.scene.wall_index("platen")
+    w = sim.add(ballast.RunWriter(path, every=max(steps // 20, 1),
+                                  history_every=max(steps // records, 1)))
+    try:
+        chunk = max(steps // records, 1)
+        while sim.wall_forces()[k][2] / info["area"] < seat_stress:
+            if -sim.wall_displacements()[k][2] > 0.5 * info["height"]:
+                raise InputError("the platen found no resistance over half the specimen",
+                                 None, None, "seat_stress")
+            sim.run(steps=chunk, progress=False)
+        seat = -float(sim.wall_displacements()[k][2])
+        info.update(seat_time=float(sim.time), seat_displacement=seat,
+                    height=info["height"] - seat, seat_stress=seat_stress)
+        sim.run(steps=int(math.ceil(info["final_strain"] * info["height"] / speed / sim.dt)),
+                progress=kw.get("progress", False))
+    finally:
+        w.close()
+    with h5py.File(path, "a") as f:
+        f.attrs["crushing_test"] = json.dumps(info)
+    return path
 
 
 def crushing_metrics(path):
-    """Axial strain, stress [Pa] and broken-bond count per history sample of a crushing run."""
+    """Axial strain (from the seat), stress [Pa] and broken-bond count per history sample of a
+    crushing run (samples before the seat have negative strain)."""
     import json
     import h5py
     with h5py.File(path, "r") as f:
@@ -123,7 +180,8 @@ def crushing_metrics(path):
         names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["wall_name"][()]]
         k = names.index(info["platen"])
         h = f["history"]
-        strain = -h["wall_displacement"][:, k, 2] / info["height"]
+        seat = info.get("seat_displacement", 0.0)
+        strain = (-h["wall_displacement"][:, k, 2] - seat) / info["height"]
         stress = h["wall_force"][:, k, 2] / info["area"]   # bed pushes the platen up
         broken = h["broken_bonds"][()]
     return {"strain": strain, "stress": stress, "broken_bonds": broken}
