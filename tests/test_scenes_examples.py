@@ -27,6 +27,9 @@ def test_study_files_are_complete(name):
     if st["study"]["type"] != "crushing":
         prog = cb.load_from_dict(st["load"])
         inspect.signature(cb.build).bind(None, None, None, prog, **st["test"])
+    else:
+        from ballast.scenes import crushing
+        inspect.signature(crushing.run).bind(None, None, None, None, **st["crushing"])
     for m in st["materials"].values():
         assert m["density"] > 0
 

@@ -110,12 +110,11 @@ def run_study(study, output=None, progress=None):
     seed = study["study"].get("seed", 1)
     out = output or study["study"].get("output", f"{kind}.h5")
     m = study["materials"]
-    if kind == "crushing":
-        import ballast
-        if not hasattr(ballast.Scene, "add_bond"):      # fail before the costly generation
-            raise InputError("the crushing study needs Scene.add_bond (the bonds work, issue 4, "
-                             "is not merged yet)", None, None, "study.type")
     specimen = _specimen(study, progress)
+    if kind == "crushing":
+        from . import crushing
+        return crushing.run(specimen, m["crushing_ballast"], m["crushing_wall"], out, seed=seed,
+                            progress=progress, **dict(study.get("crushing", {})))
     program = cb.load_from_dict(study.get("load", {}))
     test = dict(study.get("test", {}))
     if kind == "cyclic_box":
@@ -138,23 +137,5 @@ def run_study(study, output=None, progress=None):
             box.info["vci_target"] = v
             outs.append(box.run(p, progress=progress))
         return outs
-    if kind == "crushing":
-        import json
-        import h5py
-        import ballast
-        from . import crushing
-        c = dict(study.get("crushing", {}))
-        bond = c.pop("bond")
-        sim, v, steps, info = crushing.build(specimen, m["ballast"], m.get("wall"),
-                                             bond=bond, seed=seed, progress=progress, **c)
-        w = sim.add(ballast.RunWriter(out, every=max(steps // 40, 1),
-                                      history_every=max(steps // 400, 1)))
-        try:
-            sim.run(steps=steps, progress=progress)
-        finally:
-            w.close()
-        with h5py.File(out, "a") as f:
-            f.attrs["crushing_test"] = json.dumps(info)
-        return out
     raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand or crushing)",
                      None, None, "study.type")
