@@ -17,7 +17,13 @@ def _function(name, inner):
     except ImportError:
         return None
     obj = getattr(analysis, name, None)
-    if obj is not None and not callable(obj):
+    if obj is None:
+        import importlib
+        try:
+            obj = importlib.import_module(f"analysis.{name}")
+        except ImportError:
+            return None
+    if not callable(obj):
         obj = getattr(obj, inner, None)
     return obj if callable(obj) else None
 
@@ -29,16 +35,22 @@ def _extras(run, outdir, stem):
         print("ballast demo: analysis.report is not available yet (issue 6): no report written")
     else:
         pdf = os.path.join(outdir, f"{stem}-report.pdf")
-        report(run, pdf)
-        made.append(pdf)
+        try:
+            report(run, pdf)
+            made.append(pdf)
+        except Exception as exc:          # the run file stands; say why there is no report
+            print(f"ballast demo: no report: {type(exc).__name__}: {exc}")
     render = _function("render", "animate")
     if render is None:
         print("ballast demo: analysis.render is not available yet (issue 7): no animation "
               "written")
     else:
         mp4 = os.path.join(outdir, f"{stem}.mp4")
-        render(run, mp4)
-        made.append(mp4)
+        try:
+            render(run, mp4, progress=False)
+            made.append(mp4)
+        except Exception as exc:          # e.g. no off-screen rendering on this machine
+            print(f"ballast demo: no animation: {type(exc).__name__}: {exc}")
     return made
 
 
