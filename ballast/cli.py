@@ -155,6 +155,8 @@ def main(argv=None):
     register_sweep(sub)
     from analysis.render.cli import register as register_render   # snapshot, animate
     register_render(sub)
+    from . import demo
+    demo.register(sub)
 
     from analysis.cli import register as _register_analysis
     _register_analysis(sub)

@@ -1,0 +1,121 @@
+"""Cyclic ballast box: servo tracking, history group, settlement and modulus (ballast.md 3.2-3.3:
+settlement grows with N while its rate falls; E_eff = dsigma / (ds_resilient / H), 3.5).
+
+One small bed (about 200 spheres of the TB/T special grade, 0.3 x 0.2 m, 0.15 m deep) is made
+once; each run is 6 cycles of 1.5 +- 1 kN at 10 Hz, soft contacts (kn = 1e6 N/m) to keep the
+time step large.
+
+Not tested here, because this bed is too small to show them: the friction and fouling trends
+(ballast.md 3.3: higher friction -> less settlement; 4.2: fouled -> more). On this 183-stone
+bed the settlement after 6 cycles was 6.6, 4.3, 5.8 and 8.5 mm for mu = 0.2, 0.386, 0.6, 0.9:
+the stone-by-stone scatter under a 0.12 x 0.19 m sleeper is larger than the trend.
+"""
+import copy
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from ballast.scenes import cyclic_box as cb
+from ballast.scenes.regions import Box
+from ballast.scenes.specimen import generate
+
+MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
+           rolling_friction=0.2)
+WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
+CYCLES = 6
+
+
+@pytest.fixture(scope="module")
+def bed(tmp_path_factory):
+    return generate(Box((0, 0, 0), (0.3, 0.2, 0.5)), MAT, WALL, bed_depth=0.15, cc=0.3, seed=1)
+
+
+def _run(bed, path, mu):
+    mat = dict(MAT, friction=mu)
+    box = cb.build(bed, mat, WALL, PROGRAM, cycles=CYCLES, seed=1)
+    box.run(str(path), samples_per_cycle=40)
+    return box, cb.cycle_metrics(str(path))
+
+
+@pytest.fixture(scope="module")
+def runs(bed, tmp_path_factory):
+    d = tmp_path_factory.mktemp("cyclic")
+    out = {}
+    for name, mu in (("clean", 0.6),):
+        out[name] = _run(bed, d / f"{name}.h5", mu) + (d / f"{name}.h5",)
+    return out
+
+
+def test_servo_holds_the_force(runs):
+    """After the first cycle (the transient of a just-seated bed, 11-15 % measured), the rms
+    of F - L over each cycle is below 5 % of the load range (measured 2-3.5 % for mu = 0.2 to
+    0.9 on this bed; single stones slipping under the sleeper make the force jump faster than
+    a servo updating every 5 steps can follow)."""
+    for name, (box, m, _) in runs.items():
+        assert np.all(m["tracking_error"][1:] < 0.05), (name, m["tracking_error"])
+
+
+def test_history_resolves_cycles_and_carries_the_load(runs):
+    box, m, path = runs["clean"]
+    with h5py.File(path) as f:
+        info = json.loads(f.attrs["cyclic_test"])
+        t = f["history/time"][()]
+        load = f["history/load"][()]
+    after = t >= info["t0"]
+    per_cycle = np.count_nonzero(after) / CYCLES
+    assert per_cycle >= 30                        # at least 30 samples resolve each cycle
+    # the load variable holds the target L(t - t0) of the program (sampled where set)
+    np.testing.assert_allclose(load[after][1:], PROGRAM(t[after][1:] - info["t0"]),
+                               atol=1e-6 * PROGRAM.maximum)
+
+
+def test_settlement_grows_and_its_rate_falls(runs):
+    _, m, _ = runs["clean"]
+    s = m["settlement"]
+    assert len(s) == CYCLES
+    assert s[-1] > s[0] > 0
+    inc = np.diff(np.r_[0.0, s])
+    assert inc[0] > np.mean(inc[-3:])             # shakedown: the first cycle settles most
+    assert np.mean(inc[1:3]) > 0 and np.all(s[1:] >= s[:-1] - 1e-4)   # no net rebound
+
+
+def test_effective_elasticity_from_history(runs):
+    """From the history group alone: the resilient displacement of every cycle after the
+    first is positive and the modulus is (dF / A) / (dz / H) recomputed by hand from the
+    samples; the bed stiffness it implies is of the order of the contact stiffness times the
+    contacts per layer over the layers (1e5-1e7 N/m for kn = 1e6 N/m)."""
+    box, m, path = runs["clean"]
+    with h5py.File(path) as f:
+        info = json.loads(f.attrs["cyclic_test"])
+        t = f["history/time"][()]
+        F = f["history/wall_force"][:, -1, 2]
+        z = f["history/wall_displacement"][:, -1, 2]
+    T = 1 / PROGRAM.frequency
+    n = 2                                          # third cycle, by hand
+    sel = (t >= info["t0"] + n * T - 1e-12) & (t <= info["t0"] + (n + 1) * T + 1e-12)
+    i = int(np.argmax(F[sel]))
+    j = i + int(np.argmin(F[sel][i:]))
+    dF, dz = F[sel][i] - F[sel][j], z[sel][j] - z[sel][i]
+    E = (dF / info["sleeper_area"]) / (dz / info["bed_depth"])
+    assert m["modulus"][n] == pytest.approx(E, rel=1e-12)
+    assert np.all(m["resilient"][1:] > 0)
+    assert np.all((m["stiffness"][1:] > 1e5) & (m["stiffness"][1:] < 1e7))
+
+
+def test_load_programs():
+    """Sinusoid: mean and amplitude as set; train: one car per period, peak where two axles of
+    neighbouring bogies overlap, never below the preload."""
+    t = np.linspace(0, 1.0, 10001)
+    L = PROGRAM(t)
+    assert L.min() == pytest.approx(500.0, abs=1e-6) and L.max() == pytest.approx(2500.0,
+                                                                                   rel=1e-6)
+    tr = cb.TrainLoad(peak=20e3, base=2e3, speed=50.0)
+    assert tr.frequency == pytest.approx(2.0)
+    y = tr(np.linspace(0, 0.5, 5001))
+    assert y.min() >= 2e3 - 1e-9
+    np.testing.assert_allclose(tr(0.123), tr(0.123 + 0.5))
+    with pytest.raises(Exception, match="amplitude"):
+        cb.SinusoidLoad(mean=1.0, amplitude=2.0, frequency=1.0)
