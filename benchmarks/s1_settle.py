@@ -31,7 +31,9 @@ block is reported.
 One known difference of the set-up: LIGGGHTS' ``hooke/stiffness`` scales ``gamman`` by the
 effective mass, which is m for a wall contact, so its wall contacts get c_n = 5222.9 m = 7.1 N s/m,
 while ours use 2 zeta sqrt(m Kn) = 5.0 N s/m (the sphere-sphere value 3.555 N s/m is identical).
-Only ~14 % of the spheres touch a wall; the effect on the timings is nil.
+Only ~14 % of the spheres touch a wall, so the effect on the timings is small;
+``--liggghts-walls`` gives our walls a material with e = 0.366 (zeta_w = sqrt(2) zeta), which
+reproduces LIGGGHTS' wall damping exactly.
 
 The numbers are ratios measured in one run on a noisy machine: the development machine has two
 cores shared with other jobs, so absolute times can move by 30 % or more between runs (the peers
@@ -43,7 +45,7 @@ Usage
     python benchmarks/s1_settle.py                  # 10k and 50k, LIGGGHTS + ours (1 and 2 threads)
     python benchmarks/s1_settle.py --quick          # 10k only, 200 warm-up + 3 x 500 steps
     python benchmarks/s1_settle.py --json s1.json   # also save every block and the table
-Options: --sizes 10k,50k  --threads 1,2  --no-liggghts  --repeat K  --peers DIR
+Options: --sizes 10k,50k  --threads 1,2  --no-liggghts  --repeat K  --peers DIR  --liggghts-walls
 """
 from __future__ import annotations
 
@@ -51,6 +53,7 @@ import argparse
 import datetime
 import gzip
 import json
+import math
 import os
 import platform
 import re
@@ -108,17 +111,29 @@ def median(xs):
 
 
 # ----------------------------------------------------------------------------- ours (worker)
-def build_sim(x, L, threads, **sim_kwargs):
+def liggghts_wall_restitution():
+    """Restitution that gives our wall contacts LIGGGHTS' wall damping: hooke/stiffness uses
+    gamman * meff with meff = m at a wall, i.e. c_w = 2 c_n, zeta_w = sqrt(2) zeta."""
+    beta = -math.log(E_REST) / math.sqrt(math.log(E_REST) ** 2 + math.pi ** 2)
+    zw = math.sqrt(2.0) * beta
+    return math.exp(-math.pi * zw / math.sqrt(1.0 - zw * zw))
+
+
+def build_sim(x, L, threads, liggghts_walls=False, **sim_kwargs):
     import ballast
     scene = ballast.Scene(gravity=(0.0, 0.0, -G), contact_law="linear", skin=SKIN)
-    scene.add_material("glass", density=RHO, normal_stiffness=KN, restitution=E_REST,
-                       friction=MU, stiffness_ratio=2.0 / 7.0, damping_ratio=0.0,
-                       rolling_friction=0.0)
+    props = dict(density=RHO, normal_stiffness=KN, friction=MU, stiffness_ratio=2.0 / 7.0,
+                 damping_ratio=0.0, rolling_friction=0.0)
+    scene.add_material("glass", restitution=E_REST, **props)
+    wall = "glass"
+    if liggghts_walls:   # the wall material alone sets e (and mu) of a wall contact
+        scene.add_material("wall", restitution=liggghts_wall_restitution(), **props)
+        wall = "wall"
     scene.add_spheres(x, radii=D / 2, material="glass")
     for name, p, nrm in (("floor", (0, 0, 0), (0, 0, 1)), ("x0", (0, 0, 0), (1, 0, 0)),
                          ("x1", (L, 0, 0), (-1, 0, 0)), ("y0", (0, 0, 0), (0, 1, 0)),
                          ("y1", (0, L, 0), (0, -1, 0))):
-        scene.add_plane(point=p, normal=nrm, material="glass", name=name)
+        scene.add_plane(point=p, normal=nrm, material=wall, name=name)
     return ballast.Simulation(scene, dt=DT, threads=threads, progress=False, **sim_kwargs)
 
 
@@ -140,7 +155,7 @@ def worker(args):
         return
     L = SIZES[n][1]
     t0 = time.perf_counter()
-    sim = build_sim(x, L, args.nthreads)
+    sim = build_sim(x, L, args.nthreads, liggghts_walls=args.liggghts_walls)
     t_setup = time.perf_counter() - t0
     c0 = time.process_time()
     t0 = time.perf_counter()
@@ -163,11 +178,12 @@ def worker(args):
                                       core_mtime=os.path.getmtime(_core.__file__))))
 
 
-def run_ours(peers, n, threads, nwarm, nsteps, nblocks, baseline=False):
+def run_ours(peers, n, threads, nwarm, nsteps, nblocks, baseline=False, liggghts_walls=False):
     env = dict(os.environ, OMP_NUM_THREADS=str(threads))
     cmd = [sys.executable, os.path.abspath(__file__), "--worker", "--n", str(n),
            "--nthreads", str(threads), "--nwarm", str(nwarm), "--nsteps", str(nsteps),
-           "--nblocks", str(nblocks), "--peers", peers] + (["--baseline"] if baseline else [])
+           "--nblocks", str(nblocks), "--peers", peers] + (["--baseline"] if baseline else []) + (
+               ["--liggghts-walls"] if liggghts_walls else [])
     rc, text, rss = run_child(cmd, env=env)
     lines = [l for l in text.splitlines() if l.startswith("RESULT ")]
     if rc != 0 or not lines:
@@ -336,6 +352,9 @@ def main(argv=None):
     ap.add_argument("--no-liggghts", action="store_true", help="skip the LIGGGHTS runs")
     ap.add_argument("--repeat", type=int, default=1, help="interleaved passes (default 1)")
     ap.add_argument("--peers", default=PEERS, help="peer folder (default %(default)s)")
+    ap.add_argument("--liggghts-walls", action="store_true",
+                    help="give our walls LIGGGHTS' wall damping (e_wall = %.3f instead of 0.5)"
+                    % liggghts_wall_restitution())
     # worker mode (internal)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--baseline", action="store_true", help=argparse.SUPPRESS)
@@ -385,7 +404,8 @@ def main(argv=None):
                           f"{r['load_after']}", flush=True)
                 for t in threads:
                     la = loadavg()
-                    r = run_ours(peers, n, t, nwarm, nsteps, NBLOCKS)
+                    r = run_ours(peers, n, t, nwarm, nsteps, NBLOCKS,
+                                 liggghts_walls=args.liggghts_walls)
                     r.update(code="BallastDEM", n=n, threads=t, nsteps=nsteps,
                              rss_base=base_ours[n], load_before=la, load_after=loadavg(), rep=rep)
                     runs.append(r)
