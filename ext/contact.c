@@ -172,7 +172,7 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
         double dist = sqrt(d2);
         double n[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
         double delta = rs - dist;
-        double rmin = fmin(s->radius[i], s->radius[j]);
+        double rmin = s->radius[i] < s->radius[j] ? s->radius[i] : s->radius[j];
         if (delta > sys->p.max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
         double ai = s->radius[i] - 0.5 * delta, aj = s->radius[j] - 0.5 * delta;
         double wxn_i[3], wxn_j[3];
@@ -431,7 +431,10 @@ bc_status bc__forces(bc_system *sys, int update_history) {
                 for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[3 + q]; }
             }
             if (sys->bd.n) bc__bond_gather(sys, i, F, T);
-            wall_forces(sys, i, update_history, F, T, &err);
+            /* most spheres touch no wall: decide that before paying for the call */
+            if ((sys->nplanes > 64 || sys->pmask[i]) || sys->mc_start[i] != sys->mc_start[i + 1] ||
+                sys->sw[(int64_t)sys->p.nslot * i] >= 0)
+                wall_forces(sys, i, update_history, F, T, &err);
             for (int q = 0; q < 3; q++) { s->f[3 * i + q] = F[q]; s->t[3 * i + q] = T[q]; }
         }
     }

@@ -147,6 +147,7 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     const int64_t n = s->n;
     const double dt = sys->p.dt, hdt = 0.5 * dt, skin = sys->p.skin;
     const double alpha = sys->p.local_damping;
+    const int dmp = alpha != 0.0;       /* loop-invariant: the compiler unswitches the kicks */
     const int32_t *body = sys->b.body;   /* NULL without clumps: members are skipped below */
     if (sys->need_build && !sys->old_start && sys->nb_start == NULL) {
         bc_status st = bc__build(sys);
@@ -162,9 +163,9 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
             double d2 = 0.0;
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
-                s->v[k] += hdt * damped(s->f[k], s->v[k], alpha) * im;
+                s->v[k] += hdt * (dmp ? damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
                 s->x[k] += dt * s->v[k];
-                s->w[k] += hdt * damped(s->t[k], s->w[k], alpha) * ii;
+                s->w[k] += hdt * (dmp ? damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
                 double d = s->x[k] - sys->x_build[k];
                 d2 += d * d;
             }
@@ -199,8 +200,8 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
                 if (kick) {
-                    s->v[k] += hdt * damped(s->f[k], s->v[k], alpha) * im;
-                    s->w[k] += hdt * damped(s->t[k], s->w[k], alpha) * ii;
+                    s->v[k] += hdt * (dmp ? damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
+                    s->w[k] += hdt * (dmp ? damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
                 }
                 chk += s->x[k] + s->v[k] + s->w[k] + s->f[k];
             }
