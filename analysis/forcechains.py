@@ -22,7 +22,9 @@ Force chains follow the criterion of Peters, Muthuswamy, Wibowo & Tordesillas (2
 Chain length is counted in particles and measured in metres (sum of branch lengths); the
 orientation is the angle [deg] between the chain's end-to-end vector and ``axis``.
 
-Stable API for the renderer: `chain_edges(run, frame)` (sphere pairs, force, chain id).
+Stable API for the renderer: `chain_edges(run, frame)` (sphere pairs, force, chain id), and
+`strong_contacts(contacts, threshold)` (the force network above a force threshold, which the
+renderer's force-chain display option draws).
 
 >>> g = force_network("run.h5", -1)                                 # doctest: +SKIP
 >>> chain_statistics("run.h5", -1).to_dataframe()                   # doctest: +SKIP
@@ -47,6 +49,42 @@ def _frame_data(run, frame):
     return tree, k, x, r, c
 
 
+def sphere_contacts(contacts):
+    """The sphere-sphere contacts of a frame's contact table (Dataset of `frame_contacts`, or
+    a mapping with ``i``, ``j``, ``normal_force`` (C, 3) [N]): ``(rows, i, j, fn)``, the rows
+    of the table, both spheres and the normal force magnitude [N]. These are the edges of
+    `force_network`.
+
+    >>> c = {"i": [0, 1], "j": [1, -1], "normal_force": [[0, 0, 3.0], [0, 4.0, 0]]}
+    >>> sphere_contacts(c)[3]
+    array([3.])
+    """
+    i = np.asarray(contacts["i"], np.int64)
+    j = np.asarray(contacts["j"], np.int64)
+    f = np.linalg.norm(np.asarray(contacts["normal_force"], float).reshape(-1, 3), axis=1)
+    rows = np.flatnonzero(j >= 0)
+    return rows, i[rows], j[rows], f[rows]
+
+
+def strong_contacts(contacts, threshold=None):
+    """The force network filtered by force: ``(i, j, fn, threshold)`` of the sphere-sphere
+    contacts whose normal force [N] exceeds ``threshold`` [N] (None: the mean over the
+    frame's sphere-sphere contacts, the "strong network"; 0.0 when there are none). The
+    renderer's force-chain display option draws these.
+
+    >>> c = {"i": [0, 1, 2], "j": [1, 2, -1], "normal_force": [[0, 0, 1.0], [0, 0, 5.0],
+    ...                                                        [9.0, 0, 0]]}
+    >>> strong_contacts(c)
+    (array([1]), array([2]), array([5.]), 3.0)
+    """
+    _, i, j, f = sphere_contacts(contacts)
+    if f.size == 0:
+        return i, j, f, 0.0
+    t = float(f.mean()) if threshold is None else float(threshold)
+    keep = f > t
+    return i[keep], j[keep], f[keep], t
+
+
 def force_network(run, frame=-1):
     """The force network of a frame as a `networkx.Graph` (module text)."""
     import networkx as nx
@@ -54,11 +92,10 @@ def force_network(run, frame=-1):
     g = nx.Graph(frame=k, time=float(c.attrs["time"]), units="SI", criterion="none")
     g.add_nodes_from((int(n), {"x": float(x[n, 0]), "y": float(x[n, 1]), "z": float(x[n, 2]),
                                "radius": float(r[n])}) for n in range(len(r)))
-    i, j = c["i"].values, c["j"].values
+    rows, ei, ej, _ = sphere_contacts(c)
     fn, ft, p = c["normal_force"].values, c["tangential_force"].values, c["point"].values
     bonded = c["bonded"].values
-    for m in np.flatnonzero(j >= 0):
-        a, b = int(i[m]), int(j[m])
+    for m, a, b in zip(rows, ei.tolist(), ej.tolist()):
         f = fn[m] + ft[m]
         if a > b:                       # the force on the lower index
             a, b, f = b, a, -f

@@ -61,31 +61,49 @@ def intact_bonds(run, frame):
     return np.column_stack([c["i"].values[b], c["j"].values[b]]).astype(np.int64)
 
 
+def fragment_roots(n, pairs, body_of=None):
+    """Lowest sphere index of the fragment of each of ``n`` spheres: (n,) int64.
+
+    ``pairs`` (m, 2): spheres joined by an intact bond; ``body_of`` (n,): rigid body of each
+    sphere (-1 for a free sphere; None: no bodies), whose members are joined too. The root of
+    an unbroken agglomerate is the same in every frame, so the renderer colours "distinct
+    blocks" by it; `fragment_labels` ranks the roots 0..F-1.
+
+    >>> fragment_roots(4, np.array([[0, 1], [2, 3]])[:1])
+    array([0, 0, 2, 3])
+    >>> fragment_roots(3, np.zeros((0, 2), int), np.array([-1, 5, 5]))
+    array([0, 1, 1])
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    e = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    if body_of is not None:
+        body = np.asarray(body_of, dtype=np.int64)
+        # clump members: chain each member to the next of the same body
+        order = np.argsort(body, kind="stable")
+        bs = body[order]
+        same = (bs[1:] == bs[:-1]) & (bs[1:] >= 0)
+        e = np.concatenate([e, np.column_stack([order[:-1][same], order[1:][same]])])
+    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, lab = connected_components(g, directed=False)
+    first = np.full(lab.max() + 1 if n else 0, n, np.int64)
+    np.minimum.at(first, lab, np.arange(n))
+    return first[lab]
+
+
 def fragment_labels(run, frame=-1):
     """Fragment of each sphere at a frame: DataArray along ``sphere`` of labels 0..F-1,
     numbered in the order of each fragment's lowest sphere index (so labels are stable when
-    nothing breaks). Stable API: the renderer colours "distinct blocks" with it."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    nothing breaks). Stable API: the renderer colours "distinct blocks" with its core,
+    `fragment_roots`."""
     tree = as_run(run)
     k = _frame_index(tree, frame)
     ds = frames(tree)
     n = ds.sizes["sphere"]
-    e = intact_bonds(tree, k)
-    body = ds["body_of"].values.astype(np.int64)
-    # clump members: chain each member to the next of the same body
-    order = np.argsort(body, kind="stable")
-    bs = body[order]
-    same = (bs[1:] == bs[:-1]) & (bs[1:] >= 0)
-    e = np.concatenate([e.reshape(-1, 2), np.column_stack([order[:-1][same], order[1:][same]])])
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, lab = connected_components(g, directed=False)
+    roots = fragment_roots(n, intact_bonds(tree, k), ds["body_of"].values)
     # renumber by lowest member index
-    first = np.full(lab.max() + 1 if n else 0, n, np.int64)
-    np.minimum.at(first, lab, np.arange(n))
-    rank = np.empty_like(first)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    return xr.DataArray(rank[lab], dims="sphere", name="fragment",
+    first, lab = np.unique(roots, return_inverse=True)
+    return xr.DataArray(lab.reshape(-1).astype(np.int64), dims="sphere", name="fragment",
                         attrs={"units": "1", "long_name": "fragment (connected by intact bonds)",
                                "frame": k, "n_fragments": int(len(first))})
 

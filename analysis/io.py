@@ -52,6 +52,20 @@ def _scalar(v):
     return v
 
 
+def superblock(path):
+    """The first 48 bytes of the HDF5 superblock of a file, from its signature on (the
+    signature may follow a user block of 512, 1024 ... 8192 bytes), with the offset where it
+    starts: ``(offset, head)``; None if the file has no HDF5 signature there."""
+    sig = b"\x89HDF\r\n\x1a\n"
+    with open(path, "rb") as fh:
+        for offset in (0, 512, 1024, 2048, 4096, 8192):     # after a possible user block
+            fh.seek(offset)
+            head = fh.read(48)
+            if head[:8] == sig:
+                return offset, head
+    return None
+
+
 def _check_not_truncated(path):
     """Refuse a file shorter than the end-of-file address in its superblock.
 
@@ -59,21 +73,17 @@ def _check_not_truncated(path):
     checksum and is retried with growing sleeps for minutes; the superblock (version 2 or 3,
     the layout of run files) states where the file ends, so compare that with the size.
     """
-    sig = b"\x89HDF\r\n\x1a\n"
     size = os.path.getsize(path)
-    with open(path, "rb") as fh:
-        for offset in (0, 512, 1024, 2048, 4096, 8192):     # after a possible user block
-            fh.seek(offset)
-            head = fh.read(48)
-            if head[:8] != sig:
-                continue
-            if len(head) < 36 or head[8] < 2 or head[9] != 8:
-                return          # another superblock layout: let HDF5 judge
-            eof = int.from_bytes(head[28:36], "little")
-            if offset + eof > size:
-                raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, "
-                                   f"the superblock says {offset + eof})")
-            return
+    found = superblock(path)
+    if found is None:
+        return
+    offset, head = found
+    if len(head) < 36 or head[8] < 2 or head[9] != 8:
+        return          # another superblock layout: let HDF5 judge
+    eof = int.from_bytes(head[28:36], "little")
+    if offset + eof > size:
+        raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, "
+                           f"the superblock says {offset + eof})")
 
 
 def open_h5(path):

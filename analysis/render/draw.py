@@ -18,7 +18,8 @@ import colorsys
 
 import numpy as np
 
-from . import headless, structure
+from .. import forcechains as _forcechains, fragments as _fragments
+from . import headless
 from .options import DisplayOptions
 
 _AXIS = {"x": 0, "y": 1, "z": 2}
@@ -295,7 +296,10 @@ class FrameRenderer:
             c = fr.contacts
             sel = c["bonded"] & (c["j"] >= 0)
             pairs, intact = np.stack([c["i"][sel], c["j"][sel]], 1), None
-        return structure.fragments(run.n_spheres, pairs, intact, run.body_of)
+        if intact is not None:
+            pairs = pairs[np.asarray(intact, bool)]
+        # the lowest sphere index of each fragment: an unbroken agglomerate keeps its colour
+        return _fragments.fragment_roots(run.n_spheres, pairs, run.body_of)
 
     def sphere_colors(self, fr):
         """(N, 3) uint8 colour of every sphere of frame ``fr`` and the range used (or None)."""
@@ -392,7 +396,8 @@ class FrameRenderer:
 
     def _chain_data(self, fr, mask):
         """Chain lines grouped in width classes: [(width [pixel], PolyData), ...]."""
-        i, j, f, thr = structure.chains(fr.contacts, self.o.chain_threshold)
+        # display option 3.2.6: the force network above a plain force threshold
+        i, j, f, thr = _forcechains.strong_contacts(fr.contacts, self.o.chain_threshold)
         keep = mask[i] & mask[j] if len(i) else np.zeros(0, bool)
         i, j, f = i[keep], j[keep], f[keep]
         if self.fixed_chain_range is not None:

@@ -18,19 +18,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SCHEMA = "ballastdem-run"
-READ_KWARGS = {"swmr": True, "libver": "latest"}
+from ..io import READ_KWARGS, SCHEMA, RunFileError, open_h5, superblock  # noqa: F401
+from ..io import _parse_scene, _scalar as _value
 
-
-class RunReadError(OSError):
-    """A file that is not a readable ``ballastdem-run`` run file."""
+#: the renderer's name for `analysis.io.RunFileError` (a missing, truncated or foreign file)
+RunReadError = RunFileError
 
 
 def _scalar(v):
-    if isinstance(v, np.ndarray) and v.size == 1:
-        v = v.reshape(-1)[0]
-    if isinstance(v, np.generic):
-        v = v.item()
+    v = _value(v)
     return v.decode() if isinstance(v, bytes) else v
 
 
@@ -41,14 +37,11 @@ def superblock_flags(path):
     open and stay set after a crash; a clean close clears them (docs/run-file.md, "Is the
     writer still running?").
     """
-    sig = b"\x89HDF\r\n\x1a\n"
-    with open(path, "rb") as fh:
-        for offset in (0, 512, 1024, 2048, 4096, 8192):     # a userblock shifts the superblock
-            fh.seek(offset)
-            head = fh.read(12)
-            if head[:8] == sig:
-                return head[11] if head[8] >= 2 and len(head) == 12 else None
-    return None
+    found = superblock(path)
+    if found is None:
+        return None
+    head = found[1]
+    return head[11] if len(head) >= 12 and head[8] >= 2 else None
 
 
 def write_state(path, pid=None, host=None):
@@ -100,23 +93,10 @@ class RunData:
     """A run file opened for drawing (h5py, SWMR read). Use as a context manager or `close()`."""
 
     def __init__(self, path):
-        import h5py
         self.path = os.fspath(path)
-        if not os.path.exists(self.path):
-            raise RunReadError(f"run file '{self.path}' does not exist")
-        try:
-            self.f = h5py.File(self.path, "r", **READ_KWARGS)
-        except OSError as exc:
-            raise RunReadError(f"cannot open run file '{self.path}': {exc}") from None
+        # the analysis package's checks: missing, truncated, foreign file, schema version
+        self.f = open_h5(self.path)
         a = self.f.attrs
-        if _scalar(a.get("schema", "")) != SCHEMA:
-            self.f.close()
-            raise RunReadError(f"'{self.path}' is not a {SCHEMA} run file (attribute 'schema' "
-                               f"is {_scalar(a.get('schema', 'missing'))!r})")
-        if int(_scalar(a.get("schema_version", -1))) != 1:
-            v = _scalar(a.get("schema_version", "missing"))
-            self.f.close()
-            raise RunReadError(f"'{self.path}': schema_version {v} is not supported (1 is)")
         self.writer_pid = int(_scalar(a.get("writer_pid", -1)))
         self.writer_host = str(_scalar(a.get("writer_host", "")))
         self.radius = self.f["radius"][...].astype(float)
@@ -133,7 +113,8 @@ class RunData:
     def _scene(self):
         text = _scalar(self.f.attrs.get("scene", ""))
         try:
-            return tomllib.loads(text) if text else {}
+            # the scene's [[spheres]] tables are left out: the file's arrays hold them
+            return _parse_scene(text, False) if text else {}
         except tomllib.TOMLDecodeError as exc:
             raise RunReadError(f"'{self.path}': root attribute 'scene' is not TOML: {exc}") \
                 from None
