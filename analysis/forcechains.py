@@ -52,8 +52,8 @@ def _frame_data(run, frame):
 def sphere_contacts(contacts):
     """The sphere-sphere contacts of a frame's contact table (Dataset of `frame_contacts`, or
     a mapping with ``i``, ``j``, ``normal_force`` (C, 3) [N]): ``(rows, i, j, fn)``, the rows
-    of the table, both spheres and the normal force magnitude [N]. These are the edges of
-    `force_network`.
+    of the table (a boolean mask (C,)), both spheres and the normal force magnitude [N].
+    These are the edges of `force_network`.
 
     >>> c = {"i": [0, 1], "j": [1, -1], "normal_force": [[0, 0, 3.0], [0, 4.0, 0]]}
     >>> sphere_contacts(c)[3]
@@ -62,8 +62,8 @@ def sphere_contacts(contacts):
     i = np.asarray(contacts["i"], np.int64)
     j = np.asarray(contacts["j"], np.int64)
     f = np.linalg.norm(np.asarray(contacts["normal_force"], float).reshape(-1, 3), axis=1)
-    rows = np.flatnonzero(j >= 0)
-    return rows, i[rows], j[rows], f[rows]
+    pp = j >= 0                 # j < 0: a wall
+    return pp, i[pp], j[pp], f[pp]
 
 
 def strong_contacts(contacts, threshold=None):
@@ -95,7 +95,7 @@ def force_network(run, frame=-1):
     rows, ei, ej, _ = sphere_contacts(c)
     fn, ft, p = c["normal_force"].values, c["tangential_force"].values, c["point"].values
     bonded = c["bonded"].values
-    for m, a, b in zip(rows, ei.tolist(), ej.tolist()):
+    for m, a, b in zip(np.flatnonzero(rows), ei.tolist(), ej.tolist()):
         f = fn[m] + ft[m]
         if a > b:                       # the force on the lower index
             a, b, f = b, a, -f
