@@ -27,6 +27,10 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
   0..F-1 ("distinct blocks"), numbered by each fragment's lowest sphere index;
 - ``analysis.forcechains.chain_edges(run, frame, angle=45.0, min_length=3)`` -> Dataset
   along ``edge``: ``i``, ``j`` (spheres), ``force`` [N], ``chain``;
+- their array cores, which the renderer calls on the arrays it reads per frame:
+  ``analysis.fragments.fragment_roots(n, pairs, body_of)`` (lowest sphere index of each
+  sphere's fragment) and ``analysis.forcechains.strong_contacts(contacts, threshold)`` (the
+  sphere-sphere contacts above a normal-force threshold [N], default the mean);
 - ``analysis.forcechains.force_network(run, frame)`` -> networkx.Graph of all contacts,
   ``analysis.forcechains.chain_network(run, frame)`` -> networkx.Graph of the chains;
 - ``analysis.open_run(path)``, ``analysis.frame_contacts(run, frame)``.
