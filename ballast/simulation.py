@@ -8,7 +8,7 @@ Example
 >>> _ = scene.add_sphere(center=(0, 0, 0.05), radius=0.02, material="granite")
 >>> _ = scene.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="granite", name="floor")
 >>> sim = ballast.Simulation(scene, progress=False)
->>> sim.run(steps=20000)
+>>> sim.run(time=1.0)
 >>> round(float(sim.walls["floor"].force[2] / (sim.total_mass * 9.81)), 3)   # carries its weight
 -1.0
 """
