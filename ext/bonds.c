@@ -30,7 +30,8 @@
 
 void bc__bonds_free(bc_system *sys) {
     free(sys->binc_start); free(sys->binc); free(sys->bres); free(sys->bpair);
-    free(sys->pbond); free(sys->bev);
+    free(sys->pbond); free(sys->bev); free(sys->bkon);
+    sys->bkon = NULL;
     sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
@@ -38,7 +39,7 @@ void bc__bonds_free(bc_system *sys) {
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const int64_t n = sys->s.n, nb = b->n;
-    if (nb < 0) return BC_ERR_ARG;
+    if (nb < 0 || n > INT32_MAX) return BC_ERR_ARG;
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
@@ -51,7 +52,8 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->binc = malloc(sizeof(int64_t) * 2 * (size_t)nb);
     sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
-    if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair) {
+    sys->bkon = malloc(sizeof(bc_bkon) * (size_t)nb);
+    if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -69,6 +71,23 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         sys->binc[fill[b->ij[2 * k + 1]]++] = 2 * k + 1;  /* side 1: sphere j */
     }
     free(fill);
+    for (int64_t k = 0; k < nb; k++) {
+        const double *p = b->par + BC_BOND_NPAR * k;
+        const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
+        bc_bkon *c = sys->bkon + k;
+        c->i = b->ij[2 * k];
+        c->j = b->ij[2 * k + 1];
+        c->cforce = b->model[k] == BC_BOND_CONTACT;
+        c->KN = c->cforce ? kn : kn * A;
+        c->KS = c->cforce ? ks : ks * A;
+        c->KT = c->cforce ? 0.0 : ks * J;
+        c->KB = c->cforce ? 0.0 : kn * I;
+        c->iA = 1.0 / A;
+        c->RbI = c->cforce ? 0.0 : Rb / I;
+        c->RbJ = c->cforce ? 0.0 : Rb / J;
+        c->st = p[3];
+        c->ss = p[4];
+    }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
@@ -117,18 +136,6 @@ static inline void qrot(double qw, const double *qv, double *v) {
     for (int d = 0; d < 3; d++) v[d] += qw * t[d] + u[d];
 }
 
-/* v <- minimal rotation taking unit m onto unit n: R v = c v + k x v + k (k.v)/(1 + c),
- * k = m x n, c = m.n (no trigonometry). */
-static inline void swing(const double *m, const double *n, double *v) {
-    double k[3], kv[3];
-    cross3(m, n, k);
-    double c = dot3(m, n);
-    if (c <= -1.0 + 1e-12) return;   /* a flip within one step: not a physical motion */
-    cross3(k, v, kv);
-    double s = dot3(k, v) / (1.0 + c);
-    for (int d = 0; d < 3; d++) v[d] = c * v[d] + kv[d] + s * k[d];
-}
-
 typedef struct {
     double n[3], ai, aj;
 } bgeom;
@@ -143,32 +150,37 @@ static inline void bond_geometry(const bc_system *sys, int64_t i, int64_t j, bge
     g->aj = sys->s.radius[j] - 0.5 * delta;
 }
 
+/* The hot loop: one bond's update. Per-bond constants come precomputed from bkon (one 80-byte
+ * record instead of ij, model and par); 1/L, 1/(1 + c) of the swing and the series of the mean
+ * spin's quaternion are each evaluated once; the break test compares stresses with strengths
+ * directly (sigma >= st instead of sigma/st >= 1), the ratios are formed only on a break. */
 static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
     const bc_bonds *b = &sys->bd;
     double *res = sys->bres + BR * k;
     if (!b->intact[k]) return;
-    const int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
+    const bc_bkon *c = sys->bkon + k;
+    const int64_t i = c->i, j = c->j;
     const bc_spheres *s = &sys->s;
-    const double *p = b->par + BC_BOND_NPAR * k;
-    const double A = p[5], I = p[6], J = p[7], Rb = p[0], kn = p[1], ks = p[2];
     double *F = b->state + BC_BOND_NSTATE * k, *M = F + 3, *nref = F + 6;
-    const int contact = b->model[k] == BC_BOND_CONTACT;
-    bgeom g;
-    bond_geometry(sys, i, j, &g);
-    const double *n = g.n;
-    double Fn, Fs[3], Mn, Ms[3];
+    const double *xi = s->x + 3 * i, *xj = s->x + 3 * j;
+    double n[3] = {xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]};
+    const double L = sqrt(dot3(n, n)), iL = 1.0 / L;
+    for (int q = 0; q < 3; q++) n[q] *= iL;
+    const double ri = s->radius[i], rj = s->radius[j];
+    const double hdelta = 0.5 * (ri + rj - L);
+    const double ai = ri - hdelta, aj = rj - hdelta;
     if (upd) {
         const double dt = sys->p.dt;
         const double *wi = s->w + 3 * i, *wj = s->w + 3 * j;
         /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
-        double th[3] = {0.5 * (wi[0] + wj[0]) * dt, 0.5 * (wi[1] + wj[1]) * dt,
-                        0.5 * (wi[2] + wj[2]) * dt};
+        const double hd = 0.5 * dt;
+        double th[3] = {(wi[0] + wj[0]) * hd, (wi[1] + wj[1]) * hd, (wi[2] + wj[2]) * hd};
         double h2 = 0.25 * dot3(th, th);    /* (half angle)^2 */
         if (h2 > 0.0) {
             double sc, qw;                  /* sin(h)/(2h) and cos(h) */
             if (h2 < 1e-6) {
-                sc = 0.5 * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0)));
-                qw = 1.0 - 0.5 * h2 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0));
+                sc = 0.5 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)));
+                qw = 1.0 - 0.5 * h2 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)));
             } else {
                 double h = sqrt(h2);
                 sc = 0.5 * sin(h) / h;
@@ -179,47 +191,47 @@ static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
             qrot(qw, qv, M);
             qrot(qw, qv, nref);
         }
-        swing(nref, n, F);
-        swing(nref, n, M);
+        /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs) */
+        double kk[3];
+        cross3(nref, n, kk);
+        const double cs = dot3(nref, n);
+        if (cs > -1.0 + 1e-12) {   /* else a flip within one step: not a physical motion */
+            const double ic = 1.0 / (1.0 + cs);
+            double kv[3], sF = dot3(kk, F) * ic, sM = dot3(kk, M) * ic;
+            cross3(kk, F, kv);
+            for (int q = 0; q < 3; q++) F[q] = cs * F[q] + kv[q] + sF * kk[q];
+            cross3(kk, M, kv);
+            for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
+        }
         for (int q = 0; q < 3; q++) nref[q] = n[q];
-        /* relative motion of j's contact point with respect to i's */
+        /* relative motion of j's contact point with respect to i's, times dt */
         double wxn_i[3], wxn_j[3];
         cross3(wi, n, wxn_i);
         cross3(wj, n, wxn_j);
-        double vji[3], wji[3];
+        double du[3], dw[3];
         for (int q = 0; q < 3; q++) {
-            vji[q] = s->v[3 * j + q] - s->v[3 * i + q] - g.ai * wxn_i[q] - g.aj * wxn_j[q];
-            wji[q] = wj[q] - wi[q];
+            du[q] = (s->v[3 * j + q] - s->v[3 * i + q] - ai * wxn_i[q] - aj * wxn_j[q]) * dt;
+            dw[q] = (wj[q] - wi[q]) * dt;
         }
-        double un = dot3(vji, n) * dt, tn = dot3(wji, n) * dt;
-        double KN = contact ? kn : kn * A, KS = contact ? ks : ks * A;
-        for (int q = 0; q < 3; q++) {
-            F[q] += -KN * un * n[q] - KS * (vji[q] * dt - un * n[q]);
-            if (!contact) M[q] += -ks * J * tn * n[q] - kn * I * (wji[q] * dt - tn * n[q]);
+        const double un = dot3(du, n), tn = dot3(dw, n);
+        const double KN = c->KN, KS = c->KS;
+        for (int q = 0; q < 3; q++) F[q] += -KN * un * n[q] - KS * (du[q] - un * n[q]);
+        if (c->KT != 0.0 || c->KB != 0.0) {
+            const double KT = c->KT, KB = c->KB;
+            for (int q = 0; q < 3; q++) M[q] += -KT * tn * n[q] - KB * (dw[q] - tn * n[q]);
         }
     }
-    Fn = dot3(F, n);
-    Mn = dot3(M, n);
+    const double Fn = dot3(F, n), Mn = dot3(M, n);
+    double Fs[3], Ms[3];
     for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    double fs = sqrt(dot3(Fs, Fs)), ms = sqrt(dot3(Ms, Ms));
-    double sigma, tau;
-    int mode = -1;
-    if (contact) {
-        sigma = -Fn / A;
-        tau = fs / A;
-        if (upd) {
-            double rt = -Fn / p[3], rs = fs / p[4];
-            if (rt >= 1.0 || rs >= 1.0) mode = rt >= rs ? 0 : 1;
-        }
-    } else {
-        sigma = -Fn / A + ms * Rb / I;
-        tau = fs / A + fabs(Mn) * Rb / J;
-        if (upd) {
-            double rt = sigma / p[3], rs = tau / p[4];
-            if (rt >= 1.0 || rs >= 1.0) mode = rt >= rs ? 0 : 1;
-        }
-    }
-    if (mode >= 0) {
+    const double fs = sqrt(dot3(Fs, Fs)), ms = sqrt(dot3(Ms, Ms));
+    /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
+    const double sigma = -Fn * c->iA + ms * c->RbI;
+    const double tau = fs * c->iA + fabs(Mn) * c->RbJ;
+    /* strengths: [Pa] parallel, [N] contact (compared with A sigma, A tau) */
+    const double ts = c->cforce ? -Fn : sigma, ss = c->cforce ? fs : tau;
+    if (upd && (ts >= c->st || ss >= c->ss)) {
+        const int mode = ts / c->st >= ss / c->ss ? 0 : 1;
         b->intact[k] = 0;
         memset(F, 0, sizeof(double) * 6);
         memset(res, 0, sizeof(double) * 9);
@@ -234,8 +246,8 @@ static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
     cross3(n, F, nxF);
     for (int q = 0; q < 3; q++) {
         res[q] = F[q];
-        res[3 + q] = -g.ai * nxF[q] - M[q];
-        res[6 + q] = -g.aj * nxF[q] + M[q];
+        res[3 + q] = -ai * nxF[q] - M[q];
+        res[6 + q] = -aj * nxF[q] + M[q];
     }
 }
 

@@ -20,6 +20,15 @@
 #define SH 6   /* history as PH */
 #define SF 10  /* normal force on sphere [3], tangential force [3], point [3], energy */
 
+/* Constants of one bond, derived from bc_bonds.par at bc_set_bonds (bonds.c's hot loop). */
+typedef struct {
+    int32_t i, j, cforce;   /* spheres; 1 for a contact bond (force only, strengths in N) */
+    double KN, KS;          /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
+    double KT, KB;          /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
+    double iA, RbI, RbJ;    /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
+    double st, ss;          /* tensile and shear strength [Pa] (contact bond: [N]) */
+} bc_bkon;
+
 struct bc_system {
     bc_params p;
     bc_spheres s;
@@ -77,6 +86,7 @@ struct bc_system {
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
     int64_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
     double *bres;           /* nb x 12 result slots */
+    bc_bkon *bkon;          /* nb: per-bond constants */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
