@@ -127,11 +127,10 @@ static bc_status map_contact_bonds(bc_system *sys) {
     return BC_OK;
 }
 
-/* v <- rotation by the unit quaternion (qw, qv) */
-static inline void qrot(double qw, const double *qv, double *v) {
+/* v <- rotation by the unit quaternion (qw, qv), given qv2 = 2 qv (t = 2 qv x v exactly) */
+static inline void qrot(double qw, const double *qv, const double *qv2, double *v) {
     double t[3], u[3];
-    cross3(qv, v, t);
-    for (int d = 0; d < 3; d++) t[d] *= 2.0;
+    cross3(qv2, v, t);
     cross3(qv, t, u);
     for (int d = 0; d < 3; d++) v[d] += qw * t[d] + u[d];
 }
@@ -187,9 +186,10 @@ static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
                 qw = cos(h);
             }
             double qv[3] = {th[0] * sc, th[1] * sc, th[2] * sc};
-            qrot(qw, qv, F);
-            qrot(qw, qv, M);
-            qrot(qw, qv, nref);
+            double qv2[3] = {2.0 * qv[0], 2.0 * qv[1], 2.0 * qv[2]};
+            qrot(qw, qv, qv2, F);
+            qrot(qw, qv, qv2, M);
+            qrot(qw, qv, qv2, nref);
         }
         /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs) */
         double kk[3];
