@@ -98,7 +98,8 @@ def main():
             print(f"  threads {th}: {rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU "
                   f"second); bonds {b0} -> {b1} in the timed blocks; {rate / 8.6e5:.2f}x "
                   f"YADE intact (8.6e5)", flush=True)
-        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (12 + 3 + 10) * 8  # bres, binc+bpair, bkon
+        # core side per bond: result slot 12, incidence 2 + pair map 1, constant record 10 words
+        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (12 + 3 + 10) * 8
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
     base = scene(0, 0.1, bonds=False)
