@@ -178,7 +178,8 @@ static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
         if (h2 > 0.0) {
             double sc, qw;                  /* sin(h)/(2h) and cos(h) */
             if (h2 < 1e-6) {
-                sc = 0.5 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)));
+                sc = 0.5 - h2 * (1.0 / 12.0) *
+                               (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)));
                 qw = 1.0 - 0.5 * h2 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)));
             } else {
                 double h = sqrt(h2);
