@@ -78,7 +78,7 @@ static inline __attribute__((always_inline)) void rotate_axis(const int k, doubl
 }
 
 /* Half kick of body k's angular velocity; on return Lb holds the body-frame momentum. */
-static void kick_rot(const bc_bodies *B, int64_t k, double hdt, double alpha, const double *R,
+static inline void kick_rot(const bc_bodies *B, int64_t k, double hdt, double alpha, const double *R,
                      double *Lb) {
     double *w = B->w + 3 * k;
     const double *I = B->inertia + 3 * k;
@@ -89,26 +89,64 @@ static void kick_rot(const bc_bodies *B, int64_t k, double hdt, double alpha, co
     for (int q = 0; q < 3; q++) Lb[q] = I[q] * wb[q] + hdt * Tb[q];
 }
 
-static void place_members(bc_system *sys, int64_t k, const double *R, int with_x, double *maxd2) {
+/* Lever arm of member m in the global frame, r = R(q) local_m, kept with the rotation matrices
+ * (after the nb x 9 block of sys->bR) while q is unchanged, so the closing velocity update
+ * reuses the drift's product instead of recomputing it (bitwise the same numbers). */
+static inline double *lever(const bc_system *sys, int64_t m) {
+    return sys->bR + 9 * sys->b.nb + 3 * m;
+}
+
+/* Members of body k from its new pose: positions, velocities, spins, and the largest squared
+ * travel since the last neighbour build. Restrict-qualified locals let the compiler keep the
+ * body state in registers across the member stores (the arrays never overlap). */
+static inline void place_pose(bc_system *sys, int64_t k, const double *R, double *maxd2) {
     const bc_bodies *B = &sys->b;
-    bc_spheres *s = &sys->s;
-    const double *X = B->x + 3 * k, *V = B->v + 3 * k, *W = B->w + 3 * k;
-    for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
-        const int64_t i = B->members[m];
-        double r[3], wxr[3];
-        mat_vec(R, B->local + 3 * m, r);
-        cross3(W, r, wxr);
-        double d2 = 0.0;
-        for (int q = 0; q < 3; q++) {
-            if (with_x) {
-                s->x[3 * i + q] = X[q] + r[q];
-                double d = s->x[3 * i + q] - sys->x_build[3 * i + q];
-                d2 += d * d;
-            }
-            s->v[3 * i + q] = V[q] + wxr[q];
-            s->w[3 * i + q] = W[q];
-        }
-        if (d2 > *maxd2) *maxd2 = d2;
+    double *restrict sx = sys->s.x, *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    const double *restrict xb = sys->x_build;
+    const double *restrict loc = B->local;
+    const int32_t *restrict mem = B->members;
+    const double X0 = B->x[3 * k], X1 = B->x[3 * k + 1], X2 = B->x[3 * k + 2];
+    const double V0 = B->v[3 * k], V1 = B->v[3 * k + 1], V2 = B->v[3 * k + 2];
+    const double W0 = B->w[3 * k], W1 = B->w[3 * k + 1], W2 = B->w[3 * k + 2];
+    const double R0 = R[0], R1 = R[1], R2 = R[2], R3 = R[3], R4 = R[4], R5 = R[5], R6 = R[6],
+                 R7 = R[7], R8 = R[8];
+    double md2 = *maxd2;
+    for (int64_t m = B->mstart[k], e = B->mstart[k + 1]; m < e; m++) {
+        const int64_t i = mem[m];
+        const double *a = loc + 3 * m;
+        const double r0 = R0 * a[0] + R1 * a[1] + R2 * a[2];
+        const double r1 = R3 * a[0] + R4 * a[1] + R5 * a[2];
+        const double r2 = R6 * a[0] + R7 * a[1] + R8 * a[2];
+        double *restrict rc = lever(sys, m);
+        rc[0] = r0; rc[1] = r1; rc[2] = r2;
+        const double x0 = X0 + r0, x1 = X1 + r1, x2 = X2 + r2;
+        sx[3 * i] = x0; sx[3 * i + 1] = x1; sx[3 * i + 2] = x2;
+        const double d0 = x0 - xb[3 * i], d1 = x1 - xb[3 * i + 1], d2 = x2 - xb[3 * i + 2];
+        const double dd = d0 * d0 + d1 * d1 + d2 * d2;
+        sv[3 * i] = V0 + (W1 * r2 - W2 * r1);
+        sv[3 * i + 1] = V1 + (W2 * r0 - W0 * r2);
+        sv[3 * i + 2] = V2 + (W0 * r1 - W1 * r0);
+        sw[3 * i] = W0; sw[3 * i + 1] = W1; sw[3 * i + 2] = W2;
+        if (dd > md2) md2 = dd;
+    }
+    *maxd2 = md2;
+}
+
+/* Member velocities and spins of body k from its velocity, pose unchanged since place_pose. */
+static inline void place_velocity(bc_system *sys, int64_t k) {
+    const bc_bodies *B = &sys->b;
+    double *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    const int32_t *restrict mem = B->members;
+    const double V0 = B->v[3 * k], V1 = B->v[3 * k + 1], V2 = B->v[3 * k + 2];
+    const double W0 = B->w[3 * k], W1 = B->w[3 * k + 1], W2 = B->w[3 * k + 2];
+    for (int64_t m = B->mstart[k], e = B->mstart[k + 1]; m < e; m++) {
+        const int64_t i = mem[m];
+        const double *restrict rc = lever(sys, m);
+        const double r0 = rc[0], r1 = rc[1], r2 = rc[2];
+        sv[3 * i] = V0 + (W1 * r2 - W2 * r1);
+        sv[3 * i + 1] = V1 + (W2 * r0 - W0 * r2);
+        sv[3 * i + 2] = V2 + (W0 * r1 - W1 * r0);
+        sw[3 * i] = W0; sw[3 * i + 1] = W1; sw[3 * i + 2] = W2;
     }
 }
 
@@ -128,7 +166,8 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
         }
         if (!(b->mass[k] > 0.0)) return BC_ERR_ARG;
     }
-    sys->bR = malloc(sizeof(double) * 9 * (size_t)b->nb);
+    /* rotation matrices (nb x 9), then the members' lever arms (nmembers x 3) */
+    sys->bR = malloc(sizeof(double) * (9 * (size_t)b->nb + 3 * (size_t)b->mstart[b->nb]));
     if (!sys->bR) return BC_ERR_NOMEM;
     sys->b = *b;
     sys->need_build = 1;
@@ -146,7 +185,7 @@ void bc__bodies_place(bc_system *sys) {
     for (int64_t k = 0; k < B->nb; k++) {
         double *R = sys->bR + 9 * k;
         quat_to_mat(B->q + 4 * k, R);
-        place_members(sys, k, R, 1, &dummy);
+        place_pose(sys, k, R, &dummy);
     }
 }
 
@@ -158,10 +197,12 @@ double bc__bodies_drift(bc_system *sys) {
 #pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(nb >= 256)
     for (int64_t k = 0; k < nb; k++) {
         double *R = sys->bR + 9 * k;
-        double *q = B->q + 4 * k;
         if (B->inv_mass[k] != 0.0) {
             const double *I = B->inertia + 3 * k;
             const double iI[3] = {1.0 / I[0], 1.0 / I[1], 1.0 / I[2]};
+            /* the quaternion in a local copy, so the five sub-rotations stay in registers */
+            double *qk = B->q + 4 * k;
+            double q[4] = {qk[0], qk[1], qk[2], qk[3]};
             double L[3];
             kick_rot(B, k, hdt, alpha, R, L);
             rotate_axis(0, hdt, iI, L, q);
@@ -171,6 +212,7 @@ double bc__bodies_drift(bc_system *sys) {
             rotate_axis(0, hdt, iI, L, q);
             double nq = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
             for (int a = 0; a < 4; a++) q[a] *= nq;
+            for (int a = 0; a < 4; a++) qk[a] = q[a];
             quat_to_mat(q, R);
             double wb[3] = {L[0] * iI[0], L[1] * iI[1], L[2] * iI[2]};
             mat_vec(R, wb, B->w + 3 * k);
@@ -180,42 +222,39 @@ double bc__bodies_drift(bc_system *sys) {
                 B->x[j] += dt * B->v[j];
             }
         }
-        place_members(sys, k, R, 1, &maxd2);
+        place_pose(sys, k, R, &maxd2);
     }
     return maxd2;
 }
 
 /* Sum of the member forces and torques of body k into B->f, B->t (members in index order). */
-static void gather_one(bc_system *sys, int64_t k, const double *R) {
+static inline void gather_one(bc_system *sys, int64_t k, const double *R) {
     const bc_bodies *B = &sys->b;
-    const bc_spheres *s = &sys->s;
-    const double *g = sys->p.gravity;
-    const double *X = B->x + 3 * k;
+    const double *restrict sf = sys->s.f, *restrict st = sys->s.t, *restrict sx = sys->s.x;
+    const double *restrict sm = sys->s.mass;
+    const int32_t *restrict mem = B->members;
+    const double g0 = sys->p.gravity[0], g1 = sys->p.gravity[1], g2 = sys->p.gravity[2];
+    const double X0 = B->x[3 * k], X1 = B->x[3 * k + 1], X2 = B->x[3 * k + 2];
     const double mb = B->mass[k];
-    double F[3], T[3], tb[3];
+    double tb[3];
     mat_vec(R, B->tbody + 3 * k, tb);
-    for (int q = 0; q < 3; q++) {
-        F[q] = B->fext[3 * k + q];
-        T[q] = B->text[3 * k + q] + tb[q];
+    double F0 = B->fext[3 * k], F1 = B->fext[3 * k + 1], F2 = B->fext[3 * k + 2];
+    double T0 = B->text[3 * k] + tb[0], T1 = B->text[3 * k + 1] + tb[1],
+           T2 = B->text[3 * k + 2] + tb[2];
+    for (int64_t m = B->mstart[k], e = B->mstart[k + 1]; m < e; m++) {
+        const int64_t i = mem[m];
+        const double mi = sm[i];
+        const double f0 = sf[3 * i] - mi * g0, f1 = sf[3 * i + 1] - mi * g1,
+                     f2 = sf[3 * i + 2] - mi * g2;
+        const double r0 = sx[3 * i] - X0, r1 = sx[3 * i + 1] - X1, r2 = sx[3 * i + 2] - X2;
+        F0 += f0; F1 += f1; F2 += f2;
+        T0 += st[3 * i] + (r1 * f2 - r2 * f1);
+        T1 += st[3 * i + 1] + (r2 * f0 - r0 * f2);
+        T2 += st[3 * i + 2] + (r0 * f1 - r1 * f0);
     }
-    for (int64_t m = B->mstart[k]; m < B->mstart[k + 1]; m++) {
-        const int64_t i = B->members[m];
-        const double mi = s->mass[i];
-        double fc[3], r[3], rxf[3];
-        for (int q = 0; q < 3; q++) {
-            fc[q] = s->f[3 * i + q] - mi * g[q];
-            r[q] = s->x[3 * i + q] - X[q];
-        }
-        cross3(r, fc, rxf);
-        for (int q = 0; q < 3; q++) {
-            F[q] += fc[q];
-            T[q] += s->t[3 * i + q] + rxf[q];
-        }
-    }
-    for (int q = 0; q < 3; q++) {
-        B->f[3 * k + q] = F[q] + mb * g[q];
-        B->t[3 * k + q] = T[q];
-    }
+    double *f = B->f + 3 * k, *t = B->t + 3 * k;
+    f[0] = F0 + mb * g0; f[1] = F1 + mb * g1; f[2] = F2 + mb * g2;
+    t[0] = T0; t[1] = T1; t[2] = T2;
 }
 
 void bc__bodies_gather(bc_system *sys) {
@@ -244,8 +283,7 @@ void bc__bodies_gather_kick(bc_system *sys) {
                 B->v[j] += hdt * damped(B->f[j], B->v[j], alpha) * B->inv_mass[k];
             }
         }
-        double dummy = 0.0;
-        place_members(sys, k, R, 0, &dummy);
+        place_velocity(sys, k);
     }
 }
 
