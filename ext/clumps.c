@@ -80,13 +80,34 @@ static inline __attribute__((always_inline)) void rotate_axis(const int k, doubl
 /* Half kick of body k's angular velocity; on return Lb holds the body-frame momentum. */
 static inline void kick_rot(const bc_bodies *B, int64_t k, double hdt, double alpha, const double *R,
                      double *Lb) {
-    double *w = B->w + 3 * k;
+    const double *w = B->w + 3 * k, *t = B->t + 3 * k;
     const double *I = B->inertia + 3 * k;
-    double Tg[3], Tb[3], wb[3];
-    for (int q = 0; q < 3; q++) Tg[q] = damped(B->t[3 * k + q], w[q], alpha);
-    mat_t_vec(R, Tg, Tb);
-    mat_t_vec(R, w, wb);
-    for (int q = 0; q < 3; q++) Lb[q] = I[q] * wb[q] + hdt * Tb[q];
+    const double w0 = w[0], w1 = w[1], w2 = w[2];
+    double T0 = t[0], T1 = t[1], T2 = t[2];
+    if (alpha != 0.0) {
+        T0 = damped(T0, w0, alpha);
+        T1 = damped(T1, w1, alpha);
+        T2 = damped(T2, w2, alpha);
+    }
+    /* R^T T and R^T w, as mat_t_vec */
+    const double Tb0 = R[0] * T0 + R[3] * T1 + R[6] * T2, Tb1 = R[1] * T0 + R[4] * T1 + R[7] * T2,
+                 Tb2 = R[2] * T0 + R[5] * T1 + R[8] * T2;
+    const double wb0 = R[0] * w0 + R[3] * w1 + R[6] * w2, wb1 = R[1] * w0 + R[4] * w1 + R[7] * w2,
+                 wb2 = R[2] * w0 + R[5] * w1 + R[8] * w2;
+    Lb[0] = I[0] * wb0 + hdt * Tb0;
+    Lb[1] = I[1] * wb1 + hdt * Tb1;
+    Lb[2] = I[2] * wb2 + hdt * Tb2;
+}
+
+/* Half kick of body k's velocity (Cundall damping as for spheres). */
+static inline void kick_trans(const bc_bodies *B, int64_t k, double hdt, double alpha) {
+    double *v = B->v + 3 * k;
+    const double *f = B->f + 3 * k;
+    const double im = B->inv_mass[k];
+    for (int a = 0; a < 3; a++) {
+        const double fa = alpha != 0.0 ? damped(f[a], v[a], alpha) : f[a];
+        v[a] += hdt * fa * im;
+    }
 }
 
 /* Lever arm of member m in the global frame, r = R(q) local_m, kept with the rotation matrices
@@ -216,11 +237,8 @@ double bc__bodies_drift(bc_system *sys) {
             quat_to_mat(q, R);
             double wb[3] = {L[0] * iI[0], L[1] * iI[1], L[2] * iI[2]};
             mat_vec(R, wb, B->w + 3 * k);
-            for (int a = 0; a < 3; a++) {
-                const int64_t j = 3 * k + a;
-                B->v[j] += hdt * damped(B->f[j], B->v[j], alpha) * B->inv_mass[k];
-                B->x[j] += dt * B->v[j];
-            }
+            kick_trans(B, k, hdt, alpha);
+            for (int a = 0; a < 3; a++) B->x[3 * k + a] += dt * B->v[3 * k + a];
         }
         place_pose(sys, k, R, &maxd2);
     }
@@ -278,10 +296,7 @@ void bc__bodies_gather_kick(bc_system *sys) {
             kick_rot(B, k, hdt, alpha, R, L);
             double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
             mat_vec(R, wb, B->w + 3 * k);
-            for (int a = 0; a < 3; a++) {
-                const int64_t j = 3 * k + a;
-                B->v[j] += hdt * damped(B->f[j], B->v[j], alpha) * B->inv_mass[k];
-            }
+            kick_trans(B, k, hdt, alpha);
         }
         place_velocity(sys, k);
     }
