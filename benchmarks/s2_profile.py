@@ -19,5 +19,5 @@ sim = ballast.Simulation(sc, dt=5e-6, force_dt=True, threads=1, progress=False)
 sim.run(steps=int(os.environ.get("WARM", "100")))
 t0 = time.perf_counter()
 sim.run(steps=int(os.environ.get("N", "200")))
-print(f"{time.perf_counter() - t0:.2f} s wall [s], {sim.n_contacts} contacts, "
+print(f"{time.perf_counter() - t0:.2f} s wall, {sim.n_contacts} contacts, "
       f"{sim.neighbour_builds} builds")
