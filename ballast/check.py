@@ -46,10 +46,13 @@ import numpy as np
 MAP_FRACTION = 0.45
 #: rebuild at most every this many steps at the fastest speed (chart (c), docs/accuracy.md)
 MIN_STEPS_PER_REBUILD = 10
-#: spheres per stone needed for 2 % of the converged answer, per output (docs/accuracy.md);
-#: a single sphere with rolling friction counts as ROLLING_SPHERE. ``None``: not yet measured
-#: (clumps pending), in which case only single spheres *without* rolling friction are flagged
-SPHERES_PER_STONE = {"porosity": None, "repose": None, "settlement": None}
+#: a single sphere with rolling friction (the shape surrogate) counts as this many spheres
+ROLLING_SPHERE = 1
+#: spheres per stone needed for 2 % of the converged answer, per output: the cheapest clump of
+#: chart (b) (docs/accuracy.md; benchmarks/accuracy.py --only stones) whose answer lies
+#: within 2 % of the 20-sphere clumps'; tests/verification/test_check.py checks these against
+#: docs/accuracy.json
+SPHERES_PER_STONE = {"porosity": 8, "repose": 8, "settlement": 8}
 OUTPUTS = tuple(SPHERES_PER_STONE)
 
 
@@ -138,23 +141,37 @@ def _max_speed(scene):
 
 
 def coarse_stone_warnings(scene, outputs):
-    """Warnings for stones coarser than the convergence chart allows for ``outputs``."""
+    """Warnings for stones coarser than the convergence chart allows for ``outputs``.
+
+    A scene with clumps is judged by its clumps (free spheres beside them count as fines):
+    every clump with fewer members than ``SPHERES_PER_STONE[output]`` is coarse. A scene of
+    single spheres is coarse when any of its materials lacks rolling friction, or when the
+    chart asks for more than ``ROLLING_SPHERE`` spheres per stone."""
     out = []
-    if not outputs or scene.n_spheres == 0:
+    if not outputs or (scene.n_spheres == 0 and scene.n_clumps == 0):
         return out
     mats = scene.materials
-    used = np.unique(scene.spheres["material"])
-    bare = [mats[m].name for m in used if mats[m].rolling_friction == 0]
-    n_clumps = len(getattr(scene, "clumps", []) or [])
+    members = np.array([len(scene.templates[c["template"]]) for c in scene.clumps], int)
     for o in outputs:
         need = SPHERES_PER_STONE[o]
-        if bare and n_clumps == 0:
+        if members.size:
+            few = int((members < need).sum())
+            if few:
+                out.append(f"{few} of {members.size} clumps have fewer than {need} spheres "
+                           f"(fewest {members.min()}); for {o} within 2 % of the converged "
+                           f"answer the convergence chart asks for at least {need} spheres per "
+                           f"stone (docs/accuracy.md, chart (b))")
+            continue
+        used = np.unique(scene.spheres["material"])
+        bare = [mats[m].name for m in used if mats[m].rolling_friction == 0]
+        if bare:
             out.append(f"the stones are single spheres without rolling friction (material "
                        f"{', '.join(bare)}); for {o} a single sphere must carry rolling friction "
                        f"as a shape surrogate (docs/accuracy.md, chart (b))")
-        elif need is not None and n_clumps == 0:
-            out.append(f"single-sphere stones: for {o} within 2 % the convergence chart asks "
-                       f"for {need} spheres per stone (docs/accuracy.md)")
+        if need > ROLLING_SPHERE:
+            out.append(f"single-sphere stones: for {o} within 2 % of the converged answer the "
+                       f"convergence chart asks for clumps of at least {need} spheres per stone "
+                       f"(docs/accuracy.md, chart (b))")
     return out
 
 

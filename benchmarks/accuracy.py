@@ -5,8 +5,8 @@
     CPU time per simulated second of a 300-sphere settling bed at each dt.
 (b) stones: porosity of a poured bed, angle of repose of a collapsed column and settlement of a
     bed whose floor vibrates for a set number of cycles, against the cost of the run, for single
-    spheres with rolling friction mu_r (the shape surrogate). The clump points (3, 4, 8, 12, 20
-    spheres per stone) need clumps (issue 3) and are not measured yet.
+    spheres with rolling friction mu_r (the shape surrogate) and clumps of 3, 4, 8, 12, 20
+    spheres from the shape library (ballast.shapes.stone), two seeds per point.
 (c) skin: CPU time and neighbour-list builds of the settling bed against the Verlet skin (the
     trajectories are checked to be bitwise identical: the skin only changes the cost).
 
@@ -42,22 +42,50 @@ R, RHO, K, G = 0.01, 2600.0, 1e5, 9.81
 
 
 # ------------------------------------------------------------------------------ beds
-def bed_scene(n, mur=0.0, e=0.5, mu=0.5, seed=3, width=None, gate=False):
-    """``n`` spheres (radii 0.8-1.0 R) on a loose lattice above a floor in a box of planes.
+def stone_templates(spheres, seed, count=3):
+    """``count`` stones of ``spheres`` spheres from the shape library (elongation and flatness
+    0.7), each scaled to the volume of a sphere of radius 0.8, 0.9, 1.0 R (the radii of the
+    single-sphere beds), so every stone model fills the same solid volume."""
+    from ballast.clumps import ClumpTemplate
+    from ballast.shapes import stone
+    out = []
+    for k, r in enumerate(np.linspace(0.8, 1.0, count) * R):
+        t = stone(spheres, 0.7, 0.7, 0.04, seed=1000 * seed + 37 * spheres + k)
+        v = ClumpTemplate(t.centers, t.radii, resolution=20).volume()
+        f = (4 / 3 * math.pi * r ** 3 / v) ** (1 / 3)
+        # 20 cells per smallest radius: volume and inertia within 2e-3 / 4e-3 (docs/clumps.md)
+        out.append(ClumpTemplate(t.centers * f, t.radii * f, name=f"stone{spheres}_{k}",
+                                 resolution=20))
+    return out
 
+
+def bed_scene(n, mur=0.0, e=0.5, mu=0.5, seed=3, width=None, gate=False, spheres=1):
+    """``n`` stones on a loose lattice above a floor in a box of planes.
+
+    ``spheres=1``: single spheres (radii 0.8-1.0 R) with rolling friction ``mur``; otherwise
+    clumps of ``spheres`` spheres (`stone_templates`, randomly turned, no rolling friction).
     ``gate=True`` makes the wall x = width a gate that opens (moves away at 2 m/s), so the
     column collapses into a heap on a long floor."""
     rng = np.random.default_rng(seed)
     L = width or 6 * 2.2 * R
-    side = int(round(L / (2.2 * R)))
+    tmpl = stone_templates(spheres, seed) if spheres > 1 else None
+    pitch = 2.2 * R if tmpl is None else 2.05 * max(t.bounding_radius() for t in tmpl)
+    side = int(L // pitch) if tmpl is not None else int(round(L / pitch))
     layers = int(math.ceil(n / side ** 2))
     kz, ky, kx = np.meshgrid(np.arange(layers), np.arange(side), np.arange(side), indexing="ij")
-    c = (np.stack([kx, ky, kz], -1).reshape(-1, 3)[:n] + 0.5) * 2.2 * R
+    c = (np.stack([kx, ky, kz], -1).reshape(-1, 3)[:n] + 0.5) * pitch
     c += rng.uniform(-0.05, 0.05, c.shape) * R
     s = ballast.Scene(gravity=(0, 0, -G))
     s.add_material("stone", density=RHO, normal_stiffness=K, restitution=e, friction=mu,
-                   rolling_friction=mur)
-    s.add_spheres(c, R * rng.uniform(0.8, 1.0, n), "stone")
+                   rolling_friction=mur if tmpl is None else 0.0)
+    if tmpl is None:
+        s.add_spheres(c, R * rng.uniform(0.8, 1.0, n), "stone")
+    else:
+        from scipy.spatial.transform import Rotation
+        ti = [s.add_template(t) for t in tmpl]
+        q = Rotation.random(n, random_state=seed).as_quat()[:, [3, 0, 1, 2]]
+        for k in range(n):
+            s.add_clump(ti[k % len(ti)], c[k], q[k], "stone")
     s.add_plane((0, 0, 0), (0, 0, 1), "stone", name="floor")
     s.add_plane((0, 0, 0), (1, 0, 0), "stone", name="x0")
     s.add_plane((0, 0, 0), (0, 1, 0), "stone", name="y0")
@@ -68,39 +96,44 @@ def bed_scene(n, mur=0.0, e=0.5, mu=0.5, seed=3, width=None, gate=False):
 
 
 def solid_fraction(sim, L, n_pts=200_000, seed=0):
-    """Solid fraction [-] of the bed away from walls (2 R) and surface (3 R), Monte Carlo."""
+    """Solid fraction [-] of the bed away from walls (2 R) and surface (3 R), Monte Carlo
+    (clump members are spheres of the sphere arrays: the union is what is sampled)."""
     from scipy.spatial import cKDTree
     x, r = sim.spheres.position, sim.spheres.radius
     top = np.quantile(x[:, 2], 0.9)
     lo = np.array([2 * R, 2 * R, 2 * R])
     hi = np.array([L - 2 * R, L - 2 * R, top - 3 * R])
+    if hi[2] <= lo[2]:                 # bed too thin (or not settled) for a bulk region
+        return float("nan")
     p = np.random.default_rng(seed).uniform(lo, hi, (n_pts, 3))
-    d, idx = cKDTree(x).query(p, k=min(8, len(x)))
+    # up to 24 nearest centres: a point in a big member may lie nearer small members' centres
+    d, idx = cKDTree(x).query(p, k=min(24, len(x)))
     inside = np.any(d < r[idx], axis=1)
     return float(inside.mean())
 
 
-def settle(sim, time_s):
-    sim.run(time=time_s)
-
-
-def run_porosity(n, mur, settle_time):
-    s, L = bed_scene(n, mur)
+def run_porosity(n, mur, settle_time, spheres=1, seed=3, width=None):
+    s, L = bed_scene(n, mur, spheres=spheres, seed=seed, width=width)
     sim = ballast.Simulation(s, progress=False)
     t0 = time.process_time()
-    settle(sim, settle_time)
+    sim.run(time=settle_time)
     cost = time.process_time() - t0
     return dict(porosity=1 - solid_fraction(sim, L), cost=cost, sim=sim, L=L)
 
 
-def run_repose(n, mur, t_run):
+def run_repose(n, mur, t_run, spheres=1, seed=3, settle_time=0.15):
     """Column collapse: the gate opens, the heap's slope is fitted on its surface profile."""
     width = 5 * 2.2 * R
-    s, L = bed_scene(n, mur, width=width, gate=True)
+    s, L = bed_scene(n, mur, width=width, gate=True, spheres=spheres, seed=seed)
     # a long floor beyond the gate: the floor plane is infinite; no far wall
     sim = ballast.Simulation(s, progress=False)
+    gate = sim._core
     t0 = time.process_time()
-    sim.run(time=0.15)                 # settle in the closed box first
+    # settle in the closed box first: the gate stands still until then
+    gate.set_wall_motion(4, 0, np.zeros(7))
+    sim.run(time=settle_time)
+    motion = ConstantVelocity((2.0, 0, 0))
+    gate.set_wall_motion(4, motion.kind, np.ascontiguousarray(motion.params()))
     sim.run(time=t_run)
     cost = time.process_time() - t0
     x = sim.spheres.position
@@ -115,10 +148,12 @@ def run_repose(n, mur, t_run):
     return dict(repose=float(math.degrees(math.atan(abs(slope)))), cost=cost)
 
 
-def run_settlement(n, mur, settle_time, cycles, freq=20.0, amp=5e-4):
-    """Loss of bed height [relative] after ``cycles`` vertical floor oscillations of ``amp``
-    [m] at ``freq`` [Hz] (peak acceleration 0.8 g), the bed then resting on the floor again."""
-    out = run_porosity(n, mur, settle_time)
+def run_settlement(n, mur, settle_time, cycles, freq=20.0, amp=5e-4, spheres=1, seed=3,
+                   width=None):
+    """Porosity of the settled bed, then the loss of bed height [relative] after ``cycles``
+    vertical floor oscillations of ``amp`` [m] at ``freq`` [Hz] (peak acceleration 0.8 g),
+    the bed then resting on the floor again."""
+    out = run_porosity(n, mur, settle_time, spheres=spheres, seed=seed, width=width)
     sim = out["sim"]
     h0 = float(np.quantile(sim.spheres.position[:, 2], 0.9))
     t1 = sim.time
@@ -132,7 +167,8 @@ def run_settlement(n, mur, settle_time, cycles, freq=20.0, amp=5e-4):
     sim.run(time=0.05)
     cost = out["cost"] + time.process_time() - t0
     h1 = float(np.quantile(sim.spheres.position[:, 2], 0.9))
-    return dict(settlement=(h0 - h1) / h0, cost=cost)
+    return dict(settlement=(h0 - h1) / h0, cost=cost, porosity=out["porosity"],
+                porosity_cost=out["cost"], spheres_total=int(sim.n_spheres), dt=float(sim.dt))
 
 
 # ------------------------------------------------------------------------------ (a) dt
@@ -208,18 +244,69 @@ def chart_skin(full, repeat=5):
 
 
 # ------------------------------------------------------------------------------ (b) stones
-def chart_stones(full):
+def chart_stones(full, workers=2):
+    """Every stone model on the same beds: ``n`` stones in a 5 x 2.2 R (0.11 m) square box for
+    porosity and settlement, ``n/2`` for the repose column; several seeds (bed layout, stone
+    shapes, orientations) per point."""
     murs = (0.0, 0.05, 0.1, 0.2) if not full else (0.0, 0.02, 0.05, 0.1, 0.2, 0.3)
-    n = 300 if not full else 1000
-    rows = []
-    for mur in tqdm(murs, desc="(b) rolling friction"):
-        p = run_porosity(n, mur, 0.5)
-        rp = run_repose(n // 2, mur, 0.6)
-        st = run_settlement(n, mur, 0.5, cycles=10 if not full else 50)
-        rows.append(dict(spheres_per_stone=1, rolling_friction=mur, porosity=p["porosity"],
-                         porosity_cost=p["cost"], repose=rp["repose"], repose_cost=rp["cost"],
-                         settlement=st["settlement"], settlement_cost=st["cost"]))
-    return rows
+    counts = (3, 4, 8, 12, 20)
+    seeds = (1, 2) if not full else (1, 2, 3, 4)
+    n = 150 if not full else 400
+    width = 5 * 2.2 * R
+    cycles = 10 if not full else 50
+    models = [(1, m) for m in murs] + [(c, 0.0) for c in counts]
+    # one process per (model, seed), at most ``workers`` at once; costs are each run's own
+    # CPU time, so running two at once changes no number
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    tasks = sorted(((sph, mur, seed, n, width, cycles) for sph, mur in models for seed in seeds),
+                   key=lambda t: -t[0])          # the dearest first
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futs = [pool.submit(_stone_point, *t) for t in tasks]
+        rows = [f.result() for f in tqdm(as_completed(futs), total=len(futs),
+                                          desc="(b) stone models x seeds")]
+    return sorted(rows, key=lambda r: (r["spheres_per_stone"], r["rolling_friction"], r["seed"]))
+
+
+def _stone_point(sph, mur, seed, n, width, cycles):
+    # clump beds start higher (looser lattice): 0.4 s lets the tallest one land
+    st = run_settlement(n, mur, 0.4, cycles=cycles, spheres=sph, seed=seed, width=width)
+    rp = run_repose(n // 2, mur, 0.6, spheres=sph, seed=seed, settle_time=0.3)
+    return dict(spheres_per_stone=sph, rolling_friction=mur, seed=seed, stones=n,
+                spheres_total=st["spheres_total"], dt=st["dt"],
+                porosity=st["porosity"], porosity_cost=st["porosity_cost"],
+                repose=rp["repose"], repose_cost=rp["cost"],
+                settlement=st["settlement"], settlement_cost=st["cost"])
+
+
+STONE_OUTPUTS = ("porosity", "repose", "settlement")
+
+
+def stone_summary(rows):
+    """Mean and seed spread per stone model: {(spheres, mu_r): {output: (mean, sd, cost)}}."""
+    out = {}
+    for key in sorted({(r["spheres_per_stone"], r["rolling_friction"]) for r in rows}):
+        rr = [r for r in rows if (r["spheres_per_stone"], r["rolling_friction"]) == key]
+        out[key] = {o: (float(np.nanmean([r[o] for r in rr])),
+                        float(np.nanstd([r[o] for r in rr], ddof=1)) if len(rr) > 1 else 0.0,
+                        float(np.mean([r[o + "_cost"] for r in rr]))) for o in STONE_OUTPUTS}
+    return out
+
+
+def choose_stones(rows):
+    """Per output: the cheapest clump within 2 % of the converged answer (the mean of the
+    finest clump, 20 spheres) and, for information, the single spheres within 2 %."""
+    summ = stone_summary(rows)
+    finest = max(k[0] for k in summ)
+    out = {}
+    for o in STONE_OUTPUTS:
+        ref = summ[(finest, 0.0)][o][0]
+        ok = sorted((k for k in summ if abs(summ[k][o][0] - ref) <= 0.02 * abs(ref)),
+                    key=lambda k: summ[k][o][2])
+        clumps = [k[0] for k in ok if k[0] > 1]
+        out[f"spheres_per_stone({o})"] = min(clumps) if clumps else finest
+        out[f"converged({o})"] = ref
+        out[f"single_sphere_within_2pct({o})"] = [k[1] for k in ok if k[0] == 1]
+    return out
 
 
 # ------------------------------------------------------------------------------ charts
@@ -257,21 +344,29 @@ def plot(res, out):
         fig.tight_layout()
         fig.savefig(os.path.join(out, "accuracy_skin.png"), dpi=110)
     if "stones" in res:
-        fig, ax = plt.subplots(1, 3, figsize=(13, 4))
-        rr = res["stones"]
-        for a, key, lab in zip(ax, ("porosity", "repose", "settlement"),
-                               ("porosity [-]", "angle of repose [deg]",
-                                "settlement / bed height [-]")):
-            a.plot([r[key + "_cost"] for r in rr], [r[key] for r in rr], "o",
-                   label="1 sphere + rolling friction")
-            for r in rr:
-                a.annotate(f"mu_r={r['rolling_friction']:g}", (r[key + "_cost"], r[key]),
-                           fontsize=7)
-            a.set_xlabel("CPU time of the run [s]")
+        summ = stone_summary(res["stones"])
+        fig, ax = plt.subplots(1, 3, figsize=(14, 4.2))
+        labs = ("porosity [-]", "angle of repose [deg]", "settlement / bed height [-]")
+        for a, key, lab in zip(ax, STONE_OUTPUTS, labs):
+            sph = sorted(k for k in summ if k[0] == 1)
+            clu = sorted(k for k in summ if k[0] > 1)
+            for ks, fmt, name in ((sph, "s", "1 sphere + rolling friction"),
+                                  (clu, "o-", "clumps (shape library)")):
+                a.errorbar([summ[k][key][2] for k in ks], [summ[k][key][0] for k in ks],
+                           yerr=[summ[k][key][1] for k in ks], fmt=fmt, capsize=2, label=name)
+                for k in ks:
+                    a.annotate(f"mu_r={k[1]:g}" if k[0] == 1 else f"{k[0]}",
+                               (summ[k][key][2], summ[k][key][0]), fontsize=7)
+            ref = summ[clu[-1]][key][0]
+            a.axhspan(0.98 * ref, 1.02 * ref, color="grey", alpha=0.25,
+                      label="+-2 % of 20 spheres")
+            a.set_xscale("log")
+            a.set_xlabel("CPU time of the run [s] (mean over seeds)")
             a.set_ylabel(lab)
-            a.set_title("clumps of 3-20 spheres: waiting on issue 3", fontsize=8)
-            a.grid(True, alpha=0.3)
+            a.grid(True, which="both", alpha=0.3)
             a.legend(fontsize=7)
+        fig.suptitle("spheres per stone: mean and seed spread (1 sd); numbers = spheres per "
+                     "clump", fontsize=9)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "accuracy_stones.png"), dpi=110)
 
@@ -290,6 +385,8 @@ def choose(res):
         best = min(rr, key=lambda r: r["wall"])
         out["skin_over_dmin"] = best["skin_over_dmin"]
         out["skin_wall_min"] = best["wall"]
+    if "stones" in res:
+        out.update(choose_stones(res["stones"]))
     return out
 
 
@@ -298,6 +395,7 @@ def main(argv=None):
     p.add_argument("--full", action="store_true")
     p.add_argument("--only", default="dt,skin,stones")
     p.add_argument("--out", default=DOCS)
+    p.add_argument("--workers", type=int, default=2, help="processes for chart (b)")
     p.add_argument("--plot-only", action="store_true", help="redraw the charts from accuracy.json")
     a = p.parse_args(argv)
     if a.plot_only:
@@ -311,13 +409,16 @@ def main(argv=None):
     if "skin" in parts:
         res["skin"] = chart_skin(a.full)
     if "stones" in parts:
-        res["stones"] = chart_stones(a.full)
+        res["stones"] = chart_stones(a.full, workers=a.workers)
     res["choice"] = choose(res)
     res["seconds"] = time.perf_counter() - t0
     os.makedirs(a.out, exist_ok=True)
     path = os.path.join(a.out, "accuracy.json")
     old = json.load(open(path)) if os.path.exists(path) else {}
+    choice = res.pop("choice")
     old.update(res)
+    old["choice"] = {**old.get("choice", {}), **choice}
+    res["choice"] = choice
     with open(path, "w") as f:
         json.dump(old, f, indent=1)
     plot(res, a.out)

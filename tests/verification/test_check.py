@@ -84,3 +84,55 @@ def test_scene_without_possible_contacts_keeps_a_finite_rule():
     rep = check_scene(s, probe_steps=1)
     assert math.isfinite(rep.dt)
     assert rep.dt == pytest.approx(ballast.Simulation(two, progress=False).dt, rel=1e-12)
+
+
+# ---------------------------------------------------------------- stones vs chart (b)
+def _clump_scene(members, rolling=0.0):
+    """Clumps of ``members`` spheres in a row (one template per entry), on a floor."""
+    s = ballast.Scene(gravity=(0, 0, -9.81))
+    s.add_material("g", density=2700.0, normal_stiffness=1e5, restitution=0.4, friction=0.6,
+                   rolling_friction=rolling)
+    for k, m in enumerate(members):
+        # coarse grid: only the mass properties' accuracy depends on it, not the warning
+        t = ballast.ClumpTemplate([(0.01 * j, 0, 0) for j in range(m)], [0.008] * m,
+                                  resolution=8)
+        s.add_clump(t, (0.1 * k, 0, 0.02), material="g")
+    s.add_plane((0, 0, 0), (0, 0, 1), "g", name="floor")
+    s.run_settings = {"steps": 100}
+    return s
+
+
+def test_spheres_per_stone_is_the_measured_choice():
+    # SPHERES_PER_STONE is read off chart (b): docs/accuracy.json holds the choice that
+    # benchmarks/accuracy.py made (cheapest clump within 2 % of the 20-sphere answer)
+    import json
+    import os
+    from ballast.check import SPHERES_PER_STONE
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "accuracy.json")
+    choice = json.load(open(path))["choice"]
+    for o, n in SPHERES_PER_STONE.items():
+        assert n == choice[f"spheres_per_stone({o})"], o
+
+
+@pytest.mark.parametrize("output", ["porosity", "repose", "settlement"])
+def test_warns_clumps_coarser_than_the_chart(output):
+    from ballast.check import SPHERES_PER_STONE
+    need = SPHERES_PER_STONE[output]
+    fine = check_scene(_clump_scene([need, need + 1]), outputs=[output], probe_steps=5)
+    assert not [w for w in fine.warnings if "spheres per stone" in w]
+    if need > 1:
+        rep = check_scene(_clump_scene([need - 1, need, 1]), outputs=[output], probe_steps=5)
+        w = [x for x in rep.warnings if "spheres per stone" in x]
+        # two of the three clumps are coarse, the fewest has 1 member
+        assert len(w) == 1 and "2 of 3 clumps" in w[0] and "fewest 1" in w[0]
+        assert f"at least {need} spheres" in w[0] and output in w[0]
+
+
+def test_single_spheres_against_the_chart(monkeypatch):
+    import ballast.check as chk
+    # with rolling friction a single sphere passes only where the chart says one suffices
+    monkeypatch.setitem(chk.SPHERES_PER_STONE, "porosity", chk.ROLLING_SPHERE)
+    assert not check_scene(_scene(rolling=0.1), outputs=["porosity"], probe_steps=5).warnings
+    monkeypatch.setitem(chk.SPHERES_PER_STONE, "porosity", 8)
+    w = check_scene(_scene(rolling=0.1), outputs=["porosity"], probe_steps=5).warnings
+    assert len(w) == 1 and "clumps of at least 8 spheres" in w[0]
