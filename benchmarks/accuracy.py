@@ -10,10 +10,13 @@
 (c) skin: CPU time and neighbour-list builds of the settling bed against the Verlet skin (the
     trajectories are checked to be bitwise identical: the skin only changes the cost).
 
-From each, the default is the cheapest setting within 2 % of the converged answer. Writes
+From each, the default is the cheapest setting within 2 % of the converged answer (for (b):
+the cheapest clump within 2 % of the 20-sphere mean, ballast/check.py SPHERES_PER_STONE). Writes
 docs/accuracy_dt.png, docs/accuracy_stones.png, docs/accuracy_skin.png, docs/accuracy.json.
 
-    python benchmarks/accuracy.py            # the short default (a few minutes on one core)
+    python benchmarks/accuracy.py            # the short default: (a)+(c) a few minutes on one
+                                             # core, (b) about 9 CPU minutes on 2 workers
+    python benchmarks/accuracy.py --only stones --workers 2
     python benchmarks/accuracy.py --full     # finer grids, more phases, bigger beds
     python benchmarks/accuracy.py --only dt,skin
     python benchmarks/accuracy.py --plot-only  # redraw from docs/accuracy.json
@@ -294,18 +297,24 @@ def stone_summary(rows):
 
 def choose_stones(rows):
     """Per output: the cheapest clump within 2 % of the converged answer (the mean of the
-    finest clump, 20 spheres) and, for information, the single spheres within 2 %."""
+    finest clump, 20 spheres) from which on every finer clump is within 2 % too (a coarse
+    point that lands inside the band by chance, with a finer one outside, does not count);
+    for information, the single spheres (mu_r) within 2 %."""
     summ = stone_summary(rows)
-    finest = max(k[0] for k in summ)
+    clumps = sorted(k[0] for k in summ if k[0] > 1)
+    finest = clumps[-1]
     out = {}
     for o in STONE_OUTPUTS:
         ref = summ[(finest, 0.0)][o][0]
-        ok = sorted((k for k in summ if abs(summ[k][o][0] - ref) <= 0.02 * abs(ref)),
-                    key=lambda k: summ[k][o][2])
-        clumps = [k[0] for k in ok if k[0] > 1]
-        out[f"spheres_per_stone({o})"] = min(clumps) if clumps else finest
+        ok = {k for k in summ if abs(summ[k][o][0] - ref) <= 0.02 * abs(ref)}
+        pick = finest
+        for c in reversed(clumps):
+            if (c, 0.0) not in ok:
+                break
+            pick = c
+        out[f"spheres_per_stone({o})"] = pick
         out[f"converged({o})"] = ref
-        out[f"single_sphere_within_2pct({o})"] = [k[1] for k in ok if k[0] == 1]
+        out[f"single_sphere_within_2pct({o})"] = sorted(k[1] for k in ok if k[0] == 1)
     return out
 
 
@@ -396,10 +405,17 @@ def main(argv=None):
     p.add_argument("--only", default="dt,skin,stones")
     p.add_argument("--out", default=DOCS)
     p.add_argument("--workers", type=int, default=2, help="processes for chart (b)")
-    p.add_argument("--plot-only", action="store_true", help="redraw the charts from accuracy.json")
+    p.add_argument("--plot-only", action="store_true", help="redraw the charts and choices from accuracy.json")
     a = p.parse_args(argv)
     if a.plot_only:
-        plot(json.load(open(os.path.join(a.out, "accuracy.json"))), a.out)
+        # redraw, and re-derive the choices from the stored points
+        path = os.path.join(a.out, "accuracy.json")
+        res = json.load(open(path))
+        res["choice"] = {**res.get("choice", {}), **choose(res)}
+        with open(path, "w") as f:
+            json.dump(res, f, indent=1)
+        plot(res, a.out)
+        print(json.dumps(res["choice"], indent=1))
         return 0
     parts = a.only.split(",")
     res = {}
