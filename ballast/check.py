@@ -52,7 +52,7 @@ ROLLING_SPHERE = 1
 #: chart (b) (docs/accuracy.md; benchmarks/accuracy.py --only stones) whose answer lies
 #: within 2 % of the 20-sphere clumps'; tests/verification/test_check.py checks these against
 #: docs/accuracy.json
-SPHERES_PER_STONE = {"porosity": 8, "repose": 8, "settlement": 8}
+SPHERES_PER_STONE = {"porosity": 20, "repose": 20, "settlement": 20}
 OUTPUTS = tuple(SPHERES_PER_STONE)
 
 

@@ -15,7 +15,7 @@ the cheapest clump within 2 % of the 20-sphere mean, ballast/check.py SPHERES_PE
 docs/accuracy_dt.png, docs/accuracy_stones.png, docs/accuracy_skin.png, docs/accuracy.json.
 
     python benchmarks/accuracy.py            # the short default: (a)+(c) a few minutes on one
-                                             # core, (b) about 9 CPU minutes on 2 workers
+                                             # core, (b) 22 min wall, 14 CPU min, 2 workers
     python benchmarks/accuracy.py --only stones --workers 2
     python benchmarks/accuracy.py --full     # finer grids, more phases, bigger beds
     python benchmarks/accuracy.py --only dt,skin
@@ -323,6 +323,7 @@ def plot(res, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (minor log ticks unlabelled)
     if "dt" in res:
         fig, ax = plt.subplots(1, 2, figsize=(11, 4))
         for e in sorted({r["e"] for r in res["dt"]}):
@@ -370,6 +371,7 @@ def plot(res, out):
             a.axhspan(0.98 * ref, 1.02 * ref, color="grey", alpha=0.25,
                       label="+-2 % of 20 spheres")
             a.set_xscale("log")
+            a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             a.set_xlabel("CPU time of the run [s] (mean over seeds)")
             a.set_ylabel(lab)
             a.grid(True, which="both", alpha=0.3)

@@ -96,7 +96,7 @@ def _clump_scene(members, rolling=0.0):
         # coarse grid: only the mass properties' accuracy depends on it, not the warning
         t = ballast.ClumpTemplate([(0.01 * j, 0, 0) for j in range(m)], [0.008] * m,
                                   resolution=8)
-        s.add_clump(t, (0.1 * k, 0, 0.02), material="g")
+        s.add_clump(t, (0, 0.05 * k, 0.02), material="g")      # rows side by side in y
     s.add_plane((0, 0, 0), (0, 0, 1), "g", name="floor")
     s.run_settings = {"steps": 100}
     return s
