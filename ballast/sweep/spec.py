@@ -31,7 +31,7 @@ from ..errors import InputError
 from ..inputs._common import read_text
 from ..inputs.legacy import canonical_key
 from ..inputs.scene_toml import (MESH_KEYS, MOTION_KEYS, PLANE_KEYS, RUN_KEYS, SCENE_KEYS,
-                                 SPHERE_KEYS, _syntax_error)
+                                 SPHERE_KEYS, _kind, _syntax_error)
 from ..inputs.toml_locator import TomlLocator
 from ..materials import Material
 
@@ -185,18 +185,6 @@ def read_sweep(path):
     return _Reader(text, path).build()
 
 
-def _kind(v):
-    if isinstance(v, bool):
-        return f"the boolean {str(v).lower()}"
-    if isinstance(v, str):
-        return f"the string {v!r}"
-    if isinstance(v, (int, float)):
-        return f"the number {v!r}"
-    if isinstance(v, list):
-        return f"an array of {len(v)} values" if v else "an empty array"
-    if isinstance(v, dict):
-        return "a table"
-    return repr(v)
 
 
 def _is_number(v):
