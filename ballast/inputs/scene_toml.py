@@ -23,7 +23,7 @@ from ._common import parse_real, read_text, strip_comment
 from .legacy import LEGACY_KEYS, UNUSED_KEYS, canonical_key, check_legacy_value
 from .meshfile import read_mesh_file
 from .structure import read_structure
-from .toml_locator import TomlLocator
+from .toml_locator import LocatedErrors, TomlLocator
 
 __all__ = ["read_scene_toml", "read_scene_toml_string", "TABLES", "RUN_KEYS"]
 
@@ -120,7 +120,7 @@ def _is_number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-class _Reader:
+class _Reader(LocatedErrors):
     """Validates the parsed tables of one scene file and builds the scene."""
 
     def __init__(self, text, source, base_dir):
@@ -128,15 +128,6 @@ class _Reader:
         self._locator = None
 
     # ------------------------------------------------------------------ error helpers
-    def line(self, path):
-        if self._locator is None:           # scanned only when an error needs a line
-            self._locator = TomlLocator(self.text)
-        return self._locator.locate(path)
-
-    def fail(self, message, path, field=None):
-        if field is None:
-            field = next((p for p in reversed(path) if isinstance(p, str)), None)
-        raise InputError(message, self.source, self.line(path), field)
 
     def relocate(self, exc, base, prefix=None):
         """Re-raise an error of the Scene API (no file) at the line of the key it names."""

@@ -211,3 +211,19 @@ class TomlLocator:
         else:
             m = _SCALAR_END.search(self.text, self._i)
             self._i = len(self.text) if m is None else m.start()
+
+
+class LocatedErrors:
+    """Mixin for TOML readers holding ``self.text``, ``self.source`` and ``self._locator``:
+    errors name the line of a key path, found only when an error needs it."""
+
+    def line(self, path):
+        if self._locator is None:
+            self._locator = TomlLocator(self.text)
+        return self._locator.locate(path)
+
+    def fail(self, message, path, field=None):
+        from ..errors import InputError
+        if field is None:
+            field = next((q for q in reversed(path) if isinstance(q, str)), None)
+        raise InputError(message, self.source, self.line(path), field)

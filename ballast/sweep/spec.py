@@ -32,7 +32,7 @@ from ..inputs._common import read_text
 from ..inputs.legacy import canonical_key
 from ..inputs.scene_toml import (MESH_KEYS, MOTION_KEYS, PLANE_KEYS, RUN_KEYS, SCENE_KEYS,
                                  SPHERE_KEYS, _kind, _syntax_error)
-from ..inputs.toml_locator import TomlLocator
+from ..inputs.toml_locator import LocatedErrors, TomlLocator
 from ..materials import Material
 
 __all__ = ["Sweep", "Parameter", "Output", "Point", "read_sweep", "set_path", "INPUTS"]
@@ -191,21 +191,12 @@ def _is_number(v):
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-class _Reader:
+class _Reader(LocatedErrors):
     def __init__(self, text, source):
         self.text, self.source = text, source
         self.base_dir = os.path.dirname(source) or "."
         self._locator = None
 
-    def line(self, path):
-        if self._locator is None:
-            self._locator = TomlLocator(self.text)
-        return self._locator.locate(path)
-
-    def fail(self, message, path, field=None):
-        if field is None:
-            field = next((p for p in reversed(path) if isinstance(p, str)), None)
-        raise InputError(message, self.source, self.line(path), field)
 
     def unknown(self, table, allowed, path, what):
         for key in table:
