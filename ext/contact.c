@@ -42,23 +42,22 @@ typedef struct {
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
 
-/* Evaluate one contact. h: history (xs[3], mr[3]); outputs fn (repulsive magnitude), ft (on i),
- * mr (rolling torque on i) and the stored elastic energy. */
+/* Evaluate one contact. h: history (xs[3], then mr[3] where pr->mur > 0); outputs fn (repulsive
+ * magnitude), ft (on i) and mr (rolling torque on i). The stored elastic energy is not computed
+ * here (contact_energy, on demand). */
 static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_in *c,
                         const double *n, double delta, const double *vrel, const double *wrel,
-                        double *h, int upd, double *fn_out, double *ft, double *mr,
-                        double *energy) {
+                        double *h, int upd, double *fn_out, double *ft, double *mr) {
     const double dt = sys->p.dt;
     double vn = dot3(vrel, n);
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
-    double fn, ks, cs, kn_tan, e_n;
+    double fn, ks, cs, kn_tan;
     if (sys->p.law == BC_LAW_LINEAR) {
         double cn = c->cn > 0.0 ? c->cn : 2.0 * pr->zeta * sqrt(c->M * c->kn);
         fn = c->kn * delta + cn * vn;
         ks = pr->rns * c->kn;
         cs = pr->rzs * cn;
         kn_tan = c->kn;
-        e_n = 0.5 * c->kn * delta * delta;
     } else {
         double sq = sqrt(c->rstar * delta);
         double sn = 2.0 * pr->estar * sq;
@@ -68,10 +67,8 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
         ks = 8.0 * pr->gstar * sq;
         cs = k56 * pr->zeta * sqrt(ks * c->M);
         kn_tan = sn;
-        e_n = 0.4 * fel * delta;
     }
     double *xs = h;
-    double e_t = 0.0, e_r = 0.0;
     if (pr->mu > 0.0) {
         if (upd) {
             rotate_into_plane(xs, n);
@@ -88,7 +85,6 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
             if (upd && ks > 0.0)
                 for (int d = 0; d < 3; d++) xs[d] = -ft[d] / ks;
         }
-        e_t = 0.5 * ks * dot3(xs, xs);
     } else {
         ft[0] = ft[1] = ft[2] = 0.0;
     }
@@ -114,10 +110,32 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
             double cr = pr->etar * 2.0 * sqrt(c->ir * kr);
             for (int d = 0; d < 3; d++) mr[d] = ms[d] - cr * wr[d];
         }
-        if (kr > 0.0) e_r = 0.5 * dot3(ms, ms) / kr;
     }
     *fn_out = fn;
-    *energy = e_n + e_t + e_r;
+}
+
+/* The elastic energy stored in one contact of the state contact_law left: normal spring,
+ * tangential spring (stiffness as in contact_law) and rolling spring [J]. */
+static double contact_energy(const bc_system *sys, const bc_pair *pr, const contact_in *c,
+                             double delta, const double *h) {
+    double e, ks, kn_tan;
+    if (sys->p.law == BC_LAW_LINEAR) {
+        e = 0.5 * c->kn * delta * delta;
+        ks = pr->rns * c->kn;
+        kn_tan = c->kn;
+    } else {
+        double sq = sqrt(c->rstar * delta);
+        double fel = (4.0 / 3.0) * pr->estar * sq * delta;
+        e = 0.4 * fel * delta;
+        ks = 8.0 * pr->gstar * sq;
+        kn_tan = 2.0 * pr->estar * sq;
+    }
+    if (pr->mu > 0.0) e += 0.5 * ks * dot3(h, h);
+    if (pr->mur > 0.0) {
+        double kr = 2.25 * kn_tan * pr->mur * pr->mur * c->rr * c->rr;
+        if (kr > 0.0) e += 0.5 * dot3(h + 3, h + 3) / kr;
+    }
+    return e;
 }
 
 static inline double body_inertia_inv(const bc_spheres *s, int64_t i) {
@@ -150,13 +168,17 @@ static void record_error(bc_system *sys, int code, int64_t particle, double valu
     }
 }
 
-/* Sphere-sphere pairs of sphere i's list. The force and torque on i are summed here (in the
- * list's order) into acc[i]; what j receives is stored with the pair for the gather. */
-static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
+/* Sphere-sphere pairs of sphere i's list; the force and torque on i are summed (in the list's
+ * order) into F, T. What j receives goes, with one thread (rev != NULL), straight into j's
+ * reverse sum rev[j] (j > i is finished later in the same pass), and is stored with the pair
+ * for the gather otherwise; both add the same terms in the same order, increasing i. */
+static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
+                        double *F, double *T) {
     const bc_spheres *s = &sys->s;
-    double F[3] = {0.0, 0.0, 0.0}, T[3] = {0.0, 0.0, 0.0};
     const double *x = s->x, *v = s->v, *w = s->w;
     const int32_t nmat = sys->p.nmat;
+    const int hs = sys->hs;
+    for (int q = 0; q < 3; q++) F[q] = T[q] = 0.0;
     for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
         const int64_t j = sys->nb_j[k];
         double d[3] = {x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1], x[3 * j + 2] - x[3 * i + 2]};
@@ -165,7 +187,7 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
         if (d2 >= rs * rs || d2 == 0.0 || (sys->pbond && sys->pbond[k])) {
             if (sys->pact[k]) {
                 sys->pact[k] = 0;
-                if (upd) memset(sys->ph + PH * k, 0, sizeof(double) * PH);
+                if (upd) memset(sys->ph + hs * k, 0, sizeof(double) * (size_t)hs);
             }
             continue;
         }
@@ -196,26 +218,51 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
             c.ir = 1.0 / (iri + irj);
         }
-        double fn, ft[3], mr[3], en;
-        contact_law(sys, pr0, &c, n, delta, vrel, wrel, sys->ph + PH * k, upd, &fn, ft, mr, &en);
-        double *pf = sys->pf + PF * k;
-        double nxf[3];
+        double fn, ft[3], mr[3];
+        contact_law(sys, pr0, &c, n, delta, vrel, wrel, sys->ph + hs * k, upd, &fn, ft, mr);
+        double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         for (int q = 0; q < 3; q++) {
-            double fi = -fn * n[q] + ft[q];
-            pf[q] = fi;
-            pf[3 + q] = aj * nxf[q] - mr[q];
-            F[q] += fi;
+            fi[q] = -fn * n[q] + ft[q];
+            tj[q] = aj * nxf[q] - mr[q];
+            F[q] += fi[q];
             T[q] += ai * nxf[q] + mr[q];
         }
-        pf[6] = en;
+        if (!rev || keep_pf) {
+            double *pf = sys->pf + PF * k;
+            for (int q = 0; q < 3; q++) { pf[q] = fi[q]; pf[3 + q] = tj[q]; }
+        }
+        if (rev) {
+            double *r = rev + 6 * j;
+            for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
+        }
         sys->pact[k] = 1;
     }
-    double *acc = sys->acc + 6 * i;
-    for (int q = 0; q < 3; q++) {
-        acc[q] = F[q];
-        acc[3 + q] = T[q];
-    }
+}
+
+double bc__pair_energy(const bc_system *sys) {
+    const bc_spheres *s = &sys->s;
+    const int hs = sys->hs;
+    double e = 0.0;
+    for (int64_t i = 0; i < s->n && sys->nb_start; i++)
+        for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
+            if (!sys->pact[k]) continue;
+            const int64_t j = sys->nb_j[k];
+            double d[3] = {s->x[3 * j] - s->x[3 * i], s->x[3 * j + 1] - s->x[3 * i + 1],
+                           s->x[3 * j + 2] - s->x[3 * i + 2]};
+            double delta = s->radius[i] + s->radius[j] - sqrt(dot3(d, d));
+            const double *pk = sys->pk + PK * k;
+            contact_in c;
+            c.M = pk[0];
+            c.kn = pk[1];
+            c.cn = pk[2];
+            c.rstar = pk[3];
+            c.rr = c.rstar;
+            c.ir = 0.0;
+            const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
+            e += contact_energy(sys, pr, &c, delta, sys->ph + hs * k);
+        }
+    return e;
 }
 
 typedef struct {
@@ -380,8 +427,8 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.cn = 0.0;
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
-        double fn, ft[3], mr[3], en;
-        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, &fn, ft, mr, &en);
+        double fn, ft[3], mr[3];
+        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, &fn, ft, mr);
         double nxf[3];
         cross3(n, ft, nxf);
         double *o = sf + SF * a;
@@ -392,7 +439,7 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
             F[q] += o[q] + ft[q];
             T[q] += ai * nxf[q] + mr[q];
         }
-        o[9] = en;
+        o[9] = contact_energy(sys, pr, &c, delta, h);
         sw[a] = C->wall;
         sk[a] = C->key;
         memcpy(sh + SH * a, h, sizeof h);
@@ -404,40 +451,93 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
     }
 }
 
-bc_status bc__forces(bc_system *sys, int update_history) {
-    const int64_t n = sys->s.n;
+/* Sphere i's total from its own-pair sum (F, T) and reverse sum R: gravity and external force,
+ * bonds, walls; stored in f, t; then (kick) the closing half kick. Returns 0 if i's state is not
+ * finite. */
+static inline int finish(bc_system *sys, int64_t i, const double *own, const double *R, int upd,
+                         int kick, int *err) {
     bc_spheres *s = &sys->s;
+    double F[3], T[3];
+    const double m = s->mass[i];
+    for (int q = 0; q < 3; q++) {
+        F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
+        F[q] += own[q];
+        F[q] += R[q];
+        T[q] = own[3 + q];
+        T[q] += R[3 + q];
+    }
+    if (sys->bd.n) bc__bond_gather(sys, i, F, T);
+    /* most spheres touch no wall: decide that before paying for the call */
+    if ((sys->nplanes > 64 || sys->pmask[i]) || sys->mc_start[i] != sys->mc_start[i + 1] ||
+        sys->sw[(int64_t)sys->p.nslot * i] >= 0)
+        wall_forces(sys, i, upd, F, T, err);
+    double chk = 0.0;
+    const int member = sys->b.body && sys->b.body[i] >= 0;   /* moves with its body */
+    if (kick && !member) {
+        const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
+        const double im = s->inv_mass[i], ii = s->inv_inertia[i];
+        for (int q = 0; q < 3; q++) {
+            const int64_t k = 3 * i + q;
+            s->v[k] += hdt * (alpha != 0.0 ? bc__damped(F[q], s->v[k], alpha) : F[q]) * im;
+            s->w[k] += hdt * (alpha != 0.0 ? bc__damped(T[q], s->w[k], alpha) : T[q]) * ii;
+        }
+    }
+    for (int q = 0; q < 3; q++) {
+        const int64_t k = 3 * i + q;
+        s->f[k] = F[q];
+        s->t[k] = T[q];
+        chk += s->x[k] + s->v[k] + s->w[k] + F[q];
+    }
+    return isfinite(chk);
+}
+
+bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad_out) {
+    const int64_t n = sys->s.n;
     int err = 0;
+    int64_t bad = INT64_MAX;
     sys->err_particle = INT64_MAX;
     if (sys->bd.n) {
         bc_status st = bc__bond_forces(sys, update_history);
         if (st != BC_OK) return st;
     }
-#pragma omp parallel num_threads(NT(sys)) if(n >= 1024)
-    {
-#pragma omp for schedule(dynamic, 128)
-        for (int64_t i = 0; i < n; i++) pair_forces(sys, i, update_history, &err);
-#pragma omp for schedule(dynamic, 128)
+    if (NT(sys) == 1 || n < 1024) {
+        /* one pass: sphere i's reverse sum is complete once the spheres before it are done */
+        double *rev = sys->acc;
+        if (sys->acc_dirty) memset(rev, 0, sizeof(double) * 6 * (size_t)n);
+        sys->acc_dirty = 1;
+        const int keep = sys->keep_pf;
         for (int64_t i = 0; i < n; i++) {
-            double F[3], T[3] = {0.0, 0.0, 0.0};
-            const double m = s->mass[i];
-            for (int q = 0; q < 3; q++) F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
-            const double *acc = sys->acc + 6 * i;
-            for (int q = 0; q < 3; q++) { F[q] += acc[q]; T[q] += acc[3 + q]; }
-            for (int64_t e = sys->inc_start[i]; e < sys->inc_start[i + 1]; e++) {
-                const int64_t k = sys->inc[e];
-                if (!sys->pact[k]) continue;
-                const double *pf = sys->pf + PF * k;
-                for (int q = 0; q < 3; q++) { F[q] -= pf[q]; T[q] += pf[3 + q]; }
+            double own[6];
+            pair_forces(sys, i, update_history, &err, rev, keep, own, own + 3);
+            double *R = rev + 6 * i;
+            if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
+            for (int q = 0; q < 6; q++) R[q] = 0.0;
+        }
+        sys->acc_dirty = 0;
+    } else {
+        sys->acc_dirty = 1;   /* acc holds own sums now, not a clean reverse sum */
+#pragma omp parallel num_threads(NT(sys))
+        {
+#pragma omp for schedule(dynamic, 128)
+            for (int64_t i = 0; i < n; i++) {
+                double *acc = sys->acc + 6 * i;
+                pair_forces(sys, i, update_history, &err, NULL, 1, acc, acc + 3);
             }
-            if (sys->bd.n) bc__bond_gather(sys, i, F, T);
-            /* most spheres touch no wall: decide that before paying for the call */
-            if ((sys->nplanes > 64 || sys->pmask[i]) || sys->mc_start[i] != sys->mc_start[i + 1] ||
-                sys->sw[(int64_t)sys->p.nslot * i] >= 0)
-                wall_forces(sys, i, update_history, F, T, &err);
-            for (int q = 0; q < 3; q++) { s->f[3 * i + q] = F[q]; s->t[3 * i + q] = T[q]; }
+#pragma omp for schedule(dynamic, 128) reduction(min : bad)
+            for (int64_t i = 0; i < n; i++) {
+                double R[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+                for (int64_t e = sys->inc_start[i]; e < sys->inc_start[i + 1]; e++) {
+                    const int64_t k = sys->inc[e];
+                    if (!sys->pact[k]) continue;
+                    const double *pf = sys->pf + PF * k;
+                    for (int q = 0; q < 3; q++) { R[q] -= pf[q]; R[3 + q] += pf[3 + q]; }
+                }
+                if (!finish(sys, i, sys->acc + 6 * i, R, update_history, kick, &err) && i < bad)
+                    bad = i;
+            }
         }
     }
+    if (bad_out) *bad_out = bad;
     if (err) {
         sys->err_step = sys->step;
         return (bc_status)err;

@@ -105,6 +105,9 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
     for (size_t k = 0; k < ns; k++) sys->sw[k] = -1;
     for (int32_t k = 0; k < nwalls; k++)
         if (walls[k].type == BC_WALL_PLANE) sys->planes[sys->nplanes++] = k;
+    sys->hs = 3;
+    for (size_t k = 0; k < nm2; k++)
+        if (pp[k].mur > 0.0) sys->hs = PH;
     for (int64_t t = 0; t < ntri; t++)
         if (tri_wall[t] < 0 || tri_wall[t] >= nwalls) { bc_destroy(sys); return BC_ERR_ARG; }
     sys->time = time;
@@ -119,7 +122,8 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
 bc_status bc_init_forces(bc_system *sys) {
     bc_status st = bc__build(sys);
     if (st != BC_OK) return st;
-    st = bc__forces(sys, 0);
+    sys->keep_pf = 1;
+    st = bc__forces(sys, 0, 0, NULL);
     if (sys->b.nb) bc__bodies_gather(sys);
     return st;
 }
@@ -136,12 +140,6 @@ static double kinetic_energy(const bc_system *sys) {
     return ke;
 }
 
-/* Cundall's non-viscous local damping of one force component against the velocity. */
-static inline double damped(double f, double v, double alpha) {
-    if (alpha == 0.0 || v == 0.0) return f;
-    return f - alpha * fabs(f) * (v > 0.0 ? 1.0 : -1.0);
-}
-
 bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     bc_spheres *s = &sys->s;
     const int64_t n = s->n;
@@ -149,7 +147,7 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     const double alpha = sys->p.local_damping;
     const int dmp = alpha != 0.0;       /* loop-invariant: the compiler unswitches the kicks */
     const int32_t *body = sys->b.body;   /* NULL without clumps: members are skipped below */
-    if (sys->need_build && !sys->old_start && sys->nb_start == NULL) {
+    if (sys->pk == NULL) {   /* never built, or a rebuild ran out of memory */
         bc_status st = bc__build(sys);
         if (st != BC_OK) return st;
     }
@@ -163,9 +161,9 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
             double d2 = 0.0;
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
-                s->v[k] += hdt * (dmp ? damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
+                s->v[k] += hdt * (dmp ? bc__damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
                 s->x[k] += dt * s->v[k];
-                s->w[k] += hdt * (dmp ? damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
+                s->w[k] += hdt * (dmp ? bc__damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
                 double d = s->x[k] - sys->x_build[k];
                 d2 += d * d;
             }
@@ -185,27 +183,22 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
             bc_status st = bc__build(sys);
             if (st != BC_OK) { sys->err_step = sys->step; return st; }
         }
-        bc_status st = bc__forces(sys, 1);
+        int64_t bad = INT64_MAX;
+        sys->keep_pf = it == nsteps - 1;   /* pf is read by bc_export_contacts after the call */
+        bc_status st = bc__forces(sys, 1, 1, &bad);
         if (st != BC_OK) return st;
         if (sys->b.nb) {
             bc__bodies_gather_kick(sys);
-        }
-        int64_t bad = INT64_MAX;
-#pragma omp parallel for schedule(static) reduction(min : bad) num_threads(NT(sys)) if(n >= 1024)
-        for (int64_t i = 0; i < n; i++) {
-            const double im = s->inv_mass[i];
-            const double ii = s->inv_inertia[i];
-            const int kick = !(body && body[i] >= 0);   /* members move with their body */
-            double chk = 0.0;
-            for (int q = 0; q < 3; q++) {
-                const int64_t k = 3 * i + q;
-                if (kick) {
-                    s->v[k] += hdt * (dmp ? damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
-                    s->w[k] += hdt * (dmp ? damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
+            /* members got their velocities from the body kick just now */
+            for (int64_t i = 0; i < n; i++) {
+                if (body[i] < 0 || i >= bad) continue;
+                double chk = 0.0;
+                for (int q = 0; q < 3; q++) {
+                    const int64_t k = 3 * i + q;
+                    chk += s->x[k] + s->v[k] + s->w[k] + s->f[k];
                 }
-                chk += s->x[k] + s->v[k] + s->w[k] + s->f[k];
+                if (!isfinite(chk)) bad = i;
             }
-            if (!isfinite(chk) && i < bad) bad = i;
         }
         if (bad != INT64_MAX) {
             sys->err_step = sys->step;
@@ -334,9 +327,7 @@ void bc_wall_forces(const bc_system *sys, double *out) {
 
 void bc_energies(const bc_system *sys, double *kinetic, double *elastic) {
     *kinetic = kinetic_energy(sys);
-    double e = 0.0;
-    for (int64_t k = 0; k < sys->npairs; k++)
-        if (sys->pact[k]) e += sys->pf[PF * k + 6];
+    double e = bc__pair_energy(sys);
     const int64_t ns = sys->s.n * sys->p.nslot;
     for (int64_t k = 0; k < ns; k++)
         if (sys->sw[k] >= 0) e += sys->sf[SF * k + 9];
@@ -358,7 +349,8 @@ void bc_export_pair_history(const bc_system *sys, int64_t *pi, int64_t *pj, doub
             if (!sys->pact[k]) continue;
             pi[c] = i;
             pj[c] = sys->nb_j[k];
-            memcpy(h + PH * c, sys->ph + PH * k, sizeof(double) * PH);
+            memset(h + PH * c, 0, sizeof(double) * PH);
+            memcpy(h + PH * c, sys->ph + sys->hs * k, sizeof(double) * (size_t)sys->hs);
             c++;
         }
 }

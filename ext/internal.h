@@ -2,6 +2,8 @@
 #ifndef BALLAST_INTERNAL_H
 #define BALLAST_INTERNAL_H
 
+#include <math.h>
+
 #include "ballast_core.h"
 
 #ifdef _OPENMP
@@ -12,8 +14,10 @@
 #endif
 
 /* Per-pair stored data (indexed like the neighbour list). */
-#define PH 6   /* history: tangential spring xs[3] [m], rolling spring torque mr[3] [N m] */
-#define PF 7   /* result: force on i [3], torque on j [3], elastic energy */
+#define PH 6   /* history: tangential spring xs[3] [m], rolling spring torque mr[3] [N m]; the
+                  stride of the history of checkpoints (sys->hs is the stride in memory: 3 when no
+                  pair has rolling friction, since then mr stays zero) */
+#define PF 6   /* result: force on i [3], torque on j [3] (energies are recomputed on demand) */
 #define PK 4   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m] */
 
 /* Per wall slot stored data. */
@@ -51,13 +55,20 @@ struct bc_system {
     int64_t *nb_start;      /* n+1 */
     int32_t *nb_j;          /* pairs (i, nb_j[k]) for k in [nb_start[i], nb_start[i+1]), j > i */
     int64_t npairs, cap_pairs;
-    double *ph;             /* npairs x PH */
-    double *pf;             /* npairs x PF */
+    int hs;                 /* history doubles per pair: 3 (no rolling friction) or PH */
+    double *ph;             /* npairs x hs */
+    double *pf;             /* npairs x PF: written every step with several threads (the gather
+                               reads it), with one thread only on the last step of an advance
+                               (bc_export_contacts reads it) */
     double *pk;             /* npairs x PK */
     uint8_t *pact;          /* 1 if the pair is in contact */
     int64_t *inc_start;     /* n+1: for sphere s, the pairs (i, s) with i < s, by increasing i */
     int64_t *inc;           /* npairs: pair indices */
-    double *acc;            /* n x 6: force and torque of each sphere's own pairs (s, j > s) */
+    double *acc;            /* n x 6: several threads: force and torque of each sphere's own
+                               pairs (s, j > s); one thread: the reverse sums of the pairs (i, s),
+                               i < s, added as i increases and zeroed once used */
+    int acc_dirty;          /* acc may hold a partial reverse sum (an advance was cut short) */
+    int keep_pf;            /* one thread: store pf on this force evaluation */
     uint64_t *pmask;        /* n: planes within reach at the last build (bit k: k-th plane) */
     int64_t *mc_start;      /* n+1: mesh triangle candidates per sphere */
     int32_t *mc_tri;
@@ -105,7 +116,12 @@ struct bc_system {
 bc_status bc__build(bc_system *sys);
 
 /* contact.c */
-bc_status bc__forces(bc_system *sys, int update_history);
+/* Forces and torques of the current positions (walls, pairs, bonds), summed per sphere as
+ * (m g + f_ext) + own-pair sum + reverse-pair sum, then bonds, then walls; with kick != 0 the
+ * closing half kick of the spheres that are not clump members follows in the same pass. *bad
+ * receives the lowest index of a sphere whose state is not finite (INT64_MAX if none). */
+bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad);
+double bc__pair_energy(const bc_system *sys);
 void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out);
 
 /* bonds.c */
@@ -128,6 +144,12 @@ static inline void cross3(const double *a, const double *b, double *c) {
     c[0] = a[1] * b[2] - a[2] * b[1];
     c[1] = a[2] * b[0] - a[0] * b[2];
     c[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+/* Cundall's non-viscous local damping of one force component against the velocity. */
+static inline double bc__damped(double f, double v, double alpha) {
+    if (alpha == 0.0 || v == 0.0) return f;
+    return f - alpha * fabs(f) * (v > 0.0 ? 1.0 : -1.0);
 }
 
 /* Closest point on triangle (a, b, c) to p. Returns the feature: 0 face, 1 edge, 2 vertex. */

@@ -217,8 +217,13 @@ bc_status bc__build(bc_system *sys) {
     for (int64_t i = 0; i < n; i++) start[i + 1] += start[i];
     const int64_t np = start[n];
 
+    /* the per-pair results and constants are not carried over: free them first, so that the
+     * peak memory of a rebuild holds only the lists and histories twice */
+    free(sys->pf); free(sys->pk); free(sys->inc);
+    sys->pf = NULL; sys->pk = NULL; sys->inc = NULL;
+    const int hs = sys->hs;
     int32_t *nj = malloc(sizeof(int32_t) * (size_t)(np > 0 ? np : 1));
-    double *nh = calloc((size_t)(np > 0 ? np : 1) * PH, sizeof(double));
+    double *nh = calloc((size_t)(np > 0 ? np : 1) * (size_t)hs, sizeof(double));
     double *nf = calloc((size_t)(np > 0 ? np : 1) * PF, sizeof(double));
     uint8_t *na = calloc((size_t)(np > 0 ? np : 1), 1);
     int64_t *ninc = malloc(sizeof(int64_t) * (size_t)(np > 0 ? np : 1));
@@ -238,6 +243,7 @@ bc_status bc__build(bc_system *sys) {
     const int64_t *os = sys->old_start ? sys->old_start : sys->nb_start;
     const int32_t *oj = sys->old_start ? sys->old_j : sys->nb_j;
     const double *oh = sys->old_start ? sys->old_h : sys->ph;
+    const int ohs = sys->old_start ? PH : hs;   /* imported history comes with PH doubles */
     const uint8_t *oa = sys->old_start ? NULL : sys->pact;
     if (os) {
 #pragma omp parallel for schedule(dynamic, 256) num_threads(NT(sys)) if(n >= 1024)
@@ -245,7 +251,7 @@ bc_status bc__build(bc_system *sys) {
             int64_t a = os[i], ae = os[i + 1], b = start[i], be = start[i + 1];
             while (a < ae && b < be) {
                 if (oj[a] == nj[b]) {
-                    memcpy(nh + PH * b, oh + PH * a, sizeof(double) * PH);
+                    memcpy(nh + hs * b, oh + ohs * a, sizeof(double) * (size_t)hs);
                     if (oa) {
                         na[b] = oa[a];
                     } else {
@@ -267,8 +273,7 @@ bc_status bc__build(bc_system *sys) {
         free(sys->old_start); free(sys->old_j); free(sys->old_h);
         sys->old_start = NULL; sys->old_j = NULL; sys->old_h = NULL;
     }
-    free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pf); free(sys->pact);
-    free(sys->inc); free(sys->pk);
+    free(sys->nb_start); free(sys->nb_j); free(sys->ph); free(sys->pact);
     sys->pk = nk;
     sys->nb_start = start;
     sys->nb_j = nj;
