@@ -24,7 +24,7 @@
  * rotating pair keeps its spring). The rescale factor 1/sqrt(1 - eps), eps = (h.n)^2/|h|^2, is
  * taken from its series while eps < 1e-4 (error below 1e-12), which spares a square root in
  * the common case of a slowly turning contact. */
-static void rotate_into_plane(double *h, const double *n) {
+static inline void rotate_into_plane(double *h, const double *n) {
     double hn = dot3(h, n);
     if (hn == 0.0) return;
     double l0 = dot3(h, h);
@@ -45,14 +45,18 @@ typedef struct {
 /* Evaluate one contact. h: history (xs[3], then mr[3] where pr->mur > 0); outputs fn (repulsive
  * magnitude), ft (on i) and mr (rolling torque on i). The stored elastic energy is not computed
  * here (contact_energy, on demand). */
-static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_in *c,
-                        const double *n, double delta, const double *vrel, const double *wrel,
-                        double *h, int upd, double *fn_out, double *ft, double *mr) {
+#define LAW_ANY 0      /* law and rolling friction read at run time */
+#define LAW_LINEAR_NR 1 /* the linear law and no rolling friction: the loop of most scenes */
+
+static inline __attribute__((always_inline)) void
+contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, const double *n,
+              double delta, const double *vrel, const double *wrel, double *h, int upd,
+              double *fn_out, double *ft, double *mr, const int kind) {
     const double dt = sys->p.dt;
     double vn = dot3(vrel, n);
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
     double fn, ks, cs, kn_tan;
-    if (sys->p.law == BC_LAW_LINEAR) {
+    if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
         double cn = c->cn > 0.0 ? c->cn : 2.0 * pr->zeta * sqrt(c->M * c->kn);
         fn = c->kn * delta + cn * vn;
         ks = pr->rns * c->kn;
@@ -89,7 +93,7 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
         ft[0] = ft[1] = ft[2] = 0.0;
     }
     mr[0] = mr[1] = mr[2] = 0.0;
-    if (pr->mur > 0.0) {
+    if (kind == LAW_ANY && pr->mur > 0.0) {
         double *ms = h + 3;
         double kr = 2.25 * kn_tan * pr->mur * pr->mur * c->rr * c->rr;
         double wn = dot3(wrel, n);
@@ -112,6 +116,12 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
         }
     }
     *fn_out = fn;
+}
+
+static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_in *c,
+                        const double *n, double delta, const double *vrel, const double *wrel,
+                        double *h, int upd, double *fn_out, double *ft, double *mr) {
+    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, fn_out, ft, mr, LAW_ANY);
 }
 
 /* The elastic energy stored in one contact of the state contact_law left: normal spring,
@@ -172,40 +182,60 @@ static void record_error(bc_system *sys, int code, int64_t particle, double valu
  * order) into F, T. What j receives goes, with one thread (rev != NULL), straight into j's
  * reverse sum rev[j] (j > i is finished later in the same pass), and is stored with the pair
  * for the gather otherwise; both add the same terms in the same order, increasing i. */
-static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
-                        double *F, double *T) {
+static inline __attribute__((always_inline)) void
+pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf, double *F,
+              double *T, const int kind) {
     const bc_spheres *s = &sys->s;
-    const double *x = s->x, *v = s->v, *w = s->w;
-    const int32_t nmat = sys->p.nmat;
-    const int hs = sys->hs;
-    for (int q = 0; q < 3; q++) F[q] = T[q] = 0.0;
-    for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
-        const int64_t j = sys->nb_j[k];
-        double d[3] = {x[3 * j] - x[3 * i], x[3 * j + 1] - x[3 * i + 1], x[3 * j + 2] - x[3 * i + 2]};
+    /* locals: the stores below (pact is a byte array) would otherwise make the compiler reload
+     * everything it read through sys after each of them */
+    const double *restrict x = s->x, *restrict v = s->v, *restrict w = s->w;
+    const double *restrict rad = s->radius;
+    const int32_t *restrict nbj = sys->nb_j;
+    double *restrict ph = sys->ph, *restrict pf = sys->pf;
+    uint8_t *restrict pact = sys->pact;
+    const uint8_t *restrict pbond = sys->pbond;
+    const double *restrict pkon = sys->pk;
+    const int64_t pks = sys->pks;
+    const bc_pair *prow = sys->pp + (int64_t)s->mat[i] * sys->p.nmat;
+    const int32_t *restrict mat = s->mat;
+    const int hs = kind == LAW_LINEAR_NR ? 3 : sys->hs;
+    const double max_overlap = sys->p.max_overlap;
+    const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
+    const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
+    const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
+    const double ri = rad[i];
+    double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
+    const int64_t kend = sys->nb_start[i + 1];
+    for (int64_t k = sys->nb_start[i]; k < kend; k++) {
+        const int64_t j = nbj[k];
+        double d[3] = {x[3 * j] - xi[0], x[3 * j + 1] - xi[1], x[3 * j + 2] - xi[2]};
         double d2 = dot3(d, d);
-        double rs = s->radius[i] + s->radius[j];
-        if (d2 >= rs * rs || d2 == 0.0 || (sys->pbond && sys->pbond[k])) {
-            if (sys->pact[k]) {
-                sys->pact[k] = 0;
-                if (upd) memset(sys->ph + hs * k, 0, sizeof(double) * (size_t)hs);
+        const double rj = rad[j];
+        double rs = ri + rj;
+        if (d2 >= rs * rs || d2 == 0.0 || (pbond && pbond[k])) {
+            if (pact[k]) {
+                pact[k] = 0;
+                if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
             }
             continue;
         }
         double dist = sqrt(d2);
-        double n[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
+        double id = 1.0 / dist;
+        double n[3] = {d[0] * id, d[1] * id, d[2] * id};
         double delta = rs - dist;
-        double rmin = s->radius[i] < s->radius[j] ? s->radius[i] : s->radius[j];
-        if (delta > sys->p.max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
-        double ai = s->radius[i] - 0.5 * delta, aj = s->radius[j] - 0.5 * delta;
+        double rmin = ri < rj ? ri : rj;
+        if (delta > max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
+        double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
+        const double *wj = w + 3 * j;
         double wxn_i[3], wxn_j[3];
-        cross3(w + 3 * i, n, wxn_i);
-        cross3(w + 3 * j, n, wxn_j);
+        cross3(wi, n, wxn_i);
+        cross3(wj, n, wxn_j);
         double vrel[3], wrel[3];
         for (int q = 0; q < 3; q++) {
-            vrel[q] = v[3 * i + q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
-            wrel[q] = w[3 * i + q] - w[3 * j + q];
+            vrel[q] = vi[q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
+            wrel[q] = wi[q] - wj[q];
         }
-        const double *pk = sys->pk + PK * k;
+        const double *pk = pkon + pks * k;
         contact_in c;
         c.M = pk[0];
         c.kn = pk[1];
@@ -213,31 +243,41 @@ static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *re
         c.rstar = pk[3];
         c.rr = c.rstar;
         c.ir = 0.0;
-        const bc_pair *pr0 = sys->pp + (int64_t)s->mat[i] * nmat + s->mat[j];
-        if (pr0->mur > 0.0) {
+        const bc_pair *pr0 = prow + mat[j];
+        if (kind == LAW_ANY && pr0->mur > 0.0) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
             c.ir = 1.0 / (iri + irj);
         }
         double fn, ft[3], mr[3];
-        contact_law(sys, pr0, &c, n, delta, vrel, wrel, sys->ph + hs * k, upd, &fn, ft, mr);
+        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, &fn, ft, mr, kind);
         double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         for (int q = 0; q < 3; q++) {
             fi[q] = -fn * n[q] + ft[q];
             tj[q] = aj * nxf[q] - mr[q];
-            F[q] += fi[q];
-            T[q] += ai * nxf[q] + mr[q];
+            Fl[q] += fi[q];
+            Tl[q] += ai * nxf[q] + mr[q];
         }
         if (!rev || keep_pf) {
-            double *pf = sys->pf + PF * k;
-            for (int q = 0; q < 3; q++) { pf[q] = fi[q]; pf[3 + q] = tj[q]; }
+            double *o = pf + PF * k;
+            for (int q = 0; q < 3; q++) { o[q] = fi[q]; o[3 + q] = tj[q]; }
         }
         if (rev) {
             double *r = rev + 6 * j;
             for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
         }
-        sys->pact[k] = 1;
+        pact[k] = 1;
     }
+    for (int q = 0; q < 3; q++) { F[q] = Fl[q]; T[q] = Tl[q]; }
+}
+
+/* Sphere-sphere pairs of sphere i's list (see pair_forces_k). */
+static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
+                        double *F, double *T) {
+    if (sys->p.law == BC_LAW_LINEAR && sys->hs == 3)
+        pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, LAW_LINEAR_NR);
+    else
+        pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, LAW_ANY);
 }
 
 double bc__pair_energy(const bc_system *sys) {
@@ -251,7 +291,7 @@ double bc__pair_energy(const bc_system *sys) {
             double d[3] = {s->x[3 * j] - s->x[3 * i], s->x[3 * j + 1] - s->x[3 * i + 1],
                            s->x[3 * j + 2] - s->x[3 * i + 2]};
             double delta = s->radius[i] + s->radius[j] - sqrt(dot3(d, d));
-            const double *pk = sys->pk + PK * k;
+            const double *pk = sys->pk + sys->pks * k;
             contact_in c;
             c.M = pk[0];
             c.kn = pk[1];
@@ -476,10 +516,17 @@ static inline int finish(bc_system *sys, int64_t i, const double *own, const dou
     if (kick && !member) {
         const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
         const double im = s->inv_mass[i], ii = s->inv_inertia[i];
-        for (int q = 0; q < 3; q++) {
-            const int64_t k = 3 * i + q;
-            s->v[k] += hdt * (alpha != 0.0 ? bc__damped(F[q], s->v[k], alpha) : F[q]) * im;
-            s->w[k] += hdt * (alpha != 0.0 ? bc__damped(T[q], s->w[k], alpha) : T[q]) * ii;
+        if (alpha == 0.0) {
+            for (int q = 0; q < 3; q++) {
+                s->v[3 * i + q] += hdt * F[q] * im;
+                s->w[3 * i + q] += hdt * T[q] * ii;
+            }
+        } else {
+            for (int q = 0; q < 3; q++) {
+                const int64_t k = 3 * i + q;
+                s->v[k] += hdt * bc__damped(F[q], s->v[k], alpha) * im;
+                s->w[k] += hdt * bc__damped(T[q], s->w[k], alpha) * ii;
+            }
         }
     }
     for (int q = 0; q < 3; q++) {

@@ -140,12 +140,35 @@ static double kinetic_energy(const bc_system *sys) {
     return ke;
 }
 
+/* The opening half kick and the drift of sphere i (not a clump member, not fixed); returns its
+ * squared displacement since the last build [m^2]. dmp: local damping on (a constant at each
+ * call, so each loop is compiled without the test). */
+static inline __attribute__((always_inline)) double kick_drift(bc_system *sys, int64_t i,
+                                                               const int dmp) {
+    bc_spheres *s = &sys->s;
+    const double im = s->inv_mass[i];
+    if (im == 0.0 || (sys->b.body && sys->b.body[i] >= 0)) return 0.0;
+    const double dt = sys->p.dt, hdt = 0.5 * dt, alpha = sys->p.local_damping;
+    const double ii = s->inv_inertia[i];
+    double d2 = 0.0;
+    for (int q = 0; q < 3; q++) {
+        const int64_t k = 3 * i + q;
+        double vk = s->v[k] + hdt * (dmp ? bc__damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
+        double xk = s->x[k] + dt * vk;
+        s->v[k] = vk;
+        s->x[k] = xk;
+        s->w[k] += hdt * (dmp ? bc__damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
+        double d = xk - sys->x_build[k];
+        d2 += d * d;
+    }
+    return d2;
+}
+
 bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     bc_spheres *s = &sys->s;
     const int64_t n = s->n;
-    const double dt = sys->p.dt, hdt = 0.5 * dt, skin = sys->p.skin;
-    const double alpha = sys->p.local_damping;
-    const int dmp = alpha != 0.0;       /* loop-invariant: the compiler unswitches the kicks */
+    const double dt = sys->p.dt, skin = sys->p.skin;
+    const int dmp = sys->p.local_damping != 0.0;
     const int32_t *body = sys->b.body;   /* NULL without clumps: members are skipped below */
     if (sys->pk == NULL) {   /* never built, or a rebuild ran out of memory */
         bc_status st = bc__build(sys);
@@ -153,21 +176,18 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     }
     for (int64_t it = 0; it < nsteps; it++) {
         double maxd2 = 0.0;
+        if (dmp) {
 #pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(n >= 1024)
-        for (int64_t i = 0; i < n; i++) {
-            const double im = s->inv_mass[i];
-            if (im == 0.0 || (body && body[i] >= 0)) continue;
-            const double ii = s->inv_inertia[i];
-            double d2 = 0.0;
-            for (int q = 0; q < 3; q++) {
-                const int64_t k = 3 * i + q;
-                s->v[k] += hdt * (dmp ? bc__damped(s->f[k], s->v[k], alpha) : s->f[k]) * im;
-                s->x[k] += dt * s->v[k];
-                s->w[k] += hdt * (dmp ? bc__damped(s->t[k], s->w[k], alpha) : s->t[k]) * ii;
-                double d = s->x[k] - sys->x_build[k];
-                d2 += d * d;
+            for (int64_t i = 0; i < n; i++) {
+                double d2 = kick_drift(sys, i, 1);
+                if (d2 > maxd2) maxd2 = d2;
             }
-            if (d2 > maxd2) maxd2 = d2;
+        } else {
+#pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(n >= 1024)
+            for (int64_t i = 0; i < n; i++) {
+                double d2 = kick_drift(sys, i, 0);
+                if (d2 > maxd2) maxd2 = d2;
+            }
         }
         if (sys->b.nb) {
             double md2 = bc__bodies_drift(sys);

@@ -60,7 +60,8 @@ struct bc_system {
     double *pf;             /* npairs x PF: written every step with several threads (the gather
                                reads it), with one thread only on the last step of an advance
                                (bc_export_contacts reads it) */
-    double *pk;             /* npairs x PK */
+    double *pk;             /* npairs x PK, or one record (pks == 0: all spheres alike) */
+    int64_t pks;            /* stride of pk: PK or 0 */
     uint8_t *pact;          /* 1 if the pair is in contact */
     int64_t *inc_start;     /* n+1: for sphere s, the pairs (i, s) with i < s, by increasing i */
     int64_t *inc;           /* npairs: pair indices */

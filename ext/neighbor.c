@@ -227,7 +227,16 @@ bc_status bc__build(bc_system *sys) {
     double *nf = calloc((size_t)(np > 0 ? np : 1) * PF, sizeof(double));
     uint8_t *na = calloc((size_t)(np > 0 ? np : 1), 1);
     int64_t *ninc = malloc(sizeof(int64_t) * (size_t)(np > 0 ? np : 1));
-    double *nk = malloc(sizeof(double) * PK * (size_t)(np > 0 ? np : 1));
+    /* spheres all alike (one material, radius, mass and stiffness, none fixed): every pair has
+     * the same constants, so one record serves all pairs (stride 0) and the pair loop streams
+     * 32 bytes less per pair */
+    int alike = n >= 2;
+    for (int64_t i = 1; i < n && alike; i++)
+        alike = sys->s.mat[i] == sys->s.mat[0] && sys->s.radius[i] == sys->s.radius[0] &&
+                sys->s.inv_mass[i] == sys->s.inv_mass[0] && sys->s.kbody[i] == sys->s.kbody[0];
+    alike = alike && sys->s.inv_mass[0] > 0.0;
+    sys->pks = alike ? 0 : PK;
+    double *nk = malloc(sizeof(double) * PK * (size_t)(np > 0 && !alike ? np : 1));
     if (!nj || !nh || !nf || !na || !ninc || !nk) {
         free(start); free(nj); free(nh); free(nf); free(na); free(ninc); free(nk);
         return BC_ERR_NOMEM;
@@ -235,9 +244,11 @@ bc_status bc__build(bc_system *sys) {
 #pragma omp parallel for schedule(dynamic, 256) num_threads(NT(sys)) if(n >= 1024)
     for (int64_t i = 0; i < n; i++) {
         pairs_of(sys, &g, i, nj + start[i]);
-        for (int64_t k = start[i]; k < start[i + 1]; k++)
+        for (int64_t k = start[i]; k < start[i + 1] && !alike; k++)
             bc__pair_constants(sys, i, nj[k], nk + PK * k);
     }
+
+    if (alike) bc__pair_constants(sys, 0, 1, nk);
 
     /* carry the history over: merge the old and new sorted lists of each i */
     const int64_t *os = sys->old_start ? sys->old_start : sys->nb_start;
