@@ -179,3 +179,176 @@ def test_growth_reaches_the_sampled_sizes():
     d_g = set(grown.radii.tolist())
     d_p = set(plain.radii.tolist())
     assert len(d_g & d_p) >= 0.8 * min(len(d_g), len(d_p))
+
+
+# ----------------------------------------------------------------------------- clumps, agglomerates
+@pytest.fixture(scope="module")
+def clump_kind():
+    """Three 4-sphere stones of the shape library (ballast.shapes, unit size)."""
+    from ballast.scenes.kinds import ClumpKind
+    return ClumpKind.from_library(count=3, n_spheres=4, seed=2)
+
+
+def test_clump_sieve_sizes_follow_the_gradation(clump_kind):
+    """5000 stones of the TB/T special grade: each clump's intermediate dimension I (from
+    ballast.shapes.descriptors of its template, times its scale) is its sieve size, and the mass
+    (clump volume) passing every sieve matches the mid-band within 4 standard errors
+    (delta-method SE of a mass ratio, weights = clump volumes; two-sided false alarm 6e-5 per
+    sieve). Template choice does not depend on size, so mass fractions follow the curve
+    whatever the volume of each template."""
+    from ballast import shapes
+    g = gr.GRADATIONS["tbt2140_special"]
+    d = gr.sample_diameters(g, 5000, np.random.default_rng(11))
+    st = clump_kind.prepare(d, np.random.default_rng(12))
+    desc = [shapes.descriptors(t) for t in clump_kind.templates]
+    I = np.array([desc[t]["I"] for t in st["template"]]) * st["scale_full"]
+    vol = np.array([desc[t]["volume"] for t in st["template"]]) * st["scale_full"] ** 3
+    # descriptors' grid volume and extents agree with the kind's scaling to rounding
+    assert np.allclose(I, d, rtol=1e-9)
+    assert np.all(np.bincount(st["template"], minlength=3) > 1400)   # 1667 +- 3.3 sigma
+    for s in g.sieves:
+        F = vol[I < s * 1e-3].sum() / vol.sum()
+        z = vol * ((I < s * 1e-3) - F)
+        se = z.std(ddof=1) / (vol.mean() * math.sqrt(len(I)))
+        target = g.mid_passing(s) / 100
+        if 0 < target < 1:
+            assert abs(F - target) < 4 * se, (s, F, target, se)
+
+
+def test_clump_orientations_are_uniform(clump_kind):
+    """Placement orientations (20000 stones): the rotated template x axis must be uniform on the
+    sphere and the rotation angle theta must follow (theta - sin theta) / pi, the Haar measure
+    of SO(3). Kolmogorov-Smirnov p > 1e-3 for the axis' z component (uniform on [-1, 1],
+    Archimedes), its azimuth (uniform) and the angle; the mean axis within 4 SE (1/sqrt(3N))
+    of 0. A quaternion sampled with w uniform, or normalised from a cube, fails these."""
+    from scipy import stats
+    from ballast.clumps import quat_to_matrix
+    n = 20000
+    d = np.full(n, 0.04)
+    rng = np.random.default_rng(21)
+    st = clump_kind.place(clump_kind.prepare(d, rng), np.zeros((n, 3)), rng, 1.0)
+    q = st["q"]
+    assert np.allclose(np.linalg.norm(q, axis=1), 1, atol=1e-12)
+    ax = quat_to_matrix(q)[:, :, 0]
+    assert np.all(np.abs(ax.mean(axis=0)) < 4 / math.sqrt(3 * n))
+    assert stats.kstest(ax[:, 2], stats.uniform(-1, 2).cdf).pvalue > 1e-3
+    az = np.arctan2(ax[:, 1], ax[:, 0])
+    assert stats.kstest(az, stats.uniform(-math.pi, 2 * math.pi).cdf).pvalue > 1e-3
+    theta = 2 * np.arccos(np.clip(np.abs(q[:, 0]), 0, 1))
+    assert stats.kstest(theta, lambda t: (t - np.sin(t)) / math.pi).pvalue > 1e-3
+    # the test has power: w uniform in [0, 1] (a common mistake) is rejected
+    bad = rng.normal(size=(n, 4))
+    bad[:, 0] = rng.random(n) * np.linalg.norm(bad[:, 1:], axis=1)
+    bad /= np.linalg.norm(bad, axis=1)[:, None]
+    tb = 2 * np.arccos(np.abs(bad[:, 0]))
+    assert stats.kstest(tb, lambda t: (t - np.sin(t)) / math.pi).pvalue < 1e-6
+
+
+SOFT = dict(density=2700.0, normal_stiffness=1e5, restitution=0.4, friction=0.6)
+SOFT_WALL = dict(density=7800.0, normal_stiffness=1e5, restitution=0.4, friction=0.4)
+#: 20 mm stones, sizes uniform in number on [15, 25] mm (legacy IPATTERN 1): a narrow range
+#: keeps the smallest clump, which sets the time step, near the median
+NARROW = {"IPATTERN": 1, "D": 0.02, "DMAX/D": 1.25, "DMIN/D": 0.75}
+
+
+def test_clump_specimen_reaches_bed_depth_and_porosity(clump_kind, tmp_path):
+    """76 4-sphere clumps (kn = 1e5 N/m: the weight of the bed, ~0.1 N per stone, overlaps
+    1 um, 5e-5 of a stone) deposited in a 120 mm box and struck off at 60 mm: no centroid
+    above the bed depth; the surface (mean top of the upper layer) within d50/2 of it (a
+    struck-off layer of stones reaches up to a stone's half height above the strike-off
+    line); bulk porosity (union of members, point counting, one d50 from walls, floor, top)
+    in 0.36-0.50: ballast.md 2.3 gives 0.36-0.45 for clean ballast (QR about 45 % voids,
+    loose), widened by the sampling error of the small inner box (one stone layer, about
+    +-0.03 from one bed to the next). Reused from the cache with restart=True."""
+    from ballast.scenes.specimen import generate
+    box = Box((0, 0, 0), (0.12, 0.12, 0.5))
+    kw = dict(legacy=NARROW, bed_depth=0.06, cc=0.3, seed=5, kind=clump_kind)
+    sp = generate(box, SOFT, SOFT_WALL, cache=str(tmp_path / "c.npz"), **kw)
+    assert sp.n_particles > 50
+    assert np.all(sp.particles["x"][:, 2] <= 0.06 + 1e-12)
+    assert abs(sp.top_height() - 0.06) < 0.5 * sp.d50, (sp.top_height(), sp.d50)
+    assert 0.36 <= sp.porosity <= 0.50, sp.porosity
+    # inside the walls up to the contact overlap
+    assert np.all(box.with_top(1.0).contains(sp.centers, sp.radii * 0.99))
+    again = generate(box, SOFT, SOFT_WALL, cache=str(tmp_path / "c.npz"), restart=True, **kw)
+    assert np.array_equal(again.centers, sp.centers)
+    assert np.array_equal(again.particles["q"], sp.particles["q"])
+    import ballast
+    sc = ballast.Scene()
+    sc.add_material("ballast", **SOFT)
+    assert len(again.add_to(sc, "ballast")) == sp.n_particles == sc.n_clumps
+
+
+def test_clump_specimen_same_seed_identical_with_growth(clump_kind):
+    """Same inputs and seed -> the same clump specimen bit for bit (centroids, orientations,
+    scales), through placement, growth (GROWTH 1.1 in 2 stages: the templates are scaled)
+    and deposition; another seed gives another one. Grown stones end at their sieve size:
+    scale = size / I exactly."""
+    from ballast.scenes.specimen import generate
+    box = Box((0, 0, 0), (0.12, 0.12, 0.4))
+    kw = dict(legacy=NARROW, bed_depth=0.04, cc=0.2, seed=3, kind=clump_kind, growth=1.1,
+              ngrowth=400, growth_stages=2, nfill=1500, settle=200)
+    a = generate(box, SOFT, SOFT_WALL, **kw)
+    b = generate(box, SOFT, SOFT_WALL, **kw)
+    for k in ("x", "q", "scale", "template", "size"):
+        assert np.array_equal(a.particles[k], b.particles[k]), k
+    assert np.array_equal(a.centers, b.centers)
+    m = np.array([clump_kind._base[t]["measure"] for t in a.particles["template"]])
+    assert np.array_equal(a.particles["scale"], a.particles["size"] / m)
+    c = generate(box, SOFT, SOFT_WALL, **dict(kw, seed=4))
+    assert c.meta["key"] != a.meta["key"]
+    assert not (c.n == a.n and np.array_equal(c.centers, a.centers))
+
+
+def test_clump_orientation_round_trips_through_the_simulation(clump_kind):
+    """The kind reads a clump's template-frame orientation back from the core's principal
+    frame (q_template = q_body conj(q_axes)): after zero steps it is the one placed, to
+    rounding (1e-12)."""
+    import ballast
+    from ballast.scenes.specimen import build_scene
+    rng = np.random.default_rng(4)
+    st = clump_kind.prepare(np.full(5, 0.02), rng)
+    st = clump_kind.place(st, np.c_[np.arange(5) * 0.05 + 0.05, np.full(5, 0.05),
+                                    np.full(5, 0.05)], rng, 1.0)
+    q0 = st["q"].copy()
+    sc = build_scene(Box((0, 0, 0), (0.3, 0.1, 0.2)), SOFT, SOFT_WALL)
+    h = clump_kind.add(sc, st, "ballast")
+    sim = ballast.Simulation(sc, progress=False)
+    clump_kind.read(sim, st, h)
+    same = np.minimum(np.abs(st["q"] - q0).max(axis=1), np.abs(st["q"] + q0).max(axis=1))
+    assert np.all(same < 1e-12), same
+
+
+def test_agglomerates_deposit_with_bonds_intact(tmp_path):
+    """Bonded agglomerates (10 spheres per stone, parallel bonds of the calibrated default
+    strength, ballast.crushing.stone_bond_strength(d) ~ 450 MPa at 20 mm) deposited under
+    gravity in a cylinder: every bond is intact, and each stone moved as a rigid body (its
+    member distances are those of its packing to 5e-3 of the smallest radius: a bond's
+    stretch under the bed's weight, ~0.1 N over kn A = (1e7 Pa / 2 r) pi r^2 = 3.6e4 N/m
+    at r = 2.3 mm, is 3 um = 1.2e-3 of r; measured 1.1e-3). Weight stress in a bond ~ 10 kPa, 1e-4 of the
+    strength: breakage here would be a bug of the rebuilding between stages. The same seed
+    gives the same stones; the specimen is reused from its cache."""
+    from scipy.spatial.distance import pdist
+    from ballast.scenes.kinds import AgglomerateKind
+    from ballast.scenes.specimen import generate
+    kind = AgglomerateKind(spheres_per_stone=10, bond=dict(bond_modulus=1e7))
+    cyl = Cylinder((0, 0), 0.035, 0.0, 0.4)
+    kw = dict(legacy=NARROW, bed_depth=0.04, cc=0.2, seed=2, kind=kind, growth=1.05,
+              ngrowth=400, growth_stages=2, nfill=30000, settle=5000)
+    sp = generate(cyl, SOFT, SOFT_WALL, cache=str(tmp_path / "a.npz"), **kw)
+    p = sp.particles
+    assert sp.n_particles >= 8 and len(p["pairs"]) > 5 * sp.n_particles
+    assert p["intact"].all()
+    assert np.all(p["x"][:, 2] - p["r"] >= -1e-4)          # resting on the floor, not through
+    assert np.all(kind.centroids(p)[:, 2] <= 0.04 + 1e-12)
+    for k in range(sp.n_particles):
+        m = p["owner"] == k
+        dx = np.abs(pdist(p["x"][m]) - pdist(p["local"][m]))
+        assert dx.max() < 5e-3 * p["r"][m].min(), (k, dx.max())
+    import ballast
+    sc = ballast.Scene()
+    sc.add_material("ballast", **SOFT)
+    again = generate(cyl, SOFT, SOFT_WALL, cache=str(tmp_path / "a.npz"), restart=True, **kw)
+    again.add_to(sc, "ballast")
+    assert sc.n_bonds == len(p["pairs"]) and sc.n_agglomerates == sp.n_particles
+    assert np.array_equal(again.particles["x"], p["x"])

@@ -112,18 +112,39 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     v, t = cyl.mesh(32, top + 0.05)
     sc.add_plane(point=(0, 0, cyl.z0), normal=(0, 0, 1), material="wall", name="floor")
     sc.add_mesh(v, t, material="wall", name="side")
-    q = random_quaternions(rng, specimen.n)
-    for k, (c, r) in enumerate(zip(specimen.centers, specimen.radii)):
-        r0 = r * (0.55 / spheres_per_stone) ** (1 / 3) / 0.82 if sub_radius is None \
-            else float(sub_radius)
-        stone = build_stone(SphereShape(r), rmin=0.6 * r0, rmax=r0, seed=seed + k)
-        kw = dict(tensile_strength=bc.stone_bond_strength(2 * r),
-                  shear_strength=bc.stone_bond_strength(2 * r),
-                  strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
-                  model="parallel")
-        kw.update(bond or {})
-        add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
-                        seed=seed + k, **kw)
+    bond = dict(bond or {})
+    kind = getattr(specimen, "kind", None)
+    if kind is not None and kind.name == "agglomerate":
+        # deposited as bonded stones: the same stones, bonds re-made with the crushing
+        # stiffness (E_ROCK unless overridden) and their drawn strengths (calibrated defaults
+        # of the sieve size unless ``bond`` gives a strength)
+        p = specimen.particles
+        idx = sc.add_spheres(p["x"], p["r"], "ballast")
+        for k in range(len(p["size"])):
+            sc.set_agglomerate(idx[p["owner"] == k], k)
+        mod = bond.pop("bond_modulus", bc.E_ROCK)
+        st = bond.pop("tensile_strength", None)
+        ss = bond.pop("shear_strength", st)
+        for b in np.flatnonzero(p["intact"]):
+            i, j = p["pairs"][b]
+            sc.add_bond(int(idx[i]), int(idx[j]), model="parallel", bond_modulus=mod,
+                        tensile_strength=float(p["st"][b] if st is None else st),
+                        shear_strength=float(p["ss"][b] if ss is None else ss), **bond)
+        n_stones = len(p["size"])
+    else:
+        q = random_quaternions(rng, specimen.n)
+        for k, (c, r) in enumerate(zip(specimen.centers, specimen.radii)):
+            r0 = r * (0.55 / spheres_per_stone) ** (1 / 3) / 0.82 if sub_radius is None \
+                else float(sub_radius)
+            stone = build_stone(SphereShape(r), rmin=0.6 * r0, rmax=r0, seed=seed + k)
+            kw = dict(tensile_strength=bc.stone_bond_strength(2 * r),
+                      shear_strength=bc.stone_bond_strength(2 * r),
+                      strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
+                      model="parallel")
+            kw.update(bond)
+            add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
+                            seed=seed + k, **kw)
+        n_stones = specimen.n
     speed = strain_rate * height
     sc.add_plane(point=(0, 0, top), normal=(0, 0, -1), material="wall", name="platen",
                  motion=ballast.scene.ConstantVelocity((0, 0, -speed)))
@@ -131,7 +152,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
                              local_damping=local_damping, progress=progress)
     steps = int(math.ceil(final_strain / strain_rate / sim.dt))
     info = dict(height=height, area=math.pi * cyl.radius ** 2, platen="platen",
-                strain_rate=strain_rate, final_strain=final_strain, n_stones=int(specimen.n),
+                strain_rate=strain_rate, final_strain=final_strain, n_stones=int(n_stones),
                 n_bonds=int(sim.n_bonds))
     return sim, speed, steps, info
 

@@ -137,14 +137,20 @@ def solid_volume_in_slab(centers, radii, z0, z1):
     return float(np.sum(below1 - below0))
 
 
-def porosity_in_box(centers, radii, lo, hi, n_points=200_000, seed=0):
-    """Porosity of the box ``lo``..``hi`` [m] by counting random points inside no sphere.
+def porosity_in_box(centers, radii, lo, hi, n_points=200_000, seed=0, region=None):
+    """Porosity of the box ``lo``..``hi`` [m] by counting random points inside no sphere
+    (overlapping spheres, as a clump's members, count once). With ``region`` only the points
+    inside it count (a cylinder's slab).
 
     The sampling error is sqrt(n (1 - n) / n_points), 0.0011 for 200 000 points at n = 0.4.
     """
     from scipy.spatial import cKDTree
     lo, hi = np.asarray(lo, float), np.asarray(hi, float)
     p = lo + np.random.default_rng(seed).random((int(n_points), 3)) * (hi - lo)
+    if region is not None:
+        q = p.copy()
+        q[:, 2] = 0.5 * sum(region.bounds[i][2] for i in (0, 1))      # test x, y only
+        p = p[region.contains(q, np.zeros(len(q)))]
     c = np.asarray(centers)
     r = np.asarray(radii)
     tree = cKDTree(c)
@@ -164,9 +170,15 @@ def porosity(centers, radii, footprint, z0, z1):
 # ----------------------------------------------------------------------------- specimen
 @dataclass
 class Specimen:
-    """A packed bed: sphere ``centers`` (N, 3) [m] and ``radii`` (N,) [m] resting in
-    ``region``; ``bed_depth`` [m] above the floor, measured ``porosity``, and ``meta`` (the
-    inputs it was made from)."""
+    """A packed bed resting in ``region``: sphere ``centers`` (N, 3) [m] and ``radii`` (N,)
+    [m] (for clumps and agglomerates: their member spheres), ``bed_depth`` [m] above the floor,
+    measured ``porosity``, and ``meta`` (the inputs it was made from).
+
+    Clump and agglomerate specimens also hold their ``kind`` (`ballast.scenes.kinds`) and
+    ``particles``, the kind's state arrays: ``size`` (sieve size [m] per stone) and, for
+    clumps, ``template``, ``scale``, ``x`` (centroid [m]), ``q`` (orientation of the template
+    frame, w x y z); for agglomerates the member spheres (``x``, ``r``, ``owner``), the bonded
+    ``pairs``, their strengths ``st``, ``ss`` [Pa] and ``intact`` flags."""
 
     centers: np.ndarray
     radii: np.ndarray
@@ -176,16 +188,28 @@ class Specimen:
     meta: dict = field(default_factory=dict)
     #: (N,) bool: which spheres are fouling sand (material "sand"); None for a clean bed
     is_sand: object = None
+    #: the particle kind (None: spheres) and its state arrays
+    kind: object = None
+    particles: dict = None
 
     @property
     def n(self):
         return len(self.radii)
 
     @property
+    def n_particles(self):
+        """Number of stones (spheres, clumps or agglomerates)."""
+        return self.n if self.particles is None else len(self.particles["size"])
+
+    @property
     def d50(self):
-        """Mass-median diameter [m]."""
-        r = self.radii if self.is_sand is None else self.radii[~np.asarray(self.is_sand, bool)]
-        d = 2 * np.sort(r)
+        """Mass-median diameter [m] (clumps, agglomerates: of the sieve sizes)."""
+        if self.particles is not None:
+            d = np.sort(self.particles["size"])
+        else:
+            r = self.radii if self.is_sand is None else self.radii[~np.asarray(self.is_sand,
+                                                                                bool)]
+            d = 2 * np.sort(r)
         m = np.cumsum(d ** 3)
         return float(np.interp(0.5, m / m[-1], d))
 
@@ -197,7 +221,16 @@ class Specimen:
         return float(np.mean(np.sort(top)[-k:]))
 
     def add_to(self, scene, material, sand_material="sand"):
-        """Add the specimen's spheres to ``scene`` (sand spheres with ``sand_material``)."""
+        """Add the specimen to ``scene`` (sand spheres with ``sand_material``); returns the
+        sphere indices (clumps: the body indices)."""
+        if self.kind is not None and self.kind.name != "sphere":
+            if self.is_sand is not None:
+                raise InputError("sand in a clump or agglomerate bed is not supported", None,
+                                 None, "kind")
+            nb, ns = scene.n_clumps, scene.n_spheres
+            self.kind.add(scene, self.particles, material)
+            return (np.arange(nb, scene.n_clumps) if self.kind.name == "clump"
+                    else np.arange(ns, scene.n_spheres))
         if self.is_sand is None:
             return scene.add_spheres(self.centers, self.radii, material)
         s = np.asarray(self.is_sand, bool)
@@ -206,17 +239,34 @@ class Specimen:
         return np.r_[a, b]
 
     def save(self, path):
-        """Write to ``path`` (.npz) with the inputs as JSON."""
+        """Write to ``path`` (.npz) with the inputs as JSON (and the kind's state arrays)."""
+        extra = {}
+        if self.particles is not None:
+            extra = {"p_" + k: v for k, v in self.particles.items()}
+            if self.kind.name == "clump":
+                extra.update(self.kind.arrays())
+            extra["kind"] = json.dumps(self.kind.to_meta())
         np.savez(path, centers=self.centers, radii=self.radii, bed_depth=self.bed_depth,
-                 porosity=self.porosity, meta=json.dumps(self.meta))
+                 porosity=self.porosity, meta=json.dumps(self.meta), **extra)
 
     @classmethod
     def load(cls, path, region):
+        from .kinds import AgglomerateKind, ClumpKind
         try:
             z = np.load(path, allow_pickle=False)
             meta = json.loads(str(z["meta"]))
-            return cls(z["centers"], z["radii"], region, float(z["bed_depth"]),
-                       float(z["porosity"]), meta)
+            sp = cls(z["centers"], z["radii"], region, float(z["bed_depth"]),
+                     float(z["porosity"]), meta)
+            if "kind" in z.files:
+                km = json.loads(str(z["kind"]))
+                sp.particles = {k[2:]: z[k] for k in z.files if k.startswith("p_")}
+                if km["type"] == "clump":
+                    sp.kind = ClumpKind.from_arrays(z, km["size_measure"])
+                else:
+                    sp.kind = AgglomerateKind(**{k: km[k] for k in (
+                        "spheres_per_stone", "rmin_ratio", "fraction", "gap_tolerance",
+                        "bond")})
+            return sp
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"cannot read a specimen: {exc}", str(path), None, "restart") from None
 
@@ -248,6 +298,8 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     porosity_estimate : float
         Porosity used to decide how many particles to make (enough for the depth, plus 15 %).
     cc, pattern, growth, ngrowth, nfill : legacy generation controls (see the module doc).
+        For clumps and agglomerates ``cc`` is the concentration of their bounding spheres
+        (what placement keeps apart); ``meta["cc_solid"]`` is the solid one.
     nfill : int or None
         Deposition steps (legacy ``NFILL``); None: 1.5 times the time to fall from the top of
         the placement region with the damped acceleration g (1 - local_damping), plus
@@ -259,18 +311,17 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
         Cundall damping during generation (a quasi-static stage).
     seed : int
         Seeds every random choice: the same inputs give the same specimen, bit for bit.
-    kind : SphereKind (default), ClumpKind, AgglomerateKind
+    kind : SphereKind (default), ClumpKind, AgglomerateKind, or a table for
+        `ballast.scenes.kinds.kind_from_dict` (``{type = "clump", count = 4, ...}``)
     cache, restart : str or None, bool
         Where the packed specimen is saved; with ``restart=True`` an existing file made from
         the same inputs is read instead of generating.
     dt_factor : float
         Time step as a fraction of the stability limit (0.2: about 11 steps per contact).
     """
-    import ballast
-    kind = kind or SphereKind()
-    if not isinstance(kind, SphereKind):
-        raise InputError(f"generation of {kind.name} particles needs the deposition of rigid "
-                         "bodies; only spheres are generated so far", None, None, "kind")
+    from .kinds import kind_from_dict
+    kind = kind_from_dict(kind)
+    sphere = kind.name == "sphere"
     growth = float(growth)
     if not (growth >= 1.0):
         raise InputError(f"expected GROWTH >= 1, got {growth!r}", None, None, "GROWTH")
@@ -281,6 +332,8 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
                 ngrowth=ngrowth, growth_stages=growth_stages, nfill=nfill, settle=settle,
                 local_damping=local_damping, seed=seed, contact_law=contact_law,
                 dt_factor=dt_factor)
+    if not sphere:          # sphere specimens keep their cache keys
+        meta["kind"] = kind.to_meta()
     meta["key"] = _key(meta)
     if restart and cache and os.path.exists(cache):
         sp = Specimen.load(cache, region)
@@ -289,7 +342,9 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     rng = np.random.default_rng(seed)
     lo, _ = region.bounds
     base = getattr(region, "base", region)
-    solid = (1 - porosity_estimate) * base.footprint * bed_depth * 1.15
+    # the count fills the bed: for clumps the mean volume relative to the sieve-size sphere
+    solid = (1 - porosity_estimate) * base.footprint * bed_depth * 1.15 / (
+        1.0 if sphere else kind.volume_factor())
     if legacy is None:
         g = get_gradation(gradation)
         mean_v = _mean_volume(g, scale, rng)
@@ -302,11 +357,19 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
                                  2000, np.random.default_rng(seed + 1))
         n = max(1, int(round(solid / np.mean(math.pi / 6 * probe ** 3))))
         d = legacy_diameters(ip, D, legacy.get("DMAX/D", 1), legacy.get("DMIN/D", 1), n, rng)
-    x = place(region, d / growth, cc, rng, pattern)
+    st = kind.prepare(d, rng)
+    bd = kind.bounding_diameters(st)
+    x = place(region, bd / growth, cc, rng, pattern)
+    st = kind.place(st, x, rng, growth)
+    if not sphere:
+        meta["cc_solid"] = float(cc * np.sum(kind.volumes(st)) / np.sum(math.pi / 6 * bd ** 3))
     wall_material = wall_material or material
     probe = build_scene(region, material, wall_material, contact_law)
-    probe.add_spheres(x[:1], [0.5 * float(d.min())], "ballast")
-    probe.add_spheres(x[:1] + [0, 0, 0.1], [0.5 * float(d.min())], "ballast")
+    if sphere:
+        probe.add_spheres(x[:1], [0.5 * float(d.min())], "ballast")
+        probe.add_spheres(x[:1] + [0, 0, 0.1], [0.5 * float(d.min())], "ballast")
+    else:
+        kind.add(probe, st, "ballast")
     dt = stable_dt(None, probe, dt_factor)
     g_eff = 9.81 * (1 - local_damping)
     if settle is None:
@@ -315,31 +378,43 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
         nfill = int(1.5 * math.sqrt(2 * max(float(x[:, 2].max() - lo[2]), 1e-9) / g_eff) / dt
                     ) + int(settle)
     meta["nfill_used"], meta["settle_used"] = int(nfill), int(settle)
-    r = 0.5 * d / growth
-    v = np.zeros_like(x)
     stages = max(1, min(int(growth_stages), int(ngrowth))) if growth > 1 else 0
     for s in range(stages):
-        r = r * growth ** (1.0 / stages)
-        x, v = _run_stage(region, x, r, v, material, wall_material, contact_law, dt_factor,
-                          local_damping, int(ngrowth) // stages, seed, progress)
-    r = 0.5 * d
-    x, v = _run_stage(region, x, r, v, material, wall_material, contact_law, dt_factor,
-                      local_damping, int(nfill), seed, progress)
+        kind.grow(st, growth ** (1.0 / stages))
+        _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+                   local_damping, int(ngrowth) // stages, seed, progress)
+    kind.full_size(st)
+    _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+               local_damping, int(nfill), seed, progress)
     z0 = float(lo[2])
-    keep = x[:, 2] <= z0 + bed_depth
-    x, r = x[keep], r[keep]
+    st = kind.select(st, kind.centroids(st)[:, 2] <= z0 + bed_depth)
     if settle:
-        x, _ = _run_stage(region, x, r, np.zeros_like(x), material, wall_material, contact_law,
-                          dt_factor, local_damping, int(settle), seed, progress)
+        kind.rest(st)
+        _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+                   local_damping, int(settle), seed, progress)
+    x, r = kind.solid_spheres(st)
     sp = Specimen(x, r, region, float(bed_depth), 0.0, meta)
+    if not sphere:
+        sp.kind, sp.particles = kind, st
     d50 = sp.d50
-    sp.meta["porosity_slab"] = porosity(x, r, base.footprint, z0, z0 + bed_depth - d50)
-    from .regions import Box
     blo, bhi = base.bounds
+    from .regions import Box
+    if sphere:
+        sp.meta["porosity_slab"] = porosity(x, r, base.footprint, z0, z0 + bed_depth - d50)
+    else:
+        # member spheres overlap (clumps) and agglomerates are counted by their envelopes
+        # (the voids inside a stone are the rock's, not the bed's): point counting
+        px, pr = (kind.envelopes(st) if kind.name == "agglomerate" else (x, r))
+        slo = np.array([blo[0], blo[1], z0])
+        shi = np.array([bhi[0], bhi[1], z0 + bed_depth - d50])
+        sp.meta["porosity_slab"] = porosity_in_box(px, pr, slo, shi, seed=seed, region=base)
     ilo = np.array([blo[0] + d50, blo[1] + d50, z0 + d50])
     ihi = np.array([bhi[0] - d50, bhi[1] - d50, z0 + bed_depth - d50])
     if isinstance(base, Box) and np.all(ihi > ilo):
-        sp.porosity = porosity_in_box(x, r, ilo, ihi, seed=seed)
+        px, pr = (kind.envelopes(st) if kind.name == "agglomerate" else (x, r))
+        sp.porosity = porosity_in_box(px, pr, ilo, ihi, seed=seed)
+        if kind.name == "agglomerate":
+            sp.meta["porosity_members"] = porosity_in_box(x, r, ilo, ihi, seed=seed)
     else:
         sp.porosity = sp.meta["porosity_slab"]
     if cache:
@@ -369,16 +444,17 @@ def stable_dt(sim_cls, scene, dt_factor):
     return max(ts.dt, float(dt_factor) * ts.dt_crit)
 
 
-def _run_stage(region, x, r, v, material, wall_material, law, dt_factor, damping, steps, seed,
-               progress):
+def _run_stage(region, kind, state, material, wall_material, law, dt_factor, damping, steps,
+               seed, progress):
+    """Rebuild the scene from ``state``, run ``steps`` and read the state back."""
     import ballast
     sc = build_scene(region, material, wall_material, law)
-    sc.add_spheres(x, r, "ballast", velocities=v)
+    handle = kind.add(sc, state, "ballast")
     sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(ballast.Simulation, sc, dt_factor),
                              local_damping=damping, progress=progress)
     if steps:
         sim.run(steps=steps)
-    return np.array(sim.spheres.position), np.array(sim.spheres.velocity)
+    kind.read(sim, state, handle)
 
 
 _LEGACY_KEYS = {"restart": "restart", "pattern": "pattern", "NFILL": "nfill",
