@@ -28,31 +28,37 @@ def test_agglomerate_layout_is_fcc_inside_the_stone():
 
 
 def test_crushing_run_records_strain_stress_and_breakage(tmp_path):
-    """End to end on a tiny specimen (about 12 stones of the TB/T grade scaled by 0.5 in a
-    60 mm cylinder, 12 spheres per stone): the platen seats, then reaches 8 % axial strain;
-    broken bonds never decrease and rise between 1 % and 8 % strain (ballast.md 5.4: the
-    original study's 0.009-0.076 strain series); the history's broken-bond count equals the
-    events group's rows. Bonds are made weak (0.5 MPa, far below the calibrated defaults) so
-    that this loose little specimen breaks within 8 %: it checks the recording, not strength."""
+    """End to end with the calibrated default bond strengths (ballast.crushing
+    stone_bond_strength(d), Weibull scatter M_BOND; no override): bonded agglomerates of
+    15-25 mm (15 spheres per stone) are deposited as bonded stones in a 60 mm cylinder
+    (AgglomerateKind, so the stones fill the bed as deposited), then a platen seats at 20 kPa
+    and goes to 8 % axial strain at 2 /s. Broken bonds never decrease, rise between 1 % and
+    8 % strain, and the first break lies inside the original study's 0.009-0.076 strain series
+    (ballast.md 5.4, a regression record, not a literature target); the history's broken-bond
+    count equals the events group's rows. Bond modulus 5e10 Pa instead of E_ROCK 5e11: a
+    sqrt(10) longer time step, stone strength 42 vs 36 MPa in the bonds work's calibration
+    (docs/bonds.md), 16 %."""
     import h5py
     from ballast.scenes import crushing as cr
+    from ballast.scenes.kinds import AgglomerateKind
     from ballast.scenes.regions import Cylinder
     from ballast.scenes.specimen import generate
-    mat = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
-               rolling_friction=0.2)
-    wall = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
-    sp = generate(Cylinder((0, 0), 0.03, 0.0, 0.3), mat, wall, scale=0.5, bed_depth=0.04,
-                  cc=0.3, seed=1)
+    mat = dict(density=2650.0, normal_stiffness=1e5, restitution=0.4, friction=0.5)
+    wall = dict(density=7800.0, normal_stiffness=1e5, restitution=0.4, friction=0.3)
+    kind = AgglomerateKind(spheres_per_stone=15, bond=dict(bond_modulus=1e7))
+    sp = generate(Cylinder((0, 0), 0.03, 0.0, 0.3), mat, wall, bed_depth=0.06, cc=0.2, seed=1,
+                  kind=kind, legacy={"IPATTERN": 1, "D": 0.02, "DMAX/D": 1.25, "DMIN/D": 0.75})
     cm = dict(density=2650.0, youngs_modulus=5e10, restitution=0.4, friction=0.5)
     cw = dict(density=7800.0, youngs_modulus=5e10, restitution=0.4, friction=0.3)
     path = str(tmp_path / "crush.h5")
-    cr.run(sp, cm, cw, path, spheres_per_stone=12, seat_stress=20e3,
-           bond=dict(bond_modulus=5e10, tensile_strength=5e5, shear_strength=5e5))
+    cr.run(sp, cm, cw, path, seat_stress=20e3, strain_rate=2.0, bond=dict(bond_modulus=5e10))
     m = cr.crushing_metrics(path)
     assert m["strain"][-1] >= 0.08 - 1e-6
     b = m["broken_bonds"]
     assert np.all(np.diff(b) >= 0)
     at = lambda e: b[np.searchsorted(m["strain"], e)]
     assert at(0.08 - 1e-6) > at(0.01)
+    onset = m["strain"][np.argmax(b > 0)]
+    assert 0.009 <= onset <= 0.076, onset
     with h5py.File(path) as f:
         assert f["events"]["step"].shape[0] == b[-1]

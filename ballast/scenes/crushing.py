@@ -1,23 +1,24 @@
 """Crushing test: breakable agglomerate ballast in a cylinder loaded by a platen.
 
-Each stone is an agglomerate of small spheres on a jittered close-packed lattice inside a
-sphere of diameter d, joined to its touching neighbours by parallel bonds
-(``scene.add_bond(i, j, model="parallel", ...)``, DESIGN.md sec. 3, the bonds work of issue 4).
-The agglomerates are packed in a `Cylinder` (spheres of diameter d as stand-ins during
-deposition, `ballast.scenes.specimen.generate`), replaced by their agglomerates, and a rigid
-platen (a plane ``platen``) descends at constant speed to the final axial strain
-(default 8 %, covering the original study's 0.009-0.076). The run file records the platen
-force (history ``wall_force``), its displacement, and every bond break (events group), so
-axial stress = F / (pi R^2), axial strain = platen travel / specimen height, and broken bonds
-vs strain follow from the file (`crushing_metrics`).
+Each stone is a bonded agglomerate of `ballast.agglomerate` (spheres packed in a sphere of
+the stone's sieve size d, parallel bonds, DESIGN.md sec. 3). The preferred specimen is
+deposited as bonded stones (`ballast.scenes.specimen.generate` with
+`ballast.scenes.kinds.AgglomerateKind`), so the stones fill the cylinder as they settled;
+a specimen of spheres is still accepted (each sphere replaced by an agglomerate inside it,
+which leaves gaps: the stones are smaller than the spheres they replace, and the platen may
+find no resistance). A rigid platen (a plane ``platen``) descends at constant speed to the
+final axial strain (default 8 %, covering the original study's 0.009-0.076). The run file
+records the platen force (history ``wall_force``), its displacement, and every bond break
+(events group), so axial stress = F / (pi R^2), axial strain = platen travel / specimen
+height, and broken bonds vs strain follow from the file (`crushing_metrics`).
 
-Bond strengths are scene inputs: ballast.md 5.3 gives no published bond values; calibrate them
-on single-agglomerate crushing (target Weibull modulus 2-4 and sigma37 ~ d^-1.3, Chen et al.
-2023).
+Bond strengths: the calibrated defaults of the bonds work (`ballast.crushing`: mean
+``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that 40 mm stones have
+sigma37 = 20 MPa and sigma37 ~ d^(-3/2.7), ballast.md 5.3) unless ``bond`` overrides them;
+bond modulus ``E_ROCK`` unless overridden (docs/scenes.md, "Crushing", for the CI choice).
 
-The stones are the bonds work's agglomerates (`ballast.agglomerate`) with its calibrated
-default strengths (`ballast.crushing`); `agglomerate_layout` below is a simpler fcc layout
-kept for builders that want a regular lattice.
+`agglomerate_layout` below is a simpler fcc layout kept for builders that want a regular
+lattice.
 
 Example
 -------
@@ -82,9 +83,12 @@ def agglomerate_builder(sub_radius, bond):
 def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
           strain_rate=10.0, final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3,
           sub_radius=None, progress=False):
-    """The crushing test on a packed ``specimen`` (spheres in a `Cylinder` region).
+    """The crushing test on a packed ``specimen`` in a `Cylinder` region.
 
-    Every stone of diameter d becomes a bonded agglomerate (`ballast.agglomerate.build_stone`
+    An agglomerate specimen (`AgglomerateKind`) is used as deposited: its intact bonds are
+    made again with ``bond_modulus`` (default `E_ROCK`) and their drawn strengths (the
+    calibrated defaults unless ``bond`` gives ``tensile_strength`` / ``shear_strength``).
+    In a sphere specimen every stone of diameter d becomes a bonded agglomerate (`ballast.agglomerate.build_stone`
     in a sphere of diameter d, about ``spheres_per_stone`` spheres of radii 0.6-1 r0, bonds of
     `ballast.crushing` defaults: mean strength ``stone_bond_strength(d)``, Weibull scatter
     M_BOND, bond modulus E_ROCK, all calibrated to the stone Weibull modulus and size law of

@@ -355,6 +355,7 @@ class AgglomerateKind:
             stone = build_stone(SphereShape(0.5 * dk), rmin=self.rmin_ratio * r0, rmax=r0,
                                 seed=int(sk), fraction=self.fraction,
                                 gap_tolerance=self.gap_tolerance)
+            stone = _largest_bonded_part(stone)
             brng = np.random.default_rng(int(sk))
             mean_t = self.bond.get("tensile_strength", bc.stone_bond_strength(dk))
             mean_s = self.bond.get("shear_strength", mean_t)
@@ -473,6 +474,27 @@ class AgglomerateKind:
     def rest(self, state):
         state["v"] = np.zeros_like(state["v"])
         state["w"] = np.zeros_like(state["w"])
+
+
+def _largest_bonded_part(stone):
+    """The stone without members that no chain of bonds joins to its largest bonded part (a
+    loose member would fall out of the stone; coarse stones of ~10 spheres have some)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    n = stone.n_spheres
+    p = stone.pairs
+    g = coo_matrix((np.ones(len(p)), (p[:, 0], p[:, 1])), shape=(n, n))
+    nc, lab = connected_components(g, directed=False)
+    if nc == 1:
+        return stone
+    keep = lab == np.argmax(np.bincount(lab))
+    new = -np.ones(n, np.int64)
+    new[keep] = np.arange(int(keep.sum()))
+    pk = keep[p[:, 0]] & keep[p[:, 1]]
+    from ..agglomerate import Stone
+    r = stone.radii[keep]
+    return Stone(stone.centers[keep], r, new[p[pk]], stone.shape,
+                 float(np.sum(4 / 3 * math.pi * r ** 3)) / stone.shape.volume)
 
 
 def kind_from_dict(d):
