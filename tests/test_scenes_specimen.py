@@ -322,11 +322,13 @@ def test_clump_orientation_round_trips_through_the_simulation(clump_kind):
 def test_agglomerates_deposit_with_bonds_intact(tmp_path):
     """Bonded agglomerates (10 spheres per stone, parallel bonds of the calibrated default
     strength, ballast.crushing.stone_bond_strength(d) ~ 450 MPa at 20 mm) deposited under
-    gravity in a cylinder: every bond is intact, and each stone moved as a rigid body (its
-    member distances are those of its packing to 2e-2 of the smallest radius: a bond's
-    stretch under a stone's weight, ~0.1 N over kn A = (1e7 Pa / 2 r) pi r^2 = 3.6e4 N/m
-    at r = 2.3 mm, is 3 um = 1.2e-3 of r, and each of the 4 stage rebuilds makes the shape
-    of that moment the bonds' rest shape (landing impacts included); measured 5.5e-3). Weight stress in a bond ~ 10 kPa, 1e-4 of the
+    gravity in a cylinder: every bond is intact, and no stone came apart: its member distances
+    are those of its packing to 0.1 of the smallest radius. Elastic: a member landing at
+    v = sqrt(2 g h) = 0.9 m/s (h = 43 mm) on bonds of kn A = (1e7 Pa / 2 r) pi r^2 = 3.6e4 N/m
+    deflects them by v sqrt(m/k) = 7e-5 m = 0.03 r (m = 2e-4 kg), and each of the 4 stage
+    rebuilds makes the shape of that moment the bonds' rest shape (measured up to 0.039 r); a
+    stone falling apart moves members by radii (a loose member gave 10 r before the
+    largest-bonded-part fix). Weight stress in a bond ~ 10 kPa, 1e-4 of the
     strength: breakage here would be a bug of the rebuilding between stages. The same seed
     gives the same stones; the specimen is reused from its cache."""
     from scipy.spatial.distance import pdist
@@ -345,7 +347,7 @@ def test_agglomerates_deposit_with_bonds_intact(tmp_path):
     for k in range(sp.n_particles):
         m = p["owner"] == k
         dx = np.abs(pdist(p["x"][m]) - pdist(p["local"][m]))
-        assert dx.max() < 2e-2 * p["r"][m].min(), (k, dx.max())
+        assert dx.max() < 0.1 * p["r"][m].min(), (k, dx.max())
     import ballast
     sc = ballast.Scene()
     sc.add_material("ballast", **SOFT)
