@@ -1,23 +1,24 @@
 """Crushing test: breakable agglomerate ballast in a cylinder loaded by a platen.
 
-Each stone is an agglomerate of small spheres on a jittered close-packed lattice inside a
-sphere of diameter d, joined to its touching neighbours by parallel bonds
-(``scene.add_bond(i, j, model="parallel", ...)``, DESIGN.md sec. 3, the bonds work of issue 4).
-The agglomerates are packed in a `Cylinder` (spheres of diameter d as stand-ins during
-deposition, `ballast.scenes.specimen.generate`), replaced by their agglomerates, and a rigid
-platen (a plane ``platen``) descends at constant speed to the final axial strain
-(default 8 %, covering the original study's 0.009-0.076). The run file records the platen
-force (history ``wall_force``), its displacement, and every bond break (events group), so
-axial stress = F / (pi R^2), axial strain = platen travel / specimen height, and broken bonds
-vs strain follow from the file (`crushing_metrics`).
+Each stone is a bonded agglomerate of `ballast.agglomerate` (spheres packed in a sphere of
+the stone's sieve size d, parallel bonds, DESIGN.md sec. 3). The preferred specimen is
+deposited as bonded stones (`ballast.scenes.specimen.generate` with
+`ballast.scenes.kinds.AgglomerateKind`), so the stones fill the cylinder as they settled;
+a specimen of spheres is still accepted (each sphere replaced by an agglomerate inside it,
+which leaves gaps: the stones are smaller than the spheres they replace, and the platen may
+find no resistance). A rigid platen (a plane ``platen``) descends at constant speed to the
+final axial strain (default 8 %, covering the original study's 0.009-0.076). The run file
+records the platen force (history ``wall_force``), its displacement, and every bond break
+(events group), so axial stress = F / (pi R^2), axial strain = platen travel / specimen
+height, and broken bonds vs strain follow from the file (`crushing_metrics`).
 
-Bond strengths are scene inputs: ballast.md 5.3 gives no published bond values; calibrate them
-on single-agglomerate crushing (target Weibull modulus 2-4 and sigma37 ~ d^-1.3, Chen et al.
-2023).
+Bond strengths: the calibrated defaults of the bonds work (`ballast.crushing`: mean
+``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that 40 mm stones have
+sigma37 = 20 MPa and sigma37 ~ d^(-3/2.7), ballast.md 5.3) unless ``bond`` overrides them;
+bond modulus ``E_ROCK`` unless overridden (docs/scenes.md, "Crushing", for the CI choice).
 
-The stones are the bonds work's agglomerates (`ballast.agglomerate`) with its calibrated
-default strengths (`ballast.crushing`); `agglomerate_layout` below is a simpler fcc layout
-kept for builders that want a regular lattice.
+`agglomerate_layout` below is a simpler fcc layout kept for builders that want a regular
+lattice.
 
 Example
 -------
@@ -82,9 +83,12 @@ def agglomerate_builder(sub_radius, bond):
 def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
           strain_rate=10.0, final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3,
           sub_radius=None, progress=False):
-    """The crushing test on a packed ``specimen`` (spheres in a `Cylinder` region).
+    """The crushing test on a packed ``specimen`` in a `Cylinder` region.
 
-    Every stone of diameter d becomes a bonded agglomerate (`ballast.agglomerate.build_stone`
+    An agglomerate specimen (`AgglomerateKind`) is used as deposited: its intact bonds are
+    made again with ``bond_modulus`` (default `E_ROCK`) and their drawn strengths (the
+    calibrated defaults unless ``bond`` gives ``tensile_strength`` / ``shear_strength``).
+    In a sphere specimen every stone of diameter d becomes a bonded agglomerate (`ballast.agglomerate.build_stone`
     in a sphere of diameter d, about ``spheres_per_stone`` spheres of radii 0.6-1 r0, bonds of
     `ballast.crushing` defaults: mean strength ``stone_bond_strength(d)``, Weibull scatter
     M_BOND, bond modulus E_ROCK, all calibrated to the stone Weibull modulus and size law of
@@ -112,18 +116,39 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     v, t = cyl.mesh(32, top + 0.05)
     sc.add_plane(point=(0, 0, cyl.z0), normal=(0, 0, 1), material="wall", name="floor")
     sc.add_mesh(v, t, material="wall", name="side")
-    q = random_quaternions(rng, specimen.n)
-    for k, (c, r) in enumerate(zip(specimen.centers, specimen.radii)):
-        r0 = r * (0.55 / spheres_per_stone) ** (1 / 3) / 0.82 if sub_radius is None \
-            else float(sub_radius)
-        stone = build_stone(SphereShape(r), rmin=0.6 * r0, rmax=r0, seed=seed + k)
-        kw = dict(tensile_strength=bc.stone_bond_strength(2 * r),
-                  shear_strength=bc.stone_bond_strength(2 * r),
-                  strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
-                  model="parallel")
-        kw.update(bond or {})
-        add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
-                        seed=seed + k, **kw)
+    bond = dict(bond or {})
+    kind = getattr(specimen, "kind", None)
+    if kind is not None and kind.name == "agglomerate":
+        # deposited as bonded stones: the same stones, bonds re-made with the crushing
+        # stiffness (E_ROCK unless overridden) and their drawn strengths (calibrated defaults
+        # of the sieve size unless ``bond`` gives a strength)
+        p = specimen.particles
+        idx = sc.add_spheres(p["x"], p["r"], "ballast")
+        for k in range(len(p["size"])):
+            sc.set_agglomerate(idx[p["owner"] == k], k)
+        mod = bond.pop("bond_modulus", bc.E_ROCK)
+        st = bond.pop("tensile_strength", None)
+        ss = bond.pop("shear_strength", st)
+        for b in np.flatnonzero(p["intact"]):
+            i, j = p["pairs"][b]
+            sc.add_bond(int(idx[i]), int(idx[j]), model="parallel", bond_modulus=mod,
+                        tensile_strength=float(p["st"][b] if st is None else st),
+                        shear_strength=float(p["ss"][b] if ss is None else ss), **bond)
+        n_stones = len(p["size"])
+    else:
+        q = random_quaternions(rng, specimen.n)
+        for k, (c, r) in enumerate(zip(specimen.centers, specimen.radii)):
+            r0 = r * (0.55 / spheres_per_stone) ** (1 / 3) / 0.82 if sub_radius is None \
+                else float(sub_radius)
+            stone = build_stone(SphereShape(r), rmin=0.6 * r0, rmax=r0, seed=seed + k)
+            kw = dict(tensile_strength=bc.stone_bond_strength(2 * r),
+                      shear_strength=bc.stone_bond_strength(2 * r),
+                      strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
+                      model="parallel")
+            kw.update(bond)
+            add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
+                            seed=seed + k, **kw)
+        n_stones = specimen.n
     speed = strain_rate * height
     sc.add_plane(point=(0, 0, top), normal=(0, 0, -1), material="wall", name="platen",
                  motion=ballast.scene.ConstantVelocity((0, 0, -speed)))
@@ -131,7 +156,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
                              local_damping=local_damping, progress=progress)
     steps = int(math.ceil(final_strain / strain_rate / sim.dt))
     info = dict(height=height, area=math.pi * cyl.radius ** 2, platen="platen",
-                strain_rate=strain_rate, final_strain=final_strain, n_stones=int(specimen.n),
+                strain_rate=strain_rate, final_strain=final_strain, n_stones=int(n_stones),
                 n_bonds=int(sim.n_bonds))
     return sim, speed, steps, info
 
