@@ -23,9 +23,15 @@
 #include <stdlib.h>
 #include <string.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "internal.h"
 
-#define BR 12  /* result slot: force on j [3], torque on i [3], torque on j [3], broke, sigma, tau */
+/* result slot: force on j [3], torque on i [3], torque on j [3]; after a break (the bond is no
+ * longer gathered) 1 + mode, sigma, tau until push_events has recorded the event */
+#define BR 9
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
@@ -39,7 +45,7 @@ void bc__bonds_free(bc_system *sys) {
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const int64_t n = sys->s.n, nb = b->n;
-    if (nb < 0 || n > INT32_MAX) return BC_ERR_ARG;
+    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX) return BC_ERR_ARG;
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
@@ -49,10 +55,10 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     if (nb == 0) return BC_OK;
     sys->bd = *b;
     sys->binc_start = calloc((size_t)n + 1, sizeof(int64_t));
-    sys->binc = malloc(sizeof(int64_t) * 2 * (size_t)nb);
+    sys->binc = malloc(sizeof(int32_t) * 2 * (size_t)nb);
     sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
-    sys->bkon = malloc(sizeof(bc_bkon) * (size_t)nb);
+    sys->bkon = aligned_alloc(64, 64 * (((size_t)nb + 1) / 2 * sizeof(bc_bkon) / 64 + 1));
     if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
@@ -67,26 +73,28 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     if (!fill) { bc__bonds_free(sys); return BC_ERR_NOMEM; }
     memcpy(fill, sys->binc_start, sizeof(int64_t) * (size_t)n);
     for (int64_t k = 0; k < nb; k++) {
-        sys->binc[fill[b->ij[2 * k]]++] = 2 * k;          /* side 0: sphere i */
-        sys->binc[fill[b->ij[2 * k + 1]]++] = 2 * k + 1;  /* side 1: sphere j */
+        sys->binc[fill[b->ij[2 * k]]++] = (int32_t)(2 * k);          /* side 0: sphere i */
+        sys->binc[fill[b->ij[2 * k + 1]]++] = (int32_t)(2 * k + 1);  /* side 1: sphere j */
     }
     free(fill);
+    memset(sys->bkon, 0, ((size_t)nb + 1) / 2 * sizeof(bc_bkon));
     for (int64_t k = 0; k < nb; k++) {
         const double *p = b->par + BC_BOND_NPAR * k;
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
-        bc_bkon *c = sys->bkon + k;
-        c->i = b->ij[2 * k];
-        c->j = b->ij[2 * k + 1];
-        c->cforce = b->model[k] == BC_BOND_CONTACT;
-        c->KN = c->cforce ? kn : kn * A;
-        c->KS = c->cforce ? ks : ks * A;
-        c->KT = c->cforce ? 0.0 : ks * J;
-        c->KB = c->cforce ? 0.0 : kn * I;
-        c->iA = 1.0 / A;
-        c->RbI = c->cforce ? 0.0 : Rb / I;
-        c->RbJ = c->cforce ? 0.0 : Rb / J;
-        c->st = p[3];
-        c->ss = p[4];
+        bc_bkon *c = sys->bkon + k / 2;
+        const int l = (int)(k & 1), cf = b->model[k] == BC_BOND_CONTACT;
+        c->i[l] = (int32_t)b->ij[2 * k];
+        c->j[l] = (int32_t)b->ij[2 * k + 1];
+        c->cforce[l] = cf;
+        c->KN[l] = cf ? kn : kn * A;
+        c->KS[l] = cf ? ks : ks * A;
+        c->KT[l] = cf ? 0.0 : ks * J;
+        c->KB[l] = cf ? 0.0 : kn * I;
+        c->iA[l] = 1.0 / A;
+        c->RbI[l] = cf ? 0.0 : Rb / I;
+        c->RbJ[l] = cf ? 0.0 : Rb / J;
+        c->st[l] = p[3];
+        c->ss[l] = p[4];
     }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
@@ -127,14 +135,6 @@ static bc_status map_contact_bonds(bc_system *sys) {
     return BC_OK;
 }
 
-/* v <- rotation by the unit quaternion (qw, qv), given qv2 = 2 qv (t = 2 qv x v exactly) */
-static inline void qrot(double qw, const double *qv, const double *qv2, double *v) {
-    double t[3], u[3];
-    cross3(qv2, v, t);
-    cross3(qv, t, u);
-    for (int d = 0; d < 3; d++) v[d] += qw * t[d] + u[d];
-}
-
 typedef struct {
     double n[3], ai, aj;
 } bgeom;
@@ -149,106 +149,254 @@ static inline void bond_geometry(const bc_system *sys, int64_t i, int64_t j, bge
     g->aj = sys->s.radius[j] - 0.5 * delta;
 }
 
-/* The hot loop: one bond's update. Per-bond constants come precomputed from bkon (one 80-byte
- * record instead of ij, model and par); 1/L, 1/(1 + c) of the swing and the series of the mean
- * spin's quaternion are each evaluated once; the break test compares stresses with strengths
- * directly (sigma >= st instead of sigma/st >= 1), the ratios are formed only on a break. */
-static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
-    const bc_bonds *b = &sys->bd;
-    double *res = sys->bres + BR * k;
-    if (!b->intact[k]) return;
-    const bc_bkon *c = sys->bkon + k;
-    const int64_t i = c->i, j = c->j;
+/* The hot loop works on two bonds at once, one per lane of a 2-wide double vector (SSE2 on
+ * x86-64, NEON on aarch64, plain scalar code elsewhere; GCC/Clang vector extensions). Every lane
+ * performs exactly the operations, in exactly the order, of the scalar formulas of the file
+ * header (no fused multiply-add: the build has -ffp-contract=off), and no operation mixes lanes,
+ * so a bond's result does not depend on its partner: 1 vs 2 threads, and bonds breaking around
+ * it, stay bitwise identical, and so do the results of the former one-bond-at-a-time loop. The
+ * branches of those formulas must go the same way in both lanes (mean spin exactly zero or not,
+ * swing a flip or not, parallel or contact bond, series range of sin(h)/h); where they do not,
+ * which is rare, each of the two bonds is redone alone with both lanes holding it. */
+typedef double v2d __attribute__((vector_size(16)));
+typedef int64_t v2m __attribute__((vector_size(16)));   /* comparison masks: 0 or -1 per lane */
+
+#define BC_INLINE static inline __attribute__((always_inline))
+
+BC_INLINE v2d V2(double a) { return (v2d){a, a}; }
+BC_INLINE v2d ld2(const double *a, const double *b) {
+#if defined(__SSE2__)
+    return (v2d)_mm_loadh_pd(_mm_load_sd(a), b);
+#else
+    return (v2d){*a, *b};
+#endif
+}
+BC_INLINE int vany(v2m m) { return (m[0] | m[1]) != 0; }
+BC_INLINE int vall(v2m m) { return (m[0] & m[1]) != 0; }
+BC_INLINE v2d vabs(v2d a) { return (v2d)((v2m)a & (v2m){INT64_MAX, INT64_MAX}); }
+BC_INLINE v2d vsqrt(v2d a) {
+#if defined(__SSE2__)
+    return (v2d)_mm_sqrt_pd((__m128d)a);
+#else
+    return (v2d){sqrt(a[0]), sqrt(a[1])};
+#endif
+}
+/* (a0 b0 + a1 b1) + a2 b2 and the cross product, in the order of dot3 and cross3 */
+BC_INLINE v2d vdot(const v2d *a, const v2d *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+BC_INLINE void vcross(const v2d *a, const v2d *b, v2d *c) {
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+/* v <- v rotated by the unit quaternion (qw, qv), given qv2 = 2 qv: v + (qw t + qv x t), t = qv2 x v */
+BC_INLINE void vqrot(v2d qw, const v2d *qv, const v2d *qv2, v2d *v) {
+    v2d t[3], u[3];
+    vcross(qv2, v, t);
+    vcross(qv, t, u);
+    for (int d = 0; d < 3; d++) v[d] = v[d] + (qw * t[d] + u[d]);
+}
+
+/* nl == 2: bonds k and k + 1 (k even, both intact) in lanes 0 and 1; nl == 1: bond k alone in
+ * both lanes. Reads the stored F, M, nref of bd.state, writes them back updated (upd) and the
+ * result slot res = force on j [3], torque on i [3], torque on j [3]; a bond that breaks gets
+ * F = M = 0, intact 0 and res = (1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
+ * written nothing, when the two lanes would take different branches (nl == 2 only). */
+BC_INLINE int bond_lanes(bc_system *sys, int64_t k, const int nl, const int upd, int64_t *nbreak) {
     const bc_spheres *s = &sys->s;
-    double *F = b->state + BC_BOND_NSTATE * k, *M = F + 3, *nref = F + 6;
-    const double *xi = s->x + 3 * i, *xj = s->x + 3 * j;
-    double n[3] = {xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]};
-    const double L = sqrt(dot3(n, n)), iL = 1.0 / L;
-    for (int q = 0; q < 3; q++) n[q] *= iL;
-    const double ri = s->radius[i], rj = s->radius[j];
-    const double hdelta = 0.5 * (ri + rj - L);
-    const double ai = ri - hdelta, aj = rj - hdelta;
+    const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
+    const bc_bkon *c = sys->bkon + k / 2;
+    const int l0 = nl == 2 ? 0 : (int)(k & 1), l1 = nl == 2 ? 1 : l0;
+#define KON(f) (nl == 2 ? *(const v2d *)c->f : V2(c->f[l0]))
+    const int64_t i0 = c->i[l0], j0 = c->j[l0], i1 = c->i[l1], j1 = c->j[l1];
+    const int cf = c->cforce[l0];
+    if (nl == 2 && cf != c->cforce[1]) return 1;
+    double *S0 = sys->bd.state + BC_BOND_NSTATE * k;
+    double *S1 = nl == 2 ? S0 + BC_BOND_NSTATE : S0;
+    v2d n[3], F[3], M[3];
+    for (int q = 0; q < 3; q++)
+        n[q] = ld2(x + 3 * j0 + q, x + 3 * j1 + q) - ld2(x + 3 * i0 + q, x + 3 * i1 + q);
+    const v2d L = vsqrt(vdot(n, n)), iL = V2(1.0) / L;
+    for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
+    const v2d ri = ld2(rad + i0, rad + i1), rj = ld2(rad + j0, rad + j1);
+    const v2d hdelta = V2(0.5) * (ri + rj - L);
+    const v2d ai = ri - hdelta, aj = rj - hdelta;
+    for (int q = 0; q < 3; q++) {
+        F[q] = ld2(S0 + q, S1 + q);
+        M[q] = ld2(S0 + 3 + q, S1 + 3 + q);
+    }
     if (upd) {
-        const double dt = sys->p.dt;
-        const double *wi = s->w + 3 * i, *wj = s->w + 3 * j;
-        /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
-        const double hd = 0.5 * dt;
-        double th[3] = {(wi[0] + wj[0]) * hd, (wi[1] + wj[1]) * hd, (wi[2] + wj[2]) * hd};
-        double h2 = 0.25 * dot3(th, th);    /* (half angle)^2 */
-        if (h2 > 0.0) {
-            double sc, qw;                  /* sin(h)/(2h) and cos(h) */
-            if (h2 < 1e-6) {
-                sc = 0.5 - h2 * (1.0 / 12.0) *
-                               (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)));
-                qw = 1.0 - 0.5 * h2 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)));
-            } else {
-                double h = sqrt(h2);
-                sc = 0.5 * sin(h) / h;
-                qw = cos(h);
-            }
-            double qv[3] = {th[0] * sc, th[1] * sc, th[2] * sc};
-            double qv2[3] = {2.0 * qv[0], 2.0 * qv[1], 2.0 * qv[2]};
-            qrot(qw, qv, qv2, F);
-            qrot(qw, qv, qv2, M);
-            qrot(qw, qv, qv2, nref);
+        const double dt = sys->p.dt, hd = 0.5 * dt;
+        v2d wi[3], wj[3], th[3];
+        for (int q = 0; q < 3; q++) {
+            wi[q] = ld2(w + 3 * i0 + q, w + 3 * i1 + q);
+            wj[q] = ld2(w + 3 * j0 + q, w + 3 * j1 + q);
+            th[q] = (wi[q] + wj[q]) * V2(hd);
         }
-        /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs) */
-        double kk[3];
-        cross3(nref, n, kk);
-        const double cs = dot3(nref, n);
-        if (cs > -1.0 + 1e-12) {   /* else a flip within one step: not a physical motion */
-            const double ic = 1.0 / (1.0 + cs);
-            double kv[3], sF = dot3(kk, F) * ic, sM = dot3(kk, M) * ic;
-            cross3(kk, F, kv);
+        /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
+        v2d nr[3];
+        for (int q = 0; q < 3; q++) nr[q] = ld2(S0 + 6 + q, S1 + 6 + q);
+        const v2d h2 = V2(0.25) * vdot(th, th);    /* (half angle)^2 */
+        const v2m spin = h2 > V2(0.0);
+        if (nl == 2 && vany(spin) && !vall(spin)) return 1;
+        if (spin[0]) {
+            v2d sc, qw;                            /* sin(h)/(2h) and cos(h) */
+            if (nl == 2 ? !vall(h2 < V2(1e-6)) : !(h2[0] < 1e-6)) {
+                if (nl == 2) return 1;
+                double h = sqrt(h2[0]);
+                sc = V2(0.5 * sin(h) / h);
+                qw = V2(cos(h));
+            } else {   /* series (truncation below 1e-30 relative) */
+                sc = V2(0.5) - h2 * V2(1.0 / 12.0) *
+                                   (V2(1.0) - h2 * V2(1.0 / 20.0) * (V2(1.0) - h2 * V2(1.0 / 42.0)));
+                qw = V2(1.0) - V2(0.5) * h2 *
+                                   (V2(1.0) - h2 * V2(1.0 / 12.0) * (V2(1.0) - h2 * V2(1.0 / 30.0)));
+            }
+            v2d qv[3], qv2[3];
+            for (int q = 0; q < 3; q++) {
+                qv[q] = th[q] * sc;
+                qv2[q] = V2(2.0) * qv[q];
+            }
+            vqrot(qw, qv, qv2, F);
+            vqrot(qw, qv, qv2, M);
+            vqrot(qw, qv, qv2, nr);
+        }
+        /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
+         * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
+        v2d kk[3];
+        vcross(nr, n, kk);
+        const v2d cs = vdot(nr, n);
+        const v2m swing = cs > V2(-1.0 + 1e-12);
+        if (nl == 2 && !vall(swing) && vany(swing)) return 1;
+        const int mom = c->KT[l0] != 0.0 || c->KB[l0] != 0.0;  /* a contact bond keeps M = 0 */
+        if (nl == 2 && mom != (c->KT[1] != 0.0 || c->KB[1] != 0.0)) return 1;
+        if (swing[0]) {
+            const v2d ic = V2(1.0) / (V2(1.0) + cs);
+            const v2d sF = vdot(kk, F) * ic, sM = vdot(kk, M) * ic;
+            v2d kv[3];
+            vcross(kk, F, kv);
             for (int q = 0; q < 3; q++) F[q] = cs * F[q] + kv[q] + sF * kk[q];
-            cross3(kk, M, kv);
+            vcross(kk, M, kv);
             for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
         }
-        for (int q = 0; q < 3; q++) nref[q] = n[q];
         /* relative motion of j's contact point with respect to i's, times dt */
-        double wxn_i[3], wxn_j[3];
-        cross3(wi, n, wxn_i);
-        cross3(wj, n, wxn_j);
-        double du[3], dw[3];
+        v2d wxn_i[3], wxn_j[3], du[3], dw[3];
+        vcross(wi, n, wxn_i);
+        vcross(wj, n, wxn_j);
         for (int q = 0; q < 3; q++) {
-            du[q] = (s->v[3 * j + q] - s->v[3 * i + q] - ai * wxn_i[q] - aj * wxn_j[q]) * dt;
-            dw[q] = (wj[q] - wi[q]) * dt;
+            du[q] = (ld2(v + 3 * j0 + q, v + 3 * j1 + q) - ld2(v + 3 * i0 + q, v + 3 * i1 + q) -
+                     ai * wxn_i[q] - aj * wxn_j[q]) * V2(dt);
+            dw[q] = (wj[q] - wi[q]) * V2(dt);
         }
-        const double un = dot3(du, n), tn = dot3(dw, n);
-        const double KN = c->KN, KS = c->KS;
-        for (int q = 0; q < 3; q++) F[q] += -KN * un * n[q] - KS * (du[q] - un * n[q]);
-        if (c->KT != 0.0 || c->KB != 0.0) {
-            const double KT = c->KT, KB = c->KB;
-            for (int q = 0; q < 3; q++) M[q] += -KT * tn * n[q] - KB * (dw[q] - tn * n[q]);
+        const v2d un = vdot(du, n);
+        const v2d KN = KON(KN), KS = KON(KS);
+        for (int q = 0; q < 3; q++) F[q] = F[q] + (-KN * un * n[q] - KS * (du[q] - un * n[q]));
+        if (mom) {
+            const v2d tn = vdot(dw, n), KT = KON(KT), KB = KON(KB);
+            for (int q = 0; q < 3; q++) M[q] = M[q] + (-KT * tn * n[q] - KB * (dw[q] - tn * n[q]));
         }
     }
-    const double Fn = dot3(F, n), Mn = dot3(M, n);
-    double Fs[3], Ms[3];
+    const v2d Fn = vdot(F, n), Mn = vdot(M, n);
+    v2d Fs[3], Ms[3];
     for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    const double fs = sqrt(dot3(Fs, Fs)), ms = sqrt(dot3(Ms, Ms));
+    const v2d fs = vsqrt(vdot(Fs, Fs)), ms = vsqrt(vdot(Ms, Ms));
     /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
-    const double sigma = -Fn * c->iA + ms * c->RbI;
-    const double tau = fs * c->iA + fabs(Mn) * c->RbJ;
+    const v2d iA = KON(iA);
+    const v2d sigma = -Fn * iA + ms * KON(RbI);
+    const v2d tau = fs * iA + vabs(Mn) * KON(RbJ);
     /* strengths: [Pa] parallel, [N] contact (compared with A sigma, A tau) */
-    const double ts = c->cforce ? -Fn : sigma, ss = c->cforce ? fs : tau;
-    if (upd && (ts >= c->st || ss >= c->ss)) {
-        const int mode = ts / c->st >= ss / c->ss ? 0 : 1;
-        b->intact[k] = 0;
-        memset(F, 0, sizeof(double) * 6);
-        memset(res, 0, sizeof(double) * 9);
-        res[9] = 1.0 + mode;
-        res[10] = sigma;
-        res[11] = tau;
-        if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
-        (*nbreak)++;
-        return;
-    }
-    double nxF[3];
-    cross3(n, F, nxF);
+    const v2d ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
+    const v2d st = KON(st), ssh = KON(ss);
+    const v2m brk = (ts >= st) | (ss >= ssh);
+#undef KON
+    v2d nxF[3], ti[3], tj[3];
+    vcross(n, F, nxF);
     for (int q = 0; q < 3; q++) {
-        res[q] = F[q];
-        res[3 + q] = -ai * nxF[q] - M[q];
-        res[6 + q] = -aj * nxF[q] + M[q];
+        ti[q] = -ai * nxF[q] - M[q];
+        tj[q] = -aj * nxF[q] + M[q];
+    }
+    double *R0 = sys->bres + BR * k, *R1 = nl == 2 ? R0 + BR : R0;
+    if (!upd || !vany(brk)) {
+        for (int q = 0; q < 3; q++) {
+#if defined(__SSE2__)
+            if (upd) {
+                _mm_storel_pd(S0 + q, (__m128d)F[q]);
+                _mm_storel_pd(S0 + 3 + q, (__m128d)M[q]);
+                _mm_storel_pd(S0 + 6 + q, (__m128d)n[q]);
+            }
+            _mm_storel_pd(R0 + q, (__m128d)F[q]);
+            _mm_storel_pd(R0 + 3 + q, (__m128d)ti[q]);
+            _mm_storel_pd(R0 + 6 + q, (__m128d)tj[q]);
+            if (nl == 2) {
+                if (upd) {
+                    _mm_storeh_pd(S1 + q, (__m128d)F[q]);
+                    _mm_storeh_pd(S1 + 3 + q, (__m128d)M[q]);
+                    _mm_storeh_pd(S1 + 6 + q, (__m128d)n[q]);
+                }
+                _mm_storeh_pd(R1 + q, (__m128d)F[q]);
+                _mm_storeh_pd(R1 + 3 + q, (__m128d)ti[q]);
+                _mm_storeh_pd(R1 + 6 + q, (__m128d)tj[q]);
+            }
+#else
+            if (upd) { S0[q] = F[q][0]; S0[3 + q] = M[q][0]; S0[6 + q] = n[q][0]; }
+            R0[q] = F[q][0]; R0[3 + q] = ti[q][0]; R0[6 + q] = tj[q][0];
+            if (nl == 2) {
+                if (upd) { S1[q] = F[q][1]; S1[3 + q] = M[q][1]; S1[6 + q] = n[q][1]; }
+                R1[q] = F[q][1]; R1[3 + q] = ti[q][1]; R1[6 + q] = tj[q][1];
+            }
+#endif
+        }
+        return 0;
+    }
+    for (int l = 0; l < nl; l++) {   /* upd, a break in at least one lane */
+        const int64_t kl = k + l;
+        double *S = l ? S1 : S0, *res = l ? R1 : R0;
+        for (int q = 0; q < 3; q++) S[6 + q] = n[q][l];
+        if (brk[l]) {
+            const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+            sys->bd.intact[kl] = 0;
+            memset(S, 0, sizeof(double) * 6);
+            memset(res, 0, sizeof(double) * BR);
+            res[0] = 1.0 + mode;
+            res[1] = sigma[l];
+            res[2] = tau[l];
+            if (sys->bpair[kl] >= 0) sys->pbond[sys->bpair[kl]] = 0;   /* the contact law takes over */
+            (*nbreak)++;
+            continue;
+        }
+        for (int q = 0; q < 3; q++) {
+            S[q] = F[q][l];
+            S[3 + q] = M[q][l];
+            res[q] = F[q][l];
+            res[3 + q] = ti[q][l];
+            res[6 + q] = tj[q][l];
+        }
+    }
+    return 0;
+}
+
+/* A lone bond (its partner broken, the last of an odd count, or lanes that disagree). */
+static __attribute__((noinline)) void bond_one(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
+    if (upd) bond_lanes(sys, k, 1, 1, nbreak);
+    else bond_lanes(sys, k, 1, 0, nbreak);
+}
+
+/* Pairs [p0, p1): the intact bonds 2p, 2p + 1 together, a lone intact one alone. */
+static void bond_range(bc_system *sys, int64_t p0, int64_t p1, int upd, int64_t *nbreak) {
+    const uint8_t *intact = sys->bd.intact;
+    const int64_t nb = sys->bd.n;
+    for (int64_t p = p0; p < p1; p++) {
+        const int64_t k = 2 * p;
+        const int a0 = intact[k], a1 = k + 1 < nb && intact[k + 1];
+        if (a0 && a1) {
+            if (upd ? bond_lanes(sys, k, 2, 1, nbreak) : bond_lanes(sys, k, 2, 0, nbreak)) {
+                bond_one(sys, k, upd, nbreak);
+                bond_one(sys, k + 1, upd, nbreak);
+            }
+        } else if (a0) {
+            bond_one(sys, k, upd, nbreak);
+        } else if (a1) {
+            bond_one(sys, k + 1, upd, nbreak);
+        }
     }
 }
 
@@ -256,7 +404,7 @@ static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
         double *res = sys->bres + BR * k;
-        if (res[9] == 0.0) continue;
+        if (b->intact[k] || res[0] == 0.0) continue;
         if (sys->nev == sys->cap_ev) {
             int64_t cap = sys->cap_ev ? 2 * sys->cap_ev : 64;
             double *e = realloc(sys->bev, sizeof(double) * EVW * (size_t)cap);
@@ -271,11 +419,11 @@ static bc_status push_events(bc_system *sys) {
         e[0] = (double)sys->step;
         e[1] = sys->time;
         e[2] = (double)k;
-        e[3] = res[9] - 1.0;
+        e[3] = res[0] - 1.0;
         for (int q = 0; q < 3; q++) e[4 + q] = sys->s.x[3 * i + q] + g.ai * g.n[q];
-        e[7] = res[10];
-        e[8] = res[11];
-        res[9] = 0.0;
+        e[7] = res[1];
+        e[8] = res[2];
+        res[0] = res[1] = res[2] = 0.0;
     }
     return BC_OK;
 }
@@ -287,24 +435,31 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     }
     const int64_t nb = sys->bd.n;
     int64_t nbreak = 0;
+    const int64_t np = (nb + 1) / 2;
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
-    for (int64_t k = 0; k < nb; k++) one_bond(sys, k, upd, &nbreak);
+    for (int64_t b = 0; b < (np + 63) / 64; b++)
+        bond_range(sys, 64 * b, 64 * b + 64 < np ? 64 * b + 64 : np, upd, &nbreak);
     if (nbreak) return push_events(sys);
     return BC_OK;
 }
 
+/* Sum of the bond forces and torques on sphere i, in increasing bond index. The side of the
+ * incidence picks the sign of the force (F - r == F + (-1) r exactly) and the torque's place in
+ * the slot, without a branch. */
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
+    static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
+    const int32_t *inc = sys->binc;
+    double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
-        const int64_t k = sys->binc[e] >> 1;
+        const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const double *r = sys->bres + BR * k;
-        if (sys->binc[e] & 1) {
-            for (int q = 0; q < 3; q++) { F[q] += r[q]; T[q] += r[6 + q]; }
-        } else {
-            for (int q = 0; q < 3; q++) { F[q] -= r[q]; T[q] += r[3 + q]; }
-        }
+        const double *r = sys->bres + BR * (int64_t)k, sg = sgn[side], *tq = r + 3 + 3 * side;
+        f0 += sg * r[0]; f1 += sg * r[1]; f2 += sg * r[2];
+        t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
     }
+    F[0] = f0; F[1] = f1; F[2] = f2;
+    T[0] = t0; T[1] = t1; T[2] = t2;
 }
 
 double bc__bond_energy(const bc_system *sys) {

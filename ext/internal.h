@@ -20,13 +20,17 @@
 #define SH 6   /* history as PH */
 #define SF 10  /* normal force on sphere [3], tangential force [3], point [3], energy */
 
-/* Constants of one bond, derived from bc_bonds.par at bc_set_bonds (bonds.c's hot loop). */
+/* Constants of bonds 2p and 2p + 1 (lane 0 and 1), derived from bc_bonds.par at bc_set_bonds
+ * for bonds.c's hot loop, which treats the two bonds in the two lanes of a vector: each field
+ * of a pair is one aligned 16-byte load. */
 typedef struct {
-    int32_t i, j, cforce;   /* spheres; 1 for a contact bond (force only, strengths in N) */
-    double KN, KS;          /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
-    double KT, KB;          /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
-    double iA, RbI, RbJ;    /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
-    double st, ss;          /* tensile and shear strength [Pa] (contact bond: [N]) */
+    double KN[2], KS[2];    /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
+    double KT[2], KB[2];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
+    double iA[2], RbI[2], RbJ[2];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
+    double st[2], ss[2];    /* tensile and shear strength [Pa] (contact bond: [N]) */
+    int32_t i[2], j[2];     /* spheres */
+    int32_t cforce[2];      /* 1 for a contact bond (force only, strengths in N) */
+    int32_t pad[2];
 } bc_bkon;
 
 struct bc_system {
@@ -84,9 +88,9 @@ struct bc_system {
     /* bonds (bonds.c): bd.n == 0 in a scene without bonds */
     bc_bonds bd;
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
-    int64_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
-    double *bres;           /* nb x 12 result slots */
-    bc_bkon *bkon;          /* nb: per-bond constants */
+    int32_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
+    double *bres;           /* nb x 9 result slots (bonds.c BR) */
+    bc_bkon *bkon;          /* (nb + 1) / 2: per-bond constants, two bonds a record */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
