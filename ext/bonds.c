@@ -23,15 +23,12 @@
 #include <stdlib.h>
 #include <string.h>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-
 #include "internal.h"
 
-/* result slot: force on j [3], torque on i [3], torque on j [3]; after a break (the bond is no
- * longer gathered) 1 + mode, sigma, tau until push_events has recorded the event */
-#define BR 9
+/* result slot: torque on i [3], torque on j [3] (the force on j is the stored F, state[0..2]);
+ * after a break (the bond is no longer gathered) 1 + mode, sigma, tau until push_events has
+ * recorded the event */
+#define BR 6
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
@@ -58,7 +55,8 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->binc = malloc(sizeof(int32_t) * 2 * (size_t)nb);
     sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
-    sys->bkon = aligned_alloc(64, 64 * (((size_t)nb + 1) / 2 * sizeof(bc_bkon) / 64 + 1));
+    const size_t nblk = ((size_t)nb + 3) / 4;
+    sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
@@ -77,12 +75,12 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         sys->binc[fill[b->ij[2 * k + 1]]++] = (int32_t)(2 * k + 1);  /* side 1: sphere j */
     }
     free(fill);
-    memset(sys->bkon, 0, ((size_t)nb + 1) / 2 * sizeof(bc_bkon));
+    memset(sys->bkon, 0, nblk * sizeof(bc_bkon));
     for (int64_t k = 0; k < nb; k++) {
         const double *p = b->par + BC_BOND_NPAR * k;
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
-        bc_bkon *c = sys->bkon + k / 2;
-        const int l = (int)(k & 1), cf = b->model[k] == BC_BOND_CONTACT;
+        bc_bkon *c = sys->bkon + k / 4;
+        const int l = (int)(k & 3), cf = b->model[k] == BC_BOND_CONTACT;
         c->i[l] = (int32_t)b->ij[2 * k];
         c->j[l] = (int32_t)b->ij[2 * k + 1];
         c->cforce[l] = cf;
@@ -95,6 +93,7 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         c->RbJ[l] = cf ? 0.0 : Rb / J;
         c->st[l] = p[3];
         c->ss[l] = p[4];
+        c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
     }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
@@ -149,112 +148,129 @@ static inline void bond_geometry(const bc_system *sys, int64_t i, int64_t j, bge
     g->aj = sys->s.radius[j] - 0.5 * delta;
 }
 
-/* The hot loop works on two bonds at once, one per lane of a 2-wide double vector (SSE2 on
- * x86-64, NEON on aarch64, plain scalar code elsewhere; GCC/Clang vector extensions). Every lane
- * performs exactly the operations, in exactly the order, of the scalar formulas of the file
- * header (no fused multiply-add: the build has -ffp-contract=off), and no operation mixes lanes,
- * so a bond's result does not depend on its partner: 1 vs 2 threads, and bonds breaking around
- * it, stay bitwise identical, and so do the results of the former one-bond-at-a-time loop. The
- * branches of those formulas must go the same way in both lanes (mean spin exactly zero or not,
- * swing a flip or not, parallel or contact bond, series range of sin(h)/h); where they do not,
- * which is rare, each of the two bonds is redone alone with both lanes holding it. */
-typedef double v2d __attribute__((vector_size(16)));
-typedef int64_t v2m __attribute__((vector_size(16)));   /* comparison masks: 0 or -1 per lane */
+/* The hot loop works on four bonds at once, one per lane of a 4-wide double vector (GCC/Clang
+ * vector extensions: AVX2 where the CPU has it, chosen at run time, else two SSE2 halves, NEON
+ * on aarch64, scalar code elsewhere). Every lane performs exactly the operations, in exactly the
+ * order, of the scalar formulas of the file header (no fused multiply-add: the build has
+ * -ffp-contract=off; the same IEEE operations in every ISA), and no operation mixes lanes, so a
+ * bond's result does not depend on the bonds beside it: 1 vs 2 threads, bonds breaking around
+ * it and the CPU's ISA leave it bitwise unchanged, and it equals that of the former
+ * one-bond-at-a-time loop. The branches of those formulas must go the same way in all lanes
+ * (mean spin exactly zero or not, series range of sin(h)/h, swing a flip or not, parallel or
+ * contact bond); where they do not, which is rare, each bond is redone alone in all lanes. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"   /* 32-byte vectors only pass between inlined helpers */
+#endif
+typedef double vd __attribute__((vector_size(32)));
+typedef int64_t vm __attribute__((vector_size(32)));   /* comparison masks: 0 or -1 per lane */
 
 #define BC_INLINE static inline __attribute__((always_inline))
 
-BC_INLINE v2d V2(double a) { return (v2d){a, a}; }
-BC_INLINE v2d ld2(const double *a, const double *b) {
-#if defined(__SSE2__)
-    return (v2d)_mm_loadh_pd(_mm_load_sd(a), b);
-#else
-    return (v2d){*a, *b};
-#endif
+BC_INLINE vd V4(double a) { return (vd){a, a, a, a}; }
+BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double *d) {
+    return (vd){*a, *b, *c, *d};
 }
-BC_INLINE int vany(v2m m) { return (m[0] | m[1]) != 0; }
-BC_INLINE int vall(v2m m) { return (m[0] & m[1]) != 0; }
-BC_INLINE v2d vabs(v2d a) { return (v2d)((v2m)a & (v2m){INT64_MAX, INT64_MAX}); }
-BC_INLINE v2d vsqrt(v2d a) {
-#if defined(__SSE2__)
-    return (v2d)_mm_sqrt_pd((__m128d)a);
-#else
-    return (v2d){sqrt(a[0]), sqrt(a[1])};
-#endif
+BC_INLINE vm vbcast0(vm m) { return __builtin_shuffle(m, (vm){0, 0, 0, 0}); }
+BC_INLINE int vany(vm m) {
+    m = m | __builtin_shuffle(m, (vm){2, 3, 0, 1});
+    m = m | __builtin_shuffle(m, (vm){1, 0, 3, 2});
+    return m[0] != 0;
 }
+BC_INLINE vd vabs(vd a) { return (vd)((vm)a & ~(vm)V4(-0.0)); }   /* clears the sign bit */
+BC_INLINE vd vsqrt(vd a) { return (vd){sqrt(a[0]), sqrt(a[1]), sqrt(a[2]), sqrt(a[3])}; }
 /* (a0 b0 + a1 b1) + a2 b2 and the cross product, in the order of dot3 and cross3 */
-BC_INLINE v2d vdot(const v2d *a, const v2d *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-BC_INLINE void vcross(const v2d *a, const v2d *b, v2d *c) {
+BC_INLINE vd vdot(const vd *a, const vd *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+BC_INLINE void vcross(const vd *a, const vd *b, vd *c) {
     c[0] = a[1] * b[2] - a[2] * b[1];
     c[1] = a[2] * b[0] - a[0] * b[2];
     c[2] = a[0] * b[1] - a[1] * b[0];
 }
 /* v <- v rotated by the unit quaternion (qw, qv), given qv2 = 2 qv: v + (qw t + qv x t), t = qv2 x v */
-BC_INLINE void vqrot(v2d qw, const v2d *qv, const v2d *qv2, v2d *v) {
-    v2d t[3], u[3];
+BC_INLINE void vqrot(vd qw, const vd *qv, const vd *qv2, vd *v) {
+    vd t[3], u[3];
     vcross(qv2, v, t);
     vcross(qv, t, u);
     for (int d = 0; d < 3; d++) v[d] = v[d] + (qw * t[d] + u[d]);
 }
 
-/* nl == 2: bonds k and k + 1 (k even, both intact) in lanes 0 and 1; nl == 1: bond k alone in
- * both lanes. Reads the stored F, M, nref of bd.state, writes them back updated (upd) and the
- * result slot res = force on j [3], torque on i [3], torque on j [3]; a bond that breaks gets
- * F = M = 0, intact 0 and res = (1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
- * written nothing, when the two lanes would take different branches (nl == 2 only). */
-BC_INLINE int bond_lanes(bc_system *sys, int64_t k, const int nl, const int upd, int64_t *nbreak) {
+/* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
+ * full: kl = 4p .. 4p + 3 (constants in one block). Reads the stored F, M, nref of bd.state,
+ * writes them back updated (upd) and the result slot res = torque on i [3], torque on j [3]
+ * (the force on j is F); a bond that breaks gets F = M = 0, intact 0 and res = (1 + mode, sigma, tau,
+ * 0 ...) for push_events. Returns 1, having written nothing, when the lanes would take
+ * different branches (nl > 1 only). */
+BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
+                         const int upd, int64_t *nbreak) {
     const bc_spheres *s = &sys->s;
     const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
-    const bc_bkon *c = sys->bkon + k / 2;
-    const int l0 = nl == 2 ? 0 : (int)(k & 1), l1 = nl == 2 ? 1 : l0;
-#define KON(f) (nl == 2 ? *(const v2d *)c->f : V2(c->f[l0]))
-    const int64_t i0 = c->i[l0], j0 = c->j[l0], i1 = c->i[l1], j1 = c->j[l1];
-    const int cf = c->cforce[l0];
-    if (nl == 2 && cf != c->cforce[1]) return 1;
-    double *S0 = sys->bd.state + BC_BOND_NSTATE * k;
-    double *S1 = nl == 2 ? S0 + BC_BOND_NSTATE : S0;
-    v2d n[3], F[3], M[3];
-    for (int q = 0; q < 3; q++)
-        n[q] = ld2(x + 3 * j0 + q, x + 3 * j1 + q) - ld2(x + 3 * i0 + q, x + 3 * i1 + q);
-    const v2d L = vsqrt(vdot(n, n)), iL = V2(1.0) / L;
-    for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
-    const v2d ri = ld2(rad + i0, rad + i1), rj = ld2(rad + j0, rad + j1);
-    const v2d hdelta = V2(0.5) * (ri + rj - L);
-    const v2d ai = ri - hdelta, aj = rj - hdelta;
-    for (int q = 0; q < 3; q++) {
-        F[q] = ld2(S0 + q, S1 + q);
-        M[q] = ld2(S0 + 3 + q, S1 + 3 + q);
+    const bc_bkon *cb[4];
+    int ll[4];
+    for (int l = 0; l < 4; l++) {
+        cb[l] = sys->bkon + (full ? kl[0] : kl[l]) / 4;
+        ll[l] = full ? l : (int)(kl[l] & 3);
     }
+#define KON(f) (full ? *(const vd *)cb[0]->f                                                 \
+                     : nl == 1 ? V4(cb[0]->f[ll[0]])                                         \
+                               : ld4(&cb[0]->f[ll[0]], &cb[1]->f[ll[1]], &cb[2]->f[ll[2]], \
+                                     &cb[3]->f[ll[3]]))
+    int64_t i[4], j[4];
+    double *S[4], *R[4];
+    for (int l = 0; l < 4; l++) {
+        i[l] = cb[l]->i[ll[l]];
+        j[l] = cb[l]->j[ll[l]];
+        S[l] = sys->bd.state + BC_BOND_NSTATE * (full ? kl[0] + l : kl[l]);
+        R[l] = sys->bres + BR * (full ? kl[0] + l : kl[l]);
+    }
+    const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
+    if (nl > 1)
+        for (int l = 1; l < 4; l++)
+            if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
+#define G3(a, o) ld4(a + 3 * i[0] + o, a + 3 * i[1] + o, a + 3 * i[2] + o, a + 3 * i[3] + o)
+#define H3(a, o) ld4(a + 3 * j[0] + o, a + 3 * j[1] + o, a + 3 * j[2] + o, a + 3 * j[3] + o)
+#define ST(o) ld4(S[0] + o, S[1] + o, S[2] + o, S[3] + o)
+    vd n[3], F[3], M[3];
+    for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
+    const vd L = vsqrt(vdot(n, n)), iL = V4(1.0) / L;
+    for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
+    const vd ri = ld4(rad + i[0], rad + i[1], rad + i[2], rad + i[3]);
+    const vd rj = ld4(rad + j[0], rad + j[1], rad + j[2], rad + j[3]);
+    const vd hdelta = V4(0.5) * (ri + rj - L);
+    const vd ai = ri - hdelta, aj = rj - hdelta;
+    for (int q = 0; q < 3; q++) {
+        F[q] = ST(q);
+        M[q] = ST(3 + q);
+    }
+    vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
     if (upd) {
         const double dt = sys->p.dt, hd = 0.5 * dt;
-        v2d wi[3], wj[3], th[3];
+        vd wi[3], wj[3], th[3], nr[3];
         for (int q = 0; q < 3; q++) {
-            wi[q] = ld2(w + 3 * i0 + q, w + 3 * i1 + q);
-            wj[q] = ld2(w + 3 * j0 + q, w + 3 * j1 + q);
-            th[q] = (wi[q] + wj[q]) * V2(hd);
+            wi[q] = G3(w, q);
+            wj[q] = H3(w, q);
+            th[q] = (wi[q] + wj[q]) * V4(hd);
+            nr[q] = ST(6 + q);
         }
         /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
-        v2d nr[3];
-        for (int q = 0; q < 3; q++) nr[q] = ld2(S0 + 6 + q, S1 + 6 + q);
-        const v2d h2 = V2(0.25) * vdot(th, th);    /* (half angle)^2 */
-        const v2m spin = h2 > V2(0.0);
-        if (nl == 2 && vany(spin) && !vall(spin)) return 1;
+        const vd h2 = V4(0.25) * vdot(th, th);    /* (half angle)^2 */
+        const vm spin = h2 > V4(0.0), small = h2 < V4(1e-6);
+        if (nl > 1) dis |= (spin ^ vbcast0(spin)) | (small ^ vbcast0(small));
         if (spin[0]) {
-            v2d sc, qw;                            /* sin(h)/(2h) and cos(h) */
-            if (nl == 2 ? !vall(h2 < V2(1e-6)) : !(h2[0] < 1e-6)) {
-                if (nl == 2) return 1;
+            vd sc, qw;                            /* sin(h)/(2h) and cos(h) */
+            if (!small[0]) {
+                if (nl > 1) return 1;
                 double h = sqrt(h2[0]);
-                sc = V2(0.5 * sin(h) / h);
-                qw = V2(cos(h));
+                sc = V4(0.5 * sin(h) / h);
+                qw = V4(cos(h));
             } else {   /* series (truncation below 1e-30 relative) */
-                sc = V2(0.5) - h2 * V2(1.0 / 12.0) *
-                                   (V2(1.0) - h2 * V2(1.0 / 20.0) * (V2(1.0) - h2 * V2(1.0 / 42.0)));
-                qw = V2(1.0) - V2(0.5) * h2 *
-                                   (V2(1.0) - h2 * V2(1.0 / 12.0) * (V2(1.0) - h2 * V2(1.0 / 30.0)));
+                sc = V4(0.5) - h2 * V4(1.0 / 12.0) *
+                                   (V4(1.0) - h2 * V4(1.0 / 20.0) * (V4(1.0) - h2 * V4(1.0 / 42.0)));
+                qw = V4(1.0) - V4(0.5) * h2 *
+                                   (V4(1.0) - h2 * V4(1.0 / 12.0) * (V4(1.0) - h2 * V4(1.0 / 30.0)));
             }
-            v2d qv[3], qv2[3];
+            vd qv[3], qv2[3];
             for (int q = 0; q < 3; q++) {
                 qv[q] = th[q] * sc;
-                qv2[q] = V2(2.0) * qv[q];
+                qv2[q] = V4(2.0) * qv[q];
             }
             vqrot(qw, qv, qv2, F);
             vqrot(qw, qv, qv2, M);
@@ -262,143 +278,149 @@ BC_INLINE int bond_lanes(bc_system *sys, int64_t k, const int nl, const int upd,
         }
         /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
          * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
-        v2d kk[3];
+        vd kk[3];
         vcross(nr, n, kk);
-        const v2d cs = vdot(nr, n);
-        const v2m swing = cs > V2(-1.0 + 1e-12);
-        if (nl == 2 && !vall(swing) && vany(swing)) return 1;
-        const int mom = c->KT[l0] != 0.0 || c->KB[l0] != 0.0;  /* a contact bond keeps M = 0 */
-        if (nl == 2 && mom != (c->KT[1] != 0.0 || c->KB[1] != 0.0)) return 1;
+        const vd cs = vdot(nr, n);
+        const vm swing = cs > V4(-1.0 + 1e-12);
+        if (nl > 1) dis |= swing ^ vbcast0(swing);
         if (swing[0]) {
-            const v2d ic = V2(1.0) / (V2(1.0) + cs);
-            const v2d sF = vdot(kk, F) * ic, sM = vdot(kk, M) * ic;
-            v2d kv[3];
+            const vd ic = V4(1.0) / (V4(1.0) + cs);
+            const vd sF = vdot(kk, F) * ic, sM = vdot(kk, M) * ic;
+            vd kv[3];
             vcross(kk, F, kv);
             for (int q = 0; q < 3; q++) F[q] = cs * F[q] + kv[q] + sF * kk[q];
             vcross(kk, M, kv);
             for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
         }
         /* relative motion of j's contact point with respect to i's, times dt */
-        v2d wxn_i[3], wxn_j[3], du[3], dw[3];
+        vd wxn_i[3], wxn_j[3], du[3], dw[3];
         vcross(wi, n, wxn_i);
         vcross(wj, n, wxn_j);
         for (int q = 0; q < 3; q++) {
-            du[q] = (ld2(v + 3 * j0 + q, v + 3 * j1 + q) - ld2(v + 3 * i0 + q, v + 3 * i1 + q) -
-                     ai * wxn_i[q] - aj * wxn_j[q]) * V2(dt);
-            dw[q] = (wj[q] - wi[q]) * V2(dt);
+            du[q] = (H3(v, q) - G3(v, q) - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
+            dw[q] = (wj[q] - wi[q]) * V4(dt);
         }
-        const v2d un = vdot(du, n);
-        const v2d KN = KON(KN), KS = KON(KS);
+        const vd un = vdot(du, n);
+        const vd KN = KON(KN), KS = KON(KS);
         for (int q = 0; q < 3; q++) F[q] = F[q] + (-KN * un * n[q] - KS * (du[q] - un * n[q]));
-        if (mom) {
-            const v2d tn = vdot(dw, n), KT = KON(KT), KB = KON(KB);
+        if (mom) {   /* a contact bond keeps M = 0 */
+            const vd tn = vdot(dw, n), KT = KON(KT), KB = KON(KB);
             for (int q = 0; q < 3; q++) M[q] = M[q] + (-KT * tn * n[q] - KB * (dw[q] - tn * n[q]));
         }
     }
-    const v2d Fn = vdot(F, n), Mn = vdot(M, n);
-    v2d Fs[3], Ms[3];
+    const vd Fn = vdot(F, n), Mn = vdot(M, n);
+    vd Fs[3], Ms[3];
     for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    const v2d fs = vsqrt(vdot(Fs, Fs)), ms = vsqrt(vdot(Ms, Ms));
+    const vd fs = vsqrt(vdot(Fs, Fs)), ms = vsqrt(vdot(Ms, Ms));
     /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
-    const v2d iA = KON(iA);
-    const v2d sigma = -Fn * iA + ms * KON(RbI);
-    const v2d tau = fs * iA + vabs(Mn) * KON(RbJ);
+    const vd iA = KON(iA);
+    const vd sigma = -Fn * iA + ms * KON(RbI);
+    const vd tau = fs * iA + vabs(Mn) * KON(RbJ);
     /* strengths: [Pa] parallel, [N] contact (compared with A sigma, A tau) */
-    const v2d ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
-    const v2d st = KON(st), ssh = KON(ss);
-    const v2m brk = (ts >= st) | (ss >= ssh);
+    const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
+    const vd st = KON(st), ssh = KON(ss);
+    const vm brk = (ts >= st) | (ss >= ssh);
 #undef KON
-    v2d nxF[3], ti[3], tj[3];
+#undef G3
+#undef H3
+#undef ST
+    if (nl > 1 && vany(dis)) return 1;
+    vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
     for (int q = 0; q < 3; q++) {
         ti[q] = -ai * nxF[q] - M[q];
         tj[q] = -aj * nxF[q] + M[q];
     }
-    double *R0 = sys->bres + BR * k, *R1 = nl == 2 ? R0 + BR : R0;
     if (!upd || !vany(brk)) {
-        for (int q = 0; q < 3; q++) {
-#if defined(__SSE2__)
-            if (upd) {
-                _mm_storel_pd(S0 + q, (__m128d)F[q]);
-                _mm_storel_pd(S0 + 3 + q, (__m128d)M[q]);
-                _mm_storel_pd(S0 + 6 + q, (__m128d)n[q]);
-            }
-            _mm_storel_pd(R0 + q, (__m128d)F[q]);
-            _mm_storel_pd(R0 + 3 + q, (__m128d)ti[q]);
-            _mm_storel_pd(R0 + 6 + q, (__m128d)tj[q]);
-            if (nl == 2) {
+        for (int l = 0; l < nl; l++) {
+            for (int q = 0; q < 3; q++) {
                 if (upd) {
-                    _mm_storeh_pd(S1 + q, (__m128d)F[q]);
-                    _mm_storeh_pd(S1 + 3 + q, (__m128d)M[q]);
-                    _mm_storeh_pd(S1 + 6 + q, (__m128d)n[q]);
+                    S[l][q] = F[q][l];
+                    S[l][3 + q] = M[q][l];
+                    S[l][6 + q] = n[q][l];
                 }
-                _mm_storeh_pd(R1 + q, (__m128d)F[q]);
-                _mm_storeh_pd(R1 + 3 + q, (__m128d)ti[q]);
-                _mm_storeh_pd(R1 + 6 + q, (__m128d)tj[q]);
+                R[l][q] = ti[q][l];
+                R[l][3 + q] = tj[q][l];
             }
-#else
-            if (upd) { S0[q] = F[q][0]; S0[3 + q] = M[q][0]; S0[6 + q] = n[q][0]; }
-            R0[q] = F[q][0]; R0[3 + q] = ti[q][0]; R0[6 + q] = tj[q][0];
-            if (nl == 2) {
-                if (upd) { S1[q] = F[q][1]; S1[3 + q] = M[q][1]; S1[6 + q] = n[q][1]; }
-                R1[q] = F[q][1]; R1[3 + q] = ti[q][1]; R1[6 + q] = tj[q][1];
-            }
-#endif
         }
         return 0;
     }
-    for (int l = 0; l < nl; l++) {   /* upd, a break in at least one lane */
-        const int64_t kl = k + l;
-        double *S = l ? S1 : S0, *res = l ? R1 : R0;
-        for (int q = 0; q < 3; q++) S[6 + q] = n[q][l];
+    for (int l = 0; l < nl; l++) {   /* a break in at least one lane */
+        double *Sl = S[l], *res = R[l];
+        for (int q = 0; q < 3; q++) Sl[6 + q] = n[q][l];
         if (brk[l]) {
+            const int64_t k = kl[l];
             const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
-            sys->bd.intact[kl] = 0;
-            memset(S, 0, sizeof(double) * 6);
-            memset(res, 0, sizeof(double) * BR);
+            sys->bd.intact[k] = 0;
+            memset(Sl, 0, sizeof(double) * 6);
             res[0] = 1.0 + mode;
             res[1] = sigma[l];
             res[2] = tau[l];
-            if (sys->bpair[kl] >= 0) sys->pbond[sys->bpair[kl]] = 0;   /* the contact law takes over */
+            res[3] = res[4] = res[5] = 0.0;
+            if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
             (*nbreak)++;
             continue;
         }
         for (int q = 0; q < 3; q++) {
-            S[q] = F[q][l];
-            S[3 + q] = M[q][l];
-            res[q] = F[q][l];
-            res[3 + q] = ti[q][l];
-            res[6 + q] = tj[q][l];
+            Sl[q] = F[q][l];
+            Sl[3 + q] = M[q][l];
+            res[q] = ti[q][l];
+            res[3 + q] = tj[q][l];
         }
     }
     return 0;
 }
 
-/* A lone bond (its partner broken, the last of an odd count, or lanes that disagree). */
-static __attribute__((noinline)) void bond_one(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
-    if (upd) bond_lanes(sys, k, 1, 1, nbreak);
-    else bond_lanes(sys, k, 1, 0, nbreak);
-}
-
-/* Pairs [p0, p1): the intact bonds 2p, 2p + 1 together, a lone intact one alone. */
-static void bond_range(bc_system *sys, int64_t p0, int64_t p1, int upd, int64_t *nbreak) {
-    const uint8_t *intact = sys->bd.intact;
-    const int64_t nb = sys->bd.n;
-    for (int64_t p = p0; p < p1; p++) {
-        const int64_t k = 2 * p;
-        const int a0 = intact[k], a1 = k + 1 < nb && intact[k + 1];
-        if (a0 && a1) {
-            if (upd ? bond_lanes(sys, k, 2, 1, nbreak) : bond_lanes(sys, k, 2, 0, nbreak)) {
-                bond_one(sys, k, upd, nbreak);
-                bond_one(sys, k + 1, upd, nbreak);
-            }
-        } else if (a0) {
-            bond_one(sys, k, upd, nbreak);
-        } else if (a1) {
-            bond_one(sys, k + 1, upd, nbreak);
-        }
+/* A lone bond (lanes that disagree) and the blocks [b0, b1) of four bonds: a block of intact
+ * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
+ * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
+ * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
+#define BOND_KERNELS(SUF, ATTR)                                                                  \
+    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd, \
+                                                             int64_t *nbreak) {                  \
+        const int64_t kl[4] = {k, k, k, k};                                                      \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak);                                           \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak);                                               \
+    }                                                                                            \
+    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,     \
+                                                                int nl, int upd,                 \
+                                                                int64_t *nbreak) {               \
+        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                         \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak) : bond_lanes(sys, kl, 4, 0, 0, nbreak))   \
+            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                 \
+    }                                                                                            \
+    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,            \
+                                     int64_t *nbreak) {                                          \
+        const uint8_t *intact = sys->bd.intact;                                                  \
+        const int64_t nb = sys->bd.n;                                                            \
+        int64_t kp[4];                                                                           \
+        int np = 0;                                                                              \
+        for (int64_t p = b0; p < b1; p++) {                                                      \
+            const int64_t k = 4 * p;                                                             \
+            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {    \
+                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                  \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak)                                   \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak))                                  \
+                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);          \
+                continue;                                                                        \
+            }                                                                                    \
+            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                      \
+                if (!intact[q]) continue;                                                        \
+                kp[np++] = q;                                                                    \
+                if (np == 4) {                                                                   \
+                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                   \
+                    np = 0;                                                                      \
+                }                                                                                \
+            }                                                                                    \
+        }                                                                                        \
+        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                      \
     }
-}
+
+BOND_KERNELS(_base, )
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
+#define BC_AVX2_CLONE 1
+BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
+#endif
 
 static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
@@ -435,27 +457,33 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     }
     const int64_t nb = sys->bd.n;
     int64_t nbreak = 0;
-    const int64_t np = (nb + 1) / 2;
+    const int64_t np = (nb + 3) / 4;
+    void (*range)(bc_system *, int64_t, int64_t, int, int64_t *) = bond_range_base;
+#ifdef BC_AVX2_CLONE
+    if (__builtin_cpu_supports("avx2")) range = bond_range_avx2;
+#endif
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
-    for (int64_t b = 0; b < (np + 63) / 64; b++)
-        bond_range(sys, 64 * b, 64 * b + 64 < np ? 64 * b + 64 : np, upd, &nbreak);
+    for (int64_t b = 0; b < (np + 31) / 32; b++)
+        range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak);
     if (nbreak) return push_events(sys);
     return BC_OK;
 }
 
-/* Sum of the bond forces and torques on sphere i, in increasing bond index. The side of the
- * incidence picks the sign of the force (F - r == F + (-1) r exactly) and the torque's place in
- * the slot, without a branch. */
+/* Sum of the bond forces and torques on sphere i, in increasing bond index: the stored force
+ * F on j (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and
+ * the torque of the sphere's side from the result slot. */
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
     static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
     const int32_t *inc = sys->binc;
+    const double *state = sys->bd.state, *bres = sys->bres;
     double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
         const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const double *r = sys->bres + BR * (int64_t)k, sg = sgn[side], *tq = r + 3 + 3 * side;
-        f0 += sg * r[0]; f1 += sg * r[1]; f2 += sg * r[2];
+        const double *f = state + BC_BOND_NSTATE * (int64_t)k, sg = sgn[side];
+        const double *tq = bres + BR * (int64_t)k + 3 * side;
+        f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
         t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
     }
     F[0] = f0; F[1] = f1; F[2] = f2;

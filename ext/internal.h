@@ -20,17 +20,17 @@
 #define SH 6   /* history as PH */
 #define SF 10  /* normal force on sphere [3], tangential force [3], point [3], energy */
 
-/* Constants of bonds 2p and 2p + 1 (lane 0 and 1), derived from bc_bonds.par at bc_set_bonds
- * for bonds.c's hot loop, which treats the two bonds in the two lanes of a vector: each field
- * of a pair is one aligned 16-byte load. */
+/* Constants of bonds 4p .. 4p + 3 (lanes 0-3), derived from bc_bonds.par at bc_set_bonds for
+ * bonds.c's hot loop, which treats four bonds in the four lanes of a vector: each field of a
+ * block is one aligned 32-byte load. */
 typedef struct {
-    double KN[2], KS[2];    /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
-    double KT[2], KB[2];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
-    double iA[2], RbI[2], RbJ[2];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
-    double st[2], ss[2];    /* tensile and shear strength [Pa] (contact bond: [N]) */
-    int32_t i[2], j[2];     /* spheres */
-    int32_t cforce[2];      /* 1 for a contact bond (force only, strengths in N) */
-    int32_t pad[2];
+    double KN[4], KS[4];    /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
+    double KT[4], KB[4];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
+    double iA[4], RbI[4], RbJ[4];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
+    double st[4], ss[4];    /* tensile and shear strength [Pa] (contact bond: [N]) */
+    int32_t i[4], j[4];     /* spheres */
+    int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
+    int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
 } bc_bkon;
 
 struct bc_system {
@@ -90,7 +90,7 @@ struct bc_system {
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
     int32_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
     double *bres;           /* nb x 9 result slots (bonds.c BR) */
-    bc_bkon *bkon;          /* (nb + 1) / 2: per-bond constants, two bonds a record */
+    bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four bonds a record */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
