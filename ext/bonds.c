@@ -170,14 +170,17 @@ BC_INLINE vd V4(double a) { return (vd){a, a, a, a}; }
 BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double *d) {
     return (vd){*a, *b, *c, *d};
 }
-BC_INLINE vm vbcast0(vm m) { return __builtin_shuffle(m, (vm){0, 0, 0, 0}); }
-BC_INLINE int vany(vm m) {
-    m = m | __builtin_shuffle(m, (vm){2, 3, 0, 1});
+/* helpers take vectors by pointer: a 32-byte vector passed by value draws GCC's ABI note */
+#define vbcast0(m) __builtin_shuffle((m), (vm){0, 0, 0, 0})
+BC_INLINE int vany(const vm *mp) {
+    vm m = *mp | __builtin_shuffle(*mp, (vm){2, 3, 0, 1});
     m = m | __builtin_shuffle(m, (vm){1, 0, 3, 2});
     return m[0] != 0;
 }
-BC_INLINE vd vabs(vd a) { return (vd)((vm)a & ~(vm)V4(-0.0)); }   /* clears the sign bit */
-BC_INLINE vd vsqrt(vd a) { return (vd){sqrt(a[0]), sqrt(a[1]), sqrt(a[2]), sqrt(a[3])}; }
+#define vabs(a) ((vd)((vm)(a) & ~(vm)V4(-0.0)))   /* clears the sign bit */
+BC_INLINE vd vsqrt(const vd *a) {
+    return (vd){sqrt((*a)[0]), sqrt((*a)[1]), sqrt((*a)[2]), sqrt((*a)[3])};
+}
 /* (a0 b0 + a1 b1) + a2 b2 and the cross product, in the order of dot3 and cross3 */
 BC_INLINE vd vdot(const vd *a, const vd *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 BC_INLINE void vcross(const vd *a, const vd *b, vd *c) {
@@ -186,11 +189,11 @@ BC_INLINE void vcross(const vd *a, const vd *b, vd *c) {
     c[2] = a[0] * b[1] - a[1] * b[0];
 }
 /* v <- v rotated by the unit quaternion (qw, qv), given qv2 = 2 qv: v + (qw t + qv x t), t = qv2 x v */
-BC_INLINE void vqrot(vd qw, const vd *qv, const vd *qv2, vd *v) {
+BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
     vd t[3], u[3];
     vcross(qv2, v, t);
     vcross(qv, t, u);
-    for (int d = 0; d < 3; d++) v[d] = v[d] + (qw * t[d] + u[d]);
+    for (int d = 0; d < 3; d++) v[d] = v[d] + (*qw * t[d] + u[d]);
 }
 
 /* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
@@ -230,7 +233,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
 #define ST(o) ld4(S[0] + o, S[1] + o, S[2] + o, S[3] + o)
     vd n[3], F[3], M[3];
     for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
-    const vd L = vsqrt(vdot(n, n)), iL = V4(1.0) / L;
+    const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
     for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
     const vd ri = ld4(rad + i[0], rad + i[1], rad + i[2], rad + i[3]);
     const vd rj = ld4(rad + j[0], rad + j[1], rad + j[2], rad + j[3]);
@@ -272,9 +275,9 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
                 qv[q] = th[q] * sc;
                 qv2[q] = V4(2.0) * qv[q];
             }
-            vqrot(qw, qv, qv2, F);
-            vqrot(qw, qv, qv2, M);
-            vqrot(qw, qv, qv2, nr);
+            vqrot(&qw, qv, qv2, F);
+            vqrot(&qw, qv, qv2, M);
+            vqrot(&qw, qv, qv2, nr);
         }
         /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
          * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
@@ -311,7 +314,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd Fn = vdot(F, n), Mn = vdot(M, n);
     vd Fs[3], Ms[3];
     for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    const vd fs = vsqrt(vdot(Fs, Fs)), ms = vsqrt(vdot(Ms, Ms));
+    const vd fs2 = vdot(Fs, Fs), ms2 = vdot(Ms, Ms), fs = vsqrt(&fs2), ms = vsqrt(&ms2);
     /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
     const vd iA = KON(iA);
     const vd sigma = -Fn * iA + ms * KON(RbI);
@@ -324,14 +327,14 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
 #undef G3
 #undef H3
 #undef ST
-    if (nl > 1 && vany(dis)) return 1;
+    if (nl > 1 && vany(&dis)) return 1;
     vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
     for (int q = 0; q < 3; q++) {
         ti[q] = -ai * nxF[q] - M[q];
         tj[q] = -aj * nxF[q] + M[q];
     }
-    if (!upd || !vany(brk)) {
+    if (!upd || !vany(&brk)) {
         for (int l = 0; l < nl; l++) {
             for (int q = 0; q < 3; q++) {
                 if (upd) {
