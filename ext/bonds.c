@@ -171,10 +171,15 @@ BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double
     return (vd){*a, *b, *c, *d};
 }
 /* helpers take vectors by pointer: a 32-byte vector passed by value draws GCC's ABI note */
-#define vbcast0(m) __builtin_shuffle((m), (vm){0, 0, 0, 0})
+#if defined(__clang__)
+#define VSHUF(m, a, b, c, d) __builtin_shufflevector((m), (m), a, b, c, d)
+#else
+#define VSHUF(m, a, b, c, d) __builtin_shuffle((m), (vm){a, b, c, d})
+#endif
+#define vbcast0(m) VSHUF(m, 0, 0, 0, 0)
 BC_INLINE int vany(const vm *mp) {
-    vm m = *mp | __builtin_shuffle(*mp, (vm){2, 3, 0, 1});
-    m = m | __builtin_shuffle(m, (vm){1, 0, 3, 2});
+    vm m = *mp | VSHUF(*mp, 2, 3, 0, 1);
+    m = m | VSHUF(m, 1, 0, 3, 2);
     return m[0] != 0;
 }
 #define vabs(a) ((vd)((vm)(a) & ~(vm)V4(-0.0)))   /* clears the sign bit */
