@@ -25,7 +25,10 @@
 
 #include "internal.h"
 
-#define BR 12  /* result slot: force on j [3], torque on i [3], torque on j [3], broke, sigma, tau */
+/* result slot: torque on i [3], torque on j [3] (the force on j is the stored F, state[0..2]);
+ * after a break (the bond is no longer gathered) 1 + mode, sigma, tau until push_events has
+ * recorded the event */
+#define BR 6
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
@@ -39,7 +42,7 @@ void bc__bonds_free(bc_system *sys) {
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const int64_t n = sys->s.n, nb = b->n;
-    if (nb < 0 || n > INT32_MAX) return BC_ERR_ARG;
+    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX) return BC_ERR_ARG;
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
@@ -49,10 +52,11 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     if (nb == 0) return BC_OK;
     sys->bd = *b;
     sys->binc_start = calloc((size_t)n + 1, sizeof(int64_t));
-    sys->binc = malloc(sizeof(int64_t) * 2 * (size_t)nb);
+    sys->binc = malloc(sizeof(int32_t) * 2 * (size_t)nb);
     sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
-    sys->bkon = malloc(sizeof(bc_bkon) * (size_t)nb);
+    const size_t nblk = ((size_t)nb + 3) / 4;
+    sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
@@ -67,26 +71,29 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     if (!fill) { bc__bonds_free(sys); return BC_ERR_NOMEM; }
     memcpy(fill, sys->binc_start, sizeof(int64_t) * (size_t)n);
     for (int64_t k = 0; k < nb; k++) {
-        sys->binc[fill[b->ij[2 * k]]++] = 2 * k;          /* side 0: sphere i */
-        sys->binc[fill[b->ij[2 * k + 1]]++] = 2 * k + 1;  /* side 1: sphere j */
+        sys->binc[fill[b->ij[2 * k]]++] = (int32_t)(2 * k);          /* side 0: sphere i */
+        sys->binc[fill[b->ij[2 * k + 1]]++] = (int32_t)(2 * k + 1);  /* side 1: sphere j */
     }
     free(fill);
+    memset(sys->bkon, 0, nblk * sizeof(bc_bkon));
     for (int64_t k = 0; k < nb; k++) {
         const double *p = b->par + BC_BOND_NPAR * k;
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
-        bc_bkon *c = sys->bkon + k;
-        c->i = b->ij[2 * k];
-        c->j = b->ij[2 * k + 1];
-        c->cforce = b->model[k] == BC_BOND_CONTACT;
-        c->KN = c->cforce ? kn : kn * A;
-        c->KS = c->cforce ? ks : ks * A;
-        c->KT = c->cforce ? 0.0 : ks * J;
-        c->KB = c->cforce ? 0.0 : kn * I;
-        c->iA = 1.0 / A;
-        c->RbI = c->cforce ? 0.0 : Rb / I;
-        c->RbJ = c->cforce ? 0.0 : Rb / J;
-        c->st = p[3];
-        c->ss = p[4];
+        bc_bkon *c = sys->bkon + k / 4;
+        const int l = (int)(k & 3), cf = b->model[k] == BC_BOND_CONTACT;
+        c->i[l] = (int32_t)b->ij[2 * k];
+        c->j[l] = (int32_t)b->ij[2 * k + 1];
+        c->cforce[l] = cf;
+        c->KN[l] = cf ? kn : kn * A;
+        c->KS[l] = cf ? ks : ks * A;
+        c->KT[l] = cf ? 0.0 : ks * J;
+        c->KB[l] = cf ? 0.0 : kn * I;
+        c->iA[l] = 1.0 / A;
+        c->RbI[l] = cf ? 0.0 : Rb / I;
+        c->RbJ[l] = cf ? 0.0 : Rb / J;
+        c->st[l] = p[3];
+        c->ss[l] = p[4];
+        c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
     }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
@@ -127,14 +134,6 @@ static bc_status map_contact_bonds(bc_system *sys) {
     return BC_OK;
 }
 
-/* v <- rotation by the unit quaternion (qw, qv), given qv2 = 2 qv (t = 2 qv x v exactly) */
-static inline void qrot(double qw, const double *qv, const double *qv2, double *v) {
-    double t[3], u[3];
-    cross3(qv2, v, t);
-    cross3(qv, t, u);
-    for (int d = 0; d < 3; d++) v[d] += qw * t[d] + u[d];
-}
-
 typedef struct {
     double n[3], ai, aj;
 } bgeom;
@@ -149,114 +148,293 @@ static inline void bond_geometry(const bc_system *sys, int64_t i, int64_t j, bge
     g->aj = sys->s.radius[j] - 0.5 * delta;
 }
 
-/* The hot loop: one bond's update. Per-bond constants come precomputed from bkon (one 80-byte
- * record instead of ij, model and par); 1/L, 1/(1 + c) of the swing and the series of the mean
- * spin's quaternion are each evaluated once; the break test compares stresses with strengths
- * directly (sigma >= st instead of sigma/st >= 1), the ratios are formed only on a break. */
-static void one_bond(bc_system *sys, int64_t k, int upd, int64_t *nbreak) {
-    const bc_bonds *b = &sys->bd;
-    double *res = sys->bres + BR * k;
-    if (!b->intact[k]) return;
-    const bc_bkon *c = sys->bkon + k;
-    const int64_t i = c->i, j = c->j;
+/* The hot loop works on four bonds at once, one per lane of a 4-wide double vector (GCC/Clang
+ * vector extensions: AVX2 where the CPU has it, chosen at run time, else two SSE2 halves, NEON
+ * on aarch64, scalar code elsewhere). Every lane performs exactly the operations, in exactly the
+ * order, of the scalar formulas of the file header (no fused multiply-add: the build has
+ * -ffp-contract=off; the same IEEE operations in every ISA), and no operation mixes lanes, so a
+ * bond's result does not depend on the bonds beside it: 1 vs 2 threads, bonds breaking around
+ * it and the CPU's ISA leave it bitwise unchanged, and it equals that of the former
+ * one-bond-at-a-time loop. The branches of those formulas must go the same way in all lanes
+ * (mean spin exactly zero or not, series range of sin(h)/h, swing a flip or not, parallel or
+ * contact bond); where they do not, which is rare, each bond is redone alone in all lanes. */
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wpsabi"   /* 32-byte vectors only pass between inlined helpers */
+#endif
+typedef double vd __attribute__((vector_size(32)));
+typedef int64_t vm __attribute__((vector_size(32)));   /* comparison masks: 0 or -1 per lane */
+
+#define BC_INLINE static inline __attribute__((always_inline))
+
+BC_INLINE vd V4(double a) { return (vd){a, a, a, a}; }
+BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double *d) {
+    return (vd){*a, *b, *c, *d};
+}
+/* helpers take vectors by pointer: a 32-byte vector passed by value draws GCC's ABI note */
+#if defined(__clang__)
+#define VSHUF(m, a, b, c, d) __builtin_shufflevector((m), (m), a, b, c, d)
+#else
+#define VSHUF(m, a, b, c, d) __builtin_shuffle((m), (vm){a, b, c, d})
+#endif
+#define vbcast0(m) VSHUF(m, 0, 0, 0, 0)
+BC_INLINE int vany(const vm *mp) {
+    vm m = *mp | VSHUF(*mp, 2, 3, 0, 1);
+    m = m | VSHUF(m, 1, 0, 3, 2);
+    return m[0] != 0;
+}
+#define vabs(a) ((vd)((vm)(a) & ~(vm)V4(-0.0)))   /* clears the sign bit */
+BC_INLINE vd vsqrt(const vd *a) {
+    return (vd){sqrt((*a)[0]), sqrt((*a)[1]), sqrt((*a)[2]), sqrt((*a)[3])};
+}
+/* (a0 b0 + a1 b1) + a2 b2 and the cross product, in the order of dot3 and cross3 */
+BC_INLINE vd vdot(const vd *a, const vd *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+BC_INLINE void vcross(const vd *a, const vd *b, vd *c) {
+    c[0] = a[1] * b[2] - a[2] * b[1];
+    c[1] = a[2] * b[0] - a[0] * b[2];
+    c[2] = a[0] * b[1] - a[1] * b[0];
+}
+/* v <- v rotated by the unit quaternion (qw, qv), given qv2 = 2 qv: v + (qw t + qv x t), t = qv2 x v */
+BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
+    vd t[3], u[3];
+    vcross(qv2, v, t);
+    vcross(qv, t, u);
+    for (int d = 0; d < 3; d++) v[d] = v[d] + (*qw * t[d] + u[d]);
+}
+
+/* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
+ * full: kl = 4p .. 4p + 3 (constants in one block). Reads the stored F, M, nref of bd.state,
+ * writes them back updated (upd) and the result slot res = torque on i [3], torque on j [3]
+ * (the force on j is F); a bond that breaks gets F = M = 0, intact 0 and res = (1 + mode, sigma, tau,
+ * 0 ...) for push_events. Returns 1, having written nothing, when the lanes would take
+ * different branches (nl > 1 only). */
+BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
+                         const int upd, int64_t *nbreak) {
     const bc_spheres *s = &sys->s;
-    double *F = b->state + BC_BOND_NSTATE * k, *M = F + 3, *nref = F + 6;
-    const double *xi = s->x + 3 * i, *xj = s->x + 3 * j;
-    double n[3] = {xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]};
-    const double L = sqrt(dot3(n, n)), iL = 1.0 / L;
-    for (int q = 0; q < 3; q++) n[q] *= iL;
-    const double ri = s->radius[i], rj = s->radius[j];
-    const double hdelta = 0.5 * (ri + rj - L);
-    const double ai = ri - hdelta, aj = rj - hdelta;
+    const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
+    const bc_bkon *cb[4];
+    int ll[4];
+    for (int l = 0; l < 4; l++) {
+        cb[l] = sys->bkon + (full ? kl[0] : kl[l]) / 4;
+        ll[l] = full ? l : (int)(kl[l] & 3);
+    }
+#define KON(f) (full ? *(const vd *)cb[0]->f                                                 \
+                     : nl == 1 ? V4(cb[0]->f[ll[0]])                                         \
+                               : ld4(&cb[0]->f[ll[0]], &cb[1]->f[ll[1]], &cb[2]->f[ll[2]], \
+                                     &cb[3]->f[ll[3]]))
+    int64_t i[4], j[4];
+    double *S[4], *R[4];
+    for (int l = 0; l < 4; l++) {
+        i[l] = cb[l]->i[ll[l]];
+        j[l] = cb[l]->j[ll[l]];
+        S[l] = sys->bd.state + BC_BOND_NSTATE * (full ? kl[0] + l : kl[l]);
+        R[l] = sys->bres + BR * (full ? kl[0] + l : kl[l]);
+    }
+    const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
+    if (nl > 1)
+        for (int l = 1; l < 4; l++)
+            if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
+#define G3(a, o) ld4(a + 3 * i[0] + o, a + 3 * i[1] + o, a + 3 * i[2] + o, a + 3 * i[3] + o)
+#define H3(a, o) ld4(a + 3 * j[0] + o, a + 3 * j[1] + o, a + 3 * j[2] + o, a + 3 * j[3] + o)
+#define ST(o) ld4(S[0] + o, S[1] + o, S[2] + o, S[3] + o)
+    vd n[3], F[3], M[3];
+    for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
+    const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
+    for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
+    const vd ri = ld4(rad + i[0], rad + i[1], rad + i[2], rad + i[3]);
+    const vd rj = ld4(rad + j[0], rad + j[1], rad + j[2], rad + j[3]);
+    const vd hdelta = V4(0.5) * (ri + rj - L);
+    const vd ai = ri - hdelta, aj = rj - hdelta;
+    for (int q = 0; q < 3; q++) {
+        F[q] = ST(q);
+        M[q] = ST(3 + q);
+    }
+    vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
     if (upd) {
-        const double dt = sys->p.dt;
-        const double *wi = s->w + 3 * i, *wj = s->w + 3 * j;
-        /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
-        const double hd = 0.5 * dt;
-        double th[3] = {(wi[0] + wj[0]) * hd, (wi[1] + wj[1]) * hd, (wi[2] + wj[2]) * hd};
-        double h2 = 0.25 * dot3(th, th);    /* (half angle)^2 */
-        if (h2 > 0.0) {
-            double sc, qw;                  /* sin(h)/(2h) and cos(h) */
-            if (h2 < 1e-6) {
-                sc = 0.5 - h2 * (1.0 / 12.0) *
-                               (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)));
-                qw = 1.0 - 0.5 * h2 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)));
-            } else {
-                double h = sqrt(h2);
-                sc = 0.5 * sin(h) / h;
-                qw = cos(h);
-            }
-            double qv[3] = {th[0] * sc, th[1] * sc, th[2] * sc};
-            double qv2[3] = {2.0 * qv[0], 2.0 * qv[1], 2.0 * qv[2]};
-            qrot(qw, qv, qv2, F);
-            qrot(qw, qv, qv2, M);
-            qrot(qw, qv, qv2, nref);
+        const double dt = sys->p.dt, hd = 0.5 * dt;
+        vd wi[3], wj[3], th[3], nr[3];
+        for (int q = 0; q < 3; q++) {
+            wi[q] = G3(w, q);
+            wj[q] = H3(w, q);
+            th[q] = (wi[q] + wj[q]) * V4(hd);
+            nr[q] = ST(6 + q);
         }
-        /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs) */
-        double kk[3];
-        cross3(nref, n, kk);
-        const double cs = dot3(nref, n);
-        if (cs > -1.0 + 1e-12) {   /* else a flip within one step: not a physical motion */
-            const double ic = 1.0 / (1.0 + cs);
-            double kv[3], sF = dot3(kk, F) * ic, sM = dot3(kk, M) * ic;
-            cross3(kk, F, kv);
+        /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
+        const vd h2 = V4(0.25) * vdot(th, th);    /* (half angle)^2 */
+        const vm spin = h2 > V4(0.0), small = h2 < V4(1e-6);
+        if (nl > 1) dis |= (spin ^ vbcast0(spin)) | (small ^ vbcast0(small));
+        if (spin[0]) {
+            vd sc, qw;                            /* sin(h)/(2h) and cos(h) */
+            if (!small[0]) {
+                if (nl > 1) return 1;
+                double h = sqrt(h2[0]);
+                sc = V4(0.5 * sin(h) / h);
+                qw = V4(cos(h));
+            } else {   /* series (truncation below 1e-30 relative) */
+                sc = V4(0.5) - h2 * V4(1.0 / 12.0) *
+                                   (V4(1.0) - h2 * V4(1.0 / 20.0) * (V4(1.0) - h2 * V4(1.0 / 42.0)));
+                qw = V4(1.0) - V4(0.5) * h2 *
+                                   (V4(1.0) - h2 * V4(1.0 / 12.0) * (V4(1.0) - h2 * V4(1.0 / 30.0)));
+            }
+            vd qv[3], qv2[3];
+            for (int q = 0; q < 3; q++) {
+                qv[q] = th[q] * sc;
+                qv2[q] = V4(2.0) * qv[q];
+            }
+            vqrot(&qw, qv, qv2, F);
+            vqrot(&qw, qv, qv2, M);
+            vqrot(&qw, qv, qv2, nr);
+        }
+        /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
+         * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
+        vd kk[3];
+        vcross(nr, n, kk);
+        const vd cs = vdot(nr, n);
+        const vm swing = cs > V4(-1.0 + 1e-12);
+        if (nl > 1) dis |= swing ^ vbcast0(swing);
+        if (swing[0]) {
+            const vd ic = V4(1.0) / (V4(1.0) + cs);
+            const vd sF = vdot(kk, F) * ic, sM = vdot(kk, M) * ic;
+            vd kv[3];
+            vcross(kk, F, kv);
             for (int q = 0; q < 3; q++) F[q] = cs * F[q] + kv[q] + sF * kk[q];
-            cross3(kk, M, kv);
+            vcross(kk, M, kv);
             for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
         }
-        for (int q = 0; q < 3; q++) nref[q] = n[q];
         /* relative motion of j's contact point with respect to i's, times dt */
-        double wxn_i[3], wxn_j[3];
-        cross3(wi, n, wxn_i);
-        cross3(wj, n, wxn_j);
-        double du[3], dw[3];
+        vd wxn_i[3], wxn_j[3], du[3], dw[3];
+        vcross(wi, n, wxn_i);
+        vcross(wj, n, wxn_j);
         for (int q = 0; q < 3; q++) {
-            du[q] = (s->v[3 * j + q] - s->v[3 * i + q] - ai * wxn_i[q] - aj * wxn_j[q]) * dt;
-            dw[q] = (wj[q] - wi[q]) * dt;
+            du[q] = (H3(v, q) - G3(v, q) - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
+            dw[q] = (wj[q] - wi[q]) * V4(dt);
         }
-        const double un = dot3(du, n), tn = dot3(dw, n);
-        const double KN = c->KN, KS = c->KS;
-        for (int q = 0; q < 3; q++) F[q] += -KN * un * n[q] - KS * (du[q] - un * n[q]);
-        if (c->KT != 0.0 || c->KB != 0.0) {
-            const double KT = c->KT, KB = c->KB;
-            for (int q = 0; q < 3; q++) M[q] += -KT * tn * n[q] - KB * (dw[q] - tn * n[q]);
+        const vd un = vdot(du, n);
+        const vd KN = KON(KN), KS = KON(KS);
+        for (int q = 0; q < 3; q++) F[q] = F[q] + (-KN * un * n[q] - KS * (du[q] - un * n[q]));
+        if (mom) {   /* a contact bond keeps M = 0 */
+            const vd tn = vdot(dw, n), KT = KON(KT), KB = KON(KB);
+            for (int q = 0; q < 3; q++) M[q] = M[q] + (-KT * tn * n[q] - KB * (dw[q] - tn * n[q]));
         }
     }
-    const double Fn = dot3(F, n), Mn = dot3(M, n);
-    double Fs[3], Ms[3];
+    const vd Fn = vdot(F, n), Mn = vdot(M, n);
+    vd Fs[3], Ms[3];
     for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    const double fs = sqrt(dot3(Fs, Fs)), ms = sqrt(dot3(Ms, Ms));
+    const vd fs2 = vdot(Fs, Fs), ms2 = vdot(Ms, Ms), fs = vsqrt(&fs2), ms = vsqrt(&ms2);
     /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
-    const double sigma = -Fn * c->iA + ms * c->RbI;
-    const double tau = fs * c->iA + fabs(Mn) * c->RbJ;
+    const vd iA = KON(iA);
+    const vd sigma = -Fn * iA + ms * KON(RbI);
+    const vd tau = fs * iA + vabs(Mn) * KON(RbJ);
     /* strengths: [Pa] parallel, [N] contact (compared with A sigma, A tau) */
-    const double ts = c->cforce ? -Fn : sigma, ss = c->cforce ? fs : tau;
-    if (upd && (ts >= c->st || ss >= c->ss)) {
-        const int mode = ts / c->st >= ss / c->ss ? 0 : 1;
-        b->intact[k] = 0;
-        memset(F, 0, sizeof(double) * 6);
-        memset(res, 0, sizeof(double) * 9);
-        res[9] = 1.0 + mode;
-        res[10] = sigma;
-        res[11] = tau;
-        if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
-        (*nbreak)++;
-        return;
-    }
-    double nxF[3];
-    cross3(n, F, nxF);
+    const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
+    const vd st = KON(st), ssh = KON(ss);
+    const vm brk = (ts >= st) | (ss >= ssh);
+#undef KON
+#undef G3
+#undef H3
+#undef ST
+    if (nl > 1 && vany(&dis)) return 1;
+    vd nxF[3], ti[3], tj[3];
+    vcross(n, F, nxF);
     for (int q = 0; q < 3; q++) {
-        res[q] = F[q];
-        res[3 + q] = -ai * nxF[q] - M[q];
-        res[6 + q] = -aj * nxF[q] + M[q];
+        ti[q] = -ai * nxF[q] - M[q];
+        tj[q] = -aj * nxF[q] + M[q];
     }
+    if (!upd || !vany(&brk)) {
+        for (int l = 0; l < nl; l++) {
+            for (int q = 0; q < 3; q++) {
+                if (upd) {
+                    S[l][q] = F[q][l];
+                    S[l][3 + q] = M[q][l];
+                    S[l][6 + q] = n[q][l];
+                }
+                R[l][q] = ti[q][l];
+                R[l][3 + q] = tj[q][l];
+            }
+        }
+        return 0;
+    }
+    for (int l = 0; l < nl; l++) {   /* a break in at least one lane */
+        double *Sl = S[l], *res = R[l];
+        for (int q = 0; q < 3; q++) Sl[6 + q] = n[q][l];
+        if (brk[l]) {
+            const int64_t k = kl[l];
+            const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+            sys->bd.intact[k] = 0;
+            memset(Sl, 0, sizeof(double) * 6);
+            res[0] = 1.0 + mode;
+            res[1] = sigma[l];
+            res[2] = tau[l];
+            res[3] = res[4] = res[5] = 0.0;
+            if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
+            (*nbreak)++;
+            continue;
+        }
+        for (int q = 0; q < 3; q++) {
+            Sl[q] = F[q][l];
+            Sl[3 + q] = M[q][l];
+            res[q] = ti[q][l];
+            res[3 + q] = tj[q][l];
+        }
+    }
+    return 0;
 }
+
+/* A lone bond (lanes that disagree) and the blocks [b0, b1) of four bonds: a block of intact
+ * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
+ * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
+ * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
+#define BOND_KERNELS(SUF, ATTR)                                                                  \
+    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd, \
+                                                             int64_t *nbreak) {                  \
+        const int64_t kl[4] = {k, k, k, k};                                                      \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak);                                           \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak);                                               \
+    }                                                                                            \
+    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,     \
+                                                                int nl, int upd,                 \
+                                                                int64_t *nbreak) {               \
+        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                         \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak) : bond_lanes(sys, kl, 4, 0, 0, nbreak))   \
+            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                 \
+    }                                                                                            \
+    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,            \
+                                     int64_t *nbreak) {                                          \
+        const uint8_t *intact = sys->bd.intact;                                                  \
+        const int64_t nb = sys->bd.n;                                                            \
+        int64_t kp[4];                                                                           \
+        int np = 0;                                                                              \
+        for (int64_t p = b0; p < b1; p++) {                                                      \
+            const int64_t k = 4 * p;                                                             \
+            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {    \
+                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                  \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak)                                   \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak))                                  \
+                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);          \
+                continue;                                                                        \
+            }                                                                                    \
+            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                      \
+                if (!intact[q]) continue;                                                        \
+                kp[np++] = q;                                                                    \
+                if (np == 4) {                                                                   \
+                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                   \
+                    np = 0;                                                                      \
+                }                                                                                \
+            }                                                                                    \
+        }                                                                                        \
+        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                      \
+    }
+
+BOND_KERNELS(_base, )
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
+#define BC_AVX2_CLONE 1
+BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
+#endif
 
 static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
         double *res = sys->bres + BR * k;
-        if (res[9] == 0.0) continue;
+        if (b->intact[k] || res[0] == 0.0) continue;
         if (sys->nev == sys->cap_ev) {
             int64_t cap = sys->cap_ev ? 2 * sys->cap_ev : 64;
             double *e = realloc(sys->bev, sizeof(double) * EVW * (size_t)cap);
@@ -271,11 +449,11 @@ static bc_status push_events(bc_system *sys) {
         e[0] = (double)sys->step;
         e[1] = sys->time;
         e[2] = (double)k;
-        e[3] = res[9] - 1.0;
+        e[3] = res[0] - 1.0;
         for (int q = 0; q < 3; q++) e[4 + q] = sys->s.x[3 * i + q] + g.ai * g.n[q];
-        e[7] = res[10];
-        e[8] = res[11];
-        res[9] = 0.0;
+        e[7] = res[1];
+        e[8] = res[2];
+        res[0] = res[1] = res[2] = 0.0;
     }
     return BC_OK;
 }
@@ -287,24 +465,37 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     }
     const int64_t nb = sys->bd.n;
     int64_t nbreak = 0;
+    const int64_t np = (nb + 3) / 4;
+    void (*range)(bc_system *, int64_t, int64_t, int, int64_t *) = bond_range_base;
+#ifdef BC_AVX2_CLONE
+    if (__builtin_cpu_supports("avx2")) range = bond_range_avx2;
+#endif
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
-    for (int64_t k = 0; k < nb; k++) one_bond(sys, k, upd, &nbreak);
+    for (int64_t b = 0; b < (np + 31) / 32; b++)
+        range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak);
     if (nbreak) return push_events(sys);
     return BC_OK;
 }
 
+/* Sum of the bond forces and torques on sphere i, in increasing bond index: the stored force
+ * F on j (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and
+ * the torque of the sphere's side from the result slot. */
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
+    static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
+    const int32_t *inc = sys->binc;
+    const double *state = sys->bd.state, *bres = sys->bres;
+    double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
-        const int64_t k = sys->binc[e] >> 1;
+        const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const double *r = sys->bres + BR * k;
-        if (sys->binc[e] & 1) {
-            for (int q = 0; q < 3; q++) { F[q] += r[q]; T[q] += r[6 + q]; }
-        } else {
-            for (int q = 0; q < 3; q++) { F[q] -= r[q]; T[q] += r[3 + q]; }
-        }
+        const double *f = state + BC_BOND_NSTATE * (int64_t)k, sg = sgn[side];
+        const double *tq = bres + BR * (int64_t)k + 3 * side;
+        f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
+        t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
     }
+    F[0] = f0; F[1] = f1; F[2] = f2;
+    T[0] = t0; T[1] = t1; T[2] = t2;
 }
 
 double bc__bond_energy(const bc_system *sys) {
