@@ -110,12 +110,16 @@ static inline void kick_trans(const bc_bodies *B, int64_t k, double hdt, double 
     }
 }
 
-/* Lever arm of member m in the global frame, r = R(q) local_m, kept with the rotation matrices
- * (after the nb x 9 block of sys->bR) while q is unchanged, so the closing velocity update
- * reuses the drift's product instead of recomputing it (bitwise the same numbers). */
-static inline double *lever(const bc_system *sys, int64_t m) {
-    return sys->bR + 9 * sys->b.nb + 3 * m;
+/* Per-body scratch owned by the system (one block, sys->bR): rotation matrices R(q) (nb x 9),
+ * inverse principal moments 1/I (nb x 3, fixed at bc_set_bodies, so the step divides by
+ * nothing), then the members' global lever arms R(q) local (nmembers x 3). */
+static inline double *rmat(const bc_system *sys, int64_t k) { return sys->bR + 9 * k; }
+static inline double *iinertia(const bc_system *sys, int64_t k) {
+    return sys->bR + 9 * sys->b.nb + 3 * k;
 }
+/* The lever arms are kept while q is unchanged, so the closing velocity update reuses the
+ * drift's product instead of recomputing it (bitwise the same numbers). */
+static inline double *levers(const bc_system *sys) { return sys->bR + 12 * sys->b.nb; }
 
 /* Members of body k from its new pose: positions, velocities, spins, and the largest squared
  * travel since the last neighbour build. Restrict-qualified locals let the compiler keep the
@@ -123,6 +127,7 @@ static inline double *lever(const bc_system *sys, int64_t m) {
 static inline void place_pose(bc_system *sys, int64_t k, const double *R, double *maxd2) {
     const bc_bodies *B = &sys->b;
     double *restrict sx = sys->s.x, *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    double *restrict lev = levers(sys);
     const double *restrict xb = sys->x_build;
     const double *restrict loc = B->local;
     const int32_t *restrict mem = B->members;
@@ -138,7 +143,7 @@ static inline void place_pose(bc_system *sys, int64_t k, const double *R, double
         const double r0 = R0 * a[0] + R1 * a[1] + R2 * a[2];
         const double r1 = R3 * a[0] + R4 * a[1] + R5 * a[2];
         const double r2 = R6 * a[0] + R7 * a[1] + R8 * a[2];
-        double *restrict rc = lever(sys, m);
+        double *restrict rc = lev + 3 * m;
         rc[0] = r0; rc[1] = r1; rc[2] = r2;
         const double x0 = X0 + r0, x1 = X1 + r1, x2 = X2 + r2;
         sx[3 * i] = x0; sx[3 * i + 1] = x1; sx[3 * i + 2] = x2;
@@ -157,12 +162,13 @@ static inline void place_pose(bc_system *sys, int64_t k, const double *R, double
 static inline void place_velocity(bc_system *sys, int64_t k) {
     const bc_bodies *B = &sys->b;
     double *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    const double *restrict lev = levers(sys);
     const int32_t *restrict mem = B->members;
     const double V0 = B->v[3 * k], V1 = B->v[3 * k + 1], V2 = B->v[3 * k + 2];
     const double W0 = B->w[3 * k], W1 = B->w[3 * k + 1], W2 = B->w[3 * k + 2];
     for (int64_t m = B->mstart[k], e = B->mstart[k + 1]; m < e; m++) {
         const int64_t i = mem[m];
-        const double *restrict rc = lever(sys, m);
+        const double *restrict rc = lev + 3 * m;
         const double r0 = rc[0], r1 = rc[1], r2 = rc[2];
         sv[3 * i] = V0 + (W1 * r2 - W2 * r1);
         sv[3 * i + 1] = V1 + (W2 * r0 - W0 * r2);
@@ -187,10 +193,11 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
         }
         if (!(b->mass[k] > 0.0)) return BC_ERR_ARG;
     }
-    /* rotation matrices (nb x 9), then the members' lever arms (nmembers x 3) */
-    sys->bR = malloc(sizeof(double) * (9 * (size_t)b->nb + 3 * (size_t)b->mstart[b->nb]));
+    sys->bR = malloc(sizeof(double) * (12 * (size_t)b->nb + 3 * (size_t)b->mstart[b->nb]));
     if (!sys->bR) return BC_ERR_NOMEM;
     sys->b = *b;
+    for (int64_t k = 0; k < b->nb; k++)
+        for (int a = 0; a < 3; a++) iinertia(sys, k)[a] = 1.0 / b->inertia[3 * k + a];
     sys->need_build = 1;
     bc__bodies_place(sys);
     return BC_OK;
@@ -204,43 +211,256 @@ void bc__bodies_place(bc_system *sys) {
     const bc_bodies *B = &sys->b;
     double dummy = 0.0;
     for (int64_t k = 0; k < B->nb; k++) {
-        double *R = sys->bR + 9 * k;
+        double *R = rmat(sys, k);
         quat_to_mat(B->q + 4 * k, R);
         place_pose(sys, k, R, &dummy);
     }
 }
 
+/* Opening half kick, free rotation and drift of one free body (members not placed). */
+static inline void drift_one(bc_system *sys, int64_t k, double dt, double alpha) {
+    const bc_bodies *B = &sys->b;
+    const double hdt = 0.5 * dt;
+    double *R = rmat(sys, k);
+    const double *iI = iinertia(sys, k);
+    /* the quaternion in a local copy, so the five sub-rotations stay in registers */
+    double *qk = B->q + 4 * k;
+    double q[4] = {qk[0], qk[1], qk[2], qk[3]};
+    double L[3];
+    kick_rot(B, k, hdt, alpha, R, L);
+    rotate_axis(0, hdt, iI, L, q);
+    rotate_axis(1, hdt, iI, L, q);
+    rotate_axis(2, dt, iI, L, q);
+    rotate_axis(1, hdt, iI, L, q);
+    rotate_axis(0, hdt, iI, L, q);
+    double nq = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    for (int a = 0; a < 4; a++) q[a] *= nq;
+    for (int a = 0; a < 4; a++) qk[a] = q[a];
+    quat_to_mat(q, R);
+    double wb[3] = {L[0] * iI[0], L[1] * iI[1], L[2] * iI[2]};
+    mat_vec(R, wb, B->w + 3 * k);
+    kick_trans(B, k, hdt, alpha);
+    for (int a = 0; a < 3; a++) B->x[3 * k + a] += dt * B->v[3 * k + a];
+}
+
+/* Closing half kick of one free body (after gather_one). */
+static inline void kick_one(bc_system *sys, int64_t k, double hdt, double alpha) {
+    const bc_bodies *B = &sys->b;
+    const double *R = rmat(sys, k);
+    const double *I = B->inertia + 3 * k;
+    double L[3];
+    kick_rot(B, k, hdt, alpha, R, L);
+    double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
+    mat_vec(R, wb, B->w + 3 * k);
+    kick_trans(B, k, hdt, alpha);
+}
+
+#if defined(__SSE2__)
+/* Two bodies at once, one per SSE2 lane. Every lane operation is the IEEE operation of the
+ * scalar code above in the same order (no fused multiply-add: -ffp-contract=off, and the
+ * intrinsics are single operations), so a body gets bitwise the numbers drift_one/kick_one
+ * would give it, whichever partner it has: results do not depend on the pairing, hence not
+ * on the thread count. Pairing halves the arithmetic instructions and, more important, runs
+ * two independent chains through the five sub-rotations, whose latency bounds one body. */
+#include <emmintrin.h>
+typedef __m128d v2d;
+#define VADD _mm_add_pd
+#define VSUB _mm_sub_pd
+#define VMUL _mm_mul_pd
+#define VSET _mm_set1_pd
+static inline v2d ld2(const double *a, const double *b) {
+    return _mm_loadh_pd(_mm_load_sd(a), b);
+}
+static inline void st2(double *a, double *b, v2d v) { _mm_storel_pd(a, v); _mm_storeh_pd(b, v); }
+static inline v2d vsel(v2d mask, v2d a, v2d b) {   /* mask ? a : b, lane by lane */
+    return _mm_or_pd(_mm_and_pd(mask, a), _mm_andnot_pd(mask, b));
+}
+static inline v2d vneg(v2d a) { return _mm_xor_pd(a, VSET(-0.0)); }
+
+/* damped() of both lanes (alpha != 0) */
+static inline v2d damped2(v2d f, v2d v, v2d alpha) {
+    const v2d zero = _mm_setzero_pd();
+    const v2d sgn = vsel(_mm_cmpgt_pd(v, zero), VSET(1.0), VSET(-1.0));
+    const v2d d = VSUB(f, VMUL(VMUL(alpha, _mm_andnot_pd(VSET(-0.0), f)), sgn));
+    return vsel(_mm_cmpeq_pd(v, zero), f, d);
+}
+
+/* rotate_axis for two bodies; L[3], q[4] hold (body a, body b) lanes. */
+static inline __attribute__((always_inline)) void rotate_axis2(const int k, double h,
+                                                                const double *iIa,
+                                                                const double *iIb,
+                                                                const v2d *iI, v2d *L, v2d *q) {
+    const int a = (k + 1) % 3, b = (k + 2) % 3;
+    const v2d x = VMUL(VMUL(VSET(0.5 * h), L[k]), iI[k]);
+    /* a lane outside the Taylor range (or NaN): both lanes by the scalar code */
+    if (_mm_movemask_pd(_mm_cmpnlt_pd(_mm_andnot_pd(VSET(-0.0), x), VSET(2e-3)))) {
+        double La[3], Lb[3], qa[4], qb[4];
+        for (int c = 0; c < 3; c++) { _mm_storel_pd(La + c, L[c]); _mm_storeh_pd(Lb + c, L[c]); }
+        for (int c = 0; c < 4; c++) { _mm_storel_pd(qa + c, q[c]); _mm_storeh_pd(qb + c, q[c]); }
+        rotate_axis(k, h, iIa, La, qa);
+        rotate_axis(k, h, iIb, Lb, qb);
+        for (int c = 0; c < 3; c++) L[c] = ld2(La + c, Lb + c);
+        for (int c = 0; c < 4; c++) q[c] = ld2(qa + c, qb + c);
+        return;
+    }
+    const v2d one = VSET(1.0), x2 = VMUL(x, x);
+    const v2d sh = VMUL(x, VSUB(one, VMUL(VMUL(x2, VSET(1.0 / 6.0)),
+                                          VSUB(one, VMUL(VMUL(x2, VSET(1.0 / 20.0)),
+                                                         VSUB(one, VMUL(x2, VSET(1.0 / 42.0))))))));
+    const v2d ch = VSUB(one, VMUL(VMUL(x2, VSET(0.5)),
+                                  VSUB(one, VMUL(VMUL(x2, VSET(1.0 / 12.0)),
+                                                 VSUB(one, VMUL(x2, VSET(1.0 / 30.0)))))));
+    const v2d sh2 = VMUL(VSET(2.0), sh);
+    const v2d c = VSUB(one, VMUL(sh2, sh)), s = VMUL(sh2, ch);
+    const v2d la = L[a], lb = L[b];
+    const v2d qw = q[0], qk = q[1 + k], qa = q[1 + a], qb = q[1 + b];
+    v2d nla = VADD(VMUL(c, la), VMUL(s, lb));
+    v2d nlb = VADD(VMUL(vneg(s), la), VMUL(c, lb));
+    v2d nqw = VSUB(VMUL(qw, ch), VMUL(qk, sh));
+    v2d nqk = VADD(VMUL(qk, ch), VMUL(qw, sh));
+    v2d nqa = VADD(VMUL(qa, ch), VMUL(qb, sh));
+    v2d nqb = VSUB(VMUL(qb, ch), VMUL(qa, sh));
+    /* x == 0: the scalar code returns before touching L and q (keeps -0.0 and non-finite
+     * partners as they are) */
+    const v2d z = _mm_cmpeq_pd(x, _mm_setzero_pd());
+    if (_mm_movemask_pd(z)) {
+        nla = vsel(z, la, nla); nlb = vsel(z, lb, nlb);
+        nqw = vsel(z, qw, nqw); nqk = vsel(z, qk, nqk);
+        nqa = vsel(z, qa, nqa); nqb = vsel(z, qb, nqb);
+    }
+    L[a] = nla; L[b] = nlb;
+    q[0] = nqw; q[1 + k] = nqk; q[1 + a] = nqa; q[1 + b] = nqb;
+}
+
+/* kick_rot of bodies k and k+1: Lb[3] lanes, and the lanes of the rows of R */
+static inline void kick_rot2(const bc_system *sys, int64_t k, double hdt, double alpha,
+                             const v2d *R, v2d *Lb) {
+    const bc_bodies *B = &sys->b;
+    const double *w0 = B->w + 3 * k, *t0 = B->t + 3 * k, *I0 = B->inertia + 3 * k;
+    v2d w[3], T[3], I[3];
+    for (int c = 0; c < 3; c++) {
+        w[c] = ld2(w0 + c, w0 + 3 + c);
+        T[c] = ld2(t0 + c, t0 + 3 + c);
+        I[c] = ld2(I0 + c, I0 + 3 + c);
+    }
+    if (alpha != 0.0) {
+        const v2d al = VSET(alpha);
+        for (int c = 0; c < 3; c++) T[c] = damped2(T[c], w[c], al);
+    }
+    const v2d h = VSET(hdt);
+    for (int c = 0; c < 3; c++) {
+        const v2d Tb = VADD(VADD(VMUL(R[c], T[0]), VMUL(R[3 + c], T[1])), VMUL(R[6 + c], T[2]));
+        const v2d wb = VADD(VADD(VMUL(R[c], w[0]), VMUL(R[3 + c], w[1])), VMUL(R[6 + c], w[2]));
+        Lb[c] = VADD(VMUL(I[c], wb), VMUL(h, Tb));
+    }
+}
+
+/* kick_trans of bodies k and k+1 */
+static inline void kick_trans2(const bc_system *sys, int64_t k, double hdt, double alpha) {
+    const bc_bodies *B = &sys->b;
+    double *v0 = B->v + 3 * k;
+    const double *f0 = B->f + 3 * k;
+    const v2d im = ld2(B->inv_mass + k, B->inv_mass + k + 1), h = VSET(hdt);
+    for (int c = 0; c < 3; c++) {
+        const v2d v = ld2(v0 + c, v0 + 3 + c);
+        v2d f = ld2(f0 + c, f0 + 3 + c);
+        if (alpha != 0.0) f = damped2(f, v, VSET(alpha));
+        st2(v0 + c, v0 + 3 + c, VADD(v, VMUL(VMUL(h, f), im)));
+    }
+}
+
+static inline void load_rmat2(const bc_system *sys, int64_t k, v2d *R) {
+    const double *Ra = rmat(sys, k);
+    for (int c = 0; c < 9; c++) R[c] = ld2(Ra + c, Ra + 9 + c);
+}
+
+/* w = R (L / I or L * iI) of bodies k and k+1 */
+static inline void set_w2(const bc_system *sys, int64_t k, const v2d *R, const v2d *wb) {
+    double *w0 = sys->b.w + 3 * k;
+    for (int r = 0; r < 3; r++)
+        st2(w0 + r, w0 + 3 + r,
+            VADD(VADD(VMUL(R[3 * r], wb[0]), VMUL(R[3 * r + 1], wb[1])), VMUL(R[3 * r + 2], wb[2])));
+}
+
+/* drift_one of the free bodies k and k+1 */
+static void drift_pair(bc_system *sys, int64_t k, double dt, double alpha) {
+    const bc_bodies *B = &sys->b;
+    const double hdt = 0.5 * dt;
+    const double *iIa = iinertia(sys, k), *iIb = iinertia(sys, k + 1);
+    v2d R[9], L[3], q[4], iI[3];
+    load_rmat2(sys, k, R);
+    double *qk = B->q + 4 * k;
+    for (int c = 0; c < 4; c++) q[c] = ld2(qk + c, qk + 4 + c);
+    for (int c = 0; c < 3; c++) iI[c] = ld2(iIa + c, iIb + c);
+    kick_rot2(sys, k, hdt, alpha, R, L);
+    rotate_axis2(0, hdt, iIa, iIb, iI, L, q);
+    rotate_axis2(1, hdt, iIa, iIb, iI, L, q);
+    rotate_axis2(2, dt, iIa, iIb, iI, L, q);
+    rotate_axis2(1, hdt, iIa, iIb, iI, L, q);
+    rotate_axis2(0, hdt, iIa, iIb, iI, L, q);
+    const v2d n2 = VADD(VADD(VADD(VMUL(q[0], q[0]), VMUL(q[1], q[1])), VMUL(q[2], q[2])),
+                        VMUL(q[3], q[3]));
+    const v2d nq = _mm_div_pd(VSET(1.0), _mm_sqrt_pd(n2));
+    for (int c = 0; c < 4; c++) {
+        q[c] = VMUL(q[c], nq);
+        st2(qk + c, qk + 4 + c, q[c]);
+    }
+    /* quat_to_mat */
+    const v2d one = VSET(1.0), two = VSET(2.0);
+    const v2d w = q[0], x = q[1], y = q[2], z = q[3];
+    R[0] = VSUB(one, VMUL(two, VADD(VMUL(y, y), VMUL(z, z))));
+    R[1] = VMUL(two, VSUB(VMUL(x, y), VMUL(w, z)));
+    R[2] = VMUL(two, VADD(VMUL(x, z), VMUL(w, y)));
+    R[3] = VMUL(two, VADD(VMUL(x, y), VMUL(w, z)));
+    R[4] = VSUB(one, VMUL(two, VADD(VMUL(x, x), VMUL(z, z))));
+    R[5] = VMUL(two, VSUB(VMUL(y, z), VMUL(w, x)));
+    R[6] = VMUL(two, VSUB(VMUL(x, z), VMUL(w, y)));
+    R[7] = VMUL(two, VADD(VMUL(y, z), VMUL(w, x)));
+    R[8] = VSUB(one, VMUL(two, VADD(VMUL(x, x), VMUL(y, y))));
+    double *Ra = rmat(sys, k);
+    for (int c = 0; c < 9; c++) st2(Ra + c, Ra + 9 + c, R[c]);
+    const v2d wb[3] = {VMUL(L[0], iI[0]), VMUL(L[1], iI[1]), VMUL(L[2], iI[2])};
+    set_w2(sys, k, R, wb);
+    kick_trans2(sys, k, hdt, alpha);
+    double *x0 = B->x + 3 * k;
+    const double *v0 = B->v + 3 * k;
+    const v2d d = VSET(dt);
+    for (int c = 0; c < 3; c++)
+        st2(x0 + c, x0 + 3 + c, VADD(ld2(x0 + c, x0 + 3 + c), VMUL(d, ld2(v0 + c, v0 + 3 + c))));
+}
+
+/* kick_one of the free bodies k and k+1 */
+static void kick_pair(bc_system *sys, int64_t k, double hdt, double alpha) {
+    const double *I0 = sys->b.inertia + 3 * k;
+    v2d R[9], L[3], wb[3];
+    load_rmat2(sys, k, R);
+    kick_rot2(sys, k, hdt, alpha, R, L);
+    for (int c = 0; c < 3; c++) wb[c] = _mm_div_pd(L[c], ld2(I0 + c, I0 + 3 + c));
+    set_w2(sys, k, R, wb);
+    kick_trans2(sys, k, hdt, alpha);
+}
+#define BC_PAIRS 1
+#else
+#define BC_PAIRS 0
+#endif
+
 double bc__bodies_drift(bc_system *sys) {
     const bc_bodies *B = &sys->b;
-    const int64_t nb = B->nb;
-    const double dt = sys->p.dt, hdt = 0.5 * dt, alpha = sys->p.local_damping;
+    const int64_t nb = B->nb, np = BC_PAIRS ? (nb + 1) / 2 : nb;
+    const double dt = sys->p.dt, alpha = sys->p.local_damping;
     double maxd2 = 0.0;
+    /* unit p: bodies 2p, 2p+1 with pairs, body p without */
 #pragma omp parallel for schedule(static) reduction(max : maxd2) num_threads(NT(sys)) if(nb >= 256)
-    for (int64_t k = 0; k < nb; k++) {
-        double *R = sys->bR + 9 * k;
-        if (B->inv_mass[k] != 0.0) {
-            const double *I = B->inertia + 3 * k;
-            const double iI[3] = {1.0 / I[0], 1.0 / I[1], 1.0 / I[2]};
-            /* the quaternion in a local copy, so the five sub-rotations stay in registers */
-            double *qk = B->q + 4 * k;
-            double q[4] = {qk[0], qk[1], qk[2], qk[3]};
-            double L[3];
-            kick_rot(B, k, hdt, alpha, R, L);
-            rotate_axis(0, hdt, iI, L, q);
-            rotate_axis(1, hdt, iI, L, q);
-            rotate_axis(2, dt, iI, L, q);
-            rotate_axis(1, hdt, iI, L, q);
-            rotate_axis(0, hdt, iI, L, q);
-            double nq = 1.0 / sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
-            for (int a = 0; a < 4; a++) q[a] *= nq;
-            for (int a = 0; a < 4; a++) qk[a] = q[a];
-            quat_to_mat(q, R);
-            double wb[3] = {L[0] * iI[0], L[1] * iI[1], L[2] * iI[2]};
-            mat_vec(R, wb, B->w + 3 * k);
-            kick_trans(B, k, hdt, alpha);
-            for (int a = 0; a < 3; a++) B->x[3 * k + a] += dt * B->v[3 * k + a];
-        }
-        place_pose(sys, k, R, &maxd2);
+    for (int64_t p = 0; p < np; p++) {
+        const int64_t k = BC_PAIRS ? 2 * p : p, e = k + 1 + (BC_PAIRS && k + 1 < nb);
+#if BC_PAIRS
+        if (e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0)
+            drift_pair(sys, k, dt, alpha);
+        else
+#endif
+            for (int64_t j = k; j < e; j++)
+                if (B->inv_mass[j] != 0.0) drift_one(sys, j, dt, alpha);
+        for (int64_t j = k; j < e; j++) place_pose(sys, j, rmat(sys, j), &maxd2);
     }
     return maxd2;
 }
@@ -278,27 +498,27 @@ static inline void gather_one(bc_system *sys, int64_t k, const double *R) {
 void bc__bodies_gather(bc_system *sys) {
     const int64_t nb = sys->b.nb;
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
-    for (int64_t k = 0; k < nb; k++) gather_one(sys, k, sys->bR + 9 * k);
+    for (int64_t k = 0; k < nb; k++) gather_one(sys, k, rmat(sys, k));
 }
 
-/* Force sum, then the closing half kick and the member velocities, in one pass per body. */
+/* Force sum, then the closing half kick and the member velocities, in one pass per body
+ * (pair of bodies). */
 void bc__bodies_gather_kick(bc_system *sys) {
     const bc_bodies *B = &sys->b;
-    const int64_t nb = B->nb;
+    const int64_t nb = B->nb, np = BC_PAIRS ? (nb + 1) / 2 : nb;
     const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
-    for (int64_t k = 0; k < nb; k++) {
-        const double *R = sys->bR + 9 * k;
-        gather_one(sys, k, R);
-        if (B->inv_mass[k] != 0.0) {
-            const double *I = B->inertia + 3 * k;
-            double L[3];
-            kick_rot(B, k, hdt, alpha, R, L);
-            double wb[3] = {L[0] / I[0], L[1] / I[1], L[2] / I[2]};
-            mat_vec(R, wb, B->w + 3 * k);
-            kick_trans(B, k, hdt, alpha);
-        }
-        place_velocity(sys, k);
+    for (int64_t p = 0; p < np; p++) {
+        const int64_t k = BC_PAIRS ? 2 * p : p, e = k + 1 + (BC_PAIRS && k + 1 < nb);
+        for (int64_t j = k; j < e; j++) gather_one(sys, j, rmat(sys, j));
+#if BC_PAIRS
+        if (e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0)
+            kick_pair(sys, k, hdt, alpha);
+        else
+#endif
+            for (int64_t j = k; j < e; j++)
+                if (B->inv_mass[j] != 0.0) kick_one(sys, j, hdt, alpha);
+        for (int64_t j = k; j < e; j++) place_velocity(sys, j);
     }
 }
 
@@ -308,7 +528,7 @@ double bc__bodies_kinetic(const bc_system *sys) {
     for (int64_t k = 0; k < B->nb; k++) {
         if (B->inv_mass[k] == 0.0) continue;
         double wb[3];
-        mat_t_vec(sys->bR + 9 * k, B->w + 3 * k, wb);
+        mat_t_vec(rmat(sys, k), B->w + 3 * k, wb);
         const double *I = B->inertia + 3 * k, *v = B->v + 3 * k;
         ke += 0.5 * B->mass[k] * dot3(v, v) +
               0.5 * (I[0] * wb[0] * wb[0] + I[1] * wb[1] * wb[1] + I[2] * wb[2] * wb[2]);
