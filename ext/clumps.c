@@ -439,6 +439,119 @@ static void kick_pair(bc_system *sys, int64_t k, double hdt, double alpha) {
     set_w2(sys, k, R, wb);
     kick_trans2(sys, k, hdt, alpha);
 }
+
+/* The member loops of bodies k and k+1 side by side (member j of each), used when the two have
+ * the same member count; the same per-lane arithmetic as place_pose, gather_one and
+ * place_velocity, and lane by lane the same running max, so again bitwise their results. */
+static inline int same_count(const bc_bodies *B, int64_t k) {
+    return B->mstart[k + 1] - B->mstart[k] == B->mstart[k + 2] - B->mstart[k + 1];
+}
+
+static inline void load3(const double *a, v2d *out) {   /* rows a[0..2] and a[3..5] */
+    for (int c = 0; c < 3; c++) out[c] = ld2(a + c, a + 3 + c);
+}
+
+static void place_pose2(bc_system *sys, int64_t k, double *maxd2) {
+    const bc_bodies *B = &sys->b;
+    double *restrict sx = sys->s.x, *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    double *restrict lev = levers(sys);
+    const double *restrict xb = sys->x_build;
+    const double *restrict loc = B->local;
+    const int32_t *restrict mem = B->members;
+    v2d R[9], X[3], V[3], W[3];
+    load_rmat2(sys, k, R);
+    load3(B->x + 3 * k, X);
+    load3(B->v + 3 * k, V);
+    load3(B->w + 3 * k, W);
+    v2d md2 = VSET(*maxd2);
+    const int64_t ma = B->mstart[k], mb = B->mstart[k + 1], n = mb - ma;
+    for (int64_t j = 0; j < n; j++) {
+        const int64_t ia = 3 * (int64_t)mem[ma + j], ib = 3 * (int64_t)mem[mb + j];
+        const int64_t pa = 3 * (ma + j), pb = 3 * (mb + j);
+        const v2d a0 = ld2(loc + pa, loc + pb), a1 = ld2(loc + pa + 1, loc + pb + 1),
+                  a2 = ld2(loc + pa + 2, loc + pb + 2);
+        v2d r[3];
+        for (int c = 0; c < 3; c++)
+            r[c] = VADD(VADD(VMUL(R[3 * c], a0), VMUL(R[3 * c + 1], a1)), VMUL(R[3 * c + 2], a2));
+        v2d dd = _mm_setzero_pd();
+        for (int c = 0; c < 3; c++) {
+            st2(lev + pa + c, lev + pb + c, r[c]);
+            const v2d x = VADD(X[c], r[c]);
+            st2(sx + ia + c, sx + ib + c, x);
+            const v2d d = VSUB(x, ld2(xb + ia + c, xb + ib + c));
+            dd = c == 0 ? VMUL(d, d) : VADD(dd, VMUL(d, d));
+        }
+        st2(sv + ia, sv + ib, VADD(V[0], VSUB(VMUL(W[1], r[2]), VMUL(W[2], r[1]))));
+        st2(sv + ia + 1, sv + ib + 1, VADD(V[1], VSUB(VMUL(W[2], r[0]), VMUL(W[0], r[2]))));
+        st2(sv + ia + 2, sv + ib + 2, VADD(V[2], VSUB(VMUL(W[0], r[1]), VMUL(W[1], r[0]))));
+        for (int c = 0; c < 3; c++) st2(sw + ia + c, sw + ib + c, W[c]);
+        md2 = _mm_max_pd(dd, md2);   /* dd > md2 ? dd : md2, as place_pose */
+    }
+    double m0, m1;
+    _mm_storel_pd(&m0, md2);
+    _mm_storeh_pd(&m1, md2);
+    *maxd2 = m1 > m0 ? m1 : m0;
+}
+
+static void gather_pair(bc_system *sys, int64_t k) {
+    const bc_bodies *B = &sys->b;
+    const double *restrict sf = sys->s.f, *restrict st = sys->s.t, *restrict sx = sys->s.x;
+    const double *restrict sm = sys->s.mass;
+    const int32_t *restrict mem = B->members;
+    const v2d g[3] = {VSET(sys->p.gravity[0]), VSET(sys->p.gravity[1]), VSET(sys->p.gravity[2])};
+    v2d R[9], X[3], tbody[3], F[3], T[3];
+    load_rmat2(sys, k, R);
+    load3(B->x + 3 * k, X);
+    load3(B->tbody + 3 * k, tbody);
+    load3(B->fext + 3 * k, F);
+    load3(B->text + 3 * k, T);
+    for (int r = 0; r < 3; r++)
+        T[r] = VADD(T[r], VADD(VADD(VMUL(R[3 * r], tbody[0]), VMUL(R[3 * r + 1], tbody[1])),
+                               VMUL(R[3 * r + 2], tbody[2])));
+    const int64_t ma = B->mstart[k], mb = B->mstart[k + 1], n = mb - ma;
+    for (int64_t j = 0; j < n; j++) {
+        const int64_t i0 = mem[ma + j], i1 = mem[mb + j], ia = 3 * i0, ib = 3 * i1;
+        const v2d mi = ld2(sm + i0, sm + i1);
+        v2d f[3], r[3];
+        for (int c = 0; c < 3; c++) {
+            f[c] = VSUB(ld2(sf + ia + c, sf + ib + c), VMUL(mi, g[c]));
+            r[c] = VSUB(ld2(sx + ia + c, sx + ib + c), X[c]);
+            F[c] = VADD(F[c], f[c]);
+        }
+        T[0] = VADD(T[0], VADD(ld2(st + ia, st + ib), VSUB(VMUL(r[1], f[2]), VMUL(r[2], f[1]))));
+        T[1] = VADD(T[1], VADD(ld2(st + ia + 1, st + ib + 1),
+                               VSUB(VMUL(r[2], f[0]), VMUL(r[0], f[2]))));
+        T[2] = VADD(T[2], VADD(ld2(st + ia + 2, st + ib + 2),
+                               VSUB(VMUL(r[0], f[1]), VMUL(r[1], f[0]))));
+    }
+    const v2d mbody = ld2(B->mass + k, B->mass + k + 1);
+    double *fo = B->f + 3 * k, *to = B->t + 3 * k;
+    for (int c = 0; c < 3; c++) {
+        st2(fo + c, fo + 3 + c, VADD(F[c], VMUL(mbody, g[c])));
+        st2(to + c, to + 3 + c, T[c]);
+    }
+}
+
+static void place_velocity2(bc_system *sys, int64_t k) {
+    const bc_bodies *B = &sys->b;
+    double *restrict sv = sys->s.v, *restrict sw = sys->s.w;
+    const double *restrict lev = levers(sys);
+    const int32_t *restrict mem = B->members;
+    v2d V[3], W[3];
+    load3(B->v + 3 * k, V);
+    load3(B->w + 3 * k, W);
+    const int64_t ma = B->mstart[k], mb = B->mstart[k + 1], n = mb - ma;
+    for (int64_t j = 0; j < n; j++) {
+        const int64_t ia = 3 * (int64_t)mem[ma + j], ib = 3 * (int64_t)mem[mb + j];
+        const int64_t pa = 3 * (ma + j), pb = 3 * (mb + j);
+        v2d r[3];
+        for (int c = 0; c < 3; c++) r[c] = ld2(lev + pa + c, lev + pb + c);
+        st2(sv + ia, sv + ib, VADD(V[0], VSUB(VMUL(W[1], r[2]), VMUL(W[2], r[1]))));
+        st2(sv + ia + 1, sv + ib + 1, VADD(V[1], VSUB(VMUL(W[2], r[0]), VMUL(W[0], r[2]))));
+        st2(sv + ia + 2, sv + ib + 2, VADD(V[2], VSUB(VMUL(W[0], r[1]), VMUL(W[1], r[0]))));
+        for (int c = 0; c < 3; c++) st2(sw + ia + c, sw + ib + c, W[c]);
+    }
+}
 #define BC_PAIRS 1
 #else
 #define BC_PAIRS 0
@@ -460,7 +573,12 @@ double bc__bodies_drift(bc_system *sys) {
 #endif
             for (int64_t j = k; j < e; j++)
                 if (B->inv_mass[j] != 0.0) drift_one(sys, j, dt, alpha);
-        for (int64_t j = k; j < e; j++) place_pose(sys, j, rmat(sys, j), &maxd2);
+#if BC_PAIRS
+        if (e == k + 2 && same_count(B, k))
+            place_pose2(sys, k, &maxd2);
+        else
+#endif
+            for (int64_t j = k; j < e; j++) place_pose(sys, j, rmat(sys, j), &maxd2);
     }
     return maxd2;
 }
@@ -510,7 +628,13 @@ void bc__bodies_gather_kick(bc_system *sys) {
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 256)
     for (int64_t p = 0; p < np; p++) {
         const int64_t k = BC_PAIRS ? 2 * p : p, e = k + 1 + (BC_PAIRS && k + 1 < nb);
-        for (int64_t j = k; j < e; j++) gather_one(sys, j, rmat(sys, j));
+#if BC_PAIRS
+        const int same = e == k + 2 && same_count(B, k);
+        if (same)
+            gather_pair(sys, k);
+        else
+#endif
+            for (int64_t j = k; j < e; j++) gather_one(sys, j, rmat(sys, j));
 #if BC_PAIRS
         if (e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0)
             kick_pair(sys, k, hdt, alpha);
@@ -518,7 +642,12 @@ void bc__bodies_gather_kick(bc_system *sys) {
 #endif
             for (int64_t j = k; j < e; j++)
                 if (B->inv_mass[j] != 0.0) kick_one(sys, j, hdt, alpha);
-        for (int64_t j = k; j < e; j++) place_velocity(sys, j);
+#if BC_PAIRS
+        if (same)
+            place_velocity2(sys, k);
+        else
+#endif
+            for (int64_t j = k; j < e; j++) place_velocity(sys, j);
     }
 }
 
