@@ -14,7 +14,12 @@ Peers (peers/results/summary.md, 1 thread, same machine kind): LIGGGHTS fix mult
 machine is shared, so only ratios from one invocation mean much; cpu/wall is printed to show
 lost cores.
 
-Usage: python benchmarks/s2_clumps.py [--threads 1,2] [--steps 2000] [--warm 1000]
+``--liggghts`` also runs LIGGGHTS (``liggghts`` on PATH, peers/liggghts/in.clump: its own
+random insertion, 25,000 settling steps at 2e-5 s, then 1,000 + 3 x 2,000 steps at 5e-6 s; the
+median 'Loop time' block) right after our 1-thread run, so that the two share the machine's
+load; the ratio printed is then ours / LIGGGHTS of this invocation.
+
+Usage: python benchmarks/s2_clumps.py [--threads 1,2] [--steps 2000] [--warm 1000] [--liggghts]
 """
 import argparse
 import gzip
@@ -22,14 +27,17 @@ import json
 import os
 import resource
 import statistics
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 LIGGGHTS, YADE = 7.9e6, 2.3e6
-DUMP = "/work/shared/peers/data/clumps_2500.dump.gz"
+PEERS = "/work/shared/peers"
+DUMP = os.path.join(PEERS, "data", "clumps_2500.dump.gz")
 
 
 def build(path=DUMP):
@@ -94,16 +102,42 @@ def child(threads, warm, steps):
                           rss_kib_per_sphere=(rss - rss0) / sim.n_spheres)))
 
 
+def run_liggghts(steps, warm):
+    """LIGGGHTS fix multisphere on S2: median timed block [sphere-steps/s], block walls [s]."""
+    from s1_settle import parse_liggghts
+    with tempfile.TemporaryDirectory() as tmp:
+        log = os.path.join(tmp, "clump.log")
+        cmd = ["liggghts", "-in", os.path.join(PEERS, "liggghts", "in.clump"), "-var", "NC",
+               "2500", "-var", "L", "0.2", "-var", "H", "0.5", "-var", "nsettle", "25000",
+               "-var", "nwarm", str(warm), "-var", "nsteps", str(steps), "-var", "out",
+               os.path.join(tmp, "clumps.dump"), "-log", log,
+               "-screen", os.path.join(tmp, "screen.txt")]   # -screen none crashes insert/pack
+        p = subprocess.run(cmd, env=dict(os.environ, OMP_NUM_THREADS="1"), cwd=tmp,
+                           capture_output=True, text=True)
+        rc, text = p.returncode, p.stdout + p.stderr
+        logtext = open(log, errors="replace").read() if os.path.exists(log) else ""
+        if rc != 0:
+            raise SystemExit(f"LIGGGHTS failed (rc {rc}): {text[-2000:]}\n{logtext[-2000:]}")
+    blocks = parse_liggghts(logtext, nskip=2)      # skip the settling and warm-up runs
+    walls = [b["wall"] for b in blocks]
+    med = statistics.median(walls)
+    return blocks[walls.index(med)]["atoms"] * steps / med, walls
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", default="1,2")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--warm", type=int, default=1000)
+    ap.add_argument("--liggghts", action="store_true")
     ap.add_argument("--child", type=int)
     a = ap.parse_args()
     if a.child:
         return child(a.child, a.warm, a.steps)
+    if a.liggghts and not shutil.which("liggghts"):
+        raise SystemExit("--liggghts: no liggghts on PATH")
     print(f"S2: 2,500 clumps x 4 spheres, dt 5e-6 s; load {os.getloadavg()[0]:.2f}")
+    lig = None
     for th in [int(t) for t in a.threads.split(",")]:
         env = dict(os.environ, OMP_NUM_THREADS=str(th))
         out = subprocess.run([sys.executable, __file__, "--child", str(th), "--steps",
@@ -122,6 +156,13 @@ def main():
               f"vs LIGGGHTS {sps / LIGGGHTS:.2f}x, vs YADE {sps / YADE:.2f}x; "
               f"peak RSS {r['rss_kib_per_sphere'] * 1024:.0f} B/sphere; fit rssd "
               f"{r['fit']:.1e} m")
+        if lig is not None:
+            print(f"threads {th}: vs LIGGGHTS of this invocation {sps / lig:.2f}x")
+        if a.liggghts and lig is None:
+            lig, lw = run_liggghts(a.steps, a.warm)
+            print(f"LIGGGHTS fix multisphere, 1 rank: {lig:.3e} sphere-steps/s (median of "
+                  f"{', '.join(f'{w:.2f}' for w in lw)} s; load {os.getloadavg()[0]:.2f}); "
+                  f"ours 1 thread / LIGGGHTS {sps / lig:.2f}x, LIGGGHTS / YADE {lig / YADE:.2f}x")
     print(f"load after {os.getloadavg()[0]:.2f}")
 
 
