@@ -111,15 +111,12 @@ static inline void kick_trans(const bc_bodies *B, int64_t k, double hdt, double 
 }
 
 /* Per-body scratch owned by the system (one block, sys->bR): rotation matrices R(q) (nb x 9),
- * inverse principal moments 1/I (nb x 3, fixed at bc_set_bodies, so the step divides by
- * nothing), then the members' global lever arms R(q) local (nmembers x 3). */
+ * then the members' global lever arms R(q) local (nmembers x 3). 1/I is not kept: the caller
+ * owns the moments and may change them between steps (tests/test_clumps.py does). */
 static inline double *rmat(const bc_system *sys, int64_t k) { return sys->bR + 9 * k; }
-static inline double *iinertia(const bc_system *sys, int64_t k) {
-    return sys->bR + 9 * sys->b.nb + 3 * k;
-}
 /* The lever arms are kept while q is unchanged, so the closing velocity update reuses the
  * drift's product instead of recomputing it (bitwise the same numbers). */
-static inline double *levers(const bc_system *sys) { return sys->bR + 12 * sys->b.nb; }
+static inline double *levers(const bc_system *sys) { return sys->bR + 9 * sys->b.nb; }
 
 /* Members of body k from its new pose: positions, velocities, spins, and the largest squared
  * travel since the last neighbour build. Restrict-qualified locals let the compiler keep the
@@ -193,11 +190,9 @@ bc_status bc_set_bodies(bc_system *sys, const bc_bodies *b) {
         }
         if (!(b->mass[k] > 0.0)) return BC_ERR_ARG;
     }
-    sys->bR = malloc(sizeof(double) * (12 * (size_t)b->nb + 3 * (size_t)b->mstart[b->nb]));
+    sys->bR = malloc(sizeof(double) * (9 * (size_t)b->nb + 3 * (size_t)b->mstart[b->nb]));
     if (!sys->bR) return BC_ERR_NOMEM;
     sys->b = *b;
-    for (int64_t k = 0; k < b->nb; k++)
-        for (int a = 0; a < 3; a++) iinertia(sys, k)[a] = 1.0 / b->inertia[3 * k + a];
     sys->need_build = 1;
     bc__bodies_place(sys);
     return BC_OK;
@@ -222,7 +217,8 @@ static inline void drift_one(bc_system *sys, int64_t k, double dt, double alpha)
     const bc_bodies *B = &sys->b;
     const double hdt = 0.5 * dt;
     double *R = rmat(sys, k);
-    const double *iI = iinertia(sys, k);
+    const double *I = B->inertia + 3 * k;
+    const double iI[3] = {1.0 / I[0], 1.0 / I[1], 1.0 / I[2]};
     /* the quaternion in a local copy, so the five sub-rotations stay in registers */
     double *qk = B->q + 4 * k;
     double q[4] = {qk[0], qk[1], qk[2], qk[3]};
@@ -263,6 +259,16 @@ static inline void kick_one(bc_system *sys, int64_t k, double hdt, double alpha)
  * on the thread count. Pairing halves the arithmetic instructions and, more important, runs
  * two independent chains through the five sub-rotations, whose latency bounds one body. */
 #include <emmintrin.h>
+/* setup.py's x86-64 baseline has no AVX; where the CPU has it, the pair kernels below run a
+ * VEX-encoded copy (three-operand forms: far fewer register copies and spills), chosen once
+ * when the module loads (GCC ifunc). AVX without FMA: the same IEEE operations in the same
+ * order, so bitwise the same results as the baseline copy. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__ELF__) && \
+    !defined(__AVX__)
+#define PAIR_KERNEL __attribute__((target_clones("avx", "default")))
+#else
+#define PAIR_KERNEL
+#endif
 typedef __m128d v2d;
 #define VADD _mm_add_pd
 #define VSUB _mm_sub_pd
@@ -272,6 +278,9 @@ static inline v2d ld2(const double *a, const double *b) {
     return _mm_loadh_pd(_mm_load_sd(a), b);
 }
 static inline void st2(double *a, double *b, v2d v) { _mm_storel_pd(a, v); _mm_storeh_pd(b, v); }
+static inline void load3(const double *a, v2d *out) {   /* rows a[0..2] and a[3..5] */
+    for (int c = 0; c < 3; c++) out[c] = ld2(a + c, a + 3 + c);
+}
 static inline v2d vsel(v2d mask, v2d a, v2d b) {   /* mask ? a : b, lane by lane */
     return _mm_or_pd(_mm_and_pd(mask, a), _mm_andnot_pd(mask, b));
 }
@@ -287,15 +296,14 @@ static inline v2d damped2(v2d f, v2d v, v2d alpha) {
 
 /* rotate_axis for two bodies; L[3], q[4] hold (body a, body b) lanes. */
 static inline __attribute__((always_inline)) void rotate_axis2(const int k, double h,
-                                                                const double *iIa,
-                                                                const double *iIb,
                                                                 const v2d *iI, v2d *L, v2d *q) {
     const int a = (k + 1) % 3, b = (k + 2) % 3;
     const v2d x = VMUL(VMUL(VSET(0.5 * h), L[k]), iI[k]);
     /* a lane outside the Taylor range (or NaN): both lanes by the scalar code */
     if (_mm_movemask_pd(_mm_cmpnlt_pd(_mm_andnot_pd(VSET(-0.0), x), VSET(2e-3)))) {
-        double La[3], Lb[3], qa[4], qb[4];
+        double La[3], Lb[3], qa[4], qb[4], iIa[3], iIb[3];
         for (int c = 0; c < 3; c++) { _mm_storel_pd(La + c, L[c]); _mm_storeh_pd(Lb + c, L[c]); }
+        for (int c = 0; c < 3; c++) { _mm_storel_pd(iIa + c, iI[c]); _mm_storeh_pd(iIb + c, iI[c]); }
         for (int c = 0; c < 4; c++) { _mm_storel_pd(qa + c, q[c]); _mm_storeh_pd(qb + c, q[c]); }
         rotate_axis(k, h, iIa, La, qa);
         rotate_axis(k, h, iIb, Lb, qb);
@@ -383,21 +391,21 @@ static inline void set_w2(const bc_system *sys, int64_t k, const v2d *R, const v
 }
 
 /* drift_one of the free bodies k and k+1 */
-static void drift_pair(bc_system *sys, int64_t k, double dt, double alpha) {
+PAIR_KERNEL static void drift_pair(bc_system *sys, int64_t k, double dt, double alpha) {
     const bc_bodies *B = &sys->b;
     const double hdt = 0.5 * dt;
-    const double *iIa = iinertia(sys, k), *iIb = iinertia(sys, k + 1);
     v2d R[9], L[3], q[4], iI[3];
     load_rmat2(sys, k, R);
     double *qk = B->q + 4 * k;
     for (int c = 0; c < 4; c++) q[c] = ld2(qk + c, qk + 4 + c);
-    for (int c = 0; c < 3; c++) iI[c] = ld2(iIa + c, iIb + c);
+    load3(B->inertia + 3 * k, iI);
+    for (int c = 0; c < 3; c++) iI[c] = _mm_div_pd(VSET(1.0), iI[c]);
     kick_rot2(sys, k, hdt, alpha, R, L);
-    rotate_axis2(0, hdt, iIa, iIb, iI, L, q);
-    rotate_axis2(1, hdt, iIa, iIb, iI, L, q);
-    rotate_axis2(2, dt, iIa, iIb, iI, L, q);
-    rotate_axis2(1, hdt, iIa, iIb, iI, L, q);
-    rotate_axis2(0, hdt, iIa, iIb, iI, L, q);
+    rotate_axis2(0, hdt, iI, L, q);
+    rotate_axis2(1, hdt, iI, L, q);
+    rotate_axis2(2, dt, iI, L, q);
+    rotate_axis2(1, hdt, iI, L, q);
+    rotate_axis2(0, hdt, iI, L, q);
     const v2d n2 = VADD(VADD(VADD(VMUL(q[0], q[0]), VMUL(q[1], q[1])), VMUL(q[2], q[2])),
                         VMUL(q[3], q[3]));
     const v2d nq = _mm_div_pd(VSET(1.0), _mm_sqrt_pd(n2));
@@ -430,7 +438,7 @@ static void drift_pair(bc_system *sys, int64_t k, double dt, double alpha) {
 }
 
 /* kick_one of the free bodies k and k+1 */
-static void kick_pair(bc_system *sys, int64_t k, double hdt, double alpha) {
+PAIR_KERNEL static void kick_pair(bc_system *sys, int64_t k, double hdt, double alpha) {
     const double *I0 = sys->b.inertia + 3 * k;
     v2d R[9], L[3], wb[3];
     load_rmat2(sys, k, R);
@@ -447,11 +455,8 @@ static inline int same_count(const bc_bodies *B, int64_t k) {
     return B->mstart[k + 1] - B->mstart[k] == B->mstart[k + 2] - B->mstart[k + 1];
 }
 
-static inline void load3(const double *a, v2d *out) {   /* rows a[0..2] and a[3..5] */
-    for (int c = 0; c < 3; c++) out[c] = ld2(a + c, a + 3 + c);
-}
 
-static void place_pose2(bc_system *sys, int64_t k, double *maxd2) {
+PAIR_KERNEL static void place_pose2(bc_system *sys, int64_t k, double *maxd2) {
     const bc_bodies *B = &sys->b;
     double *restrict sx = sys->s.x, *restrict sv = sys->s.v, *restrict sw = sys->s.w;
     double *restrict lev = levers(sys);
@@ -493,7 +498,7 @@ static void place_pose2(bc_system *sys, int64_t k, double *maxd2) {
     *maxd2 = m1 > m0 ? m1 : m0;
 }
 
-static void gather_pair(bc_system *sys, int64_t k) {
+PAIR_KERNEL static void gather_pair(bc_system *sys, int64_t k) {
     const bc_bodies *B = &sys->b;
     const double *restrict sf = sys->s.f, *restrict st = sys->s.t, *restrict sx = sys->s.x;
     const double *restrict sm = sys->s.mass;
@@ -532,7 +537,7 @@ static void gather_pair(bc_system *sys, int64_t k) {
     }
 }
 
-static void place_velocity2(bc_system *sys, int64_t k) {
+PAIR_KERNEL static void place_velocity2(bc_system *sys, int64_t k) {
     const bc_bodies *B = &sys->b;
     double *restrict sv = sys->s.v, *restrict sw = sys->s.w;
     const double *restrict lev = levers(sys);
