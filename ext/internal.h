@@ -94,7 +94,7 @@ struct bc_system {
     double *bev;            /* break events waiting to be drained */
     int64_t nev, cap_ev;
     bc_bodies b;            /* rigid clumps (clumps.c); b.nb == 0 and b.body == NULL without */
-    double *bR;             /* clumps.c scratch: nb x 9 R(q), nb x 3 1/I, nmembers x 3 levers */
+    double *bR;             /* clumps.c scratch: nb x 9 R(q), then nmembers x 3 lever arms */
 
     double ke_prev;
     int64_t err_step, err_particle;
