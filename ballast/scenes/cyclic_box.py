@@ -391,6 +391,13 @@ def cycle_metrics(path):
     ``load_amplitude`` [N] (that force range), ``stiffness`` [N/m] = force range / resilient displacement,
     ``modulus`` [Pa] = (force range / sleeper area) / (resilient / bed depth), and the
     tracking error of the force (max |F - L| / (L_max - L_min) per cycle).
+
+    Also ``seating`` [m] (scalar): the sleeper's descent from its start, 0.1 mm above the
+    highest stone under it, to t0 (pressing the top stones down until it carries L(0)), and
+    ``settlement_total`` [m] = seating + settlement, the descent from first contact. Lab
+    practice zeroes at t0 (after a seating load); the total is what to compare where the
+    beds are the same packing and only a contact property differs, since such a bed may give
+    way while seating or in the first cycle depending on the stones (see docs/scenes.md).
     """
     import h5py
     with h5py.File(path, "r") as f:
@@ -409,6 +416,7 @@ def cycle_metrics(path):
     out = {key: [] for key in ("settlement", "resilient", "load_amplitude", "stiffness",
                                "modulus", "tracking_error")}
     z0 = float(np.interp(t0, t, z))
+    seating = float(z[0]) - z0
     for n in range(int(info["cycles"])):
         sel = (t >= t0 + n * T - 1e-12) & (t <= t0 + (n + 1) * T + 1e-12)
         if np.count_nonzero(sel) < 4:
@@ -429,5 +437,7 @@ def cycle_metrics(path):
         out["tracking_error"].append(float(np.sqrt(np.mean((Fi - Li) ** 2)) /
                                            max(np.ptp(Li), 1e-300)))
     res = {k_: np.array(v) for k_, v in out.items()}
+    res["seating"] = seating
+    res["settlement_total"] = seating + res["settlement"]
     res["info"] = info
     return res
