@@ -89,25 +89,37 @@ def implicit_friction(mu_clean, vci_percent, phi_clean=64.5, phi_40=53.4):
 
 
 def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0, size_ratio=8.0,
-              e_f=0.7, gs_f=2.65, cc=0.2, vibration=(0.001, 30.0), vibrate_time=0.3,
+              e_f=0.7, gs_f=2.65, p0075=0.0, cc=0.2, vibration=(0.001, 30.0), vibrate_time=0.3,
               local_damping=0.1, dt_factor=0.2, seed=1, progress=False):
     """Rain coarse-grained sand onto a packed ``specimen`` and vibrate it into the voids.
 
-    The sand mass comes from ``target_vci`` (VCI solved for M_f with the bed's void ratio
+    The sand mass comes from ``target_vci`` [%] (VCI solved for M_f with the bed's void ratio
     e_b = n/(1-n) from ``specimen.porosity``, sand void ratio ``e_f``, specific gravities
-    from the materials' densities). The sand spheres (diameter d50/size_ratio) are placed at
-    concentration ``cc`` in a layer above the bed, then the floor vibrates vertically with
-    ``vibration`` = (amplitude [m], frequency [Hz]) for ``vibrate_time`` [s] and the bed comes
-    to rest. Returns dict: centers, radii, is_sand (bool), vci (from the masses placed),
-    fi (for sand of ``p0075`` = 0), n_sand, and the fraction of sand that entered the bed
-    (centre below the bed depth).
+    ``material["density"] / 1000`` for the ballast and ``gs_f`` for the sand). The sand spheres
+    (diameter d50/size_ratio) are placed at concentration ``cc`` in a layer above the bed, then
+    the floor vibrates vertically with ``vibration`` = (amplitude [m], frequency [Hz]) for
+    ``vibrate_time`` [s] and the bed comes to rest. ``target_vci = 0`` places no sand and
+    vibrates the bed all the same: the clean control of a fouled series (vibration alone
+    compacts the bed, so an unvibrated clean bed is not the same test).
+
+    Returns dict: ``specimen`` (the fouled `Specimen`, ``is_sand`` marking the sand; None for
+    no sand), centers, radii, is_sand (bool), n_sand, sand_diameter [m], ``vci`` [%] (from the
+    sand mass placed), ``vci_in_bed`` [%] (from the sand whose centre ended below the bed
+    depth), ``fi`` [%] and ``fi_class`` of the mix for real sand with ``p0075`` percent
+    passing 75 um (all sand passes 4.75 mm, all ballast is retained), ``fraction_in_bed``
+    (fraction of the sand below the bed depth; nan without sand) and ``e_b``.
     """
     import ballast
     from .regions import Box
-    from .specimen import build_scene, place, stable_dt
+    from .specimen import Specimen, place, stable_dt
     if not (1 < size_ratio <= 20):
         raise InputError(f"expected a size ratio in (1, 20], got {size_ratio!r}", None, None,
                          "size_ratio")
+    if not (0 <= target_vci <= 100):
+        raise InputError(f"expected a target VCI in [0, 100] [%], got {target_vci!r}", None,
+                         None, "vci")
+    if not (0 <= p0075 <= 100):
+        raise InputError(f"expected p0075 in [0, 100] [%], got {p0075!r}", None, None, "p0075")
     rng = np.random.default_rng(seed)
     box = specimen.region
     lo, hi = box.bounds
@@ -117,16 +129,22 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
     m_b = float(np.sum(rho_b * 4 / 3 * math.pi * specimen.radii ** 3))
     m_f = fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
     ds = specimen.d50 / size_ratio
-    ns = max(1, int(round(m_f / (rho_f * math.pi / 6 * ds ** 3))))
+    ns = int(round(m_f / (rho_f * math.pi / 6 * ds ** 3)))
+    if target_vci > 0:
+        ns = max(ns, 1)
     top = float(np.max(specimen.centers[:, 2] + specimen.radii))
-    layer = Box((lo[0], lo[1], top + ds), (hi[0], hi[1], top + 2 * ds))
-    xs = place(layer, np.full(ns, ds), cc, rng, pattern=1)
+    if ns:
+        layer = Box((lo[0], lo[1], top + ds), (hi[0], hi[1], top + 2 * ds))
+        xs = place(layer, np.full(ns, ds), cc, rng, pattern=1)
+    else:
+        xs = np.zeros((0, 3))
     sc = ballast.Scene(gravity=(0, 0, -9.81))
     sc.add_material("ballast", **material)
     sc.add_material("wall", **wall_material)
     sc.add_material("sand", **sand_material)
     amp, freq = vibration
-    full = box.with_top(float(xs[:, 2].max()) + ds)
+    z_top = float(xs[:, 2].max()) + ds if ns else top + 2 * ds
+    full = box.with_top(z_top)
     for name, p, nrm in (("floor", lo, (0, 0, 1)), ("wall_x0", lo, (1, 0, 0)),
                          ("wall_x1", full.hi, (-1, 0, 0)), ("wall_y0", lo, (0, 1, 0)),
                          ("wall_y1", full.hi, (0, -1, 0))):
@@ -134,23 +152,76 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
         sc.add_plane(point=p, normal=nrm, material="wall", name=name, motion=motion)
     nb = specimen.n
     sc.add_spheres(specimen.centers, specimen.radii, "ballast")
-    sc.add_spheres(xs, 0.5 * ds, "sand")
+    if ns:
+        sc.add_spheres(xs, 0.5 * ds, "sand")
     sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
                              local_damping=local_damping, progress=progress)
     sim.run(time=vibrate_time)
     sim.set_wall_velocity("floor", (0, 0, 0))
-    fall = math.sqrt(2 * (xs[:, 2].max() - lo[2]) / 9.81)
+    fall = math.sqrt(2 * (z_top - lo[2]) / 9.81)
     sim.run(time=max(0.1, 0.5 * fall))
     x = np.array(sim.spheres.position)
     r = np.array(sim.spheres.radius)
     is_sand = np.arange(len(r)) >= nb
-    m_f_placed = float(np.sum(rho_f * 4 / 3 * math.pi * r[is_sand] ** 3))
-    inside = float(np.mean(x[is_sand, 2] < lo[2] + specimen.bed_depth))
-    from .specimen import Specimen
+    m1 = rho_f * 4 / 3 * math.pi * r ** 3
+    m_f_placed = float(np.sum(m1[is_sand]))
+    below = x[:, 2] < lo[2] + specimen.bed_depth
+    m_f_in = float(np.sum(m1[is_sand & below]))
+    inside = float(np.mean(below[is_sand])) if ns else float("nan")
     fouled = Specimen(x, r, box, specimen.bed_depth, specimen.porosity,
-                      dict(specimen.meta, target_vci=target_vci, size_ratio=size_ratio),
-                      is_sand=is_sand)
+                      dict(specimen.meta, target_vci=target_vci, size_ratio=size_ratio,
+                           vibration=list(vibration), vibrate_time=vibrate_time),
+                      is_sand=is_sand if ns else None)
+    fi = fi_of_mix(m_b, m_f_placed, p0075)
     return dict(specimen=fouled, centers=x, radii=r, is_sand=is_sand, n_sand=int(ns),
                 sand_diameter=ds,
                 vci=vci(e_f, e_b, rho_b / 1000, gs_f, m_f_placed, m_b),
-                fi=fi_of_mix(m_b, m_f_placed), fraction_in_bed=inside, e_b=e_b)
+                vci_in_bed=vci(e_f, e_b, rho_b / 1000, gs_f, m_f_in, m_b),
+                fi=fi, fi_class=fouling_class(fi), fraction_in_bed=inside, e_b=e_b)
+
+
+def vci_series(specimen, material, wall_material, sand_material, program,
+               vci_levels=(0.0, 10.0, 25.0, 40.0), output="sand.h5", cycles=4, seed=1,
+               sand=None, test=None, progress=False):
+    """The same cyclic sleeper test on beds fouled to several VCI, all from one clean bed.
+
+    For each level v [%] of ``vci_levels``: `rain_sand` on ``specimen`` with
+    ``target_vci = v`` and the keyword arguments ``sand`` (v = 0: the same vibration, no
+    sand), then `ballast.scenes.cyclic_box.build` with ``program``, ``cycles`` and the keyword
+    arguments ``test``, run to ``<output stem>_vciNN.h5``. Every bed gets the same seed, the
+    same vibration and the same load; only the sand differs.
+
+    Returns a list of dicts, one per level: ``vci_target``, ``vci``, ``vci_in_bed``, ``fi``,
+    ``fi_class``, ``n_sand``, ``fraction_in_bed`` (see `rain_sand`), ``path`` (run file),
+    ``settlement`` (per cycle [m], from the seated sleeper at t0), ``seating`` [m],
+    ``settlement_total`` (per cycle [m], from first contact) and ``ratio``: final settlement
+    over that of the VCI-0 bed (nan when 0 is not among the levels).
+    """
+    import os
+    from . import cyclic_box as cb
+    sand = dict(sand or {})
+    test = dict(test or {})
+    levels = [float(v) for v in vci_levels]
+    if not levels:
+        raise InputError("vci_series needs at least one VCI level", None, None, "vci")
+    stem = os.path.splitext(output)[0]
+    out = []
+    for v in levels:
+        rs = rain_sand(specimen, material, wall_material, sand_material, target_vci=v,
+                       seed=seed, progress=progress, **sand)
+        box = cb.build(rs["specimen"], material, wall_material, program, cycles=cycles,
+                       seed=seed, sand_material=sand_material, progress=progress, **test)
+        box.info.update(vci_target=v, vci=rs["vci"], vci_in_bed=rs["vci_in_bed"], fi=rs["fi"],
+                        n_sand=rs["n_sand"])
+        path = f"{stem}_vci{int(round(v)):02d}.h5"
+        box.run(path, progress=progress)
+        m = cb.cycle_metrics(path)
+        out.append(dict({k: rs[k] for k in ("vci", "vci_in_bed", "fi", "fi_class", "n_sand",
+                                            "fraction_in_bed")},
+                        vci_target=v, path=path, settlement=m["settlement"],
+                        seating=m["seating"], settlement_total=m["settlement_total"]))
+    clean = [o for o in out if o["vci_target"] == 0]
+    for o in out:
+        o["ratio"] = (float(o["settlement"][-1] / clean[0]["settlement"][-1]) if clean
+                      else float("nan"))
+    return out

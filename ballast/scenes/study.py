@@ -122,20 +122,13 @@ def run_study(study, output=None, progress=None):
                        progress=progress, **test)
         return box.run(out, progress=progress)
     if kind == "sand":
-        from .sand import rain_sand
+        from .sand import vci_series
         sand = dict(study.get("sand", {}))
-        outs = []
-        for v in sand.pop("vci", [0, 25]):
-            if v == 0:
-                bed = specimen
-            else:
-                bed = rain_sand(specimen, m["ballast"], m.get("wall"), m["sand"], target_vci=v,
-                                seed=seed, **sand)["specimen"]
-            box = cb.build(bed, m["ballast"], m.get("wall"), program, seed=seed,
-                           sand_material=m.get("sand"), progress=progress, **test)
-            p = f"{os.path.splitext(out)[0]}_vci{int(round(v)):02d}.h5"
-            box.info["vci_target"] = v
-            outs.append(box.run(p, progress=progress))
-        return outs
+        levels = sand.pop("vci", [0, 25])
+        cycles = test.pop("cycles", 10)
+        res = vci_series(specimen, m["ballast"], m.get("wall"), m["sand"], program,
+                         vci_levels=levels, output=out, cycles=cycles, seed=seed, sand=sand,
+                         test=test, progress=progress)
+        return [r["path"] for r in res]
     raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand or crushing)",
                      None, None, "study.type")
