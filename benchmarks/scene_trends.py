@@ -1,49 +1,105 @@
-"""Trend check of the cyclic box (ballast.md 3.3: higher friction -> less settlement; 4.2:
-fouled -> more): settlement after N cycles for several friction values, averaged over beds
-of several seeds. Prints a table; not a test (too slow for CI on 2 cores).
+"""Trend check of the cyclic box, the numbers behind docs/scenes.md "Measured trends" and the
+margins of tests/test_scenes_trends.py. Not a test (minutes of CPU): prints tables.
 
-    PYTHONPATH=. python benchmarks/scene_trends.py [--seeds 3] [--cycles 6]
+* friction (ballast.md 3.3: higher friction -> less settlement): the same clean bed of each
+  seed, its friction set to each ``--mu`` for the test, 0.5-2.5 kN at 10 Hz;
+* fouling (ballast.md 4.2: fouled -> more settlement): `ballast.scenes.sand.vci_series` on the
+  same clean bed of each seed at each ``--vci`` (coarse-grained sand, size ratio 3; VCI 0 is
+  vibrated as the fouled beds are), the same load.
+
+Settlement is printed both from first contact ("total": seating under L(0) included) and
+from the seated sleeper at t0 (lab practice); the tests use the first for friction and the
+second for fouling (why: docs/scenes.md).
+
+    PYTHONPATH=. python benchmarks/scene_trends.py [--seeds 1 2 3] [--cycles 2]
+        [--part friction fouling] [--mu 0.2 0.8] [--vci 0 10 25 40]
 """
 import argparse
+import os
+import tempfile
+import time
 
 import numpy as np
 
 from ballast.scenes import cyclic_box as cb
+from ballast.scenes import sand
 from ballast.scenes.regions import Box
-from ballast.scenes.sand import implicit_friction
 from ballast.scenes.specimen import generate
 
+# the beds and load of tests/test_scenes_cyclic.py and tests/test_scenes_trends.py
 MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
            rolling_friction=0.2)
 WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5,
+            rolling_friction=0.2)
 PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
+RAIN = dict(size_ratio=3.0, vibrate_time=0.2)
+
+
+def bed(seed, cache_dir):
+    return generate(Box((0, 0, 0), (0.3, 0.2, 0.5)), MAT, WALL, bed_depth=0.15, cc=0.3,
+                    seed=seed, cache=os.path.join(cache_dir, f"trend_bed_{seed}.npz"),
+                    restart=True)
+
+
+def table(title, res):
+    print(f"\n{title}: mean over seeds (+- standard error) [mm]; ratio to the first row")
+    keys = list(res)
+    ref = np.mean([v[0] for v in res[keys[0]]])
+    ref0 = np.mean([v[1] for v in res[keys[0]]])
+    for k in keys:
+        v = np.array(res[k]) * 1e3
+        se = v.std(axis=0, ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.zeros(2)
+        print(f"  {k:>10s}  total {v[:, 0].mean():6.2f} +- {se[0]:5.2f} (x{v[:, 0].mean() / ref / 1e3:4.2f})"
+              f"   from t0 {v[:, 1].mean():6.2f} +- {se[1]:5.2f} (x{v[:, 1].mean() / ref0 / 1e3:4.2f})"
+              f"   per seed total {np.round(v[:, 0], 1)}  from t0 {np.round(v[:, 1], 2)}")
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--cycles", type=int, default=6)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
+    ap.add_argument("--cycles", type=int, default=2)
+    ap.add_argument("--part", nargs="+", default=["friction", "fouling"])
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.2, 0.4, 0.6, 0.8])
+    ap.add_argument("--vci", type=float, nargs="+", default=[0.0, 10.0, 25.0, 40.0])
+    ap.add_argument("--dir", default=tempfile.gettempdir())
     a = ap.parse_args()
-    mus = {"mu 0.9": 0.9, "mu 0.6 (clean)": 0.6,
-           "implicit VCI 40 (mu %.3f)" % implicit_friction(0.6, 40): implicit_friction(0.6, 40)}
-    res = {k: [] for k in mus}
-    for seed in range(1, a.seeds + 1):
-        bed = generate(Box((0, 0, 0), (0.3, 0.2, 0.5)), MAT, WALL, bed_depth=0.15, cc=0.3,
-                       seed=seed, cache=f"/tmp/trend_bed_{seed}.npz", restart=True)
-        for k, mu in mus.items():
-            box = cb.build(bed, dict(MAT, friction=mu), WALL, PROGRAM, cycles=a.cycles, seed=seed)
-            path = f"/tmp/trend_{seed}_{mu:.3f}.h5"
-            box.run(path)
-            m = cb.cycle_metrics(path)
-            s = m["settlement"]
-            res[k].append((s[-1], s[-1] - s[0]))
-            print(seed, k, "settlement %.3f mm, after cycle 1 %.3f mm" % (s[-1] * 1e3,
-                  (s[-1] - s[0]) * 1e3), flush=True)
-    print("\nmean over seeds [mm]: total, after cycle 1")
-    for k, v in res.items():
-        v = np.array(v) * 1e3
-        print(f"{k:28s} {v[:, 0].mean():7.3f} +- {v[:, 0].std(ddof=1) / np.sqrt(len(v)):.3f}"
-              f"   {v[:, 1].mean():7.3f} +- {v[:, 1].std(ddof=1) / np.sqrt(len(v)):.3f}")
+    fric = {f"mu {m:g}": [] for m in a.mu}
+    foul = {f"VCI {v:g}": [] for v in a.vci}
+    for seed in a.seeds:
+        b = bed(seed, a.dir)
+        if "friction" in a.part:
+            for mu in a.mu:
+                t = time.perf_counter()
+                box = cb.build(b, dict(MAT, friction=mu), WALL, PROGRAM, cycles=a.cycles,
+                               seed=seed)
+                path = os.path.join(a.dir, f"trend_{seed}_mu{mu:g}.h5")
+                box.run(path)
+                m = cb.cycle_metrics(path)
+                fric[f"mu {mu:g}"].append((m["settlement_total"][-1], m["settlement"][-1]))
+                print(f"seed {seed} ({b.n} stones) mu {mu:g}: seating {m['seating'] * 1e3:.2f}"
+                      f" mm, per cycle from t0 {np.round(m['settlement'] * 1e3, 2)} mm "
+                      f"[{time.perf_counter() - t:.0f} s]", flush=True)
+        if "fouling" in a.part:
+            t = time.perf_counter()
+            rs = sand.vci_series(b, MAT, WALL, SAND, PROGRAM, vci_levels=a.vci,
+                                 output=os.path.join(a.dir, f"trend_{seed}.h5"),
+                                 cycles=a.cycles, seed=seed, sand=RAIN)
+            for r in rs:
+                foul[f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
+                                                         r["settlement"][-1]))
+                print(f"seed {seed} VCI {r['vci_target']:g}: placed {r['vci']:.1f} %, in bed "
+                      f"{r['vci_in_bed']:.1f} %, FI {r['fi']:.1f} % ({r['fi_class']}), "
+                      f"{r['n_sand']} sand, seating {r['seating'] * 1e3:.2f} mm, per cycle "
+                      f"from t0 {np.round(r['settlement'] * 1e3, 2)} mm, ratio {r['ratio']:.2f}",
+                      flush=True)
+            print(f"  [{time.perf_counter() - t:.0f} s]")
+    print(f"\n{len(a.seeds)} seeds, {a.cycles} cycles of {PROGRAM.minimum:g}-{PROGRAM.maximum:g}"
+          f" N at {PROGRAM.frequency:g} Hz")
+    if "friction" in a.part:
+        table("friction", fric)
+    if "fouling" in a.part:
+        table("fouling (coarse-grained sand, size ratio 3)", foul)
 
 
 if __name__ == "__main__":
