@@ -2,7 +2,9 @@
 
 Checks: the sand mass gives the requested VCI (formula of ballast.md 4.1) to within one sand
 sphere; the sand works into the bed (its centres end below the struck-off bed surface); FI of
-the mix follows from the masses (all sand passes 4.75 mm, all ballast is retained).
+the mix follows from the masses (all sand passes 4.75 mm, all ballast is retained); VCI 0 is
+the vibrated clean control of a fouled series; bad inputs are refused before any run. The
+settlement trend of fouled beds: tests/test_scenes_trends.py.
 """
 import math
 
@@ -19,8 +21,12 @@ WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
 SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5)
 
 
-def test_sand_reaches_vci_and_enters_the_bed():
-    bed = generate(Box((0, 0, 0), (0.25, 0.2, 0.5)), MAT, WALL, bed_depth=0.12, cc=0.3, seed=2)
+@pytest.fixture(scope="module")
+def bed():
+    return generate(Box((0, 0, 0), (0.25, 0.2, 0.5)), MAT, WALL, bed_depth=0.12, cc=0.3, seed=2)
+
+
+def test_sand_reaches_vci_and_enters_the_bed(bed):
     out = sand.rain_sand(bed, MAT, WALL, SAND, target_vci=10.0, size_ratio=4.0,
                          vibrate_time=0.15, seed=2)
     m_b = 2700 * 4 / 3 * math.pi * np.sum(bed.radii ** 3)
@@ -29,8 +35,36 @@ def test_sand_reaches_vci_and_enters_the_bed():
     dv = (1 + 0.7) / out["e_b"] * (2.7 / 2.65) * one / m_b * 100
     assert abs(out["vci"] - 10.0) <= dv
     assert out["fraction_in_bed"] > 0.9
+    # VCI of the sand inside the bed: the same formula on the sand below the bed depth
+    assert out["vci_in_bed"] == pytest.approx(out["vci"] * out["fraction_in_bed"], rel=1e-9)
     m_s = out["n_sand"] * one
     assert out["fi"] == pytest.approx(100 * m_s / (m_s + m_b), rel=1e-9)
     fouled = out["specimen"]
     assert fouled.is_sand.sum() == out["n_sand"]
     assert fouled.d50 == pytest.approx(bed.d50, rel=0.05)   # d50 of the stones, not the sand
+
+
+def test_vci_zero_is_the_vibrated_clean_control(bed):
+    """No sand is placed, the stones are vibrated as for a fouled bed (so settle at least as
+    dense: the top stones do not rise on average), and the indices are those of clean ballast."""
+    out = sand.rain_sand(bed, MAT, WALL, SAND, target_vci=0.0, size_ratio=4.0,
+                         vibrate_time=0.15, seed=2)
+    assert out["n_sand"] == 0 and out["vci"] == 0.0 and out["vci_in_bed"] == 0.0
+    assert out["fi"] == 0.0 and out["fi_class"] == "clean"
+    assert np.isnan(out["fraction_in_bed"])
+    sp = out["specimen"]
+    assert sp.is_sand is None and sp.n == bed.n
+    assert sp.top_height() <= bed.top_height() + 1e-3    # within 1 mm: it did not loosen
+
+
+def test_fines_passing_75um_enter_fi():
+    """FI = P4.75 + P0.075: sand of which 10 % passes 75 um adds a tenth of its own share."""
+    assert sand.fi_of_mix(80.0, 20.0, 10.0) == pytest.approx(20.0 + 2.0)
+
+
+@pytest.mark.parametrize("kw, match", [(dict(target_vci=-1.0), "VCI"),
+                                       (dict(size_ratio=25.0), "size ratio"),
+                                       (dict(p0075=120.0), "p0075")])
+def test_bad_inputs_are_refused(bed, kw, match):
+    with pytest.raises(Exception, match=match):
+        sand.rain_sand(bed, MAT, WALL, SAND, **kw)

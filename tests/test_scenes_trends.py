@@ -1,0 +1,95 @@
+"""Trends of the cyclic box against /work/shared/reference/ballast.md: higher friction gives
+less settlement (3.3, Yan, Zhao & Ji 2016 DEM box), asserted; and the series of fouled beds
+behind "a fouled bed settles more" (4.2: Tennakoon & Indraratna 2014 x1.2 at VCI 10 to x2.0 at
+VCI 80), whose trend this bed cannot show beyond its scatter (see the test). Directions only:
+no absolute number of these sources applies to a 180-stone sphere bed.
+
+The beds and the load are those of tests/test_scenes_cyclic.py (0.3 x 0.2 m box, 0.15 m of
+TB/T special grade, 0.5-2.5 kN at 10 Hz on a 0.12 x 0.19 m sleeper), 2 cycles. Seed scatter
+was measured once with benchmarks/scene_trends.py and the exploratory runs behind it (seeds
+1-5; numbers in docs/scenes.md); each assertion's comment states the margin.
+"""
+import json
+
+import h5py
+import numpy as np
+import pytest
+
+from ballast.scenes import cyclic_box as cb
+from ballast.scenes import sand
+from ballast.scenes.regions import Box
+from ballast.scenes.specimen import generate
+
+MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
+           rolling_friction=0.2)
+WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5,
+            rolling_friction=0.2)
+PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
+CYCLES = 2
+
+
+@pytest.fixture(scope="module")
+def beds():
+    return {s: generate(Box((0, 0, 0), (0.3, 0.2, 0.5)), MAT, WALL, bed_depth=0.15, cc=0.3,
+                        seed=s) for s in (1, 2)}
+
+
+def test_higher_friction_settles_less(beds, tmp_path):
+    """The same packed bed (made at mu = 0.6), friction set to 0.2 or 0.8 for the test.
+
+    Settlement from first contact (the seating under L(0) included): the packing is the same
+    at first contact and only the friction differs, and a bed too loose for mu = 0.2 gives
+    way while seating on some beds (seed 1: 34 mm of seating, 3.7 mm in the next 2 cycles)
+    and in the first cycle on others (seed 2: 13 mm, then 13.6 mm), so settlement counted
+    from t0 alone turns the trend over on seed 1 (3.7 vs 7.6 mm at mu 0.8).
+
+    Measured ratio s(0.2) / s(0.8) after 2 cycles, single seeds 1-5: 1.65, 2.40, 2.16, 1.31,
+    1.57; the mean over two seeds is at least 1.46 for any pair of them (1.89 for seeds 1, 2).
+    Asserted: mean over seeds 1, 2 above 1.3, below the weakest pair by 0.16 and below the
+    weakest single seed; the direction holds on every seed measured.
+    """
+    s = {}
+    for mu in (0.2, 0.8):
+        vals = []
+        for seed, bed in beds.items():
+            box = cb.build(bed, dict(MAT, friction=mu), WALL, PROGRAM, cycles=CYCLES,
+                           seed=seed)
+            path = str(tmp_path / f"mu{mu}_{seed}.h5")
+            box.run(path)
+            m = cb.cycle_metrics(path)
+            assert m["settlement_total"][-1] == pytest.approx(m["seating"] + m["settlement"][-1])
+            vals.append(m["settlement_total"][-1])
+        s[mu] = np.array(vals)
+    assert np.all(s[0.2] > s[0.8]), s
+    assert s[0.2].mean() > 1.3 * s[0.8].mean(), s
+
+
+def test_vci_series_runs_the_same_test_on_each_bed(beds, tmp_path):
+    """`vci_series` from one clean bed: VCI 0 (the same vibration, no sand) and VCI 10
+    (coarse-grained sand, size ratio 3), the same cyclic test; per level the indices, a run
+    file and the settlement per cycle.
+
+    Not asserted: "a fouled bed settles more" (ballast.md 4.2). On this bed it is within the
+    scatter: seed 1 after 2 cycles, VCI 0 vs 40, gave 2.08 vs 4.11 mm (x1.98) when the clean
+    control held one stray sand sphere and the rest after the vibration was 5 ms shorter, and
+    5.75 vs 3.55 mm (x0.62) with no sand sphere and that rest; seeds 2-5 gave x1.90, 1.92, 4.10,
+    2.11. A single stone event under the 3-stone-wide sleeper moves the clean settlement by a
+    factor 2.8, so the test would pass or fail by chance (docs/scenes.md, "Measured trends").
+    """
+    res = sand.vci_series(beds[1], MAT, WALL, SAND, PROGRAM, vci_levels=(0, 10),
+                          output=str(tmp_path / "sand.h5"), cycles=1, seed=1,
+                          sand=dict(size_ratio=3.0, vibrate_time=0.2))
+    clean, fouled = res
+    assert clean["n_sand"] == 0 and clean["vci"] == 0 and clean["fi_class"] == "clean"
+    assert clean["ratio"] == 1.0
+    assert fouled["vci"] == pytest.approx(10.0, abs=0.1)        # to one sand sphere (0.06 %)
+    assert fouled["vci_in_bed"] <= fouled["vci"]
+    # FI = sand mass fraction, 5 % for this bed's porosity 0.478: Selig & Waters 1-10 %
+    assert fouled["fi_class"] == "moderately clean"
+    assert fouled["ratio"] == pytest.approx(fouled["settlement"][-1] / clean["settlement"][-1])
+    for r in res:
+        assert len(r["settlement"]) == 1 and r["settlement"][0] > 0
+        with h5py.File(r["path"]) as f:
+            info = json.loads(f.attrs["cyclic_test"])
+        assert info["vci_target"] == r["vci_target"] and info["program"] == PROGRAM.to_dict()
