@@ -5,10 +5,11 @@ One small bed (about 200 spheres of the TB/T special grade, 0.3 x 0.2 m, 0.15 m 
 once; each run is 6 cycles of 1.5 +- 1 kN at 10 Hz, soft contacts (kn = 1e6 N/m) to keep the
 time step large.
 
-Not tested here, because this bed is too small to show them: the friction and fouling trends
-(ballast.md 3.3: higher friction -> less settlement; 4.2: fouled -> more). On this 183-stone
-bed the settlement after 6 cycles was 6.6, 4.3, 5.8 and 8.5 mm for mu = 0.2, 0.386, 0.6, 0.9:
-the stone-by-stone scatter under a 0.12 x 0.19 m sleeper is larger than the trend.
+The friction and fouling trends (ballast.md 3.3: higher friction -> less settlement; 4.2:
+fouled -> more) are in tests/test_scenes_trends.py: counted from t0, as here, the friction
+trend is lost in the stone-by-stone scatter under a 0.12 x 0.19 m sleeper (183-stone bed, 6
+cycles: 6.6, 4.3, 5.8 and 8.5 mm for mu = 0.2, 0.386, 0.6, 0.9); counted from first contact
+on the same bed, it holds (docs/scenes.md, "Measured trends").
 """
 import copy
 import json
