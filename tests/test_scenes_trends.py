@@ -1,13 +1,16 @@
 """Trends of the cyclic box against /work/shared/reference/ballast.md: higher friction gives
-less settlement (3.3, Yan, Zhao & Ji 2016 DEM box), asserted; and the series of fouled beds
-behind "a fouled bed settles more" (4.2: Tennakoon & Indraratna 2014 x1.2 at VCI 10 to x2.0 at
-VCI 80), whose trend this bed cannot show beyond its scatter (see the test). Directions only:
-no absolute number of these sources applies to a 180-stone sphere bed.
+less settlement (3.3, Yan, Zhao & Ji 2016 DEM box), asserted; lubricating fines give more
+settlement than frictional fines (4.2, Sadeghi et al. 2023: sand lubricates), asserted; and
+the series of fouled beds behind "a fouled bed settles more" (4.2: Tennakoon & Indraratna
+2014 x1.2 at VCI 10 to x2.0 at VCI 80), which explicit coarse-grained sand on this bed does
+not reproduce (it props the stones; numbers in the tests and docs/scenes.md), so it is not
+asserted. Directions only: no absolute number of these sources applies to a 180-stone sphere
+bed.
 
 The beds and the load are those of tests/test_scenes_cyclic.py (0.3 x 0.2 m box, 0.15 m of
-TB/T special grade, 0.5-2.5 kN at 10 Hz on a 0.12 x 0.19 m sleeper), 2 cycles. Seed scatter
-was measured once with benchmarks/scene_trends.py and the exploratory runs behind it (seeds
-1-5; numbers in docs/scenes.md); each assertion's comment states the margin.
+TB/T special grade, 0.5-2.5 kN at 10 Hz on a 0.12 x 0.19 m sleeper). Seed scatter was
+measured once with benchmarks/scene_trends.py and the exploratory runs behind it (seeds 1-5;
+numbers in docs/scenes.md); each assertion's comment states the margin.
 """
 import json
 
@@ -25,6 +28,15 @@ MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
 WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
 SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5,
             rolling_friction=0.2)
+# lubricating fines: sand-sand friction 0 and no rolling resistance, so a sand-stone contact
+# has mu 0.3 and mu_r 0.1 (pair values are the means of the two materials, ballast/materials.py)
+# against 0.6 / 0.2 stone-stone: wet, rounded fines at the stone contacts (Wang, Meguid & Mitri
+# 2021 model fouling as a lower inter-particle friction; Sadeghi et al. 2023, ballast.md 4.2)
+FINES = dict(SAND, friction=0.0, rolling_friction=0.0)
+# coarse-grained sand (size ratio 3, 13 mm: docs/scenes.md, coarse-graining rule), worked in by
+# 0.2 s of vibration; the sand left above the bed depth is swept off, else the sleeper seats on
+# it and squeezing it counts as settlement (seed 1: 11.7 mm of sand under the sleeper)
+RAIN = dict(size_ratio=3.0, vibrate_time=0.2, sweep=True)
 PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
 CYCLES = 2
 
@@ -93,3 +105,40 @@ def test_vci_series_runs_the_same_test_on_each_bed(beds, tmp_path):
         with h5py.File(r["path"]) as f:
             info = json.loads(f.attrs["cyclic_test"])
         assert info["vci_target"] == r["vci_target"] and info["program"] == PROGRAM.to_dict()
+
+
+def test_lubricating_fines_settle_more_than_frictional_fines(beds, tmp_path):
+    """The same clean bed of each seed fouled to VCI 25 with coarse-grained sand of friction
+    0 (sand-stone 0.3, `FINES`) or 0.5 (sand-stone 0.55, `SAND`), the same vibration and load;
+    settlement from first contact after 1 cycle. Sadeghi et al. (2023): sand lubricates the
+    stone contacts, so lowering the fines' friction must raise the settlement.
+
+    Measured s(FINES) / s(SAND), single seeds 1-3: 1.21, 1.33, 1.19 (9.09/7.53, 5.82/4.36,
+    10.48/8.77 mm); the ratio of the means over two seeds is at least 1.20 for any pair (1.25
+    for seeds 1, 2). Asserted: the direction on each of seeds 1 and 2, and the ratio of their
+    means above 1.1, below the weakest single seed by 0.09. The frictional sand left more sand above the stones under
+    the sleeper (seed 1: 2.6 vs 0.8 mm), which counts for it in this measure, so the margin
+    is conservative.
+
+    What this does not show: a fouled bed settling more than the clean one. Against the same
+    bed vibrated without sand (13.03, 8.32, 15.87 mm after 1 cycle) both sands settle less:
+    x0.70, 0.70, 0.66 with `FINES`, x0.58, 0.52, 0.55 with `SAND`; with the stones held still
+    while the sand goes in (the very same skeleton, `hold_stones`) x0.72-0.88. The 13 mm
+    spheres fill the voids and prop the stones; the lubrication lowers the propping but does
+    not undo it at size ratio 3, and finer sand is beyond a test's cost (one VCI-25 bed, rain
+    and 2 cycles: about 10 s CPU at size ratio 3; unfinished after 200 s at ratio 4 and after
+    100 s at ratio 5, about 2000 sand spheres).
+    """
+    s = {}
+    for name, mat in (("fines", FINES), ("sand", SAND)):
+        vals = []
+        for seed, bed in beds.items():
+            r, = sand.vci_series(bed, MAT, WALL, mat, PROGRAM, vci_levels=(25,),
+                                 output=str(tmp_path / f"{name}_{seed}.h5"), cycles=1,
+                                 seed=seed, sand=RAIN)
+            assert r["vci"] == pytest.approx(r["vci_in_bed"])    # all sand left is in the bed
+            assert 20 < r["vci"] <= 25.1                           # swept: 2-5 % of the sand
+            vals.append(r["settlement_total"][-1])
+        s[name] = np.array(vals)
+    assert np.all(s["fines"] > s["sand"]), s
+    assert s["fines"].mean() > 1.1 * s["sand"].mean(), s

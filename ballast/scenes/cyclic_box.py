@@ -339,6 +339,10 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     # then seats it through whatever lies there
     under = (np.abs(x[:, 0] - cx) < 0.5 * sw + r) & (np.abs(x[:, 1] - cy) < 0.5 * sl + r)
     z_bot = float(np.max((x[:, 2] + r)[under])) + 1e-4
+    # sand lying higher than the stones under the footprint: the seating squeezes it first,
+    # so descent from first contact includes it (reported, see cycle_metrics)
+    stones = under if specimen.is_sand is None else under & ~specimen.is_sand
+    sand_on_top = (z_bot - 1e-4 - float(np.max((x[:, 2] + r)[stones]))) if stones.any() else 0.0
     sc = build_scene(box.with_top(z_bot + sleeper_height + 0.1), material, wall_material,
                      contact_law)
     v, t = sleeper_mesh((cx - 0.5 * sw, cy - 0.5 * sl, z_bot),
@@ -366,7 +370,8 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
                 bed_depth=z_bot - float(lo[2]), sleeper_wall="sleeper", kn=kn,
                 servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max, layers=layers,
                            cn=cn),
-                porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt)
+                porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt,
+                sand_on_top=sand_on_top)
     return CyclicBox(sim, servo, program, area, z_bot - float(lo[2]), z_bot, int(cycles), info)
 
 
@@ -398,6 +403,10 @@ def cycle_metrics(path):
     practice zeroes at t0 (after a seating load); the total is what to compare where the
     beds are the same packing and only a contact property differs, since such a bed may give
     way while seating or in the first cycle depending on the stones (see docs/scenes.md).
+    ``settlement_stones`` [m] = settlement_total - ``sand_on_top`` (build's info: the height
+    of sand above the highest stone under the sleeper), the descent from the stones' top:
+    on a fouled bed it leaves out the sand layer the sleeper squeezes before it meets a stone
+    (0 for a clean bed).
     """
     import h5py
     with h5py.File(path, "r") as f:
@@ -439,5 +448,6 @@ def cycle_metrics(path):
     res = {k_: np.array(v) for k_, v in out.items()}
     res["seating"] = seating
     res["settlement_total"] = seating + res["settlement"]
+    res["settlement_stones"] = res["settlement_total"] - float(info.get("sand_on_top", 0.0))
     res["info"] = info
     return res

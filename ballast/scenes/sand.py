@@ -90,7 +90,8 @@ def implicit_friction(mu_clean, vci_percent, phi_clean=64.5, phi_40=53.4):
 
 def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0, size_ratio=8.0,
               e_f=0.7, gs_f=2.65, p0075=0.0, cc=0.2, vibration=(0.001, 30.0), vibrate_time=0.3,
-              local_damping=0.1, dt_factor=0.2, seed=1, progress=False):
+              local_damping=0.1, dt_factor=0.2, sweep=False, hold_stones=False, seed=1,
+              progress=False):
     """Rain coarse-grained sand onto a packed ``specimen`` and vibrate it into the voids.
 
     The sand mass comes from ``target_vci`` [%] (VCI solved for M_f with the bed's void ratio
@@ -151,18 +152,33 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
         motion = ballast.scene.Sinusoid((0, 0, amp), freq) if name == "floor" else None
         sc.add_plane(point=p, normal=nrm, material="wall", name=name, motion=motion)
     nb = specimen.n
-    sc.add_spheres(specimen.centers, specimen.radii, "ballast")
+    # hold_stones: the stones stay where they are (fixed) while the sand finds its way in,
+    # so a fouled bed and its clean control have the very same skeleton
+    sc.add_spheres(specimen.centers, specimen.radii, "ballast", fixed=bool(hold_stones))
     if ns:
         sc.add_spheres(xs, 0.5 * ds, "sand")
-    sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
-                             local_damping=local_damping, progress=progress)
-    sim.run(time=vibrate_time)
-    sim.set_wall_velocity("floor", (0, 0, 0))
-    fall = math.sqrt(2 * (z_top - lo[2]) / 9.81)
-    sim.run(time=max(0.1, 0.5 * fall))
-    x = np.array(sim.spheres.position)
-    r = np.array(sim.spheres.radius)
+    if hold_stones and not ns:
+        # nothing moves: the clean control is the bed itself
+        x, r = specimen.centers.copy(), specimen.radii.copy()
+    else:
+        sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
+                                 local_damping=local_damping, progress=progress)
+        sim.run(time=vibrate_time)
+        sim.set_wall_velocity("floor", (0, 0, 0))
+        fall = math.sqrt(2 * (z_top - lo[2]) / 9.81)
+        sim.run(time=max(0.1, 0.5 * fall))
+        x = np.array(sim.spheres.position)
+        r = np.array(sim.spheres.radius)
     is_sand = np.arange(len(r)) >= nb
+    n_swept = 0
+    if sweep and ns:
+        # sand left on the surface is swept off, as the surface of a fouled box is levelled
+        # before the sleeper goes on: a sleeper seated on a loose sand sphere would count
+        # squeezing it as settlement of the bed
+        keep = ~is_sand | (x[:, 2] < lo[2] + specimen.bed_depth)
+        n_swept = int(np.count_nonzero(~keep))
+        x, r, is_sand = x[keep], r[keep], is_sand[keep]
+        ns -= n_swept
     m1 = rho_f * 4 / 3 * math.pi * r ** 3
     m_f_placed = float(np.sum(m1[is_sand]))
     below = x[:, 2] < lo[2] + specimen.bed_depth
@@ -174,6 +190,7 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
                       is_sand=is_sand if ns else None)
     fi = fi_of_mix(m_b, m_f_placed, p0075)
     return dict(specimen=fouled, centers=x, radii=r, is_sand=is_sand, n_sand=int(ns),
+                n_swept=n_swept,
                 sand_diameter=ds,
                 vci=vci(e_f, e_b, rho_b / 1000, gs_f, m_f_placed, m_b),
                 vci_in_bed=vci(e_f, e_b, rho_b / 1000, gs_f, m_f_in, m_b),
@@ -195,7 +212,10 @@ def vci_series(specimen, material, wall_material, sand_material, program,
     ``fi_class``, ``n_sand``, ``fraction_in_bed`` (see `rain_sand`), ``path`` (run file),
     ``settlement`` (per cycle [m], from the seated sleeper at t0), ``seating`` [m],
     ``settlement_total`` (per cycle [m], from first contact) and ``ratio``: final settlement
-    over that of the VCI-0 bed (nan when 0 is not among the levels).
+    over that of the VCI-0 bed (nan when 0 is not among the levels); ``settlement_stones``
+    (per cycle [m], from the top of the stones under the sleeper: the sand layer above them
+    left out), ``sand_on_top`` [m] (that layer's height) and ``ratio_total``,
+    ``ratio_stones``, the same ratio for those two measures.
     """
     import os
     from . import cyclic_box as cb
@@ -219,9 +239,12 @@ def vci_series(specimen, material, wall_material, sand_material, program,
         out.append(dict({k: rs[k] for k in ("vci", "vci_in_bed", "fi", "fi_class", "n_sand",
                                             "fraction_in_bed")},
                         vci_target=v, path=path, settlement=m["settlement"],
-                        seating=m["seating"], settlement_total=m["settlement_total"]))
+                        seating=m["seating"], settlement_total=m["settlement_total"],
+                        settlement_stones=m["settlement_stones"],
+                        sand_on_top=m["info"]["sand_on_top"]))
     clean = [o for o in out if o["vci_target"] == 0]
     for o in out:
-        o["ratio"] = (float(o["settlement"][-1] / clean[0]["settlement"][-1]) if clean
-                      else float("nan"))
+        for key, s in (("ratio", "settlement"), ("ratio_total", "settlement_total"),
+                       ("ratio_stones", "settlement_stones")):
+            o[key] = float(o[s][-1] / clean[0][s][-1]) if clean else float("nan")
     return out
