@@ -4,15 +4,18 @@ margins of tests/test_scenes_trends.py. Not a test (minutes of CPU): prints tabl
 * friction (ballast.md 3.3: higher friction -> less settlement): the same clean bed of each
   seed, its friction set to each ``--mu`` for the test, 0.5-2.5 kN at 10 Hz;
 * fouling (ballast.md 4.2: fouled -> more settlement): `ballast.scenes.sand.vci_series` on the
-  same clean bed of each seed at each ``--vci`` (coarse-grained sand, size ratio 3; VCI 0 is
-  vibrated as the fouled beds are), the same load.
+  same clean bed of each seed at each ``--vci`` (coarse-grained sand, size ratio 3, the sand
+  left on the surface swept off; VCI 0 is vibrated as the fouled beds are), the same load,
+  for each sand of ``--sand-friction`` (0: the lubricating fines of tests/test_scenes_trends.py,
+  no rolling resistance; otherwise rolling friction 0.2); ``--hold`` fixes the stones while
+  the sand goes in (the same skeleton; VCI 0 is then the bed itself).
 
 Settlement is printed both from first contact ("total": seating under L(0) included) and
-from the seated sleeper at t0 (lab practice); the tests use the first for friction and the
-second for fouling (why: docs/scenes.md).
+from the seated sleeper at t0 (lab practice); the tests use the first (why: docs/scenes.md).
 
     PYTHONPATH=. python benchmarks/scene_trends.py [--seeds 1 2 3] [--cycles 2]
-        [--part friction fouling] [--mu 0.2 0.8] [--vci 0 10 25 40]
+        [--part friction fouling] [--mu 0.2 0.8] [--vci 0 25] [--sand-friction 0 0.5]
+        [--hold]
 """
 import argparse
 import os
@@ -33,7 +36,12 @@ WALL = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
 SAND = dict(density=2650.0, normal_stiffness=1e6, restitution=0.4, friction=0.5,
             rolling_friction=0.2)
 PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
-RAIN = dict(size_ratio=3.0, vibrate_time=0.2)
+RAIN = dict(size_ratio=3.0, vibrate_time=0.2, sweep=True)
+
+
+def sand_material(mu):
+    """The sand of the tests with friction ``mu``; mu 0: lubricating fines, no rolling resistance."""
+    return dict(SAND, friction=mu, rolling_friction=0.0 if mu == 0 else 0.2)
 
 
 def bed(seed, cache_dir):
@@ -61,11 +69,13 @@ def main():
     ap.add_argument("--cycles", type=int, default=2)
     ap.add_argument("--part", nargs="+", default=["friction", "fouling"])
     ap.add_argument("--mu", type=float, nargs="+", default=[0.2, 0.4, 0.6, 0.8])
-    ap.add_argument("--vci", type=float, nargs="+", default=[0.0, 10.0, 25.0, 40.0])
+    ap.add_argument("--vci", type=float, nargs="+", default=[0.0, 25.0])
+    ap.add_argument("--sand-friction", type=float, nargs="+", default=[0.0, 0.5])
+    ap.add_argument("--hold", action="store_true")
     ap.add_argument("--dir", default=tempfile.gettempdir())
     a = ap.parse_args()
     fric = {f"mu {m:g}": [] for m in a.mu}
-    foul = {f"VCI {v:g}": [] for v in a.vci}
+    foul = {mu: {f"VCI {v:g}": [] for v in a.vci} for mu in a.sand_friction}
     for seed in a.seeds:
         b = bed(seed, a.dir)
         if "friction" in a.part:
@@ -81,25 +91,30 @@ def main():
                       f" mm, per cycle from t0 {np.round(m['settlement'] * 1e3, 2)} mm "
                       f"[{time.perf_counter() - t:.0f} s]", flush=True)
         if "fouling" in a.part:
-            t = time.perf_counter()
-            rs = sand.vci_series(b, MAT, WALL, SAND, PROGRAM, vci_levels=a.vci,
-                                 output=os.path.join(a.dir, f"trend_{seed}.h5"),
-                                 cycles=a.cycles, seed=seed, sand=RAIN)
-            for r in rs:
-                foul[f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
-                                                         r["settlement"][-1]))
-                print(f"seed {seed} VCI {r['vci_target']:g}: placed {r['vci']:.1f} %, in bed "
-                      f"{r['vci_in_bed']:.1f} %, FI {r['fi']:.1f} % ({r['fi_class']}), "
-                      f"{r['n_sand']} sand, seating {r['seating'] * 1e3:.2f} mm, per cycle "
-                      f"from t0 {np.round(r['settlement'] * 1e3, 2)} mm, ratio {r['ratio']:.2f}",
-                      flush=True)
-            print(f"  [{time.perf_counter() - t:.0f} s]")
+            for mu in a.sand_friction:
+                t = time.process_time()
+                rs = sand.vci_series(b, MAT, WALL, sand_material(mu), PROGRAM, vci_levels=a.vci,
+                                     output=os.path.join(a.dir, f"trend_{seed}_s{mu:g}.h5"),
+                                     cycles=a.cycles, seed=seed,
+                                     sand=dict(RAIN, hold_stones=a.hold))
+                for r in rs:
+                    foul[mu][f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
+                                                                 r["settlement"][-1]))
+                    print(f"seed {seed} sand mu {mu:g} VCI {r['vci_target']:g}: "
+                          f"{r['vci']:.1f} % in the bed, FI {r['fi']:.1f} % ({r['fi_class']}), "
+                          f"{r['n_sand']} sand, sand on top {r['sand_on_top'] * 1e3:.2f} mm, "
+                          f"seating {r['seating'] * 1e3:.2f} mm, per cycle from first contact "
+                          f"{np.round(r['settlement_total'] * 1e3, 2)} mm, ratio "
+                          f"{r['ratio_total']:.2f}", flush=True)
+                print(f"  [{time.process_time() - t:.1f} s CPU]")
     print(f"\n{len(a.seeds)} seeds, {a.cycles} cycles of {PROGRAM.minimum:g}-{PROGRAM.maximum:g}"
           f" N at {PROGRAM.frequency:g} Hz")
     if "friction" in a.part:
         table("friction", fric)
     if "fouling" in a.part:
-        table("fouling (coarse-grained sand, size ratio 3)", foul)
+        for mu in a.sand_friction:
+            table(f"fouling (coarse-grained sand, size ratio 3, sand mu {mu:g}"
+                  f"{', stones held' if a.hold else ''})", foul[mu])
 
 
 if __name__ == "__main__":

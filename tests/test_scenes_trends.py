@@ -82,12 +82,11 @@ def test_vci_series_runs_the_same_test_on_each_bed(beds, tmp_path):
     (coarse-grained sand, size ratio 3), the same cyclic test; per level the indices, a run
     file and the settlement per cycle.
 
-    Not asserted: "a fouled bed settles more" (ballast.md 4.2). On this bed it is within the
-    scatter: seed 1 after 2 cycles, VCI 0 vs 40, gave 2.08 vs 4.11 mm (x1.98) when the clean
-    control held one stray sand sphere and the rest after the vibration was 5 ms shorter, and
-    5.75 vs 3.55 mm (x0.62) with no sand sphere and that rest; seeds 2-5 gave x1.90, 1.92, 4.10,
-    2.11. A single stone event under the 3-stone-wide sleeper moves the clean settlement by a
-    factor 2.8, so the test would pass or fail by chance (docs/scenes.md, "Measured trends").
+    Not asserted: "a fouled bed settles more" (ballast.md 4.2). From t0 it is within the
+    scatter (seed 1 after 2 cycles, VCI 0 vs 40: x1.98 or x0.62 depending on one stray sand
+    sphere and 5 ms of rest; seeds 2-5 x1.90, 1.92, 4.10, 2.11); from first contact with the
+    surface swept the fouled beds settle less on every seed (see the lubrication test below
+    and docs/scenes.md, "Measured trends").
     """
     res = sand.vci_series(beds[1], MAT, WALL, SAND, PROGRAM, vci_levels=(0, 10),
                           output=str(tmp_path / "sand.h5"), cycles=1, seed=1,
@@ -105,6 +104,10 @@ def test_vci_series_runs_the_same_test_on_each_bed(beds, tmp_path):
         with h5py.File(r["path"]) as f:
             info = json.loads(f.attrs["cyclic_test"])
         assert info["vci_target"] == r["vci_target"] and info["program"] == PROGRAM.to_dict()
+        # from the stones' top: the sand the sleeper met above them left out
+        assert r["settlement_stones"][-1] == pytest.approx(r["settlement_total"][-1]
+                                                           - r["sand_on_top"])
+    assert clean["sand_on_top"] == 0.0 and clean["ratio_total"] == 1.0
 
 
 def test_lubricating_fines_settle_more_than_frictional_fines(beds, tmp_path):
