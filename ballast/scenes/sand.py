@@ -101,10 +101,14 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
     the floor vibrates vertically with ``vibration`` = (amplitude [m], frequency [Hz]) for
     ``vibrate_time`` [s] and the bed comes to rest. ``target_vci = 0`` places no sand and
     vibrates the bed all the same: the clean control of a fouled series (vibration alone
-    compacts the bed, so an unvibrated clean bed is not the same test).
+    compacts the bed, so an unvibrated clean bed is not the same test). ``sweep``: remove the
+    sand whose centre stayed above the bed depth (the surface is levelled before a sleeper
+    goes on; ``n_swept`` counts it, ``vci`` is then that of the sand left). ``hold_stones``:
+    the stones are fixed while the sand goes in, so the fouled bed keeps the clean bed's
+    skeleton (VCI 0 then returns the bed unchanged).
 
     Returns dict: ``specimen`` (the fouled `Specimen`, ``is_sand`` marking the sand; None for
-    no sand), centers, radii, is_sand (bool), n_sand, sand_diameter [m], ``vci`` [%] (from the
+    no sand), centers, radii, is_sand (bool), n_sand, n_swept, sand_diameter [m], ``vci`` [%] (from the
     sand mass placed), ``vci_in_bed`` [%] (from the sand whose centre ended below the bed
     depth), ``fi`` [%] and ``fi_class`` of the mix for real sand with ``p0075`` percent
     passing 75 um (all sand passes 4.75 mm, all ballast is retained), ``fraction_in_bed``
