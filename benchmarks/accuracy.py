@@ -6,17 +6,22 @@
 (b) stones: porosity of a poured bed, angle of repose of a collapsed column and settlement of a
     bed whose floor vibrates for a set number of cycles, against the cost of the run, for single
     spheres with rolling friction mu_r (the shape surrogate) and clumps of 3, 4, 8, 12, 20
-    spheres from the shape library (ballast.shapes.stone), two seeds per point.
+    spheres from the shape library (ballast.shapes.stone), and 32 as the reference; 4 to 8
+    seeds per point (STONE_PLAN), mean and standard error.
 (c) skin: CPU time and neighbour-list builds of the settling bed against the Verlet skin (the
     trajectories are checked to be bitwise identical: the skin only changes the cost).
 
 From each, the default is the cheapest setting within 2 % of the converged answer (for (b):
-the cheapest clump within 2 % of the 20-sphere mean, ballast/check.py SPHERES_PER_STONE). Writes
+the cheapest clump shown within 2 % of the 32-sphere mean at 90 % confidence, `choose_stones`,
+ballast/check.py SPHERES_PER_STONE). Writes
 docs/accuracy_dt.png, docs/accuracy_stones.png, docs/accuracy_skin.png, docs/accuracy.json.
 
     python benchmarks/accuracy.py            # the short default: (a)+(c) a few minutes on one
-                                             # core, (b) 22 min wall, 14 CPU min, 2 workers
+                                             # core, (b) about 60 CPU min, 2 workers
     python benchmarks/accuracy.py --only stones --workers 2
+    python benchmarks/accuracy.py --only stones --merge --plan "20,32:7-8" --log pts.jsonl
+                                             # add seeds to the stored points
+    python benchmarks/accuracy.py --plot-only --merge-log pts.jsonl  # points of a stopped run
     python benchmarks/accuracy.py --full     # finer grids, more phases, bigger beds
     python benchmarks/accuracy.py --only dt,skin
     python benchmarks/accuracy.py --plot-only  # redraw from docs/accuracy.json
@@ -247,27 +252,72 @@ def chart_skin(full, repeat=5):
 
 
 # ------------------------------------------------------------------------------ (b) stones
-def chart_stones(full, workers=2):
+#: the short default of chart (b): seeds per stone model (1 = the single spheres, every mu_r).
+#: 32 is the reference ("the converged answer"); the dearer clumps get fewer seeds
+STONE_PLAN = {1: range(1, 9), 3: range(1, 7), 4: range(1, 7), 8: range(1, 7), 12: range(1, 7),
+              20: range(1, 7), 32: range(1, 5)}
+STONE_PLAN_FULL = {c: range(1, 5) for c in (1, 3, 4, 8, 12, 20, 32)}
+
+
+def parse_seeds(text):
+    """``"1-4,7"`` -> [1, 2, 3, 4, 7]."""
+    out = []
+    for part in filter(None, text.split(",")):
+        a, _, b = part.partition("-")
+        out += list(range(int(a), int(b or a) + 1))
+    return out
+
+
+def parse_plan(text):
+    """``"1:1-8;3,4:1-6"`` -> {1: [1..8], 3: [1..6], 4: [1..6]} (spheres per stone: seeds;
+    1 = the single spheres, every mu_r)."""
+    out = {}
+    for item in filter(None, text.split(";")):
+        counts, sep, seeds = item.partition(":")
+        if not sep:
+            raise SystemExit(f"--plan: expected 'COUNTS:SEEDS' (e.g. '20,32:1-4'), got {item!r}")
+        for c in counts.split(","):
+            out[int(c)] = parse_seeds(seeds)
+    return out
+
+
+def chart_stones(full, workers=2, plan=None, log=None):
     """Every stone model on the same beds: ``n`` stones in a 5 x 2.2 R (0.11 m) square box for
     porosity and settlement, ``n/2`` for the repose column; several seeds (bed layout, stone
-    shapes, orientations) per point."""
+    shapes, orientations) per point. ``plan``: {spheres per stone: seeds} (1: the single
+    spheres, every mu_r); ``log``: a file each finished point is appended to (one JSON line),
+    so a stopped run keeps its points (``--merge-log``)."""
     murs = (0.0, 0.05, 0.1, 0.2) if not full else (0.0, 0.02, 0.05, 0.1, 0.2, 0.3)
-    counts = (3, 4, 8, 12, 20)
-    seeds = (1, 2) if not full else (1, 2, 3, 4)
+    plan = plan or (STONE_PLAN if not full else STONE_PLAN_FULL)
     n = 150 if not full else 400
     width = 5 * 2.2 * R
     cycles = 10 if not full else 50
-    models = [(1, m) for m in murs] + [(c, 0.0) for c in counts]
+    tasks = [(sph, mur, seed, n, width, cycles) for sph, seeds in plan.items()
+             for mur in (murs if sph == 1 else (0.0,)) for seed in seeds]
+    # seed by seed (a stopped run has whole seeds), the dearest first within a seed
+    tasks.sort(key=lambda t: (t[2], -t[0]))
     # one process per (model, seed), at most ``workers`` at once; costs are each run's own
     # CPU time, so running two at once changes no number
     from concurrent.futures import ProcessPoolExecutor, as_completed
-    tasks = sorted(((sph, mur, seed, n, width, cycles) for sph, mur in models for seed in seeds),
-                   key=lambda t: -t[0])          # the dearest first
+    rows = []
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futs = [pool.submit(_stone_point, *t) for t in tasks]
-        rows = [f.result() for f in tqdm(as_completed(futs), total=len(futs),
-                                          desc="(b) stone models x seeds")]
-    return sorted(rows, key=lambda r: (r["spheres_per_stone"], r["rolling_friction"], r["seed"]))
+        for f in tqdm(as_completed(futs), total=len(futs), desc="(b) stone models x seeds"):
+            rows.append(f.result())
+            if log:
+                with open(log, "a") as fh:
+                    fh.write(json.dumps(rows[-1]) + "\n")
+    return sorted(rows, key=_stone_key)
+
+
+def _stone_key(r):
+    return r["spheres_per_stone"], r["rolling_friction"], r["seed"]
+
+
+def merge_stone_rows(old, new):
+    """``old`` rows with every (model, seed) that ``new`` holds replaced by ``new``'s."""
+    keys = {_stone_key(r) for r in new}
+    return sorted([r for r in old if _stone_key(r) not in keys] + list(new), key=_stone_key)
 
 
 def _stone_point(sph, mur, seed, n, width, cycles):
@@ -282,39 +332,95 @@ def _stone_point(sph, mur, seed, n, width, cycles):
 
 
 STONE_OUTPUTS = ("porosity", "repose", "settlement")
+#: two-sided confidence of the interval on (model - converged answer); 90 % two-sided is a
+#: 5 % one-sided test on each side of the 2 % band (two one-sided tests: equivalence at 5 %)
+CONFIDENCE = 0.90
+BAND = 0.02
 
 
 def stone_summary(rows):
-    """Mean and seed spread per stone model: {(spheres, mu_r): {output: (mean, sd, cost)}}."""
+    """Per stone model {(spheres, mu_r): {output: dict(mean, sd, se, n, cost)}}: mean over
+    seeds, sample standard deviation, standard error sd/sqrt(n) and mean CPU time [s]."""
     out = {}
     for key in sorted({(r["spheres_per_stone"], r["rolling_friction"]) for r in rows}):
         rr = [r for r in rows if (r["spheres_per_stone"], r["rolling_friction"]) == key]
-        out[key] = {o: (float(np.nanmean([r[o] for r in rr])),
-                        float(np.nanstd([r[o] for r in rr], ddof=1)) if len(rr) > 1 else 0.0,
-                        float(np.mean([r[o + "_cost"] for r in rr]))) for o in STONE_OUTPUTS}
+        out[key] = {}
+        for o in STONE_OUTPUTS:
+            v = np.array([r[o] for r in rr], float)
+            v = v[np.isfinite(v)]
+            sd = float(np.std(v, ddof=1)) if len(v) > 1 else float("nan")
+            out[key][o] = dict(mean=float(np.mean(v)) if len(v) else float("nan"), sd=sd,
+                               se=sd / math.sqrt(len(v)) if len(v) > 1 else float("nan"),
+                               n=int(len(v)),
+                               cost=float(np.mean([r[o + "_cost"] for r in rr])))
     return out
 
 
-def choose_stones(rows):
-    """Per output: the cheapest clump within 2 % of the converged answer (the mean of the
-    finest clump, 20 spheres) from which on every finer clump is within 2 % too (a coarse
-    point that lands inside the band by chance, with a finer one outside, does not count);
-    for information, the single spheres (mu_r) within 2 %."""
+def compare(a, ref, confidence=CONFIDENCE, band=BAND):
+    """Where model ``a`` lies against the converged answer ``ref`` (two `stone_summary`
+    entries): the relative difference d = (mean_a - mean_ref)/|mean_ref|, its standard error
+    (both standard errors, Welch), the ``confidence`` interval of d (Student t, Welch's
+    degrees of freedom) and the verdict: "within" when the whole interval lies inside
+    +-``band``, "outside" when it lies wholly outside, else "unresolved". ``bound`` is the
+    largest |d| the interval allows: the data show the model within that of the answer."""
+    from scipy.stats import t as student
+    m = abs(ref["mean"])
+    va, vr = a["se"] ** 2, ref["se"] ** 2
+    se = math.sqrt(va + vr)
+    df = (va + vr) ** 2 / (va ** 2 / max(a["n"] - 1, 1) + vr ** 2 / max(ref["n"] - 1, 1))
+    q = float(student.ppf(0.5 + confidence / 2, df))
+    d = (a["mean"] - ref["mean"]) / m
+    lo, hi = d - q * se / m, d + q * se / m
+    verdict = ("within" if -band <= lo and hi <= band else
+               "outside" if hi < -band or lo > band else "unresolved")
+    return dict(d=d, se=se / m, lo=lo, hi=hi, bound=max(abs(lo), abs(hi)), verdict=verdict)
+
+
+def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
+    """Per output, the spheres per stone of the default (ballast/check.py SPHERES_PER_STONE).
+
+    The converged answer is the mean of the finest clump of the chart (the reference, 32
+    spheres). Every coarser clump is compared with it (`compare`: the ``confidence``
+    interval of the relative difference, both standard errors). The choice is the cheapest
+    clump that is *shown* within ``band`` (its whole interval inside +-2 %) and from which on
+    every finer clump below the reference is shown within too (a coarse point inside the band
+    by chance, with a finer one not, does not count): ``status = "resolved"``. Where no clump
+    is shown within, the output is not resolved to 2 % at this cost: the choice is then the
+    finest clump below the reference (``status = "unresolved"``; the interval bounds say how
+    near it is shown to be), or the reference itself when that clump is shown *outside*
+    (``status = "not converged"``). For information, the single spheres (mu_r) whose interval
+    reaches into the band."""
     summ = stone_summary(rows)
     clumps = sorted(k[0] for k in summ if k[0] > 1)
     finest = clumps[-1]
+    below = clumps[:-1]
     out = {}
     for o in STONE_OUTPUTS:
-        ref = summ[(finest, 0.0)][o][0]
-        ok = {k for k in summ if abs(summ[k][o][0] - ref) <= 0.02 * abs(ref)}
-        pick = finest
-        for c in reversed(clumps):
-            if (c, 0.0) not in ok:
+        ref = summ[(finest, 0.0)][o]
+        cmp = {k: compare(summ[k][o], ref, confidence, band) for k in summ
+               if k != (finest, 0.0)}
+        pick = None
+        for c in reversed(below):
+            if cmp[(c, 0.0)]["verdict"] != "within":
                 break
             pick = c
+        if pick is not None:
+            status = "resolved"
+        elif cmp[(below[-1], 0.0)]["verdict"] == "outside":
+            pick, status = finest, "not converged"
+        else:
+            pick, status = below[-1], "unresolved"
         out[f"spheres_per_stone({o})"] = pick
-        out[f"converged({o})"] = ref
-        out[f"single_sphere_within_2pct({o})"] = sorted(k[1] for k in ok if k[0] == 1)
+        out[f"status({o})"] = status
+        out[f"converged({o})"] = ref["mean"]
+        out[f"converged_se({o})"] = ref["se"]
+        out[f"reference_spheres({o})"] = finest
+        out[f"compare({o})"] = {("1+mu_r=%g" % k[1]) if k[0] == 1 else str(k[0]):
+                                {kk: (round(v, 5) if isinstance(v, float) else v)
+                                 for kk, v in c.items()} for k, c in sorted(cmp.items())}
+        out[f"single_sphere_band_not_excluded({o})"] = sorted(
+            k[1] for k, c in cmp.items() if k[0] == 1 and c["verdict"] != "outside")
+    out["confidence"] = confidence
     return out
 
 
@@ -362,22 +468,23 @@ def plot(res, out):
             clu = sorted(k for k in summ if k[0] > 1)
             for ks, fmt, name in ((sph, "s", "1 sphere + rolling friction"),
                                   (clu, "o-", "clumps (shape library)")):
-                a.errorbar([summ[k][key][2] for k in ks], [summ[k][key][0] for k in ks],
-                           yerr=[summ[k][key][1] for k in ks], fmt=fmt, capsize=2, label=name)
+                a.errorbar([summ[k][key]["cost"] for k in ks], [summ[k][key]["mean"] for k in ks],
+                           yerr=[summ[k][key]["se"] for k in ks], fmt=fmt, capsize=2, label=name)
                 for k in ks:
                     a.annotate(f"mu_r={k[1]:g}" if k[0] == 1 else f"{k[0]}",
-                               (summ[k][key][2], summ[k][key][0]), fontsize=7)
-            ref = summ[clu[-1]][key][0]
-            a.axhspan(0.98 * ref, 1.02 * ref, color="grey", alpha=0.25,
-                      label="+-2 % of 20 spheres")
+                               (summ[k][key]["cost"], summ[k][key]["mean"]), fontsize=7)
+            ref = summ[clu[-1]][key]["mean"]
+            a.axhspan((1 - BAND) * ref, (1 + BAND) * ref, color="grey", alpha=0.25,
+                      label=f"+-2 % of {clu[-1][0]} spheres (converged)")
             a.set_xscale("log")
             a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             a.set_xlabel("CPU time of the run [s] (mean over seeds)")
             a.set_ylabel(lab)
             a.grid(True, which="both", alpha=0.3)
             a.legend(fontsize=7)
-        fig.suptitle("spheres per stone: mean and seed spread (1 sd); numbers = spheres per "
-                     "clump", fontsize=9)
+        nseed = sorted({summ[k]["porosity"]["n"] for k in summ})
+        fig.suptitle(f"spheres per stone: mean over {nseed[0]}-{nseed[-1]} seeds, bars 1 "
+                     f"standard error; numbers = spheres per clump", fontsize=9)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "accuracy_stones.png"), dpi=110)
 
@@ -401,24 +508,50 @@ def choose(res):
     return out
 
 
+def _fresh_choice(old, new):
+    """The stored choices updated by ``new``; chart (b)'s stored keys are dropped first when
+    ``new`` has chart (b)'s (their names changed with the rule)."""
+    if any(k.startswith("spheres_per_stone(") for k in new):
+        old = {k: v for k, v in old.items() if not any(f"({o})" in k for o in STONE_OUTPUTS)}
+    return {**old, **new}
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--full", action="store_true")
     p.add_argument("--only", default="dt,skin,stones")
     p.add_argument("--out", default=DOCS)
     p.add_argument("--workers", type=int, default=2, help="processes for chart (b)")
-    p.add_argument("--plot-only", action="store_true", help="redraw the charts and choices from accuracy.json")
+    p.add_argument("--plan", help="chart (b): seeds per stone model, e.g. '1:1-8;3,4,8,12,20:1-6;"
+                   "32:1-4' (1 = single spheres, every mu_r); default STONE_PLAN")
+    p.add_argument("--seeds",
+                   help="chart (b): these seeds (e.g. '3-6') for every model of the plan")
+    p.add_argument("--counts", help="chart (b): only these models of the plan (e.g. '1,20,32')")
+    p.add_argument("--merge", action="store_true",
+                   help="chart (b): keep the stored points of models and seeds not run now")
+    p.add_argument("--log", help="chart (b): append each finished point to this file (JSON lines)")
+    p.add_argument("--merge-log", help="with --plot-only: merge the points of a --log file first")
+    p.add_argument("--plot-only", action="store_true",
+                   help="redraw the charts and choices from accuracy.json")
     a = p.parse_args(argv)
+    path = os.path.join(a.out, "accuracy.json")
     if a.plot_only:
         # redraw, and re-derive the choices from the stored points
-        path = os.path.join(a.out, "accuracy.json")
         res = json.load(open(path))
-        res["choice"] = {**res.get("choice", {}), **choose(res)}
+        if a.merge_log:
+            new = [json.loads(line) for line in open(a.merge_log) if line.strip()]
+            res["stones"] = merge_stone_rows(res.get("stones", []), new)
+        res["choice"] = _fresh_choice(res.get("choice", {}), choose(res))
         with open(path, "w") as f:
             json.dump(res, f, indent=1)
         plot(res, a.out)
         print(json.dumps(res["choice"], indent=1))
         return 0
+    plan = parse_plan(a.plan) if a.plan else dict(STONE_PLAN_FULL if a.full else STONE_PLAN)
+    if a.seeds:
+        plan = {c: parse_seeds(a.seeds) for c in plan}
+    if a.counts:
+        plan = {c: plan[c] for c in map(int, a.counts.split(",")) if c in plan}
     parts = a.only.split(",")
     res = {}
     t0 = time.perf_counter()
@@ -426,21 +559,22 @@ def main(argv=None):
         res["dt"] = chart_dt(a.full)
     if "skin" in parts:
         res["skin"] = chart_skin(a.full)
+    old = json.load(open(path)) if os.path.exists(path) else {}
     if "stones" in parts:
-        res["stones"] = chart_stones(a.full, workers=a.workers)
+        res["stones"] = chart_stones(a.full, workers=a.workers, plan=plan, log=a.log)
+        if a.merge:
+            res["stones"] = merge_stone_rows(old.get("stones", []), res["stones"])
     res["choice"] = choose(res)
     res["seconds"] = time.perf_counter() - t0
     os.makedirs(a.out, exist_ok=True)
-    path = os.path.join(a.out, "accuracy.json")
-    old = json.load(open(path)) if os.path.exists(path) else {}
     choice = res.pop("choice")
     old.update(res)
-    old["choice"] = {**old.get("choice", {}), **choice}
+    old["choice"] = _fresh_choice(old.get("choice", {}), choice)
     res["choice"] = choice
     with open(path, "w") as f:
         json.dump(old, f, indent=1)
     plot(res, a.out)
-    print(json.dumps(res, indent=1))
+    print(json.dumps(res["choice"], indent=1))
     return 0
 
 
