@@ -388,8 +388,9 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
     is shown within, the output is not resolved to 2 % at this cost: the choice is then the
     finest clump below the reference (``status = "unresolved"``; the interval bounds say how
     near it is shown to be), or the reference itself when that clump is shown *outside*
-    (``status = "not converged"``). For information, the single spheres (mu_r) whose interval
-    reaches into the band."""
+    (``status = "not converged"``). For information: the cheapest clump from which on no
+    clump is shown *outside* the band (the lenient reading, which noise makes cheaper), and
+    the single spheres (mu_r) not shown outside."""
     summ = stone_summary(rows)
     clumps = sorted(k[0] for k in summ if k[0] > 1)
     finest = clumps[-1]
@@ -410,11 +411,19 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
             pick, status = finest, "not converged"
         else:
             pick, status = below[-1], "unresolved"
+        # for information, the lenient reading: the cheapest clump from which on no clump is
+        # shown outside the band (noise makes it cheaper, so it is not the rule)
+        lenient = finest
+        for c in reversed(below):
+            if cmp[(c, 0.0)]["verdict"] == "outside":
+                break
+            lenient = c
         out[f"spheres_per_stone({o})"] = pick
         out[f"status({o})"] = status
         out[f"converged({o})"] = ref["mean"]
         out[f"converged_se({o})"] = ref["se"]
         out[f"reference_spheres({o})"] = finest
+        out[f"band_not_excluded_from({o})"] = lenient
         out[f"compare({o})"] = {("1+mu_r=%g" % k[1]) if k[0] == 1 else str(k[0]):
                                 {kk: (round(v, 5) if isinstance(v, float) else v)
                                  for kk, v in c.items()} for k, c in sorted(cmp.items())}
@@ -422,6 +431,45 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
             k[1] for k, c in cmp.items() if k[0] == 1 and c["verdict"] != "outside")
     out["confidence"] = confidence
     return out
+
+
+def stone_tables(rows):
+    """The markdown tables of docs/accuracy.md (b): mean +- standard error per stone model,
+    and each model's difference to the converged answer with its confidence interval."""
+    summ = stone_summary(rows)
+    ch = choose_stones(rows)
+    fmt = dict(porosity=lambda v: f"{v:.4f}", repose=lambda v: f"{v:.2f}",
+               settlement=lambda v: f"{100 * v:.2f} %")
+    err = dict(porosity=lambda v: f"{v:.4f}", repose=lambda v: f"{v:.2f}",
+               settlement=lambda v: f"{100 * v:.2f}")
+
+    def name(k):
+        return f"1 sphere, mu_r = {k[1]:g}" if k[0] == 1 else f"clump of {k[0]}"
+
+    bed = {}
+    for r in rows:
+        bed[(r["spheres_per_stone"], r["rolling_friction"])] = r["spheres_total"]
+    out = ["| stone model | spheres in bed | seeds | porosity | angle of repose [deg] | "
+           "settlement after 10 cycles | CPU s (porosity / repose / settlement) |",
+           "|---|---|---|---|---|---|---|"]
+    for k, v in summ.items():
+        cells = [f"{fmt[o](v[o]['mean'])} +- {err[o](v[o]['se'])}" for o in STONE_OUTPUTS]
+        cost = " / ".join(f"{v[o]['cost']:.1f}" for o in STONE_OUTPUTS)
+        out.append(f"| {name(k)} | {bed[k]} | {v['porosity']['n']} | " + " | ".join(cells)
+                   + f" | {cost} |")
+    out += ["", f"| stone model | " + " | ".join(
+        f"{o}: d [{100 * ch['confidence']:.0f} % interval]" for o in STONE_OUTPUTS) + " |",
+            "|---|---|---|---|"]
+    keys = list(ch["compare(porosity)"])
+    for k in keys:
+        cells = []
+        for o in STONE_OUTPUTS:
+            c = ch[f"compare({o})"][k]
+            cells.append(f"{100 * c['d']:+.1f} % [{100 * c['lo']:+.1f}, {100 * c['hi']:+.1f}] "
+                         f"{c['verdict']}")
+        lab = f"1 sphere, mu_r = {k.split('=')[1]}" if k.startswith("1+") else f"clump of {k}"
+        out.append(f"| {lab} | " + " | ".join(cells) + " |")
+    return "\n".join(out)
 
 
 # ------------------------------------------------------------------------------ charts
@@ -531,10 +579,15 @@ def main(argv=None):
                    help="chart (b): keep the stored points of models and seeds not run now")
     p.add_argument("--log", help="chart (b): append each finished point to this file (JSON lines)")
     p.add_argument("--merge-log", help="with --plot-only: merge the points of a --log file first")
+    p.add_argument("--table", action="store_true",
+                   help="print the markdown tables of chart (b) from accuracy.json")
     p.add_argument("--plot-only", action="store_true",
                    help="redraw the charts and choices from accuracy.json")
     a = p.parse_args(argv)
     path = os.path.join(a.out, "accuracy.json")
+    if a.table:
+        print(stone_tables(json.load(open(path))["stones"]))
+        return 0
     if a.plot_only:
         # redraw, and re-derive the choices from the stored points
         res = json.load(open(path))
