@@ -336,6 +336,8 @@ STONE_OUTPUTS = ("porosity", "repose", "settlement")
 #: 5 % one-sided test on each side of the 2 % band (two one-sided tests: equivalence at 5 %)
 CONFIDENCE = 0.90
 BAND = 0.02
+#: the trend reading (`stone_trend`) is used only where its line is not rejected at this level
+LACK_OF_FIT_P = 0.05
 
 
 def stone_summary(rows):
@@ -376,6 +378,55 @@ def compare(a, ref, confidence=CONFIDENCE, band=BAND):
     return dict(d=d, se=se / m, lo=lo, hi=hi, bound=max(abs(lo), abs(hi)), verdict=verdict)
 
 
+def stone_trend(rows, output, confidence=CONFIDENCE, band=BAND):
+    """The trend reading of chart (b): every clump run (each seed) fitted by least squares as
+    y = a + b/n (n spheres per stone), so a clump of n differs from the converged answer, the
+    line's value at the finest clump n_ref (32), by b (1/n - 1/n_ref). It pools all clump runs,
+    so its intervals are narrower than those of the pairwise `compare`, at the price of the
+    assumed form (used between measured points only, not extrapolated to n -> infinity);
+    ``lack_of_fit_p`` tests that form against the clump means (F test: a small p says the means
+    scatter about the line more than the seeds do). Per clump: d = b (1/n - 1/n_ref) / y(n_ref)
+    with its ``confidence`` interval (Student t, N - 2 degrees of freedom; the uncertainty of
+    y(n_ref) in the denominator is second order and left out) and the verdict of `compare`."""
+    from scipy.stats import f as fisher, t as student
+    rr = [r for r in rows if r["spheres_per_stone"] > 1 and np.isfinite(r[output])]
+    n = np.array([r["spheres_per_stone"] for r in rr], float)
+    y = np.array([r[output] for r in rr], float)
+    X = np.stack([np.ones_like(n), 1 / n], 1)
+    coef, *_ = np.linalg.lstsq(X, y, rcond=None)
+    res = y - X @ coef
+    N, groups = len(y), np.unique(n)
+    s2 = float(res @ res) / (N - 2)
+    cov = s2 * np.linalg.inv(X.T @ X)
+    a, b = coef
+    se_b = math.sqrt(cov[1, 1])
+    n_ref = float(n.max())
+    y_ref = a + b / n_ref
+    se_ref = math.sqrt(cov[0, 0] + cov[1, 1] / n_ref ** 2 + 2 * cov[0, 1] / n_ref)
+    q = float(student.ppf(0.5 + confidence / 2, N - 2))
+    ss_pure = sum(float(((y[n == g] - y[n == g].mean()) ** 2).sum()) for g in groups)
+    k = len(groups)
+    lof = ((float(res @ res) - ss_pure) / (k - 2)) / (ss_pure / (N - k)) if k > 2 else 0.0
+    out = dict(converged=float(y_ref), converged_se=se_ref, slope=float(b),
+               slope_se=se_b, runs=N, lack_of_fit_p=float(fisher.sf(lof, k - 2, N - k)))
+    per = {}
+    for g in groups:
+        x = 1 / g - 1 / n_ref
+        d, h = b * x / abs(y_ref), q * se_b * x / abs(y_ref)
+        per[str(int(g))] = dict(d=round(float(d), 5), lo=round(float(d - h), 5),
+                                hi=round(float(d + h), 5),
+                                verdict="within" if abs(d) + h <= band else
+                                "outside" if abs(d) - h > band else "unresolved")
+    out["clumps"] = per
+    pick = None
+    for g in sorted(groups, reverse=True)[1:]:
+        if per[str(int(g))]["verdict"] != "within":
+            break
+        pick = int(g)
+    out["cheapest_within"] = pick
+    return out
+
+
 def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
     """Per output, the spheres per stone of the default (ballast/check.py SPHERES_PER_STONE).
 
@@ -385,12 +436,16 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
     clump that is *shown* within ``band`` (its whole interval inside +-2 %) and from which on
     every finer clump below the reference is shown within too (a coarse point inside the band
     by chance, with a finer one not, does not count): ``status = "resolved"``. Where no clump
-    is shown within, the output is not resolved to 2 % at this cost: the choice is then the
-    finest clump below the reference (``status = "unresolved"``; the interval bounds say how
-    near it is shown to be), or the reference itself when that clump is shown *outside*
-    (``status = "not converged"``). For information: the cheapest clump from which on no
-    clump is shown *outside* the band (the lenient reading, which noise makes cheaper), and
-    the single spheres (mu_r) not shown outside."""
+    is shown within that way, the trend reading (`stone_trend`: all clump runs on one line in
+    1/n, its value at the reference as the converged answer) picks the cheapest clump it shows
+    within, if the line is not rejected (lack of fit p >= ``LACK_OF_FIT_P``):
+    ``status = "resolved on the trend"``. Where neither shows a clump within, the output is
+    not resolved to 2 % at this cost: the choice is then the finest clump below the reference
+    (``status = "unresolved"``; the interval bounds say how near it is shown to be), or the
+    reference itself when that clump is shown *outside* (``status = "not converged"``). For
+    information: the cheapest clump from which on no clump is shown *outside* the band (the
+    lenient reading, which noise makes cheaper), and the single spheres (mu_r) not shown
+    outside."""
     summ = stone_summary(rows)
     clumps = sorted(k[0] for k in summ if k[0] > 1)
     finest = clumps[-1]
@@ -405,8 +460,11 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
             if cmp[(c, 0.0)]["verdict"] != "within":
                 break
             pick = c
+        trend = stone_trend(rows, o, confidence, band)
         if pick is not None:
             status = "resolved"
+        elif trend["cheapest_within"] and trend["lack_of_fit_p"] >= LACK_OF_FIT_P:
+            pick, status = trend["cheapest_within"], "resolved on the trend"
         elif cmp[(below[-1], 0.0)]["verdict"] == "outside":
             pick, status = finest, "not converged"
         else:
@@ -427,6 +485,7 @@ def choose_stones(rows, confidence=CONFIDENCE, band=BAND):
         out[f"compare({o})"] = {("1+mu_r=%g" % k[1]) if k[0] == 1 else str(k[0]):
                                 {kk: (round(v, 5) if isinstance(v, float) else v)
                                  for kk, v in c.items()} for k, c in sorted(cmp.items())}
+        out[f"trend({o})"] = trend
         out[f"single_sphere_band_not_excluded({o})"] = sorted(
             k[1] for k, c in cmp.items() if k[0] == 1 and c["verdict"] != "outside")
     out["confidence"] = confidence
