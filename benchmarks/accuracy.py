@@ -583,6 +583,11 @@ def plot(res, out):
             ref = summ[clu[-1]][key]["mean"]
             a.axhspan((1 - BAND) * ref, (1 + BAND) * ref, color="grey", alpha=0.25,
                       label=f"+-2 % of {clu[-1][0]} spheres (converged)")
+            tr = stone_trend(res["stones"], key)
+            b = tr["slope"]
+            a.plot([summ[k][key]["cost"] for k in clu],
+                   [tr["converged"] + b * (1 / k[0] - 1 / clu[-1][0]) for k in clu], "k--",
+                   lw=0.8, label=f"trend a + b/n (lack of fit p = {tr['lack_of_fit_p']:.2f})")
             a.set_xscale("log")
             a.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
             a.set_xlabel("CPU time of the run [s] (mean over seeds)")
@@ -590,7 +595,8 @@ def plot(res, out):
             a.grid(True, which="both", alpha=0.3)
             a.legend(fontsize=7)
         nseed = sorted({summ[k]["porosity"]["n"] for k in summ})
-        fig.suptitle(f"spheres per stone: mean over {nseed[0]}-{nseed[-1]} seeds, bars 1 "
+        seeds = f"{nseed[0]}" if len(nseed) == 1 else f"{nseed[0]}-{nseed[-1]}"
+        fig.suptitle(f"spheres per stone: mean over {seeds} seeds, bars 1 "
                      f"standard error; numbers = spheres per clump", fontsize=9)
         fig.tight_layout()
         fig.savefig(os.path.join(out, "accuracy_stones.png"), dpi=110)
