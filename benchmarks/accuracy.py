@@ -340,9 +340,20 @@ BAND = 0.02
 LACK_OF_FIT_P = 0.05
 
 
+def landed(row):
+    """Whether a point's bed had landed when it was measured. Where the stones' largest
+    bounding radius leaves only a 2 x 2 lattice in the box, the column (38 layers, about 1.9 m)
+    is still falling after the settle time, and the point measures a falling cloud (porosity
+    near 0.9, "settlement" near 90 %). A settled bed cannot lose half its height in the 10
+    cycles of 0.5 mm, nor have a bulk porosity above 0.6: such points are left out."""
+    return row["settlement"] < 0.5 and row["porosity"] < 0.6
+
+
 def stone_summary(rows):
     """Per stone model {(spheres, mu_r): {output: dict(mean, sd, se, n, cost)}}: mean over
-    seeds, sample standard deviation, standard error sd/sqrt(n) and mean CPU time [s]."""
+    seeds, sample standard deviation, standard error sd/sqrt(n) and mean CPU time [s]; points
+    whose bed had not `landed` are left out."""
+    rows = [r for r in rows if landed(r)]
     out = {}
     for key in sorted({(r["spheres_per_stone"], r["rolling_friction"]) for r in rows}):
         rr = [r for r in rows if (r["spheres_per_stone"], r["rolling_friction"]) == key]
@@ -389,7 +400,8 @@ def stone_trend(rows, output, confidence=CONFIDENCE, band=BAND):
     with its ``confidence`` interval (Student t, N - 2 degrees of freedom; the uncertainty of
     y(n_ref) in the denominator is second order and left out) and the verdict of `compare`."""
     from scipy.stats import f as fisher, t as student
-    rr = [r for r in rows if r["spheres_per_stone"] > 1 and np.isfinite(r[output])]
+    rr = [r for r in rows if r["spheres_per_stone"] > 1 and np.isfinite(r[output])
+          and landed(r)]
     n = np.array([r["spheres_per_stone"] for r in rr], float)
     y = np.array([r[output] for r in rr], float)
     X = np.stack([np.ones_like(n), 1 / n], 1)
