@@ -48,11 +48,14 @@ MAP_FRACTION = 0.45
 MIN_STEPS_PER_REBUILD = 10
 #: a single sphere with rolling friction (the shape surrogate) counts as this many spheres
 ROLLING_SPHERE = 1
-#: spheres per stone needed for 2 % of the converged answer, per output: the cheapest clump of
-#: chart (b) (docs/accuracy.md; benchmarks/accuracy.py --only stones) whose answer lies
-#: within 2 % of the 20-sphere clumps'; tests/verification/test_check.py checks these against
-#: docs/accuracy.json
-SPHERES_PER_STONE = {"porosity": 20, "repose": 20, "settlement": 20}
+#: spheres per stone for 2 % of the converged answer, per output, from chart (b)
+#: (docs/accuracy.md; benchmarks/accuracy.py --only stones, ``choose_stones``): the cheapest
+#: clump shown within +-2 % of the 32-sphere clumps' answer at 90 % confidence, every finer
+#: clump too, either directly (against the 32-sphere runs) or on the trend (all clump runs on
+#: a line in 1/n); where neither shows a clump within 2 % at the chart's cost (the output is
+#: "unresolved" there) the finest clump below the reference, 20.
+#: tests/verification/test_check.py checks these against docs/accuracy.json
+SPHERES_PER_STONE = {"porosity": 12, "repose": 20, "settlement": 20}
 OUTPUTS = tuple(SPHERES_PER_STONE)
 
 

@@ -104,7 +104,8 @@ def _clump_scene(members, rolling=0.0):
 
 def test_spheres_per_stone_is_the_measured_choice():
     # SPHERES_PER_STONE is read off chart (b): docs/accuracy.json holds the choice that
-    # benchmarks/accuracy.py made (cheapest clump within 2 % of the 20-sphere answer)
+    # benchmarks/accuracy.py made (choose_stones: cheapest clump shown within 2 % of the
+    # 32-sphere answer at 90 % confidence, directly or on the trend; else 20)
     import json
     import os
     from ballast.check import SPHERES_PER_STONE
