@@ -62,11 +62,20 @@ def cmd_run(args):
     else:
         scene = _load_scene(args.scene, args.structure)
         rs, steps, t = _settings(scene, args)
+        from .scenes.legacy_specimen import generate_legacy_specimen, wants_generation
+        if wants_generation(scene):
+            # a parameter file says how to make its key blocks rather than listing them
+            seed = args.seed if args.seed is not None else rs.get("seed", 1)
+            print("ballast: generating the key blocks of the parameter file (restart = "
+                  f"{bool(scene.legacy.get('restart', False))})", file=sys.stderr)
+            sp = generate_legacy_specimen(scene, seed=seed, progress=not args.quiet)
+            print(f"ballast: {sp.n} particles, bed porosity {sp.porosity:.3f}", file=sys.stderr)
         kw = dict(seed=args.seed if args.seed is not None else rs.get("seed", 1),
                   dt=args.dt if args.dt is not None else rs.get("dt"),
                   force_dt=args.force_dt or rs.get("force_dt", False),
                   threads=args.threads if args.threads is not None else rs.get("threads"),
                   icont=rs.get("icont", 1), isearch=rs.get("isearch"),
+                  wall_slots=rs.get("wall_slots", 8),
                   progress=not args.quiet)
         if "max_overlap" in rs:
             kw["max_overlap"] = rs["max_overlap"]

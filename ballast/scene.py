@@ -220,6 +220,8 @@ class Scene:
         self.run_settings: dict = {}
         #: legacy parameter-file keys kept as given, and those whose physics is not used yet
         self.legacy: dict = {}
+        #: the parameter file the scene was read from (None otherwise)
+        self.legacy_file = None
         self.unused_keys: list[str] = []
         from .bonds import BondTable
         #: bonds in the order added (docs/bonds.md)

@@ -40,12 +40,6 @@ static inline void mat_t_vec(const double *R, const double *a, double *b) {
     for (int c = 0; c < 3; c++) b[c] = R[c] * a[0] + R[3 + c] * a[1] + R[6 + c] * a[2];
 }
 
-/* Cundall's non-viscous damping, as for spheres (core.c). */
-static inline double damped(double f, double v, double alpha) {
-    if (alpha == 0.0 || v == 0.0) return f;
-    return f - alpha * fabs(f) * (v > 0.0 ? 1.0 : -1.0);
-}
-
 /* Exact rotation of the body about its principal axis k by the angle w_b[k] h: the body-frame
  * angular momentum turns the other way, the quaternion is right-multiplied. */
 static inline __attribute__((always_inline)) void rotate_axis(const int k, double h,
@@ -85,9 +79,9 @@ static inline void kick_rot(const bc_bodies *B, int64_t k, double hdt, double al
     const double w0 = w[0], w1 = w[1], w2 = w[2];
     double T0 = t[0], T1 = t[1], T2 = t[2];
     if (alpha != 0.0) {
-        T0 = damped(T0, w0, alpha);
-        T1 = damped(T1, w1, alpha);
-        T2 = damped(T2, w2, alpha);
+        T0 = bc__damped(T0, w0, alpha);
+        T1 = bc__damped(T1, w1, alpha);
+        T2 = bc__damped(T2, w2, alpha);
     }
     /* R^T T and R^T w, as mat_t_vec */
     const double Tb0 = R[0] * T0 + R[3] * T1 + R[6] * T2, Tb1 = R[1] * T0 + R[4] * T1 + R[7] * T2,
@@ -105,7 +99,7 @@ static inline void kick_trans(const bc_bodies *B, int64_t k, double hdt, double 
     const double *f = B->f + 3 * k;
     const double im = B->inv_mass[k];
     for (int a = 0; a < 3; a++) {
-        const double fa = alpha != 0.0 ? damped(f[a], v[a], alpha) : f[a];
+        const double fa = alpha != 0.0 ? bc__damped(f[a], v[a], alpha) : f[a];
         v[a] += hdt * fa * im;
     }
 }
@@ -286,7 +280,7 @@ static inline v2d vsel(v2d mask, v2d a, v2d b) {   /* mask ? a : b, lane by lane
 }
 static inline v2d vneg(v2d a) { return _mm_xor_pd(a, VSET(-0.0)); }
 
-/* damped() of both lanes (alpha != 0) */
+/* bc__damped() of both lanes (alpha != 0) */
 static inline v2d damped2(v2d f, v2d v, v2d alpha) {
     const v2d zero = _mm_setzero_pd();
     const v2d sgn = vsel(_mm_cmpgt_pd(v, zero), VSET(1.0), VSET(-1.0));

@@ -503,12 +503,12 @@ def test_legacy_mapping_lands_where_stated():
     assert scene.gravity == (0.0, 0.0, -9.81)
     assert scene.contact_law == "linear"
     assert scene.skin == pytest.approx(0.2 * 0.04)
-    assert scene.run_settings == {"steps": 200000, "frames": 100, "icont": 2, "isearch": 20}
+    assert scene.run_settings == {"steps": 200000, "frames": 100, "icont": 2, "isearch": 20,
+                                  "wall_slots": 10}
     assert scene.legacy == dict(read_legacy_parameters(EXAMPLES / "parameters.txt"))
     assert scene.unused_keys == [k for k in LEGACY_KEYS if k in UNUSED_KEYS]
-    assert set(scene.unused_keys) == {
-        "restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D",
-        "cc", "GROWTH", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "D"}   # bond keys: docs/bonds.md
+    # bond keys: docs/bonds.md; generation keys: ballast.scenes.legacy_specimen
+    assert set(scene.unused_keys) == {"mxnb"}
     (mesh,) = scene.walls
     assert isinstance(mesh, Mesh) and mesh.name == "structure" and mesh.material == 1
     assert mesh.triangles.shape == (10, 3) and scene.n_spheres == 0

@@ -23,8 +23,8 @@ from ..scene import Scene
 from ._common import parse_integer, parse_real, read_text, strip_comment
 
 __all__ = ["LegacyParameters", "read_legacy_parameters", "read_legacy_parameters_string",
-           "scene_from_legacy", "LEGACY_KEYS", "UNUSED_KEYS", "check_legacy_value",
-           "canonical_key"]
+           "scene_from_legacy", "LEGACY_KEYS", "UNUSED_KEYS", "GENERATION_KEYS",
+           "check_legacy_value", "canonical_key"]
 
 # canonical name -> (kind, bounds); kinds: logical, int, real, bond (the letter P or C)
 _SPEC = {
@@ -73,11 +73,18 @@ _WHY = {  # what a bound means, for the messages
 
 #: every key of the parameter file, canonical spelling, in the manual's order
 LEGACY_KEYS = tuple(_SPEC)
-#: keys kept in ``scene.legacy`` whose physics is not used by the solver yet
-#: (BOND_MODEL, RPBN and BSTRENGTH are used: they set the bond defaults of the agglomerates
-#: added to the scene, ballast.bonds.legacy_bond_settings, docs/bonds.md)
-UNUSED_KEYS = ("restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D",
-               "DMIN/D", "cc", "D", "XO", "YO", "ZO", "mxnb", "MAXNB_W", "GROWTH")
+#: keys kept in ``scene.legacy`` whose physics is not used by the solver (``mxnb``: the contact
+#: lists grow as needed). BOND_MODEL, RPBN and BSTRENGTH set the bond defaults of the
+#: agglomerates added to the scene (ballast.bonds.legacy_bond_settings, docs/bonds.md);
+#: MAXNB_W sets the wall-contact slots per sphere.
+UNUSED_KEYS = ("mxnb",)
+#: keys that say how the key blocks are made: `ballast run` generates them from these when the
+#: scene has no particles (ballast.scenes.legacy_specimen); a TOML scene lists its particles,
+#: so there they are kept but not used
+GENERATION_KEYS = ("restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D",
+                   "cc", "D", "XO", "YO", "ZO", "GROWTH")
+#: the most wall contacts of one sphere the core holds (ext/: nslot <= 16)
+MAX_WALL_SLOTS = 16
 #: keys the mapping onto a Scene cannot do without
 REQUIRED_KEYS = ("dens", "YoungM", "rns", "rzs", "amu", "eps", "nu_Wall", "eps_Wall", "gz",
                  "TContact")
@@ -436,7 +443,13 @@ def scene_from_legacy(parameter_file, structure_file=None):
                          ("isearch", "isearch")):
         if key in p:
             scene.run_settings[setting] = p[key]
+    if "MAXNB_W" in p:
+        if p["MAXNB_W"] > MAX_WALL_SLOTS:
+            raise InputError(f"MAXNB_W = {p['MAXNB_W']}: at most {MAX_WALL_SLOTS} wall contacts "
+                             "per particle are supported", f, p.lines.get("MAXNB_W"), "MAXNB_W")
+        scene.run_settings["wall_slots"] = p["MAXNB_W"]
     scene.legacy = dict(p)
+    scene.legacy_file = f
     scene.unused_keys = [k for k in p if k in UNUSED_KEYS]
 
     if structure_file is not None:

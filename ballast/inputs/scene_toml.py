@@ -20,7 +20,8 @@ from ..errors import InputError
 from ..materials import Material
 from ..scene import CONTACT_LAWS, Scene, motion_from_dict, validate_mesh
 from ._common import parse_real, read_text, strip_comment
-from .legacy import LEGACY_KEYS, UNUSED_KEYS, canonical_key, check_legacy_value
+from .legacy import (GENERATION_KEYS, LEGACY_KEYS, UNUSED_KEYS, canonical_key,
+                     check_legacy_value)
 from .meshfile import read_mesh_file
 from .structure import read_structure
 from .toml_locator import LocatedErrors, TomlLocator
@@ -44,7 +45,7 @@ _RUN = {
     "force_dt": ("bool",), "icont": ("int", 1), "isearch": ("int", 1), "seed": ("int", 0),
     "threads": ("int", 1), "max_overlap": ("real", 0.0, True, 1.0), "output_every": ("int", 1),
     "frames": ("int", 1), "history_every": ("int", 1), "checkpoint_every": ("int", 1),
-    "write_contacts": ("bool",), "output": ("str",),
+    "write_contacts": ("bool",), "output": ("str",), "wall_slots": ("int", 1, 16),
 }
 #: keys of the [run] table
 RUN_KEYS = tuple(_RUN)
@@ -265,7 +266,11 @@ class _Reader(LocatedErrors):
                 read_clumps(self, scene, block, ("clumps", k), templates)
         scene.run_settings = self.run(data.get("run", {}))
         scene.legacy = self.legacy(data.get("legacy", {}))
-        scene.unused_keys = [k for k in scene.legacy if k in UNUSED_KEYS]
+        # generation keys: `ballast run` generates the key blocks when the scene has no
+        # particles (ballast.scenes.legacy_specimen), as for a parameter file; a scene that
+        # lists its particles does not use them
+        unused = UNUSED_KEYS + (GENERATION_KEYS if scene.n_spheres else ())
+        scene.unused_keys = [k for k in scene.legacy if k in unused]
         return scene
 
     def scene_table(self, t):
@@ -616,6 +621,8 @@ class _Reader(LocatedErrors):
             p = base + (key,)
             if kind == "int":
                 out[key] = self.integer(v, p, lo=b[0])
+                if len(b) > 1 and v > b[1]:
+                    self.fail(f"expected an integer <= {b[1]}, got {v}", p)
             elif kind == "real":
                 out[key] = self.number(v, p, lo=b[0], lo_open=b[1],
                                        hi=b[2] if len(b) > 2 else None, hi_open=True)

@@ -360,6 +360,11 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     st = kind.prepare(d, rng)
     bd = kind.bounding_diameters(st)
     x = place(region, bd / growth, cc, rng, pattern)
+    # placement extends the region upwards when it cannot hold the particles at cc: the walls
+    # of the deposition must then reach as high, or particles bounce out over the rim (an
+    # open hopper overflows)
+    top = float((x[:, 2] + 0.5 * bd / growth).max()) if len(x) else 0.0
+    wall_region = region.with_top(top) if top > float(region.bounds[1][2]) else region
     st = kind.place(st, x, rng, growth)
     if not sphere:
         meta["cc_solid"] = float(cc * np.sum(kind.volumes(st)) / np.sum(math.pi / 6 * bd ** 3))
@@ -381,16 +386,16 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     stages = max(1, min(int(growth_stages), int(ngrowth))) if growth > 1 else 0
     for s in range(stages):
         kind.grow(st, growth ** (1.0 / stages))
-        _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+        _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
                    local_damping, int(ngrowth) // stages, seed, progress)
     kind.full_size(st)
-    _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+    _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
                local_damping, int(nfill), seed, progress)
     z0 = float(lo[2])
     st = kind.select(st, kind.centroids(st)[:, 2] <= z0 + bed_depth)
     if settle:
         kind.rest(st)
-        _run_stage(region, kind, st, material, wall_material, contact_law, dt_factor,
+        _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
                    local_damping, int(settle), seed, progress)
     x, r = kind.solid_spheres(st)
     sp = Specimen(x, r, region, float(bed_depth), 0.0, meta)
