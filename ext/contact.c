@@ -148,6 +148,19 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     return e;
 }
 
+/* The contact constants of a sphere pair from its stored record (M, Kn, Cn, R*); the rolling
+ * radius is R*, the rolling inertia is set by the caller where rolling friction acts. */
+static inline contact_in pair_in(const double *pk) {
+    contact_in c;
+    c.M = pk[0];
+    c.kn = pk[1];
+    c.cn = pk[2];
+    c.rstar = pk[3];
+    c.rr = c.rstar;
+    c.ir = 0.0;
+    return c;
+}
+
 static inline double body_inertia_inv(const bc_spheres *s, int64_t i) {
     /* inverse of I + m R^2 (rolling about the contact point); 0 for fixed spheres */
     if (s->inv_mass[i] == 0.0) return 0.0;
@@ -235,14 +248,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             vrel[q] = vi[q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
             wrel[q] = wi[q] - wj[q];
         }
-        const double *pk = pkon + pks * k;
-        contact_in c;
-        c.M = pk[0];
-        c.kn = pk[1];
-        c.cn = pk[2];
-        c.rstar = pk[3];
-        c.rr = c.rstar;
-        c.ir = 0.0;
+        contact_in c = pair_in(pkon + pks * k);
         const bc_pair *pr0 = prow + mat[j];
         if (kind == LAW_ANY && pr0->mur > 0.0) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
@@ -291,14 +297,7 @@ double bc__pair_energy(const bc_system *sys) {
             double d[3] = {s->x[3 * j] - s->x[3 * i], s->x[3 * j + 1] - s->x[3 * i + 1],
                            s->x[3 * j + 2] - s->x[3 * i + 2]};
             double delta = s->radius[i] + s->radius[j] - sqrt(dot3(d, d));
-            const double *pk = sys->pk + sys->pks * k;
-            contact_in c;
-            c.M = pk[0];
-            c.kn = pk[1];
-            c.cn = pk[2];
-            c.rstar = pk[3];
-            c.rr = c.rstar;
-            c.ir = 0.0;
+            contact_in c = pair_in(sys->pk + sys->pks * k);
             const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
             e += contact_energy(sys, pr, &c, delta, sys->ph + hs * k);
         }
