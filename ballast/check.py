@@ -57,6 +57,16 @@ ROLLING_SPHERE = 1
 #: tests/verification/test_check.py checks these against docs/accuracy.json
 SPHERES_PER_STONE = {"porosity": 12, "repose": 20, "settlement": 20}
 OUTPUTS = tuple(SPHERES_PER_STONE)
+#: outputs the chart could not resolve to 2 % (their entry above is the fallback)
+UNRESOLVED = ("repose",)
+
+
+def _target(o):
+    """How the requirement for output ``o`` reads in a warning."""
+    if o in UNRESOLVED:
+        return (f"for {o} (not resolved to 2 % at the convergence chart's cost; its fallback "
+                "choice)")
+    return f"for {o} within 2 % of the converged answer"
 
 
 @dataclass
@@ -161,9 +171,8 @@ def coarse_stone_warnings(scene, outputs):
             few = int((members < need).sum())
             if few:
                 out.append(f"{few} of {members.size} clumps have fewer than {need} spheres "
-                           f"(fewest {members.min()}); for {o} within 2 % of the converged "
-                           f"answer the convergence chart asks for at least {need} spheres per "
-                           f"stone (docs/accuracy.md, chart (b))")
+                           f"(fewest {members.min()}); {_target(o)} the convergence chart asks "
+                           f"for at least {need} spheres per stone (docs/accuracy.md, chart (b))")
             continue
         used = np.unique(scene.spheres["material"])
         bare = [mats[m].name for m in used if mats[m].rolling_friction == 0]
@@ -172,9 +181,8 @@ def coarse_stone_warnings(scene, outputs):
                        f"{', '.join(bare)}); for {o} a single sphere must carry rolling friction "
                        f"as a shape surrogate (docs/accuracy.md, chart (b))")
         if need > ROLLING_SPHERE:
-            out.append(f"single-sphere stones: for {o} within 2 % of the converged answer the "
-                       f"convergence chart asks for clumps of at least {need} spheres per stone "
-                       f"(docs/accuracy.md, chart (b))")
+            out.append(f"single-sphere stones: {_target(o)} the convergence chart asks for "
+                       f"clumps of at least {need} spheres per stone (docs/accuracy.md, chart (b))")
     return out
 
 
