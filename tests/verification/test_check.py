@@ -115,6 +115,20 @@ def test_spheres_per_stone_is_the_measured_choice():
         assert n == choice[f"spheres_per_stone({o})"], o
 
 
+
+def test_unresolved_outputs_are_those_the_chart_did_not_resolve():
+    # choose_stones records per output whether a clump was shown within 2 % (directly or on
+    # the trend); the warnings of `ballast check` say which entries are the fallback
+    import json
+    import os
+    from ballast.check import OUTPUTS, UNRESOLVED
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "docs", "accuracy.json")
+    choice = json.load(open(path))["choice"]
+
+    assert sorted(UNRESOLVED) == sorted(o for o in OUTPUTS
+                                        if choice[f"status({o})"] == "unresolved")
+
+
 @pytest.mark.parametrize("output", ["porosity", "repose", "settlement"])
 def test_warns_clumps_coarser_than_the_chart(output):
     from ballast.check import SPHERES_PER_STONE
