@@ -82,7 +82,7 @@ def agglomerate_builder(sub_radius, bond):
 
 def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
           strain_rate=10.0, final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3,
-          sub_radius=None, progress=False):
+          sub_radius=None, strength_scale=1.0, progress=False):
     """The crushing test on a packed ``specimen`` in a `Cylinder` region.
 
     An agglomerate specimen (`AgglomerateKind`) is used as deposited: its intact bonds are
@@ -96,7 +96,11 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     `add_agglomerate` (model, tensile_strength [Pa] ...). A platen (plane ``platen``) starts on
     the top stone and moves down at ``strain_rate * height`` [m/s] (10 /s as the bonds work's
     single-stone test, 10 d per second: the elastic wave crosses the specimen thousands of
-    times before 8 %, so the loading is quasi-static; local damping 0.3) to ``final_strain`` (>= 0.08). Returns ``(sim, platen_speed [m/s], steps, info)``.
+    times before 8 %, so the loading is quasi-static; local damping 0.3) to ``final_strain``
+    (>= 0.08). ``strength_scale`` multiplies every bond strength (default 1: the calibrated
+    values); a scaled model of a full-size specimen uses ``(d_model / d_prototype)^(3 / M_STONE)``
+    so that its stones have the prototype's F/d^2 strength (docs/scenes.md, "Crushing").
+    Returns ``(sim, platen_speed [m/s], steps, info)``.
     """
     import ballast
     from ballast import crushing as bc
@@ -106,6 +110,10 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     if final_strain < 0.08:
         raise InputError(f"expected a final strain >= 0.08, got {final_strain!r}", None, None,
                          "final_strain")
+    strength_scale = float(strength_scale)
+    if not (strength_scale > 0):
+        raise InputError(f"expected strength_scale > 0, got {strength_scale!r}", None, None,
+                         "strength_scale")
     cyl = specimen.region
     rng = np.random.default_rng(seed)
     top = float(np.max(specimen.centers[:, 2] + specimen.radii))
@@ -132,8 +140,9 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
         for b in np.flatnonzero(p["intact"]):
             i, j = p["pairs"][b]
             sc.add_bond(int(idx[i]), int(idx[j]), model="parallel", bond_modulus=mod,
-                        tensile_strength=float(p["st"][b] if st is None else st),
-                        shear_strength=float(p["ss"][b] if ss is None else ss), **bond)
+                        tensile_strength=strength_scale * float(p["st"][b] if st is None else st),
+                        shear_strength=strength_scale * float(p["ss"][b] if ss is None else ss),
+                        **bond)
         n_stones = len(p["size"])
     else:
         q = random_quaternions(rng, specimen.n)
@@ -146,6 +155,8 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
                       strength_scatter=("weibull", bc.M_BOND), bond_modulus=bc.E_ROCK,
                       model="parallel")
             kw.update(bond)
+            kw["tensile_strength"] = strength_scale * kw["tensile_strength"]
+            kw["shear_strength"] = strength_scale * kw["shear_strength"]
             add_agglomerate(sc, stone, center=c, material="ballast", orientation=q[k],
                             seed=seed + k, **kw)
         n_stones = specimen.n
@@ -157,6 +168,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     steps = int(math.ceil(final_strain / strain_rate / sim.dt))
     info = dict(height=height, area=math.pi * cyl.radius ** 2, platen="platen",
                 strain_rate=strain_rate, final_strain=final_strain, n_stones=int(n_stones),
+                strength_scale=strength_scale,
                 n_bonds=int(sim.n_bonds))
     return sim, speed, steps, info
 
@@ -164,8 +176,9 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
 def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, **kw):
     """Build and run the crushing test to the run file ``path``; returns it.
 
-    The platen first descends until the axial stress reaches ``seat_stress`` [Pa] (50 kPa:
-    it rests on the stones, not on the one that sticks out highest); that position is zero
+    The platen first descends until the axial stress stays at ``seat_stress`` [Pa] or more
+    over three history samples (50 kPa: it rests on the stones, not on the one that sticks out
+    highest, and not on the impact spike of its first touch); that position is zero
     strain, and it then goes on to ``final_strain`` of the seated height. The history is
     sampled ``records`` times over the loading; ``crushing_test`` (JSON) stores the seat
     (time, displacement, height)."""
@@ -178,11 +191,16 @@ def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, 
                                   history_every=max(steps // records, 1)))
     try:
         chunk = max(steps // records, 1)
-        while sim.wall_forces()[k][2] / info["area"] < seat_stress:
+        held = 0
+        # seated once the stress stays above seat_stress for 3 samples (0.04 % strain apart
+        # at records = 200): the first touch of a stone gives an impact spike of
+        # v sqrt(k m), about 180 N = 60 kPa for a 20 mm stone at 0.12 m/s, not a seat
+        while held < 3:
             if -sim.wall_displacements()[k][2] > 0.5 * info["height"]:
                 raise InputError("the platen found no resistance over half the specimen",
                                  None, None, "seat_stress")
             sim.run(steps=chunk, progress=False)
+            held = held + 1 if sim.wall_forces()[k][2] / info["area"] >= seat_stress else 0
         seat = -float(sim.wall_displacements()[k][2])
         info.update(seat_time=float(sim.time), seat_displacement=seat,
                     height=info["height"] - seat, seat_stress=seat_stress)
