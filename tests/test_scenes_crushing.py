@@ -40,7 +40,8 @@ def test_crushing_run_records_strain_stress_and_breakage(tmp_path):
     positive at 8 % strain's peak (above the 200 kPa seat, since the bed stiffens); broken
     bonds never decrease (a broken bond stays broken); the first break lies inside the
     original study's 0.009-0.076 strain series (ballast.md 5.4, a regression record, not a
-    literature target); more bonds are broken at 8 % than at the onset (breakage goes on
+    literature target, and for seed 1 only: seed 2 breaks at 0.4 %, seed 3 not at all,
+    docs/scenes.md); more bonds are broken at 8 % than at the onset (breakage goes on
     with strain, the issue's part 6); the history's broken-bond count equals the events
     group's rows. Bond modulus 5e10 Pa instead of E_ROCK 5e11: a sqrt(10) longer time step,
     stone strength 42 vs 36 MPa in the bonds work's calibration (docs/bonds.md), 16 %."""
