@@ -562,14 +562,17 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad_
         sys->acc_dirty = 0;
     } else {
         sys->acc_dirty = 1;   /* acc holds own sums now, not a clean reverse sum */
+        /* static schedules: each thread sums the spheres the integration and body loops
+         * (also static) gave it, so x, v, f stay in its core's cache (dynamic scheduling made
+         * clump scenes slower on 2 threads than on 1) */
 #pragma omp parallel num_threads(NT(sys))
         {
-#pragma omp for schedule(dynamic, 128)
+#pragma omp for schedule(static)
             for (int64_t i = 0; i < n; i++) {
                 double *acc = sys->acc + 6 * i;
                 pair_forces(sys, i, update_history, &err, NULL, 1, acc, acc + 3);
             }
-#pragma omp for schedule(dynamic, 128) reduction(min : bad)
+#pragma omp for schedule(static) reduction(min : bad)
             for (int64_t i = 0; i < n; i++) {
                 double R[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
                 for (int64_t e = sys->inc_start[i]; e < sys->inc_start[i + 1]; e++) {
