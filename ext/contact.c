@@ -537,7 +537,8 @@ static inline int finish(bc_system *sys, int64_t i, const double *own, const dou
     return isfinite(chk);
 }
 
-bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad_out) {
+bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
+                     int64_t *bad_out) {
     const int64_t n = sys->s.n;
     int err = 0;
     int64_t bad = INT64_MAX;
@@ -550,16 +551,14 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad_
         /* one pass: sphere i's reverse sum is complete once the spheres before it are done */
         double *rev = sys->acc;
         if (sys->acc_dirty) memset(rev, 0, sizeof(double) * 6 * (size_t)n);
-        sys->acc_dirty = 1;
-        const int keep = sys->keep_pf;
+        sys->acc_dirty = 0;
         for (int64_t i = 0; i < n; i++) {
             double own[6];
-            pair_forces(sys, i, update_history, &err, rev, keep, own, own + 3);
+            pair_forces(sys, i, update_history, &err, rev, keep_pf, own, own + 3);
             double *R = rev + 6 * i;
             if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
             for (int q = 0; q < 6; q++) R[q] = 0.0;
         }
-        sys->acc_dirty = 0;
     } else {
         sys->acc_dirty = 1;   /* acc holds own sums now, not a clean reverse sum */
         /* static schedules: each thread sums the spheres the integration and body loops

@@ -122,8 +122,7 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
 bc_status bc_init_forces(bc_system *sys) {
     bc_status st = bc__build(sys);
     if (st != BC_OK) return st;
-    sys->keep_pf = 1;
-    st = bc__forces(sys, 0, 0, NULL);
+    st = bc__forces(sys, 0, 0, 1, NULL);
     if (sys->b.nb) bc__bodies_gather(sys);
     return st;
 }
@@ -169,7 +168,6 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
     const int64_t n = s->n;
     const double dt = sys->p.dt, skin = sys->p.skin;
     const int dmp = sys->p.local_damping != 0.0;
-    const int32_t *body = sys->b.body;   /* NULL without clumps: members are skipped below */
     if (sys->pk == NULL) {   /* never built, or a rebuild ran out of memory */
         bc_status st = bc__build(sys);
         if (st != BC_OK) return st;
@@ -204,14 +202,16 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
             if (st != BC_OK) { sys->err_step = sys->step; return st; }
         }
         int64_t bad = INT64_MAX;
-        sys->keep_pf = it == nsteps - 1;   /* pf is read by bc_export_contacts after the call */
-        bc_status st = bc__forces(sys, 1, 1, &bad);
+        /* pf is read by bc_export_contacts after the call: the last step stores it */
+        bc_status st = bc__forces(sys, 1, 1, it == nsteps - 1, &bad);
         if (st != BC_OK) return st;
         if (sys->b.nb) {
             bc__bodies_gather_kick(sys);
             /* members got their velocities from the body kick just now */
-            for (int64_t i = 0; i < n; i++) {
-                if (body[i] < 0 || i >= bad) continue;
+            const bc_bodies *B = &sys->b;
+            for (int64_t m = 0; m < B->mstart[B->nb]; m++) {
+                const int64_t i = B->members[m];
+                if (i >= bad) continue;
                 double chk = 0.0;
                 for (int q = 0; q < 3; q++) {
                     const int64_t k = 3 * i + q;

@@ -72,8 +72,8 @@ struct bc_system {
     double *acc;            /* n x 6: several threads: force and torque of each sphere's own
                                pairs (s, j > s); one thread: the reverse sums of the pairs (i, s),
                                i < s, added as i increases and zeroed once used */
-    int acc_dirty;          /* acc may hold a partial reverse sum (an advance was cut short) */
-    int keep_pf;            /* one thread: store pf on this force evaluation */
+    int acc_dirty;          /* acc holds the own sums of the several-thread path, not the
+                               zeroed reverse sums the one-thread pass starts from */
     uint64_t *pmask;        /* n: planes within reach at the last build (bit k: k-th plane) */
     int64_t *mc_start;      /* n+1: mesh triangle candidates per sphere */
     int32_t *mc_tri;
@@ -123,9 +123,10 @@ bc_status bc__build(bc_system *sys);
 /* contact.c */
 /* Forces and torques of the current positions (walls, pairs, bonds), summed per sphere as
  * (m g + f_ext) + own-pair sum + reverse-pair sum, then bonds, then walls; with kick != 0 the
- * closing half kick of the spheres that are not clump members follows in the same pass. *bad
- * receives the lowest index of a sphere whose state is not finite (INT64_MAX if none). */
-bc_status bc__forces(bc_system *sys, int update_history, int kick, int64_t *bad);
+ * closing half kick of the spheres that are not clump members follows in the same pass. With
+ * one thread the per-pair results (pf) are stored only when keep_pf != 0. *bad receives the
+ * lowest index of a sphere whose state is not finite (INT64_MAX if none). */
+bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf, int64_t *bad);
 double bc__pair_energy(const bc_system *sys);
 void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out);
 
