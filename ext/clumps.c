@@ -449,6 +449,16 @@ static inline int same_count(const bc_bodies *B, int64_t k) {
     return B->mstart[k + 1] - B->mstart[k] == B->mstart[k + 2] - B->mstart[k + 1];
 }
 
+/* The unit [k, e) is a pair of bodies whose member loops can run side by side. */
+static inline int pair_same(const bc_bodies *B, int64_t k, int64_t e) {
+    return e == k + 2 && same_count(B, k);
+}
+
+/* The unit [k, e) is a pair of free bodies (both integrated in the lanes). */
+static inline int pair_free(const bc_bodies *B, int64_t k, int64_t e) {
+    return e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0;
+}
+
 
 PAIR_KERNEL static void place_pose2(bc_system *sys, int64_t k, double *maxd2) {
     const bc_bodies *B = &sys->b;
@@ -566,14 +576,14 @@ double bc__bodies_drift(bc_system *sys) {
     for (int64_t p = 0; p < np; p++) {
         const int64_t k = BC_PAIRS ? 2 * p : p, e = k + 1 + (BC_PAIRS && k + 1 < nb);
 #if BC_PAIRS
-        if (e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0)
+        if (pair_free(B, k, e))
             drift_pair(sys, k, dt, alpha);
         else
 #endif
             for (int64_t j = k; j < e; j++)
                 if (B->inv_mass[j] != 0.0) drift_one(sys, j, dt, alpha);
 #if BC_PAIRS
-        if (e == k + 2 && same_count(B, k))
+        if (pair_same(B, k, e))
             place_pose2(sys, k, &maxd2);
         else
 #endif
@@ -628,14 +638,14 @@ void bc__bodies_gather_kick(bc_system *sys) {
     for (int64_t p = 0; p < np; p++) {
         const int64_t k = BC_PAIRS ? 2 * p : p, e = k + 1 + (BC_PAIRS && k + 1 < nb);
 #if BC_PAIRS
-        const int same = e == k + 2 && same_count(B, k);
+        const int same = pair_same(B, k, e);
         if (same)
             gather_pair(sys, k);
         else
 #endif
             for (int64_t j = k; j < e; j++) gather_one(sys, j, rmat(sys, j));
 #if BC_PAIRS
-        if (e == k + 2 && B->inv_mass[k] != 0.0 && B->inv_mass[k + 1] != 0.0)
+        if (pair_free(B, k, e))
             kick_pair(sys, k, hdt, alpha);
         else
 #endif
