@@ -110,7 +110,7 @@ def test_origin_shifts_the_particles(generated):
     tmp, _, sp = generated
     scene = make_scene(tmp, restart=".true.", **{"XO YO ZO": "1.0 2.0 -0.5"})
     generate_legacy_specimen(scene, seed=3)
-    got = np.concatenate([b["center"] for b in scene._blocks])
+    got = np.asarray(scene.spheres["center"])
     assert np.allclose(got - np.asarray(sp.centers), [1.0, 2.0, -0.5], rtol=0, atol=1e-12)
 
 

@@ -22,10 +22,10 @@ concentration), ``GROWTH`` and ``NGROWTH`` (growth), ``NFILL`` (deposition steps
 Example
 -------
 >>> from ballast.scene import Scene
->>> from ballast.scenes.legacy_specimen import generation_keys
+>>> from ballast.scenes.legacy_specimen import wants_generation
 >>> sc = Scene.from_legacy("examples/legacy/parameters.txt", "examples/legacy/box.dat")
->>> sorted(generation_keys(sc))[:3]
-['D', 'DMAX/D', 'DMIN/D']
+>>> wants_generation(sc)           # no particles listed; D and IPATTERN say how to make them
+True
 """
 from __future__ import annotations
 
@@ -34,12 +34,6 @@ import os
 import numpy as np
 
 from ..errors import InputError
-from ..inputs.legacy import GENERATION_KEYS
-
-
-def generation_keys(scene):
-    """The generation keys present in ``scene.legacy`` (a scene read from a parameter file)."""
-    return {k: scene.legacy[k] for k in GENERATION_KEYS if k in scene.legacy}
 
 
 def wants_generation(scene):
