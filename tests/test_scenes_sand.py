@@ -3,8 +3,8 @@
 Checks: the sand mass gives the requested VCI (formula of ballast.md 4.1) to within one sand
 sphere; the sand works into the bed (its centres end below the struck-off bed surface); FI of
 the mix follows from the masses (all sand passes 4.75 mm, all ballast is retained); VCI 0 is
-the vibrated clean control of a fouled series; bad inputs are refused before any run. The
-settlement trend of fouled beds: tests/test_scenes_trends.py.
+the vibrated clean control of a fouled series; the implicit fouling material; bad inputs are
+refused before any run. The settlement trend of fouled beds: tests/test_scenes_trends.py.
 """
 import math
 
@@ -68,3 +68,36 @@ def test_fines_passing_75um_enter_fi():
 def test_bad_inputs_are_refused(bed, kw, match):
     with pytest.raises(Exception, match=match):
         sand.rain_sand(bed, MAT, WALL, SAND, **kw)
+
+
+def test_implicit_material_scales_friction_and_rolling_friction():
+    """One factor tan(53.4 deg)/tan(64.5 deg) = 0.642 at VCI 40 (Sweta & Hussaini, b.md 4.2),
+    linear in VCI, on both the sliding and the rolling friction; ``rolling=False`` keeps the
+    rolling friction; the other properties are untouched."""
+    f40 = math.tan(math.radians(53.4)) / math.tan(math.radians(64.5))
+    m = sand.implicit_material(MAT, 40.0)
+    assert m["friction"] == pytest.approx(0.6 * f40, rel=1e-12)
+    assert m["rolling_friction"] == pytest.approx(0.2 * f40, rel=1e-12)
+    assert {k: v for k, v in m.items() if "friction" not in k} == \
+        {k: v for k, v in MAT.items() if "friction" not in k}
+    m20 = sand.implicit_material(MAT, 20.0, rolling=False)
+    assert m20["friction"] == pytest.approx(0.6 * (1 - (1 - f40) / 2), rel=1e-12)
+    assert m20["rolling_friction"] == 0.2
+    assert sand.implicit_material(MAT, 0.0) == MAT
+    with pytest.raises(Exception, match="VCI"):
+        sand.implicit_material(MAT, 120.0)
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(fouling="implicit", sand=dict(size_ratio=3.0)), "no sand settings"),
+    (dict(fouling="wet"), "fouling model"),
+    (dict(fouling="explicit", sand_material=None), "needs sand_material")])
+def test_vci_series_refuses_settings_its_fouling_model_ignores(bed, kw, match, tmp_path):
+    """Refused before any run: rain settings with implicit fouling (no sand is rained, so they
+    would be ignored), an unknown model, explicit fouling without a sand material."""
+    from ballast.scenes import cyclic_box as cb
+    args = dict(sand_material=SAND)
+    args.update(kw)
+    with pytest.raises(Exception, match=match):
+        sand.vci_series(bed, MAT, WALL, program=cb.SinusoidLoad(1500.0, 1000.0, 10.0),
+                        output=str(tmp_path / "x.h5"), **args)

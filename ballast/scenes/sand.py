@@ -88,6 +88,31 @@ def implicit_friction(mu_clean, vci_percent, phi_clean=64.5, phi_40=53.4):
     return float(mu_clean) * (1.0 - drop * vci_percent / 40.0)
 
 
+def implicit_material(material, vci_percent, rolling=True, phi_clean=64.5, phi_40=53.4):
+    """The ballast ``material`` (a dict of `Scene.add_material` keywords) of a bed fouled to
+    ``vci_percent`` [%] in the implicit model: ``friction`` scaled as `implicit_friction`
+    and, with ``rolling`` (default), ``rolling_friction`` by the same factor.
+
+    Why both: Sweta & Hussaini's loss (64.5 to 53.4 deg at VCI 40) is that of the assembly's
+    friction angle, and in a sphere bed the rolling resistance (the shape surrogate, b.md 2.3)
+    carries a large part of that angle; fines at the contacts fill the asperities it stands
+    for. Scaling the sliding friction alone leaves the rolling resistance of a clean bed, and
+    on the test bed of tests/test_scenes_trends.py that fouled bed settled less than the
+    clean one on one seed of five (docs/scenes.md, Measured trends). One factor for both is
+    the simplest map [E]; calibrating phi(mu, mu_r) of the DEM bed against the direct shear
+    angles is not done.
+    """
+    if "friction" not in material:
+        raise InputError("implicit fouling needs the ballast material's friction", None, None,
+                         "friction")
+    out = dict(material)
+    f = implicit_friction(1.0, vci_percent, phi_clean, phi_40)
+    out["friction"] = float(material["friction"]) * f
+    if rolling and material.get("rolling_friction"):
+        out["rolling_friction"] = float(material["rolling_friction"]) * f
+    return out
+
+
 def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0, size_ratio=8.0,
               e_f=0.7, gs_f=2.65, p0075=0.0, cc=0.2, vibration=(0.001, 30.0), vibrate_time=0.3,
               local_damping=0.1, dt_factor=0.2, sweep=False, hold_stones=False, seed=1,
@@ -203,17 +228,26 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
 
 def vci_series(specimen, material, wall_material, sand_material, program,
                vci_levels=(0.0, 10.0, 25.0, 40.0), output="sand.h5", cycles=4, seed=1,
-               sand=None, test=None, progress=False):
+               sand=None, test=None, fouling="explicit", progress=False):
     """The same cyclic sleeper test on beds fouled to several VCI, all from one clean bed.
 
-    For each level v [%] of ``vci_levels``: `rain_sand` on ``specimen`` with
-    ``target_vci = v`` and the keyword arguments ``sand`` (v = 0: the same vibration, no
-    sand), then `ballast.scenes.cyclic_box.build` with ``program``, ``cycles`` and the keyword
-    arguments ``test``, run to ``<output stem>_vciNN.h5``. Every bed gets the same seed, the
-    same vibration and the same load; only the sand differs.
+    ``fouling = "explicit"`` (default): for each level v [%] of ``vci_levels``, `rain_sand` on
+    ``specimen`` with ``target_vci = v`` and the keyword arguments ``sand`` (v = 0: the same
+    vibration, no sand), then `ballast.scenes.cyclic_box.build` with ``program``, ``cycles`` and
+    the keyword arguments ``test``, run to ``<output stem>_vciNN.h5``. Every bed gets the same
+    seed, the same vibration and the same load; only the sand differs.
+
+    ``fouling = "implicit"``: no sand spheres; every level runs the same test on ``specimen``
+    itself (the very same packing, not vibrated) with the ballast material of
+    `implicit_material` at VCI v (friction and rolling friction lowered), for sand finer than
+    the bed can resolve. ``sand_material`` may be None; ``sand`` may hold ``e_f``, ``gs_f``,
+    ``p0075`` (the sand the VCI stands for: its mass gives FI) and ``rolling`` (bool, see
+    `implicit_material`).
 
     Returns a list of dicts, one per level: ``vci_target``, ``vci``, ``vci_in_bed``, ``fi``,
-    ``fi_class``, ``n_sand``, ``fraction_in_bed`` (see `rain_sand`), ``path`` (run file),
+    ``fi_class``, ``n_sand``, ``fraction_in_bed`` (see `rain_sand`; implicit: vci and
+    vci_in_bed are the target, n_sand 0, fraction_in_bed nan), ``friction`` and
+    ``rolling_friction`` of the ballast in the test, ``path`` (run file),
     ``settlement`` (per cycle [m], from the seated sleeper at t0), ``seating`` [m],
     ``settlement_total`` (per cycle [m], from first contact) and ``ratio``: final settlement
     over that of the VCI-0 bed (nan when 0 is not among the levels); ``settlement_stones``
@@ -228,15 +262,37 @@ def vci_series(specimen, material, wall_material, sand_material, program,
     levels = [float(v) for v in vci_levels]
     if not levels:
         raise InputError("vci_series needs at least one VCI level", None, None, "vci")
+    if fouling not in ("explicit", "implicit"):
+        raise InputError(f"unknown fouling model {fouling!r} (expected explicit or implicit)",
+                         None, None, "fouling")
+    if fouling == "implicit":
+        extra = set(sand) - {"e_f", "gs_f", "p0075", "rolling"}
+        if extra:
+            # rain settings would be silently ignored: no sand is rained in this model
+            raise InputError(f"implicit fouling takes no sand settings {sorted(extra)} "
+                             "(only e_f, gs_f, p0075, rolling)", None, None, "sand")
+        if specimen.is_sand is not None:
+            raise InputError("implicit fouling starts from a clean bed (this one has sand)",
+                             None, None, "sand")
+    elif sand_material is None:
+        raise InputError("explicit fouling needs sand_material", None, None, "sand")
     stem = os.path.splitext(output)[0]
     out = []
     for v in levels:
-        rs = rain_sand(specimen, material, wall_material, sand_material, target_vci=v,
-                       seed=seed, progress=progress, **sand)
-        box = cb.build(rs["specimen"], material, wall_material, program, cycles=cycles,
+        if fouling == "explicit":
+            rs = rain_sand(specimen, material, wall_material, sand_material, target_vci=v,
+                           seed=seed, progress=progress, **sand)
+            bed, mat = rs["specimen"], material
+        else:
+            rs = _implicit_indices(specimen, material, v, **{k: sand[k] for k in sand
+                                                             if k != "rolling"})
+            bed = specimen
+            mat = implicit_material(material, v, rolling=sand.get("rolling", True))
+        box = cb.build(bed, mat, wall_material, program, cycles=cycles,
                        seed=seed, sand_material=sand_material, progress=progress, **test)
         box.info.update(vci_target=v, vci=rs["vci"], vci_in_bed=rs["vci_in_bed"], fi=rs["fi"],
-                        n_sand=rs["n_sand"])
+                        n_sand=rs["n_sand"], fouling=fouling, friction=mat.get("friction"),
+                        rolling_friction=mat.get("rolling_friction"))
         path = f"{stem}_vci{int(round(v)):02d}.h5"
         box.run(path, progress=progress)
         m = cb.cycle_metrics(path)
@@ -245,10 +301,27 @@ def vci_series(specimen, material, wall_material, sand_material, program,
                         vci_target=v, path=path, settlement=m["settlement"],
                         seating=m["seating"], settlement_total=m["settlement_total"],
                         settlement_stones=m["settlement_stones"],
-                        sand_on_top=m["info"]["sand_on_top"]))
+                        sand_on_top=m["info"]["sand_on_top"], friction=mat.get("friction"),
+                        rolling_friction=mat.get("rolling_friction")))
     clean = [o for o in out if o["vci_target"] == 0]
     for o in out:
         for key, s in (("ratio", "settlement"), ("ratio_total", "settlement_total"),
                        ("ratio_stones", "settlement_stones")):
             o[key] = float(o[s][-1] / clean[0][s][-1]) if clean else float("nan")
     return out
+
+
+def _implicit_indices(specimen, material, target_vci, e_f=0.7, gs_f=2.65, p0075=0.0):
+    """VCI and FI of a bed fouled implicitly to ``target_vci`` [%]: FI of the sand mass that
+    VCI stands for (`fouling_mass` with the bed's e_b), as `rain_sand` reports them."""
+    if not (0 <= target_vci <= 100):
+        raise InputError(f"expected a target VCI in [0, 100] [%], got {target_vci!r}", None,
+                         None, "vci")
+    n_b = specimen.porosity
+    e_b = n_b / (1 - n_b)
+    rho_b = material["density"]
+    m_b = float(np.sum(rho_b * 4 / 3 * math.pi * specimen.radii ** 3))
+    m_f = fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
+    fi = fi_of_mix(m_b, m_f, p0075)
+    return dict(vci=float(target_vci), vci_in_bed=float(target_vci), fi=fi,
+                fi_class=fouling_class(fi), n_sand=0, fraction_in_bed=float("nan"), e_b=e_b)

@@ -9,7 +9,7 @@ Format (see examples/cyclic_box.toml for every key with its source)::
     output = "cyclic_box.h5"       # run file (sand: one per VCI, suffixed _vciNN)
     [materials.ballast]            # keyword arguments of Scene.add_material
     [materials.wall]
-    [materials.sand]               # sand study only
+    [materials.sand]               # sand study only (explicit fouling)
     [specimen]                     # arguments of ballast.scenes.specimen.generate
     region = {type = "box", lo = [0, 0, 0], hi = [0.45, 0.25, 0.6]}
     gradation = "tbt2140_special"
@@ -17,7 +17,9 @@ Format (see examples/cyclic_box.toml for every key with its source)::
     cc = 0.3                       # legacy cc; also pattern, GROWTH, NGROWTH, NFILL, restart
     [load]                         # type = "sinusoid" (mean, amplitude, frequency) or "train"
     [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha
-    [sand]                         # vci = [0, 10, 25], size_ratio, e_f, gs_f, vibration
+    [sand]                         # vci = [0, 10, 25], size_ratio, e_f, gs_f, vibration;
+                                   # fouling = "implicit": no sand, ballast friction and
+                                   # rolling friction lowered with VCI (e_f, gs_f, rolling)
 
 Legacy key names are accepted in [specimen] (``GROWTH``, ``NGROWTH``, ``NFILL``, ``restart``,
 ``IPATTERN``, ``DMAX/D``, ``DMIN/D``, ``D``).
@@ -125,10 +127,14 @@ def run_study(study, output=None, progress=None):
         from .sand import vci_series
         sand = dict(study.get("sand", {}))
         levels = sand.pop("vci", [0, 25])
+        fouling = sand.pop("fouling", "explicit")
         cycles = test.pop("cycles", 10)
-        res = vci_series(specimen, m["ballast"], m.get("wall"), m["sand"], program,
+        if fouling == "explicit" and "sand" not in m:
+            raise InputError("a sand study with explicit fouling needs [materials.sand]",
+                             None, None, "materials.sand")
+        res = vci_series(specimen, m["ballast"], m.get("wall"), m.get("sand"), program,
                          vci_levels=levels, output=out, cycles=cycles, seed=seed, sand=sand,
-                         test=test, progress=progress)
+                         test=test, fouling=fouling, progress=progress)
         return [r["path"] for r in res]
     raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand or crushing)",
                      None, None, "study.type")
