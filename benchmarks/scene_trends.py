@@ -8,14 +8,19 @@ margins of tests/test_scenes_trends.py. Not a test (minutes of CPU): prints tabl
   left on the surface swept off; VCI 0 is vibrated as the fouled beds are), the same load,
   for each sand of ``--sand-friction`` (0: the lubricating fines of tests/test_scenes_trends.py,
   no rolling resistance; otherwise rolling friction 0.2); ``--hold`` fixes the stones while
-  the sand goes in (the same skeleton; VCI 0 is then the bed itself).
+  the sand goes in (the same skeleton; VCI 0 is then the bed itself);
+* implicit fouling (``--part implicit``): `vci_series(..., fouling="implicit")` at each
+  ``--vci`` on the same clean bed of each seed (no sand; ballast friction and rolling friction
+  lowered with VCI, `sand.implicit_material`; ``--sliding-only`` keeps the rolling friction).
 
 Settlement is printed both from first contact ("total": seating under L(0) included) and
 from the seated sleeper at t0 (lab practice); the tests use the first (why: docs/scenes.md).
 
     PYTHONPATH=. python benchmarks/scene_trends.py [--seeds 1 2 3] [--cycles 2]
         [--part friction fouling] [--mu 0.2 0.8] [--vci 0 25] [--sand-friction 0 0.5]
-        [--hold]
+        [--hold] [--sliding-only]
+    PYTHONPATH=. python benchmarks/scene_trends.py --seeds 1 2 3 4 5 --part implicit \
+        --vci 0 25 40
 """
 import argparse
 import os
@@ -72,10 +77,12 @@ def main():
     ap.add_argument("--vci", type=float, nargs="+", default=[0.0, 25.0])
     ap.add_argument("--sand-friction", type=float, nargs="+", default=[0.0, 0.5])
     ap.add_argument("--hold", action="store_true")
+    ap.add_argument("--sliding-only", action="store_true")
     ap.add_argument("--dir", default=tempfile.gettempdir())
     a = ap.parse_args()
     fric = {f"mu {m:g}": [] for m in a.mu}
     foul = {mu: {f"VCI {v:g}": [] for v in a.vci} for mu in a.sand_friction}
+    impl = {f"VCI {v:g}": [] for v in a.vci}
     for seed in a.seeds:
         b = bed(seed, a.dir)
         if "friction" in a.part:
@@ -107,6 +114,21 @@ def main():
                           f"{np.round(r['settlement_total'] * 1e3, 2)} mm, ratio "
                           f"{r['ratio_total']:.2f}", flush=True)
                 print(f"  [{time.process_time() - t:.1f} s CPU]")
+        if "implicit" in a.part:
+            t = time.process_time()
+            rs = sand.vci_series(b, MAT, WALL, None, PROGRAM, vci_levels=a.vci,
+                                 output=os.path.join(a.dir, f"trend_{seed}_implicit.h5"),
+                                 cycles=a.cycles, seed=seed, fouling="implicit",
+                                 sand=dict(rolling=not a.sliding_only))
+            for r in rs:
+                impl[f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
+                                                        r["settlement"][-1]))
+                print(f"seed {seed} implicit VCI {r['vci_target']:g}: mu {r['friction']:.3f}, "
+                      f"mu_r {r['rolling_friction']:.3f}, FI {r['fi']:.1f} % "
+                      f"({r['fi_class']}), seating {r['seating'] * 1e3:.2f} mm, per cycle "
+                      f"from first contact {np.round(r['settlement_total'] * 1e3, 2)} mm, "
+                      f"ratio {r['ratio_total']:.3f}", flush=True)
+            print(f"  [{time.process_time() - t:.1f} s CPU]")
     print(f"\n{len(a.seeds)} seeds, {a.cycles} cycles of {PROGRAM.minimum:g}-{PROGRAM.maximum:g}"
           f" N at {PROGRAM.frequency:g} Hz")
     if "friction" in a.part:
@@ -115,6 +137,9 @@ def main():
         for mu in a.sand_friction:
             table(f"fouling (coarse-grained sand, size ratio 3, sand mu {mu:g}"
                   f"{', stones held' if a.hold else ''})", foul[mu])
+    if "implicit" in a.part:
+        table("implicit fouling (friction" + ("" if a.sliding_only else " and rolling friction")
+              + " lowered with VCI)", impl)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,11 @@
 """Trends of the cyclic box against /work/shared/reference/ballast.md: higher friction gives
 less settlement (3.3, Yan, Zhao & Ji 2016 DEM box), asserted; lubricating fines give more
 settlement than frictional fines (4.2, Sadeghi et al. 2023: sand lubricates), asserted; and
-the series of fouled beds behind "a fouled bed settles more" (4.2: Tennakoon & Indraratna
-2014 x1.2 at VCI 10 to x2.0 at VCI 80), which explicit coarse-grained sand on this bed does
-not reproduce (it props the stones; numbers in the tests and docs/scenes.md), so it is not
-asserted. Directions only: no absolute number of these sources applies to a 180-stone sphere
-bed.
+"a fouled bed settles more" (4.2: Tennakoon & Indraratna 2014 x1.2 at VCI 10 to x2.0 at
+VCI 80), asserted with the implicit fouling model (`sand.implicit_material`: friction and
+rolling friction lowered with VCI), since explicit coarse-grained sand on this bed does not
+reproduce it (it props the stones; numbers in the tests and docs/scenes.md). Directions
+only: no absolute number of these sources applies to a 180-stone sphere bed.
 
 The beds and the load are those of tests/test_scenes_cyclic.py (0.3 x 0.2 m box, 0.15 m of
 TB/T special grade, 0.5-2.5 kN at 10 Hz on a 0.12 x 0.19 m sleeper). Seed scatter was
@@ -145,3 +145,45 @@ def test_lubricating_fines_settle_more_than_frictional_fines(beds, tmp_path):
         s[name] = np.array(vals)
     assert np.all(s["fines"] > s["sand"]), s
     assert s["fines"].mean() > 1.1 * s["sand"].mean(), s
+
+
+def test_implicitly_fouled_bed_settles_more_than_the_clean_one(beds, tmp_path):
+    """The same clean bed of each seed, the same load, 2 cycles; VCI 0 against VCI 40 in the
+    implicit fouling model (`vci_series(..., fouling="implicit")`: ballast friction 0.6 ->
+    0.385 and rolling friction 0.2 -> 0.128, the factor tan(53.4)/tan(64.5) of Sweta &
+    Hussaini's friction-angle loss at VCI 40, b.md 4.2). Settlement from first contact, as in
+    the friction test (the same packing, only a contact property differs; a bed softened
+    this way gives way partly while seating: seed 1, 24.6 vs 16.7 mm of seating).
+
+    Why implicit: explicit sand the bed can resolve (13 mm spheres, size ratio 3) props the
+    stones: rained into the bed, every fouled bed settles 0.52-0.88x its clean control;
+    deposited together with the stones (sand in the stone contacts from the start) the
+    ratio is 0.67-2.30 over seeds 1-4 with the sign changing (docs/scenes.md, Measured
+    trends). Finer sand is beyond a test's cost.
+
+    Measured s(VCI 40) / s(VCI 0) after 2 cycles, single seeds 1-5: 1.23, 1.58, 1.07, 1.11,
+    1.08 (30.73/24.90, 20.04/12.65, 24.57/22.95, 23.76/21.49, 31.97/29.68 mm); the ratio of
+    the means over two seeds is at least 1.074 for any pair (1.35 for seeds 1, 2).
+    Asserted: the direction on each of seeds 1 and 2, and the ratio of their means above
+    1.05, below the weakest pair and the weakest single seed (1.071). Lowering the sliding
+    friction alone (rolling friction kept) gave 1.01, 1.55, 0.89, 1.08, 1.11: seed 3 turns
+    over, which is why `implicit_material` scales both. Tennakoon & Indraratna's x1.42-1.57
+    at VCI 25-50 after 5e5 cycles is larger than the 5-seed 1.17 here after 2 cycles; the
+    magnitude is not asserted.
+    """
+    s = {0.0: [], 40.0: []}
+    for seed, bed in beds.items():
+        res = sand.vci_series(bed, MAT, WALL, None, PROGRAM, vci_levels=(0, 40),
+                              output=str(tmp_path / f"implicit_{seed}.h5"), cycles=CYCLES,
+                              seed=seed, fouling="implicit")
+        for r in res:
+            assert r["n_sand"] == 0 and r["vci"] == r["vci_target"]
+            assert r["friction"] == pytest.approx(sand.implicit_friction(0.6, r["vci_target"]))
+            assert r["rolling_friction"] == pytest.approx(
+                sand.implicit_friction(0.2, r["vci_target"]))
+            s[r["vci_target"]].append(r["settlement_total"][-1])
+        # FI of the sand mass VCI 40 stands for on this bed (porosity 0.46-0.48): 16-18 %
+        assert res[1]["fi_class"] == "moderately fouled"
+    clean, fouled = np.array(s[0.0]), np.array(s[40.0])
+    assert np.all(fouled > clean), s
+    assert fouled.mean() > 1.05 * clean.mean(), s
