@@ -15,9 +15,12 @@ Explicit sand: real wind-blown sand (0.075-2 mm) against 40 mm ballast is a size
 *coarse-grained* sand: each DEM sand sphere of diameter ``d50_ballast / size_ratio`` (ratio
 <= 20, default 8) stands for many real grains; its mass is what counts in VCI, and FI is
 computed for the real sand it represents (all passing 4.75 mm, ``p0075`` percent passing
-75 um). Implicit fouling (`implicit_friction`) instead lowers the ballast friction with VCI,
+75 um). Implicit fouling (`implicit_friction`, `implicit_material`, ``vci_series(...,
+fouling="implicit")``) instead lowers the ballast friction (and rolling friction) with VCI,
 as Wang, Meguid & Mitri (2021) do, scaled so that tan(phi) falls from 64.5 deg (clean) to
-53.4 deg at VCI 40 % (Sweta & Hussaini, direct shear on soil-fouled ballast, ballast.md 4.2).
+53.4 deg at VCI 40 % (Sweta & Hussaini, direct shear on soil-fouled ballast, ballast.md 4.2):
+the model for sand finer than the bed can resolve. On the test bed it gives the fouled bed
+more settlement (tests/test_scenes_trends.py); the explicit 13 mm sand props the stones.
 
 Example
 -------
