@@ -1,4 +1,4 @@
-"""Crushing test: the fcc agglomerate layout, and a tiny platen run end to end.
+"""Crushing test: the fcc agglomerate layout, and a small platen run end to end.
 
 fcc sub-spheres of radius r touching at 2 r: an interior sphere has 12 bonded neighbours
 (the fcc coordination number), no two sub-spheres overlap, all lie inside the stone, and the
@@ -27,25 +27,9 @@ def test_agglomerate_layout_is_fcc_inside_the_stone():
     assert 0.4 < frac < math.pi / math.sqrt(18)
 
 
-def test_crushing_run_records_strain_stress_and_breakage(tmp_path):
-    """End to end with the calibrated default bond strengths (ballast.crushing
-    stone_bond_strength(d), Weibull scatter M_BOND; no override): bonded agglomerates of
-    15-25 mm (15 spheres per stone) deposited as bonded stones in an 80 mm cylinder (4 stones
-    across, so the load is not carried by a single column) to a 40 mm bed with friction 0.1
-    (a dense specimen, as a lab specimen is compacted; friction 0.5 under the platen), then
-    a platen seats at 200 kPa held over three samples and goes to 8 % axial strain at 3 /s
-    (inertial number 3 d / sqrt(p / rho) = 0.007 at the seat).
-
-    Thresholds: the strain reaches 8 % (the issue's minimum); the stress is recorded and
-    positive at 8 % strain's peak (above the 200 kPa seat, since the bed stiffens); broken
-    bonds never decrease (a broken bond stays broken); the first break lies inside the
-    original study's 0.009-0.076 strain series (ballast.md 5.4, a regression record, not a
-    literature target, and for seed 1 only: seed 2 breaks at 0.4 %, seed 3 not at all,
-    docs/scenes.md); more bonds are broken at 8 % than at the onset (breakage goes on
-    with strain, the issue's part 6); the history's broken-bond count equals the events
-    group's rows. Bond modulus 5e10 Pa instead of E_ROCK 5e11: a sqrt(10) longer time step,
-    stone strength 42 vs 36 MPa in the bonds work's calibration (docs/bonds.md), 16 %."""
-    import h5py
+def crushing_curve(path, seed=1):
+    """The CI crushing test of docs/scenes.md ("Crushing") for ``seed``, run to ``path``;
+    returns `crushing_metrics` of the run (also used to check other seeds by hand)."""
     from ballast.scenes import crushing as cr
     from ballast.scenes.kinds import AgglomerateKind
     from ballast.scenes.regions import Cylinder
@@ -54,21 +38,80 @@ def test_crushing_run_records_strain_stress_and_breakage(tmp_path):
     wall = dict(density=7800.0, normal_stiffness=1e5, restitution=0.4, friction=0.1)
     kind = AgglomerateKind(spheres_per_stone=15, bond=dict(bond_modulus=1e7))
     sp = generate(Cylinder((0, 0), 0.04, 0.0, 0.3), mat, wall, bed_depth=0.04, cc=0.4,
-                  pattern=1, seed=1, kind=kind,
+                  pattern=1, seed=seed, kind=kind,
                   legacy={"IPATTERN": 1, "D": 0.02, "DMAX/D": 1.25, "DMIN/D": 0.75})
-    cm = dict(density=2650.0, youngs_modulus=5e10, restitution=0.4, friction=0.5)
-    cw = dict(density=7800.0, youngs_modulus=5e10, restitution=0.4, friction=0.3)
+    sp = cr.level(sp, mat, wall, stress=3e3, friction=0.0, seed=seed)
+    cm = dict(density=2650.0, youngs_modulus=5e10, restitution=0.4, friction=0.8)
+    cw = dict(density=7800.0, youngs_modulus=5e10, restitution=0.4, friction=0.4)
+    cr.run(sp, cm, cw, path, seat_stress=200e3, strain_rate=3.0, seed=seed,
+           bond=dict(bond_modulus=5e10))
+    return cr.crushing_metrics(path)
+
+
+def broken_at(m, strain):
+    """Broken bonds at the last history sample at or below ``strain``."""
+    s, b = m["strain"], m["broken_bonds"]
+    return int(b[np.flatnonzero(s <= strain)[-1]])
+
+
+def test_crushing_broken_bonds_rise_with_strain(tmp_path):
+    """End to end with the calibrated default bond strengths (ballast.crushing
+    stone_bond_strength(d), Weibull scatter M_BOND; no override): bonded agglomerates of
+    15-25 mm (15 spheres per stone) deposited as bonded stones in an 80 mm cylinder to a
+    40 mm bed (friction 0.1), compacted and levelled by a plate at 3 kPa with friction 0
+    (`crushing.level`: otherwise the platen bears on the one to three highest stones and
+    the breaks come in one or two bursts), then loaded with friction 0.8 between stones
+    (UOW, ballast.md 2.3: 0.5-0.8) and 0.4 on the steel (the table's default): a platen
+    seats at 200 kPa over three samples and goes to 8 % axial strain at 3 /s (inertial
+    number 3 d / sqrt(p / rho) = 0.007 at the seat, less as the stress rises: quasi-static).
+
+    Measured (docs/scenes.md, seeds 1 / 2 / 3 / 4 / 5; the test runs seed 1): first break
+    at 1.32 / 1.24 / 0.64 / 0.80 / 0.92 % strain; broken bonds at 2 / 4 / 6 / 8 %
+    3 / 41 / 80 / 102, 7 / 36 / 80 / 96, 4 / 13 / 56 / 74, 8 / 21 / 47 / 61,
+    16 / 51 / 109 / 136; breaks in all seven 1 %-bins from 1 to 8 % for each seed; peak
+    stress 35.6 / 30.5 / 29.3 / 12.8 / 33.3 MPa. Thresholds, set so that all five seeds
+    pass with room:
+    the strain reaches 8 % (the issue's minimum); broken bonds never decrease (a broken bond
+    stays broken) and equal the events group's rows; breakage is a curve over the original
+    study's 0.009-0.076 series (ballast.md 5.4, a regression record): bonds break in at
+    least 6 of the 7 one-%-bins between 1 and 8 % (7 for every seed), at least 40 bonds
+    are broken at 8 % (61-136), at most a quarter of them by 2 % (0.03-0.13: not one early
+    burst), more between 4 and 8 % than between 0 and 4 % (the curve does not flatten:
+    61 / 60 / 61 / 40 / 85 against 41 / 36 / 13 / 21 / 51) and the rank correlation of
+    broken bonds with strain is above 0.9 (0.996-0.999); the first break lies below 3 %
+    (0.6-1.3 %); the peak stress exceeds the seat's 200 kPa (the bed stiffens). Cost: 55 s
+    CPU (deposition 26 s, levelling 3 s, loading 25 s)."""
+    import h5py
+    from scipy.stats import spearmanr
     path = str(tmp_path / "crush.h5")
-    cr.run(sp, cm, cw, path, seat_stress=200e3, strain_rate=3.0, bond=dict(bond_modulus=5e10))
-    m = cr.crushing_metrics(path)
+    m = crushing_curve(path, seed=1)
     s, b = m["strain"], m["broken_bonds"]
     assert s[-1] >= 0.08 - 1e-6
     loading = s >= 0
     assert np.max(m["stress"][loading]) > 200e3
     assert np.all(np.diff(b) >= 0)
-    first = int(np.argmax(b > 0))
-    assert b[-1] > 0
-    assert 0.009 <= s[first] <= 0.076, s[first]
-    assert b[-1] > b[first], (b[first], b[-1])
     with h5py.File(path) as f:
         assert f["events"]["step"].shape[0] == b[-1]
+    at = {e: broken_at(m, e / 100) for e in range(0, 9)}
+    bins = [at[e + 1] - at[e] for e in range(1, 8)]
+    assert sum(n > 0 for n in bins) >= 6, bins
+    assert at[8] >= 40, at
+    assert at[2] <= 0.25 * at[8], at
+    assert at[8] - at[4] > at[4] - at[0], at
+    assert spearmanr(s[loading], b[loading]).correlation > 0.9
+    first = s[int(np.argmax(b > 0))]
+    assert first < 0.03, first
+
+
+def test_level_rejects_bad_input():
+    """`crushing.level` needs an agglomerate specimen and a friction >= 0 (clear errors)."""
+    from types import SimpleNamespace
+    from ballast.errors import InputError
+    from ballast.scenes.crushing import level
+    with pytest.raises(InputError, match="agglomerate"):
+        level(SimpleNamespace(kind=None), {}, {})
+    agg = SimpleNamespace(kind=SimpleNamespace(name="agglomerate"))
+    with pytest.raises(InputError, match="friction"):
+        level(agg, {}, {}, friction=-0.1)
+    with pytest.raises(InputError, match="stress"):
+        level(agg, {}, {}, stress=0.0)

@@ -30,6 +30,8 @@ def test_study_files_are_complete(name):
     else:
         from ballast.scenes import crushing
         inspect.signature(crushing.run).bind(None, None, None, None, **st["crushing"])
+        if "level" in st:
+            inspect.signature(crushing.level).bind(None, None, None, **st["level"])
     for m in st["materials"].values():
         assert m["density"] > 0
 

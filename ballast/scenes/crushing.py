@@ -10,7 +10,9 @@ find no resistance). A rigid platen (a plane ``platen``) descends at constant sp
 final axial strain (default 8 %, covering the original study's 0.009-0.076). The run file
 records the platen force (history ``wall_force``), its displacement, and every bond break
 (events group), so axial stress = F / (pi R^2), axial strain = platen travel / specimen
-height, and broken bonds vs strain follow from the file (`crushing_metrics`).
+height, and broken bonds vs strain follow from the file (`crushing_metrics`). `level`
+compacts and levels the deposited bed first (a plate at a few kPa, frictionless), as a lab
+specimen is compacted and its top levelled, so the platen bears on many stones at once.
 
 Bond strengths: the calibrated defaults of the bonds work (`ballast.crushing`: mean
 ``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that 40 mm stones have
@@ -171,6 +173,82 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
                 strength_scale=strength_scale,
                 n_bonds=int(sim.n_bonds))
     return sim, speed, steps, info
+
+
+def level(specimen, material, wall_material, stress=3e3, friction=0.0, speed=0.05,
+          unload=1e-3, seed=1, dt_factor=0.2, local_damping=0.3, records=400):
+    """Compact and level an agglomerate ``specimen`` (`AgglomerateKind`) before the
+    crushing test, as a lab specimen is compacted and its top levelled before the platen is
+    seated; returns a new `Specimen` (the input is not changed).
+
+    A flat plate descends at ``speed`` [m/s] on the bed with the deposition materials
+    ``material`` / ``wall_material`` (the soft ones of `generate`), their friction set to
+    ``friction`` (default 0; None keeps theirs), until it carries ``stress`` [Pa] over three
+    samples: the stones that stick out are pushed down and slide into the voids beside
+    them. The plate then rises by ``unload`` [m] and the bed rests for as long again, so the
+    plate's load is gone and the contacts keep only gravity's small overlaps (as a
+    deposited bed has). The drawn bond strengths and intact flags are kept; the bonds are
+    the deposition's soft ones and do not break at this stress. ``meta["levelled"]`` records
+    the stress, friction and plate travel [m].
+
+    Why: without it the platen of the crushing test bears on the one to three stones that
+    stand highest (in the 80 mm CI cylinder the highest top is 0.4-10.6 mm above the next,
+    more than the 3 mm of an 8 % strain), the load runs down one column of stones and the
+    broken bonds rise in one or two bursts. Friction 0: at the deposition's 0.1 the stones
+    jam and the top stays rough (seed 3: the 2nd-6th highest tops 0.4-4.7 mm below the
+    highest at 2 kPa, against 0.3-1.1 mm frictionless at 3 kPa; docs/scenes.md)."""
+    import copy
+    import ballast
+    from .specimen import build_scene, stable_dt
+    kind = getattr(specimen, "kind", None)
+    if kind is None or kind.name != "agglomerate":
+        raise InputError("level needs an agglomerate specimen (AgglomerateKind)", None, None,
+                         "specimen")
+    if not (stress > 0 and speed > 0 and unload >= 0):
+        raise InputError(f"expected stress > 0, speed > 0, unload >= 0, got {stress!r}, "
+                         f"{speed!r}, {unload!r}", None, None, "stress")
+    if friction is not None:
+        if not friction >= 0:
+            raise InputError(f"expected friction >= 0, got {friction!r}", None, None,
+                             "friction")
+        material = dict(material, friction=float(friction))
+        wall_material = dict(wall_material, friction=float(friction))
+    st = {k: (v.copy() if isinstance(v, np.ndarray) else v)
+          for k, v in specimen.particles.items()}
+    cyl = specimen.region
+    sc = build_scene(cyl, material, wall_material)
+    handle = kind.add(sc, st, "ballast")
+    top = float(np.max(st["x"][:, 2] + st["r"]))
+    sc.add_plane(point=(0, 0, top), normal=(0, 0, -1), material="wall", name="plate",
+                 motion=ballast.scene.ConstantVelocity((0, 0, -speed)))
+    sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
+                             local_damping=local_damping, progress=False)
+    k = sim.scene.wall_index("plate")
+    area = math.pi * cyl.radius ** 2
+    height = top - cyl.z0
+    chunk = max(int(height / speed / sim.dt / records), 1)
+    held = 0
+    while held < 3:
+        if height + sim.wall_displacements()[k][2] < 0.4 * specimen.bed_depth:
+            # a bed compacts by a few tens of % at most: deeper means it found no support
+            raise InputError("the levelling plate went below 40 % of the bed depth",
+                             None, None, "stress")
+        sim.run(steps=chunk)
+        held = held + 1 if sim.wall_forces()[k][2] / area >= stress else 0
+    travel = -float(sim.wall_displacements()[k][2])
+    if unload > 0:
+        sim.set_wall_velocity(k, (0, 0, speed))
+        sim.run(steps=max(int(math.ceil(unload / speed / sim.dt)), 1))
+        sim.set_wall_velocity(k, (0, 0, 0))
+        sim.run(steps=max(int(math.ceil(unload / speed / sim.dt)), 1))
+    kind.read(sim, st, handle)
+    kind.rest(st)
+    x, r = kind.solid_spheres(st)
+    out = copy.copy(specimen)
+    out.centers, out.radii, out.particles = x, r, st
+    out.meta = dict(specimen.meta, levelled=dict(stress=float(stress), travel=travel,
+                                                 speed=float(speed), friction=friction))
+    return out
 
 
 def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, **kw):

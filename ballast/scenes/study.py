@@ -18,6 +18,8 @@ Format (see examples/cyclic_box.toml for every key with its source)::
     [load]                         # type = "sinusoid" (mean, amplitude, frequency) or "train"
     [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha
     [sand]                         # vci = [0, 10, 25], size_ratio, e_f, gs_f, vibration
+    [level]                        # crushing: arguments of crushing.level (stress, friction)
+    [crushing]                     # crushing: arguments of crushing.run
 
 Legacy key names are accepted in [specimen] (``GROWTH``, ``NGROWTH``, ``NFILL``, ``restart``,
 ``IPATTERN``, ``DMAX/D``, ``DMIN/D``, ``D``).
@@ -113,6 +115,11 @@ def run_study(study, output=None, progress=None):
     specimen = _specimen(study, progress)
     if kind == "crushing":
         from . import crushing
+        if "level" in study:
+            # compact and level the top with the deposition materials ([level] holds the
+            # keyword arguments of crushing.level: stress [Pa], friction ...)
+            specimen = crushing.level(specimen, m["ballast"], m.get("wall", m["ballast"]),
+                                      seed=seed, **dict(study["level"]))
         return crushing.run(specimen, m["crushing_ballast"], m["crushing_wall"], out, seed=seed,
                             progress=progress, **dict(study.get("crushing", {})))
     program = cb.load_from_dict(study.get("load", {}))
