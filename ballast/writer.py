@@ -11,7 +11,9 @@ Example
 >>> sim.run(steps=10_000)                                  # doctest: +SKIP
 
 Write order (what makes reading during the run safe): for a frame, the contacts are appended
-first, then the per-frame arrays, then ``time`` last, then the file is flushed; a reader treats
+first, then the per-frame arrays, the file is flushed, then ``time`` is written, then the file is
+flushed again (HDF5 writes raw chunks when its cache evicts them: without the first flush the
+time could reach a reader before the data); a reader treats
 a frame whose ``time`` is still NaN (the fill value) as not yet written. History samples and
 events follow the same rule. The checkpoint has two slots (``checkpoint/slot0``, ``slot1``)
 used in turn: the slot not holding the latest checkpoint gets ``step = -1`` (flushed), then its
@@ -206,6 +208,7 @@ class RunWriter(Operation):
         for v in rf.EVENT_VARIABLES:
             if v.name != "time":
                 self._ds["events/" + v.name][e0:e0 + n] = col[v.name]
+        self.flush()                          # the rows' data before their time (see frames)
         self._ds["events/time"][e0:e0 + n] = col["time"]
         self.events_written = e0 + n
         self.flush()
@@ -511,7 +514,10 @@ class RunWriter(Operation):
             ds["wall_position"][k] = np.asarray(sim.wall_positions(), np.float64)
             ds["wall_force"][k] = np.asarray(sim.wall_forces(), np.float64)
         ds["step"][k] = s
-        # 3. time last: a reader takes a frame with a NaN time as not yet written
+        # 3. time last: a reader takes a frame with a NaN time as not yet written. The flush
+        # first: HDF5 writes raw chunks to the file when its cache evicts them, so without it
+        # the time's chunk could reach a reader before the arrays' (seen under load)
+        self.flush()
         ds["time"][k] = float(sim.time)
         self.contacts_written = c0 + m
         self.frames_written = k + 1
@@ -540,6 +546,7 @@ class RunWriter(Operation):
             ds["history/wall_force"][j] = np.asarray(sim.wall_forces(), np.float64)
             ds["history/wall_displacement"][j] = np.asarray(sim.wall_displacements(),
                                                             np.float64)
+        self.flush()                          # the sample's data before its time (see frames)
         ds["history/time"][j] = float(sim.time)
         self.samples_written = j + 1
         self.last_sample_step = s
