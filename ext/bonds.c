@@ -25,17 +25,13 @@
 
 #include "internal.h"
 
-/* result slot: torque on i [3], torque on j [3] (the force on j is the stored F, state[0..2]);
- * after a break (the bond is no longer gathered) 1 + mode, sigma, tau until push_events has
- * recorded the event */
-#define BR 6
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
-    free(sys->binc_start); free(sys->binc); free(sys->bres); free(sys->bpair);
+    free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bpair);
     free(sys->pbond); free(sys->bev); free(sys->bkon);
     sys->bkon = NULL;
-    sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
+    sys->binc_start = NULL; sys->binc = NULL; sys->bst = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
 }
@@ -53,11 +49,11 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->bd = *b;
     sys->binc_start = calloc((size_t)n + 1, sizeof(int64_t));
     sys->binc = malloc(sizeof(int32_t) * 2 * (size_t)nb);
-    sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
     const size_t nblk = ((size_t)nb + 3) / 4;
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
-    if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
+    sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
+    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -76,6 +72,8 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     }
     free(fill);
     memset(sys->bkon, 0, nblk * sizeof(bc_bkon));
+    memset(sys->bst, 0, nblk * sizeof(bc_bblk));   /* lanes past nb stay zero */
+    bc__bonds_load(sys);
     for (int64_t k = 0; k < nb; k++) {
         const double *p = b->par + BC_BOND_NPAR * k;
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
@@ -102,6 +100,44 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     }
     sys->pbond_builds = -1;
     return BC_OK;
+}
+
+/* The working copy (bc_bblk) <-> the caller's bond state, nb x BC_BOND_NSTATE: once per
+ * bc_advance call, by blocks of four (the lanes past nb of the last block stay zero). */
+void bc__bonds_load(bc_system *sys) {
+    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    const double *st = sys->bd.state;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
+    for (int64_t p = 0; p < nblk; p++) {
+        bc_bblk *b = sys->bst + p;
+        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
+        for (int l = 0; l < nl; l++) {
+            const double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+            for (int q = 0; q < 3; q++) {
+                b->F[q][l] = sk[q];
+                b->M[q][l] = sk[3 + q];
+                b->nr[q][l] = sk[6 + q];
+            }
+        }
+    }
+}
+
+void bc__bonds_store(bc_system *sys) {
+    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    double *st = sys->bd.state;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
+    for (int64_t p = 0; p < nblk; p++) {
+        const bc_bblk *b = sys->bst + p;
+        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
+        for (int l = 0; l < nl; l++) {
+            double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+            for (int q = 0; q < 3; q++) {
+                sk[q] = b->F[q][l];
+                sk[3 + q] = b->M[q][l];
+                sk[6 + q] = b->nr[q][l];
+            }
+        }
+    }
 }
 
 /* Contact bonds replace the ordinary contact of their pair while intact: flag those pairs of the
@@ -202,32 +238,40 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
 }
 
 /* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
- * full: kl = 4p .. 4p + 3 (constants in one block). Reads the stored F, M, nref of bd.state,
- * writes them back updated (upd) and the result slot res = torque on i [3], torque on j [3]
- * (the force on j is F); a bond that breaks gets F = M = 0, intact 0 and res = (1 + mode, sigma, tau,
- * 0 ...) for push_events. Returns 1, having written nothing, when the lanes would take
- * different branches (nl > 1 only). */
+ * full: kl = 4p .. 4p + 3 (constants, state and result of one block: whole-vector loads and
+ * stores). Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated
+ * (upd) and the result ti = torque on i, tj = torque on j (the force on j is F); a bond that
+ * breaks gets F = M = 0, intact 0 and ti = (1 + mode, sigma, tau), tj = 0 for push_events.
+ * Returns 1, having written nothing, when the lanes would take different branches (nl > 1
+ * only). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
                          const int upd, int64_t *nbreak) {
     const bc_spheres *s = &sys->s;
     const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
     const bc_bkon *cb[4];
+    bc_bblk *sb[4];
     int ll[4];
     for (int l = 0; l < 4; l++) {
-        cb[l] = sys->bkon + (full ? kl[0] : kl[l]) / 4;
+        const int64_t p = (full ? kl[0] : kl[l]) / 4;
+        cb[l] = sys->bkon + p;
+        sb[l] = sys->bst + p;
         ll[l] = full ? l : (int)(kl[l] & 3);
     }
-#define KON(f) (full ? *(const vd *)cb[0]->f                                                 \
-                     : nl == 1 ? V4(cb[0]->f[ll[0]])                                         \
-                               : ld4(&cb[0]->f[ll[0]], &cb[1]->f[ll[1]], &cb[2]->f[ll[2]], \
-                                     &cb[3]->f[ll[3]]))
+    /* field f (an array of 4 lanes) of the records P: one vector */
+#define LANES(P, f) (full ? *(const vd *)P[0]->f                                               \
+                          : nl == 1 ? V4(P[0]->f[ll[0]])                                       \
+                                    : ld4(&P[0]->f[ll[0]], &P[1]->f[ll[1]], &P[2]->f[ll[2]], \
+                                          &P[3]->f[ll[3]]))
+#define KON(f) LANES(cb, f)
+#define PUT(f, val)                                                                \
+    do {                                                                           \
+        if (full) *(vd *)sb[0]->f = (val);                                         \
+        else for (int l_ = 0; l_ < nl; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
+    } while (0)
     int64_t i[4], j[4];
-    double *S[4], *R[4];
     for (int l = 0; l < 4; l++) {
         i[l] = cb[l]->i[ll[l]];
         j[l] = cb[l]->j[ll[l]];
-        S[l] = sys->bd.state + BC_BOND_NSTATE * (full ? kl[0] + l : kl[l]);
-        R[l] = sys->bres + BR * (full ? kl[0] + l : kl[l]);
     }
     const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
     if (nl > 1)
@@ -235,7 +279,6 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
 #define G3(a, o) ld4(a + 3 * i[0] + o, a + 3 * i[1] + o, a + 3 * i[2] + o, a + 3 * i[3] + o)
 #define H3(a, o) ld4(a + 3 * j[0] + o, a + 3 * j[1] + o, a + 3 * j[2] + o, a + 3 * j[3] + o)
-#define ST(o) ld4(S[0] + o, S[1] + o, S[2] + o, S[3] + o)
     vd n[3], F[3], M[3];
     for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
     const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
@@ -245,8 +288,8 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
     for (int q = 0; q < 3; q++) {
-        F[q] = ST(q);
-        M[q] = ST(3 + q);
+        F[q] = LANES(sb, F[q]);
+        M[q] = LANES(sb, M[q]);
     }
     vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
     if (upd) {
@@ -256,7 +299,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             wi[q] = G3(w, q);
             wj[q] = H3(w, q);
             th[q] = (wi[q] + wj[q]) * V4(hd);
-            nr[q] = ST(6 + q);
+            nr[q] = LANES(sb, nr[q]);
         }
         /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
         const vd h2 = V4(0.25) * vdot(th, th);    /* (half angle)^2 */
@@ -328,10 +371,8 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
     const vd st = KON(st), ssh = KON(ss);
     const vm brk = (ts >= st) | (ss >= ssh);
-#undef KON
 #undef G3
 #undef H3
-#undef ST
     if (nl > 1 && vany(&dis)) return 1;
     vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
@@ -339,42 +380,32 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         ti[q] = -ai * nxF[q] - M[q];
         tj[q] = -aj * nxF[q] + M[q];
     }
-    if (!upd || !vany(&brk)) {
-        for (int l = 0; l < nl; l++) {
-            for (int q = 0; q < 3; q++) {
-                if (upd) {
-                    S[l][q] = F[q][l];
-                    S[l][3 + q] = M[q][l];
-                    S[l][6 + q] = n[q][l];
-                }
-                R[l][q] = ti[q][l];
-                R[l][3 + q] = tj[q][l];
-            }
+    for (int q = 0; q < 3; q++) {
+        if (upd) {
+            PUT(F[q], F[q]);
+            PUT(M[q], M[q]);
+            PUT(nr[q], n[q]);
         }
-        return 0;
+        PUT(ti[q], ti[q]);
+        PUT(tj[q], tj[q]);
     }
-    for (int l = 0; l < nl; l++) {   /* a break in at least one lane */
-        double *Sl = S[l], *res = R[l];
-        for (int q = 0; q < 3; q++) Sl[6 + q] = n[q][l];
-        if (brk[l]) {
-            const int64_t k = kl[l];
-            const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
-            sys->bd.intact[k] = 0;
-            memset(Sl, 0, sizeof(double) * 6);
-            res[0] = 1.0 + mode;
-            res[1] = sigma[l];
-            res[2] = tau[l];
-            res[3] = res[4] = res[5] = 0.0;
-            if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
-            (*nbreak)++;
-            continue;
-        }
-        for (int q = 0; q < 3; q++) {
-            Sl[q] = F[q][l];
-            Sl[3 + q] = M[q][l];
-            res[q] = ti[q][l];
-            res[3 + q] = tj[q][l];
-        }
+#undef LANES
+#undef KON
+#undef PUT
+    if (!upd || !vany(&brk)) return 0;
+    for (int l = 0; l < nl; l++) {   /* a break in at least one lane: overwrite its lane */
+        if (!brk[l]) continue;
+        const int64_t k = kl[l];
+        bc_bblk *b = sb[l];
+        const int m = ll[l];
+        const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+        sys->bd.intact[k] = 0;
+        for (int q = 0; q < 3; q++) b->F[q][m] = b->M[q][m] = b->tj[q][m] = 0.0;
+        b->ti[0][m] = 1.0 + mode;
+        b->ti[1][m] = sigma[l];
+        b->ti[2][m] = tau[l];
+        if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
+        (*nbreak)++;
     }
     return 0;
 }
@@ -433,8 +464,9 @@ BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
 static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
-        double *res = sys->bres + BR * k;
-        if (b->intact[k] || res[0] == 0.0) continue;
+        bc_bblk *r = sys->bst + k / 4;
+        const int l = (int)(k & 3);
+        if (b->intact[k] || r->ti[0][l] == 0.0) continue;
         if (sys->nev == sys->cap_ev) {
             int64_t cap = sys->cap_ev ? 2 * sys->cap_ev : 64;
             double *e = realloc(sys->bev, sizeof(double) * EVW * (size_t)cap);
@@ -449,11 +481,11 @@ static bc_status push_events(bc_system *sys) {
         e[0] = (double)sys->step;
         e[1] = sys->time;
         e[2] = (double)k;
-        e[3] = res[0] - 1.0;
+        e[3] = r->ti[0][l] - 1.0;
         for (int q = 0; q < 3; q++) e[4 + q] = sys->s.x[3 * i + q] + g.ai * g.n[q];
-        e[7] = res[1];
-        e[8] = res[2];
-        res[0] = res[1] = res[2] = 0.0;
+        e[7] = r->ti[1][l];
+        e[8] = r->ti[2][l];
+        r->ti[0][l] = r->ti[1][l] = r->ti[2][l] = 0.0;
     }
     return BC_OK;
 }
@@ -484,15 +516,17 @@ void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
     static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
     const int32_t *inc = sys->binc;
-    const double *state = sys->bd.state, *bres = sys->bres;
+    const bc_bblk *bst = sys->bst;
     double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
         const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const double *f = state + BC_BOND_NSTATE * (int64_t)k, sg = sgn[side];
-        const double *tq = bres + BR * (int64_t)k + 3 * side;
-        f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
-        t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
+        const bc_bblk *b = bst + (k >> 2);
+        const int l = k & 3;
+        const double sg = sgn[side];
+        const double(*tq)[4] = side ? b->tj : b->ti;
+        f0 += sg * b->F[0][l]; f1 += sg * b->F[1][l]; f2 += sg * b->F[2][l];
+        t0 += tq[0][l]; t1 += tq[1][l]; t2 += tq[2][l];
     }
     F[0] = f0; F[1] = f1; F[2] = f2;
     T[0] = t0; T[1] = t1; T[2] = t2;

@@ -122,7 +122,9 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
 bc_status bc_init_forces(bc_system *sys) {
     bc_status st = bc__build(sys);
     if (st != BC_OK) return st;
+    if (sys->bd.n) bc__bonds_load(sys);
     st = bc__forces(sys, 0, 0, 1, NULL);
+    if (sys->bd.n) bc__bonds_store(sys);
     if (sys->b.nb) bc__bodies_gather(sys);
     return st;
 }
@@ -163,7 +165,7 @@ static inline __attribute__((always_inline)) double kick_drift(bc_system *sys, i
     return d2;
 }
 
-bc_status bc_advance(bc_system *sys, int64_t nsteps) {
+static bc_status advance(bc_system *sys, int64_t nsteps) {
     bc_spheres *s = &sys->s;
     const int64_t n = s->n;
     const double dt = sys->p.dt, skin = sys->p.skin;
@@ -246,6 +248,16 @@ bc_status bc_advance(bc_system *sys, int64_t nsteps) {
         }
     }
     return BC_OK;
+}
+
+/* The bond kernels work on their own copy of the bond state (bonds.c): taken from the caller's
+ * array on entry, given back on every return, so Python sees (and may change) bd.state between
+ * calls only. */
+bc_status bc_advance(bc_system *sys, int64_t nsteps) {
+    if (sys->bd.n) bc__bonds_load(sys);
+    bc_status st = advance(sys, nsteps);
+    if (sys->bd.n) bc__bonds_store(sys);
+    return st;
 }
 
 void bc_error_info(const bc_system *sys, int64_t *step, int64_t *particle, double *value) {
