@@ -25,13 +25,18 @@
 
 #include "internal.h"
 
+/* result slot, one bond's record (the gather reads a bond's side in one or two cache lines):
+ * force on j [3] (a copy of the state's F), torque on i [3], torque on j [3]; after a break (the
+ * bond is no longer gathered) the torque on i holds 1 + mode, sigma, tau until push_events has
+ * recorded the event */
+#define BR 9
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
-    free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bpair);
+    free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bres); free(sys->bpair);
     free(sys->pbond); free(sys->bev); free(sys->bkon);
-    sys->bkon = NULL;
-    sys->binc_start = NULL; sys->binc = NULL; sys->bst = NULL; sys->bpair = NULL;
+    sys->bkon = NULL; sys->bst = NULL;
+    sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
 }
@@ -49,11 +54,12 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->bd = *b;
     sys->binc_start = calloc((size_t)n + 1, sizeof(int64_t));
     sys->binc = malloc(sizeof(int32_t) * 2 * (size_t)nb);
+    sys->bres = calloc((size_t)nb * BR, sizeof(double));
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
     const size_t nblk = ((size_t)nb + 3) / 4;
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
-    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bpair || !sys->bkon) {
+    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -213,6 +219,21 @@ BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double
 #define VSHUF(m, a, b, c, d) __builtin_shuffle((m), (vm){a, b, c, d})
 #endif
 #define vbcast0(m) VSHUF(m, 0, 0, 0, 0)
+#if defined(__clang__)
+#define VSHUF2(a, b, p, q, r, s) __builtin_shufflevector((a), (b), p, q, r, s)
+#else
+#define VSHUF2(a, b, p, q, r, s) __builtin_shuffle((a), (b), (vm){p, q, r, s})
+#endif
+typedef double vdu __attribute__((vector_size(32), aligned(8)));   /* unaligned store */
+/* rows r[l] = (a[l], b[l], c[l], d[l]): a 4 x 4 transpose (moves only) */
+BC_INLINE void vtrans(const vd *a, const vd *b, const vd *c, const vd *d, vd *r) {
+    const vd t0 = VSHUF2(*a, *b, 0, 4, 2, 6), t1 = VSHUF2(*a, *b, 1, 5, 3, 7);
+    const vd t2 = VSHUF2(*c, *d, 0, 4, 2, 6), t3 = VSHUF2(*c, *d, 1, 5, 3, 7);
+    r[0] = VSHUF2(t0, t2, 0, 1, 4, 5);
+    r[1] = VSHUF2(t1, t3, 0, 1, 4, 5);
+    r[2] = VSHUF2(t0, t2, 2, 3, 6, 7);
+    r[3] = VSHUF2(t1, t3, 2, 3, 6, 7);
+}
 BC_INLINE int vany(const vm *mp) {
     vm m = *mp | VSHUF(*mp, 2, 3, 0, 1);
     m = m | VSHUF(m, 1, 0, 3, 2);
@@ -238,12 +259,11 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
 }
 
 /* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
- * full: kl = 4p .. 4p + 3 (constants, state and result of one block: whole-vector loads and
- * stores). Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated
- * (upd) and the result ti = torque on i, tj = torque on j (the force on j is F); a bond that
- * breaks gets F = M = 0, intact 0 and ti = (1 + mode, sigma, tau), tj = 0 for push_events.
- * Returns 1, having written nothing, when the lanes would take different branches (nl > 1
- * only). */
+ * full: kl = 4p .. 4p + 3 (constants and state of one block: whole-vector loads and stores).
+ * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
+ * the result slot res = F, torque on i [3], torque on j [3]; a bond that breaks gets F = M = 0,
+ * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
+ * written nothing, when the lanes would take different branches (nl > 1 only). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
                          const int upd, int64_t *nbreak) {
     const bc_spheres *s = &sys->s;
@@ -380,14 +400,29 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         ti[q] = -ai * nxF[q] - M[q];
         tj[q] = -aj * nxF[q] + M[q];
     }
-    for (int q = 0; q < 3; q++) {
-        if (upd) {
+    if (upd)
+        for (int q = 0; q < 3; q++) {
             PUT(F[q], F[q]);
             PUT(M[q], M[q]);
             PUT(nr[q], n[q]);
         }
-        PUT(ti[q], ti[q]);
-        PUT(tj[q], tj[q]);
+    if (full) {   /* the result rows of the four bonds: transposes of (F, ti0), (ti1, ti2, tj0, tj1) */
+        double *R = sys->bres + BR * kl[0];
+        vd r[4];
+        vtrans(&F[0], &F[1], &F[2], &ti[0], r);
+        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l) = r[l];
+        vtrans(&ti[1], &ti[2], &tj[0], &tj[1], r);
+        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l + 4) = r[l];
+        for (int l = 0; l < 4; l++) R[BR * l + 8] = tj[2][l];
+    } else {
+        for (int l = 0; l < nl; l++) {
+            double *R = sys->bres + BR * kl[l];
+            for (int q = 0; q < 3; q++) {
+                R[q] = F[q][l];
+                R[3 + q] = ti[q][l];
+                R[6 + q] = tj[q][l];
+            }
+        }
     }
 #undef LANES
 #undef KON
@@ -399,11 +434,13 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         bc_bblk *b = sb[l];
         const int m = ll[l];
         const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+        double *res = sys->bres + BR * k;
         sys->bd.intact[k] = 0;
-        for (int q = 0; q < 3; q++) b->F[q][m] = b->M[q][m] = b->tj[q][m] = 0.0;
-        b->ti[0][m] = 1.0 + mode;
-        b->ti[1][m] = sigma[l];
-        b->ti[2][m] = tau[l];
+        for (int q = 0; q < 3; q++) b->F[q][m] = b->M[q][m] = 0.0;
+        for (int q = 0; q < BR; q++) res[q] = 0.0;
+        res[3] = 1.0 + mode;
+        res[4] = sigma[l];
+        res[5] = tau[l];
         if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
         (*nbreak)++;
     }
@@ -464,9 +501,8 @@ BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
 static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
-        bc_bblk *r = sys->bst + k / 4;
-        const int l = (int)(k & 3);
-        if (b->intact[k] || r->ti[0][l] == 0.0) continue;
+        double *res = sys->bres + BR * k + 3;
+        if (b->intact[k] || res[0] == 0.0) continue;
         if (sys->nev == sys->cap_ev) {
             int64_t cap = sys->cap_ev ? 2 * sys->cap_ev : 64;
             double *e = realloc(sys->bev, sizeof(double) * EVW * (size_t)cap);
@@ -481,11 +517,11 @@ static bc_status push_events(bc_system *sys) {
         e[0] = (double)sys->step;
         e[1] = sys->time;
         e[2] = (double)k;
-        e[3] = r->ti[0][l] - 1.0;
+        e[3] = res[0] - 1.0;
         for (int q = 0; q < 3; q++) e[4 + q] = sys->s.x[3 * i + q] + g.ai * g.n[q];
-        e[7] = r->ti[1][l];
-        e[8] = r->ti[2][l];
-        r->ti[0][l] = r->ti[1][l] = r->ti[2][l] = 0.0;
+        e[7] = res[1];
+        e[8] = res[2];
+        res[0] = res[1] = res[2] = 0.0;
     }
     return BC_OK;
 }
@@ -509,24 +545,21 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     return BC_OK;
 }
 
-/* Sum of the bond forces and torques on sphere i, in increasing bond index: the stored force
- * F on j (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and
- * the torque of the sphere's side from the result slot. */
+/* Sum of the bond forces and torques on sphere i, in increasing bond index: the force F on j
+ * (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and the
+ * torque of the sphere's side, from the result slot. */
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
     static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
     const int32_t *inc = sys->binc;
-    const bc_bblk *bst = sys->bst;
+    const double *bres = sys->bres;
     double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
         const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const bc_bblk *b = bst + (k >> 2);
-        const int l = k & 3;
-        const double sg = sgn[side];
-        const double(*tq)[4] = side ? b->tj : b->ti;
-        f0 += sg * b->F[0][l]; f1 += sg * b->F[1][l]; f2 += sg * b->F[2][l];
-        t0 += tq[0][l]; t1 += tq[1][l]; t2 += tq[2][l];
+        const double *f = bres + BR * (int64_t)k, sg = sgn[side], *tq = f + 3 + 3 * side;
+        f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
+        t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
     }
     F[0] = f0; F[1] = f1; F[2] = f2;
     T[0] = t0; T[1] = t1; T[2] = t2;

@@ -37,16 +37,13 @@ typedef struct {
     int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
 } bc_bkon;
 
-/* Working copy of the state and the result slots of bonds 4p .. 4p + 3 (lanes 0-3), the same
- * layout as bc_bkon, so a block of four intact bonds loads and stores whole vectors. The state
- * (F, M, nr) is copied from the caller's bd.state when bc_advance / bc_init_forces start and
- * back when they return (bc__bonds_load / bc__bonds_store); in between only this copy is
- * current. The result (the bond's torques on i and j; the force on j is F) lives for one force
- * evaluation; after a break ti holds 1 + mode, sigma, tau until the event is recorded. */
+/* Working copy of the state of bonds 4p .. 4p + 3 (lanes 0-3), the same layout as bc_bkon, so a
+ * block of four intact bonds loads and stores whole vectors. It is copied from the caller's
+ * bd.state when bc_advance / bc_init_forces start and back when they return (bc__bonds_load /
+ * bc__bonds_store); in between only this copy is current. */
 typedef struct {
     double F[3][4], M[3][4];   /* force and moment on j [N], [N m] (state 0-2, 3-5) */
     double nr[3][4];           /* reference normal (state 6-8) */
-    double ti[3][4], tj[3][4]; /* torque on i, on j [N m] */
 } bc_bblk;
 
 struct bc_system {
@@ -113,7 +110,8 @@ struct bc_system {
     bc_bonds bd;
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
     int32_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
-    bc_bblk *bst;           /* (nb + 3) / 4: working state and result slots, four bonds a record */
+    bc_bblk *bst;           /* (nb + 3) / 4: working copy of the bond state, four bonds a record */
+    double *bres;           /* nb x 9 result slots (bonds.c BR), one bond a record for the gather */
     bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four bonds a record */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
