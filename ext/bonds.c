@@ -24,6 +24,13 @@
 #include <string.h>
 
 #include "internal.h"
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__) && \
+    !defined(BALLAST_NO_DISPATCH)
+#define BC_AVX2_CLONE 1   /* the bond kernels also for AVX2, chosen at run time */
+#endif
 
 /* result slot, one bond's record (the gather reads a bond's side in one or two cache lines):
  * force on j [3] (a copy of the state's F), torque on i [3], torque on j [3]; after a break (the
@@ -43,7 +50,7 @@ void bc__bonds_free(bc_system *sys) {
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const int64_t n = sys->s.n, nb = b->n;
-    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX) return BC_ERR_ARG;
+    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX / 3) return BC_ERR_ARG;
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
@@ -85,8 +92,10 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
         bc_bkon *c = sys->bkon + k / 4;
         const int l = (int)(k & 3), cf = b->model[k] == BC_BOND_CONTACT;
-        c->i[l] = (int32_t)b->ij[2 * k];
-        c->j[l] = (int32_t)b->ij[2 * k + 1];
+        c->i3[l] = (int32_t)(3 * b->ij[2 * k]);
+        c->j3[l] = (int32_t)(3 * b->ij[2 * k + 1]);
+        c->ri[l] = sys->s.radius[b->ij[2 * k]];
+        c->rj[l] = sys->s.radius[b->ij[2 * k + 1]];
         c->cforce[l] = cf;
         c->KN[l] = cf ? kn : kn * A;
         c->KS[l] = cf ? ks : ks * A;
@@ -225,6 +234,34 @@ BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double
 #define VSHUF2(a, b, p, q, r, s) __builtin_shuffle((a), (b), (vm){p, q, r, s})
 #endif
 typedef double vdu __attribute__((vector_size(32), aligned(8)));   /* unaligned store */
+/* The 3-vectors a + k[l] of the four lanes as three vectors: two element loads each */
+typedef struct { vd c[3]; } v3;
+BC_INLINE v3 ld3(const double *a, const int64_t *k) {
+    v3 r;
+    for (int q = 0; q < 3; q++) r.c[q] = ld4(a + k[0] + q, a + k[1] + q, a + k[2] + q, a + k[3] + q);
+    return r;
+}
+#ifdef BC_AVX2_CLONE
+/* The same with AVX: one 16-byte load (x, y) and one scalar (z) per lane and a transpose (moves
+ * only); GCC would split a vector built from 16-byte halves into scalar inserts. Not
+ * always_inline: it is inlined into the AVX2 kernels only (a caller without AVX2 keeps a call
+ * that its hw == 0 never makes). */
+static inline __attribute__((target("avx2"))) v3 ld3_avx2(const double *a, const int64_t *k) {
+    const double *p0 = a + k[0], *p1 = a + k[1], *p2 = a + k[2], *p3 = a + k[3];
+    const __m256d A = _mm256_loadu2_m128d(p2, p0), B = _mm256_loadu2_m128d(p3, p1);
+    const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
+    const __m128d z23 = _mm_loadh_pd(_mm_load_sd(p2 + 2), p3 + 2);
+    v3 r;
+    r.c[0] = (vd)_mm256_unpacklo_pd(A, B);
+    r.c[1] = (vd)_mm256_unpackhi_pd(A, B);
+    r.c[2] = (vd)_mm256_insertf128_pd(_mm256_castpd128_pd256(z01), z23, 1);
+    return r;
+}
+#define LD3(a, k) (hw ? ld3_avx2(a, k) : ld3(a, k))
+#else
+#define LD3(a, k) ld3(a, k)
+#endif
+
 /* rows r[l] = (a[l], b[l], c[l], d[l]): a 4 x 4 transpose (moves only) */
 BC_INLINE void vtrans(const vd *a, const vd *b, const vd *c, const vd *d, vd *r) {
     const vd t0 = VSHUF2(*a, *b, 0, 4, 2, 6), t1 = VSHUF2(*a, *b, 1, 5, 3, 7);
@@ -265,9 +302,9 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
  * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
  * written nothing, when the lanes would take different branches (nl > 1 only). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
-                         const int upd, int64_t *nbreak) {
+                         const int upd, int64_t *nbreak, const int hw) {
     const bc_spheres *s = &sys->s;
-    const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
+    const double *x = s->x, *v = s->v, *w = s->w;
     const bc_bkon *cb[4];
     bc_bblk *sb[4];
     int ll[4];
@@ -288,23 +325,23 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         if (full) *(vd *)sb[0]->f = (val);                                         \
         else for (int l_ = 0; l_ < nl; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
     } while (0)
-    int64_t i[4], j[4];
+    int64_t i[4], j[4];   /* 3 x the spheres' indices */
     for (int l = 0; l < 4; l++) {
-        i[l] = cb[l]->i[ll[l]];
-        j[l] = cb[l]->j[ll[l]];
+        i[l] = cb[l]->i3[ll[l]];
+        j[l] = cb[l]->j3[ll[l]];
     }
     const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
     if (nl > 1)
         for (int l = 1; l < 4; l++)
             if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
-#define G3(a, o) ld4(a + 3 * i[0] + o, a + 3 * i[1] + o, a + 3 * i[2] + o, a + 3 * i[3] + o)
-#define H3(a, o) ld4(a + 3 * j[0] + o, a + 3 * j[1] + o, a + 3 * j[2] + o, a + 3 * j[3] + o)
     vd n[3], F[3], M[3];
-    for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
+    {
+        const v3 xi = LD3(x, i), xj = LD3(x, j);
+        for (int q = 0; q < 3; q++) n[q] = xj.c[q] - xi.c[q];
+    }
     const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
     for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
-    const vd ri = ld4(rad + i[0], rad + i[1], rad + i[2], rad + i[3]);
-    const vd rj = ld4(rad + j[0], rad + j[1], rad + j[2], rad + j[3]);
+    const vd ri = KON(ri), rj = KON(rj);
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
     for (int q = 0; q < 3; q++) {
@@ -314,10 +351,10 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
     if (upd) {
         const double dt = sys->p.dt, hd = 0.5 * dt;
-        vd wi[3], wj[3], th[3], nr[3];
+        const v3 wi3 = LD3(w, i), wj3 = LD3(w, j);
+        const vd *wi = wi3.c, *wj = wj3.c;
+        vd th[3], nr[3];
         for (int q = 0; q < 3; q++) {
-            wi[q] = G3(w, q);
-            wj[q] = H3(w, q);
             th[q] = (wi[q] + wj[q]) * V4(hd);
             nr[q] = LANES(sb, nr[q]);
         }
@@ -367,8 +404,9 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         vd wxn_i[3], wxn_j[3], du[3], dw[3];
         vcross(wi, n, wxn_i);
         vcross(wj, n, wxn_j);
+        const v3 vi = LD3(v, i), vj = LD3(v, j);
         for (int q = 0; q < 3; q++) {
-            du[q] = (H3(v, q) - G3(v, q) - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
+            du[q] = (vj.c[q] - vi.c[q] - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
             dw[q] = (wj[q] - wi[q]) * V4(dt);
         }
         const vd un = vdot(du, n);
@@ -391,8 +429,6 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
     const vd st = KON(st), ssh = KON(ss);
     const vm brk = (ts >= st) | (ss >= ssh);
-#undef G3
-#undef H3
     if (nl > 1 && vany(&dis)) return 1;
     vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
@@ -451,18 +487,18 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
  * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
  * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
  * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
-#define BOND_KERNELS(SUF, ATTR)                                                                  \
+#define BOND_KERNELS(SUF, ATTR, HW)                                                                  \
     static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd, \
                                                              int64_t *nbreak) {                  \
         const int64_t kl[4] = {k, k, k, k};                                                      \
-        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak);                                           \
-        else bond_lanes(sys, kl, 1, 0, 0, nbreak);                                               \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW);                                           \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW);                                               \
     }                                                                                            \
     static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,     \
                                                                 int nl, int upd,                 \
                                                                 int64_t *nbreak) {               \
         for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                         \
-        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak) : bond_lanes(sys, kl, 4, 0, 0, nbreak))   \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW) : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW))   \
             for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                 \
     }                                                                                            \
     static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,            \
@@ -475,8 +511,8 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             const int64_t k = 4 * p;                                                             \
             if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {    \
                 const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                  \
-                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak)                                   \
-                        : bond_lanes(sys, kl, 4, 1, 0, nbreak))                                  \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                   \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                  \
                     for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);          \
                 continue;                                                                        \
             }                                                                                    \
@@ -492,10 +528,9 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                      \
     }
 
-BOND_KERNELS(_base, )
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
-#define BC_AVX2_CLONE 1
-BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
+BOND_KERNELS(_base, , 0)
+#ifdef BC_AVX2_CLONE
+BOND_KERNELS(_avx2, __attribute__((target("avx2"))), 1)
 #endif
 
 static bc_status push_events(bc_system *sys) {

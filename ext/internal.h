@@ -32,7 +32,8 @@ typedef struct {
     double KT[4], KB[4];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
     double iA[4], RbI[4], RbJ[4];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
     double st[4], ss[4];    /* tensile and shear strength [Pa] (contact bond: [N]) */
-    int32_t i[4], j[4];     /* spheres */
+    double ri[4], rj[4];    /* radii of spheres i and j [m] (fixed once the system exists) */
+    int32_t i3[4], j3[4];   /* 3 i, 3 j: offsets of the spheres' rows in x, v, w */
     int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
     int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
 } bc_bkon;
