@@ -108,6 +108,11 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         c->ss[l] = p[4];
         c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
     }
+    for (size_t p = 0; p < nblk; p++) {   /* (a last, partial block never runs as one) */
+        bc_bkon *c = sys->bkon + p;
+        for (int l = 1; l < 4; l++)
+            if (c->cforce[l] != c->cforce[0] || c->mom[l] != c->mom[0]) c->mixed = 1;
+    }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
@@ -236,7 +241,7 @@ BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double
 typedef double vdu __attribute__((vector_size(32), aligned(8)));   /* unaligned store */
 /* The 3-vectors a + k[l] of the four lanes as three vectors: two element loads each */
 typedef struct { vd c[3]; } v3;
-BC_INLINE v3 ld3(const double *a, const int64_t *k) {
+BC_INLINE v3 ld3(const double *a, const int32_t *k) {
     v3 r;
     for (int q = 0; q < 3; q++) r.c[q] = ld4(a + k[0] + q, a + k[1] + q, a + k[2] + q, a + k[3] + q);
     return r;
@@ -246,7 +251,7 @@ BC_INLINE v3 ld3(const double *a, const int64_t *k) {
  * only); GCC would split a vector built from 16-byte halves into scalar inserts. Not
  * always_inline: it is inlined into the AVX2 kernels only (a caller without AVX2 keeps a call
  * that its hw == 0 never makes). */
-static inline __attribute__((target("avx2"))) v3 ld3_avx2(const double *a, const int64_t *k) {
+static inline __attribute__((target("avx2"))) v3 ld3_avx2(const double *a, const int32_t *k) {
     const double *p0 = a + k[0], *p1 = a + k[1], *p2 = a + k[2], *p3 = a + k[3];
     const __m256d A = _mm256_loadu2_m128d(p2, p0), B = _mm256_loadu2_m128d(p3, p1);
     const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
@@ -325,15 +330,19 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         if (full) *(vd *)sb[0]->f = (val);                                         \
         else for (int l_ = 0; l_ < nl; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
     } while (0)
-    int64_t i[4], j[4];   /* 3 x the spheres' indices */
+    int32_t il[4], jl[4];   /* 3 x the spheres' indices (full: read in place) */
     for (int l = 0; l < 4; l++) {
-        i[l] = cb[l]->i3[ll[l]];
-        j[l] = cb[l]->j3[ll[l]];
+        il[l] = cb[l]->i3[ll[l]];
+        jl[l] = cb[l]->j3[ll[l]];
     }
+    const int32_t *i = full ? cb[0]->i3 : il, *j = full ? cb[0]->j3 : jl;
     const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
-    if (nl > 1)
+    if (full) {
+        if (cb[0]->mixed) return 1;
+    } else if (nl > 1) {
         for (int l = 1; l < 4; l++)
             if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
+    }
     vd n[3], F[3], M[3];
     {
         const v3 xi = LD3(x, i), xj = LD3(x, j);

@@ -36,6 +36,8 @@ typedef struct {
     int32_t i3[4], j3[4];   /* 3 i, 3 j: offsets of the spheres' rows in x, v, w */
     int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
     int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
+    int32_t mixed;          /* 1 if the lanes differ in cforce or mom (never run as one block) */
+    int32_t pad[7];
 } bc_bkon;
 
 /* Working copy of the state of bonds 4p .. 4p + 3 (lanes 0-3), the same layout as bc_bkon, so a
