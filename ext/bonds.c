@@ -353,20 +353,20 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd ri = KON(ri), rj = KON(rj);
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
-    for (int q = 0; q < 3; q++) {
-        F[q] = LANES(sb, F[q]);
-        M[q] = LANES(sb, M[q]);
+    /* F and M are loaded where they are first needed (fewer vectors live across the spin) */
+#define LOAD_FM()                                \
+    for (int q = 0; q < 3; q++) {                \
+        F[q] = LANES(sb, F[q]);                  \
+        M[q] = LANES(sb, M[q]);                  \
     }
     vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
+    if (!upd) LOAD_FM();
     if (upd) {
         const double dt = sys->p.dt, hd = 0.5 * dt;
         const v3 wi3 = LD3(w, i), wj3 = LD3(w, j);
         const vd *wi = wi3.c, *wj = wj3.c;
         vd th[3], nr[3];
-        for (int q = 0; q < 3; q++) {
-            th[q] = (wi[q] + wj[q]) * V4(hd);
-            nr[q] = LANES(sb, nr[q]);
-        }
+        for (int q = 0; q < 3; q++) th[q] = (wi[q] + wj[q]) * V4(hd);
         /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
         const vd h2 = V4(0.25) * vdot(th, th);    /* (half angle)^2 */
         const vm spin = h2 > V4(0.0), small = h2 < V4(1e-6);
@@ -384,6 +384,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
                 qw = V4(1.0) - V4(0.5) * h2 *
                                    (V4(1.0) - h2 * V4(1.0 / 12.0) * (V4(1.0) - h2 * V4(1.0 / 30.0)));
             }
+            LOAD_FM();
             vd qv[3], qv2[3];
             for (int q = 0; q < 3; q++) {
                 qv[q] = th[q] * sc;
@@ -391,7 +392,11 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             }
             vqrot(&qw, qv, qv2, F);
             vqrot(&qw, qv, qv2, M);
+            for (int q = 0; q < 3; q++) nr[q] = LANES(sb, nr[q]);
             vqrot(&qw, qv, qv2, nr);
+        } else {
+            LOAD_FM();
+            for (int q = 0; q < 3; q++) nr[q] = LANES(sb, nr[q]);
         }
         /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
          * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
@@ -470,6 +475,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         }
     }
 #undef LANES
+#undef LOAD_FM
 #undef KON
 #undef PUT
     if (!upd || !vany(&brk)) return 0;
