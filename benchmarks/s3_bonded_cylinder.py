@@ -98,9 +98,10 @@ def main():
             print(f"  threads {th}: {rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU "
                   f"second); bonds {b0} -> {b1} in the timed blocks; {rate / 8.6e5:.2f}x "
                   f"YADE intact (8.6e5)", flush=True)
-        # core side per bond, in 8-byte words: result slot 6, incidence 1 (two int32), pair map 1,
-        # constants 11 (ext/internal.h bc_bkon: 352 bytes per block of 4 bonds)
-        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (6 + 1 + 1 + 11) * 8
+        # core side per bond, in 8-byte words: result slot 9 (bonds.c BR), working copy of the
+        # state 9 (bc_bblk), incidence 1 (two int32), pair map 1, constants 14 (ext/internal.h
+        # bc_bkon: 448 bytes per block of 4 bonds)
+        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (9 + 9 + 1 + 1 + 14) * 8
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
     base = scene(0, 0.1, bonds=False)

@@ -27,8 +27,7 @@
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
 #endif
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(__AVX2__) && \
-    !defined(BALLAST_NO_DISPATCH)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
 #define BC_AVX2_CLONE 1   /* the bond kernels also for AVX2, chosen at run time */
 #endif
 
@@ -305,7 +304,8 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
  * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
  * the result slot res = F, torque on i [3], torque on j [3]; a bond that breaks gets F = M = 0,
  * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
- * written nothing, when the lanes would take different branches (nl > 1 only). */
+ * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
+ * the AVX2 copy (the sphere data then come through ld3_avx2). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
                          const int upd, int64_t *nbreak, const int hw) {
     const bc_spheres *s = &sys->s;
@@ -456,7 +456,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             PUT(M[q], M[q]);
             PUT(nr[q], n[q]);
         }
-    if (full) {   /* the result rows of the four bonds: transposes of (F, ti0), (ti1, ti2, tj0, tj1) */
+    if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
         double *R = sys->bres + BR * kl[0];
         vd r[4];
         vtrans(&F[0], &F[1], &F[2], &ti[0], r);
@@ -502,45 +502,46 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
  * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
  * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
  * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
-#define BOND_KERNELS(SUF, ATTR, HW)                                                                  \
-    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd, \
-                                                             int64_t *nbreak) {                  \
-        const int64_t kl[4] = {k, k, k, k};                                                      \
-        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW);                                           \
-        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW);                                               \
-    }                                                                                            \
-    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,     \
-                                                                int nl, int upd,                 \
-                                                                int64_t *nbreak) {               \
-        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                         \
-        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW) : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW))   \
-            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                 \
-    }                                                                                            \
-    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,            \
-                                     int64_t *nbreak) {                                          \
-        const uint8_t *intact = sys->bd.intact;                                                  \
-        const int64_t nb = sys->bd.n;                                                            \
-        int64_t kp[4];                                                                           \
-        int np = 0;                                                                              \
-        for (int64_t p = b0; p < b1; p++) {                                                      \
-            const int64_t k = 4 * p;                                                             \
-            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {    \
-                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                  \
-                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                   \
-                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                  \
-                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);          \
-                continue;                                                                        \
-            }                                                                                    \
-            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                      \
-                if (!intact[q]) continue;                                                        \
-                kp[np++] = q;                                                                    \
-                if (np == 4) {                                                                   \
-                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                   \
-                    np = 0;                                                                      \
-                }                                                                                \
-            }                                                                                    \
-        }                                                                                        \
-        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                      \
+#define BOND_KERNELS(SUF, ATTR, HW)                                                                 \
+    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd,    \
+                                                             int64_t *nbreak) {                     \
+        const int64_t kl[4] = {k, k, k, k};                                                         \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW);                                          \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW);                                              \
+    }                                                                                               \
+    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,        \
+                                                                int nl, int upd,                    \
+                                                                int64_t *nbreak) {                  \
+        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                            \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW)                                          \
+                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW))                                         \
+            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                    \
+    }                                                                                               \
+    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,               \
+                                     int64_t *nbreak) {                                             \
+        const uint8_t *intact = sys->bd.intact;                                                     \
+        const int64_t nb = sys->bd.n;                                                               \
+        int64_t kp[4];                                                                              \
+        int np = 0;                                                                                 \
+        for (int64_t p = b0; p < b1; p++) {                                                         \
+            const int64_t k = 4 * p;                                                                \
+            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {       \
+                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                     \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                  \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                 \
+                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);             \
+                continue;                                                                           \
+            }                                                                                       \
+            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                         \
+                if (!intact[q]) continue;                                                           \
+                kp[np++] = q;                                                                       \
+                if (np == 4) {                                                                      \
+                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                      \
+                    np = 0;                                                                         \
+                }                                                                                   \
+            }                                                                                       \
+        }                                                                                           \
+        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                         \
     }
 
 BOND_KERNELS(_base, , 0)
