@@ -18,6 +18,8 @@
  * tensile force -Fn >= tensile strength or |Fs| >= shear strength.
  * A broken bond's force and moment are zero from the step it breaks on; the event is recorded
  * (step, time, bond, mode, centre, sigma, tau) in bond order after the parallel loop.
+ * Within a bc_advance / bc_init_forces call the kernels update a copy of the state in blocks of
+ * four bonds (bc_bblk, internal.h), taken from and given back to the caller's array once a call.
  */
 #include <math.h>
 #include <stdlib.h>
