@@ -18,23 +18,32 @@
  * tensile force -Fn >= tensile strength or |Fs| >= shear strength.
  * A broken bond's force and moment are zero from the step it breaks on; the event is recorded
  * (step, time, bond, mode, centre, sigma, tau) in bond order after the parallel loop.
+ * Within a bc_advance / bc_init_forces call the kernels update a copy of the state in blocks of
+ * four bonds (bc_bblk, internal.h), taken from and given back to the caller's array once a call.
  */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
+#define BC_AVX2_CLONE 1   /* the bond kernels also for AVX2, chosen at run time */
+#endif
 
-/* result slot: torque on i [3], torque on j [3] (the force on j is the stored F, state[0..2]);
- * after a break (the bond is no longer gathered) 1 + mode, sigma, tau until push_events has
+/* result slot, one bond's record (the gather reads a bond's side in one or two cache lines):
+ * force on j [3] (a copy of the state's F), torque on i [3], torque on j [3]; after a break (the
+ * bond is no longer gathered) the torque on i holds 1 + mode, sigma, tau until push_events has
  * recorded the event */
-#define BR 6
+#define BR 9
 #define EVW 9  /* event row: step, time, bond, mode, x, y, z, sigma, tau (as doubles) */
 
 void bc__bonds_free(bc_system *sys) {
-    free(sys->binc_start); free(sys->binc); free(sys->bres); free(sys->bpair);
+    free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bres); free(sys->bpair);
     free(sys->pbond); free(sys->bev); free(sys->bkon);
-    sys->bkon = NULL;
+    sys->bkon = NULL; sys->bst = NULL;
     sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
@@ -42,7 +51,7 @@ void bc__bonds_free(bc_system *sys) {
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const int64_t n = sys->s.n, nb = b->n;
-    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX) return BC_ERR_ARG;
+    if (nb < 0 || nb > INT32_MAX / 2 || n > INT32_MAX / 3) return BC_ERR_ARG;
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
@@ -57,7 +66,8 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->bpair = malloc(sizeof(int64_t) * (size_t)nb);
     const size_t nblk = ((size_t)nb + 3) / 4;
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
-    if (!sys->binc_start || !sys->binc || !sys->bres || !sys->bpair || !sys->bkon) {
+    sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
+    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -76,13 +86,17 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     }
     free(fill);
     memset(sys->bkon, 0, nblk * sizeof(bc_bkon));
+    memset(sys->bst, 0, nblk * sizeof(bc_bblk));   /* lanes past nb stay zero */
+    bc__bonds_load(sys);
     for (int64_t k = 0; k < nb; k++) {
         const double *p = b->par + BC_BOND_NPAR * k;
         const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
         bc_bkon *c = sys->bkon + k / 4;
         const int l = (int)(k & 3), cf = b->model[k] == BC_BOND_CONTACT;
-        c->i[l] = (int32_t)b->ij[2 * k];
-        c->j[l] = (int32_t)b->ij[2 * k + 1];
+        c->i3[l] = (int32_t)(3 * b->ij[2 * k]);
+        c->j3[l] = (int32_t)(3 * b->ij[2 * k + 1]);
+        c->ri[l] = sys->s.radius[b->ij[2 * k]];
+        c->rj[l] = sys->s.radius[b->ij[2 * k + 1]];
         c->cforce[l] = cf;
         c->KN[l] = cf ? kn : kn * A;
         c->KS[l] = cf ? ks : ks * A;
@@ -95,6 +109,11 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
         c->ss[l] = p[4];
         c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
     }
+    for (size_t p = 0; p < nblk; p++) {   /* (a last, partial block never runs as one) */
+        bc_bkon *c = sys->bkon + p;
+        for (int l = 1; l < 4; l++)
+            if (c->cforce[l] != c->cforce[0] || c->mom[l] != c->mom[0]) c->mixed = 1;
+    }
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
@@ -102,6 +121,44 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     }
     sys->pbond_builds = -1;
     return BC_OK;
+}
+
+/* The working copy (bc_bblk) <-> the caller's bond state, nb x BC_BOND_NSTATE: once per
+ * bc_advance call, by blocks of four (the lanes past nb of the last block stay zero). */
+void bc__bonds_load(bc_system *sys) {
+    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    const double *st = sys->bd.state;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
+    for (int64_t p = 0; p < nblk; p++) {
+        bc_bblk *b = sys->bst + p;
+        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
+        for (int l = 0; l < nl; l++) {
+            const double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+            for (int q = 0; q < 3; q++) {
+                b->F[q][l] = sk[q];
+                b->M[q][l] = sk[3 + q];
+                b->nr[q][l] = sk[6 + q];
+            }
+        }
+    }
+}
+
+void bc__bonds_store(bc_system *sys) {
+    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    double *st = sys->bd.state;
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
+    for (int64_t p = 0; p < nblk; p++) {
+        const bc_bblk *b = sys->bst + p;
+        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
+        for (int l = 0; l < nl; l++) {
+            double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+            for (int q = 0; q < 3; q++) {
+                sk[q] = b->F[q][l];
+                sk[3 + q] = b->M[q][l];
+                sk[6 + q] = b->nr[q][l];
+            }
+        }
+    }
 }
 
 /* Contact bonds replace the ordinary contact of their pair while intact: flag those pairs of the
@@ -177,6 +234,49 @@ BC_INLINE vd ld4(const double *a, const double *b, const double *c, const double
 #define VSHUF(m, a, b, c, d) __builtin_shuffle((m), (vm){a, b, c, d})
 #endif
 #define vbcast0(m) VSHUF(m, 0, 0, 0, 0)
+#if defined(__clang__)
+#define VSHUF2(a, b, p, q, r, s) __builtin_shufflevector((a), (b), p, q, r, s)
+#else
+#define VSHUF2(a, b, p, q, r, s) __builtin_shuffle((a), (b), (vm){p, q, r, s})
+#endif
+typedef double vdu __attribute__((vector_size(32), aligned(8)));   /* unaligned store */
+/* The 3-vectors a + k[l] of the four lanes as three vectors: two element loads each */
+typedef struct { vd c[3]; } v3;
+BC_INLINE v3 ld3(const double *a, const int32_t *k) {
+    v3 r;
+    for (int q = 0; q < 3; q++) r.c[q] = ld4(a + k[0] + q, a + k[1] + q, a + k[2] + q, a + k[3] + q);
+    return r;
+}
+#ifdef BC_AVX2_CLONE
+/* The same with AVX: one 16-byte load (x, y) and one scalar (z) per lane and a transpose (moves
+ * only); GCC would split a vector built from 16-byte halves into scalar inserts. Not
+ * always_inline: it is inlined into the AVX2 kernels only (a caller without AVX2 keeps a call
+ * that its hw == 0 never makes). */
+static inline __attribute__((target("avx2"))) v3 ld3_avx2(const double *a, const int32_t *k) {
+    const double *p0 = a + k[0], *p1 = a + k[1], *p2 = a + k[2], *p3 = a + k[3];
+    const __m256d A = _mm256_loadu2_m128d(p2, p0), B = _mm256_loadu2_m128d(p3, p1);
+    const __m128d z01 = _mm_loadh_pd(_mm_load_sd(p0 + 2), p1 + 2);
+    const __m128d z23 = _mm_loadh_pd(_mm_load_sd(p2 + 2), p3 + 2);
+    v3 r;
+    r.c[0] = (vd)_mm256_unpacklo_pd(A, B);
+    r.c[1] = (vd)_mm256_unpackhi_pd(A, B);
+    r.c[2] = (vd)_mm256_insertf128_pd(_mm256_castpd128_pd256(z01), z23, 1);
+    return r;
+}
+#define LD3(a, k) (hw ? ld3_avx2(a, k) : ld3(a, k))
+#else
+#define LD3(a, k) ld3(a, k)
+#endif
+
+/* rows r[l] = (a[l], b[l], c[l], d[l]): a 4 x 4 transpose (moves only) */
+BC_INLINE void vtrans(const vd *a, const vd *b, const vd *c, const vd *d, vd *r) {
+    const vd t0 = VSHUF2(*a, *b, 0, 4, 2, 6), t1 = VSHUF2(*a, *b, 1, 5, 3, 7);
+    const vd t2 = VSHUF2(*c, *d, 0, 4, 2, 6), t3 = VSHUF2(*c, *d, 1, 5, 3, 7);
+    r[0] = VSHUF2(t0, t2, 0, 1, 4, 5);
+    r[1] = VSHUF2(t1, t3, 0, 1, 4, 5);
+    r[2] = VSHUF2(t0, t2, 2, 3, 6, 7);
+    r[3] = VSHUF2(t1, t3, 2, 3, 6, 7);
+}
 BC_INLINE int vany(const vm *mp) {
     vm m = *mp | VSHUF(*mp, 2, 3, 0, 1);
     m = m | VSHUF(m, 1, 0, 3, 2);
@@ -202,62 +302,73 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
 }
 
 /* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
- * full: kl = 4p .. 4p + 3 (constants in one block). Reads the stored F, M, nref of bd.state,
- * writes them back updated (upd) and the result slot res = torque on i [3], torque on j [3]
- * (the force on j is F); a bond that breaks gets F = M = 0, intact 0 and res = (1 + mode, sigma, tau,
- * 0 ...) for push_events. Returns 1, having written nothing, when the lanes would take
- * different branches (nl > 1 only). */
+ * full: kl = 4p .. 4p + 3 (constants and state of one block: whole-vector loads and stores).
+ * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
+ * the result slot res = F, torque on i [3], torque on j [3]; a bond that breaks gets F = M = 0,
+ * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
+ * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
+ * the AVX2 copy (the sphere data then come through ld3_avx2). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
-                         const int upd, int64_t *nbreak) {
+                         const int upd, int64_t *nbreak, const int hw) {
     const bc_spheres *s = &sys->s;
-    const double *x = s->x, *v = s->v, *w = s->w, *rad = s->radius;
+    const double *x = s->x, *v = s->v, *w = s->w;
     const bc_bkon *cb[4];
+    bc_bblk *sb[4];
     int ll[4];
     for (int l = 0; l < 4; l++) {
-        cb[l] = sys->bkon + (full ? kl[0] : kl[l]) / 4;
+        const int64_t p = (full ? kl[0] : kl[l]) / 4;
+        cb[l] = sys->bkon + p;
+        sb[l] = sys->bst + p;
         ll[l] = full ? l : (int)(kl[l] & 3);
     }
-#define KON(f) (full ? *(const vd *)cb[0]->f                                                 \
-                     : nl == 1 ? V4(cb[0]->f[ll[0]])                                         \
-                               : ld4(&cb[0]->f[ll[0]], &cb[1]->f[ll[1]], &cb[2]->f[ll[2]], \
-                                     &cb[3]->f[ll[3]]))
-    int64_t i[4], j[4];
-    double *S[4], *R[4];
+    /* field f (an array of 4 lanes) of the records P: one vector */
+#define LANES(P, f) (full ? *(const vd *)P[0]->f                                               \
+                          : nl == 1 ? V4(P[0]->f[ll[0]])                                       \
+                                    : ld4(&P[0]->f[ll[0]], &P[1]->f[ll[1]], &P[2]->f[ll[2]], \
+                                          &P[3]->f[ll[3]]))
+#define KON(f) LANES(cb, f)
+#define PUT(f, val)                                                                \
+    do {                                                                           \
+        if (full) *(vd *)sb[0]->f = (val);                                         \
+        else for (int l_ = 0; l_ < nl; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
+    } while (0)
+    int32_t il[4], jl[4];   /* 3 x the spheres' indices (full: read in place) */
     for (int l = 0; l < 4; l++) {
-        i[l] = cb[l]->i[ll[l]];
-        j[l] = cb[l]->j[ll[l]];
-        S[l] = sys->bd.state + BC_BOND_NSTATE * (full ? kl[0] + l : kl[l]);
-        R[l] = sys->bres + BR * (full ? kl[0] + l : kl[l]);
+        il[l] = cb[l]->i3[ll[l]];
+        jl[l] = cb[l]->j3[ll[l]];
     }
+    const int32_t *i = full ? cb[0]->i3 : il, *j = full ? cb[0]->j3 : jl;
     const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
-    if (nl > 1)
+    if (full) {
+        if (cb[0]->mixed) return 1;
+    } else if (nl > 1) {
         for (int l = 1; l < 4; l++)
             if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
-#define G3(a, o) ld4(a + 3 * i[0] + o, a + 3 * i[1] + o, a + 3 * i[2] + o, a + 3 * i[3] + o)
-#define H3(a, o) ld4(a + 3 * j[0] + o, a + 3 * j[1] + o, a + 3 * j[2] + o, a + 3 * j[3] + o)
-#define ST(o) ld4(S[0] + o, S[1] + o, S[2] + o, S[3] + o)
+    }
     vd n[3], F[3], M[3];
-    for (int q = 0; q < 3; q++) n[q] = H3(x, q) - G3(x, q);
+    {
+        const v3 xi = LD3(x, i), xj = LD3(x, j);
+        for (int q = 0; q < 3; q++) n[q] = xj.c[q] - xi.c[q];
+    }
     const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
     for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
-    const vd ri = ld4(rad + i[0], rad + i[1], rad + i[2], rad + i[3]);
-    const vd rj = ld4(rad + j[0], rad + j[1], rad + j[2], rad + j[3]);
+    const vd ri = KON(ri), rj = KON(rj);
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
-    for (int q = 0; q < 3; q++) {
-        F[q] = ST(q);
-        M[q] = ST(3 + q);
+    /* F and M are loaded where they are first needed (fewer vectors live across the spin) */
+#define LOAD_FM()                                \
+    for (int q = 0; q < 3; q++) {                \
+        F[q] = LANES(sb, F[q]);                  \
+        M[q] = LANES(sb, M[q]);                  \
     }
     vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
+    if (!upd) LOAD_FM();
     if (upd) {
         const double dt = sys->p.dt, hd = 0.5 * dt;
-        vd wi[3], wj[3], th[3], nr[3];
-        for (int q = 0; q < 3; q++) {
-            wi[q] = G3(w, q);
-            wj[q] = H3(w, q);
-            th[q] = (wi[q] + wj[q]) * V4(hd);
-            nr[q] = ST(6 + q);
-        }
+        const v3 wi3 = LD3(w, i), wj3 = LD3(w, j);
+        const vd *wi = wi3.c, *wj = wj3.c;
+        vd th[3], nr[3];
+        for (int q = 0; q < 3; q++) th[q] = (wi[q] + wj[q]) * V4(hd);
         /* carry F, M with the frame: exact rotation by the mean spin, then the residual swing */
         const vd h2 = V4(0.25) * vdot(th, th);    /* (half angle)^2 */
         const vm spin = h2 > V4(0.0), small = h2 < V4(1e-6);
@@ -275,6 +386,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
                 qw = V4(1.0) - V4(0.5) * h2 *
                                    (V4(1.0) - h2 * V4(1.0 / 12.0) * (V4(1.0) - h2 * V4(1.0 / 30.0)));
             }
+            LOAD_FM();
             vd qv[3], qv2[3];
             for (int q = 0; q < 3; q++) {
                 qv[q] = th[q] * sc;
@@ -282,7 +394,11 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             }
             vqrot(&qw, qv, qv2, F);
             vqrot(&qw, qv, qv2, M);
+            for (int q = 0; q < 3; q++) nr[q] = LANES(sb, nr[q]);
             vqrot(&qw, qv, qv2, nr);
+        } else {
+            LOAD_FM();
+            for (int q = 0; q < 3; q++) nr[q] = LANES(sb, nr[q]);
         }
         /* minimal rotation taking nref onto n: R v = cs v + kk x v + kk (kk.v)/(1 + cs); a flip
          * within one step (cs <= -1 + 1e-12) is not a physical motion and is not applied */
@@ -304,8 +420,9 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         vd wxn_i[3], wxn_j[3], du[3], dw[3];
         vcross(wi, n, wxn_i);
         vcross(wj, n, wxn_j);
+        const v3 vi = LD3(v, i), vj = LD3(v, j);
         for (int q = 0; q < 3; q++) {
-            du[q] = (H3(v, q) - G3(v, q) - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
+            du[q] = (vj.c[q] - vi.c[q] - ai * wxn_i[q] - aj * wxn_j[q]) * V4(dt);
             dw[q] = (wj[q] - wi[q]) * V4(dt);
         }
         const vd un = vdot(du, n);
@@ -328,10 +445,6 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
     const vd st = KON(st), ssh = KON(ss);
     const vm brk = (ts >= st) | (ss >= ssh);
-#undef KON
-#undef G3
-#undef H3
-#undef ST
     if (nl > 1 && vany(&dis)) return 1;
     vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
@@ -339,42 +452,50 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         ti[q] = -ai * nxF[q] - M[q];
         tj[q] = -aj * nxF[q] + M[q];
     }
-    if (!upd || !vany(&brk)) {
+    if (upd)
+        for (int q = 0; q < 3; q++) {
+            PUT(F[q], F[q]);
+            PUT(M[q], M[q]);
+            PUT(nr[q], n[q]);
+        }
+    if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
+        double *R = sys->bres + BR * kl[0];
+        vd r[4];
+        vtrans(&F[0], &F[1], &F[2], &ti[0], r);
+        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l) = r[l];
+        vtrans(&ti[1], &ti[2], &tj[0], &tj[1], r);
+        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l + 4) = r[l];
+        for (int l = 0; l < 4; l++) R[BR * l + 8] = tj[2][l];
+    } else {
         for (int l = 0; l < nl; l++) {
+            double *R = sys->bres + BR * kl[l];
             for (int q = 0; q < 3; q++) {
-                if (upd) {
-                    S[l][q] = F[q][l];
-                    S[l][3 + q] = M[q][l];
-                    S[l][6 + q] = n[q][l];
-                }
-                R[l][q] = ti[q][l];
-                R[l][3 + q] = tj[q][l];
+                R[q] = F[q][l];
+                R[3 + q] = ti[q][l];
+                R[6 + q] = tj[q][l];
             }
         }
-        return 0;
     }
-    for (int l = 0; l < nl; l++) {   /* a break in at least one lane */
-        double *Sl = S[l], *res = R[l];
-        for (int q = 0; q < 3; q++) Sl[6 + q] = n[q][l];
-        if (brk[l]) {
-            const int64_t k = kl[l];
-            const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
-            sys->bd.intact[k] = 0;
-            memset(Sl, 0, sizeof(double) * 6);
-            res[0] = 1.0 + mode;
-            res[1] = sigma[l];
-            res[2] = tau[l];
-            res[3] = res[4] = res[5] = 0.0;
-            if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
-            (*nbreak)++;
-            continue;
-        }
-        for (int q = 0; q < 3; q++) {
-            Sl[q] = F[q][l];
-            Sl[3 + q] = M[q][l];
-            res[q] = ti[q][l];
-            res[3 + q] = tj[q][l];
-        }
+#undef LANES
+#undef LOAD_FM
+#undef KON
+#undef PUT
+    if (!upd || !vany(&brk)) return 0;
+    for (int l = 0; l < nl; l++) {   /* a break in at least one lane: overwrite its lane */
+        if (!brk[l]) continue;
+        const int64_t k = kl[l];
+        bc_bblk *b = sb[l];
+        const int m = ll[l];
+        const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+        double *res = sys->bres + BR * k;
+        sys->bd.intact[k] = 0;
+        for (int q = 0; q < 3; q++) b->F[q][m] = b->M[q][m] = 0.0;
+        for (int q = 0; q < BR; q++) res[q] = 0.0;
+        res[3] = 1.0 + mode;
+        res[4] = sigma[l];
+        res[5] = tau[l];
+        if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
+        (*nbreak)++;
     }
     return 0;
 }
@@ -383,57 +504,57 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
  * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
  * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
  * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
-#define BOND_KERNELS(SUF, ATTR)                                                                  \
-    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd, \
-                                                             int64_t *nbreak) {                  \
-        const int64_t kl[4] = {k, k, k, k};                                                      \
-        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak);                                           \
-        else bond_lanes(sys, kl, 1, 0, 0, nbreak);                                               \
-    }                                                                                            \
-    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,     \
-                                                                int nl, int upd,                 \
-                                                                int64_t *nbreak) {               \
-        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                         \
-        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak) : bond_lanes(sys, kl, 4, 0, 0, nbreak))   \
-            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                 \
-    }                                                                                            \
-    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,            \
-                                     int64_t *nbreak) {                                          \
-        const uint8_t *intact = sys->bd.intact;                                                  \
-        const int64_t nb = sys->bd.n;                                                            \
-        int64_t kp[4];                                                                           \
-        int np = 0;                                                                              \
-        for (int64_t p = b0; p < b1; p++) {                                                      \
-            const int64_t k = 4 * p;                                                             \
-            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {    \
-                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                  \
-                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak)                                   \
-                        : bond_lanes(sys, kl, 4, 1, 0, nbreak))                                  \
-                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);          \
-                continue;                                                                        \
-            }                                                                                    \
-            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                      \
-                if (!intact[q]) continue;                                                        \
-                kp[np++] = q;                                                                    \
-                if (np == 4) {                                                                   \
-                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                   \
-                    np = 0;                                                                      \
-                }                                                                                \
-            }                                                                                    \
-        }                                                                                        \
-        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                      \
+#define BOND_KERNELS(SUF, ATTR, HW)                                                                 \
+    static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd,    \
+                                                             int64_t *nbreak) {                     \
+        const int64_t kl[4] = {k, k, k, k};                                                         \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW);                                          \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW);                                              \
+    }                                                                                               \
+    static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,        \
+                                                                int nl, int upd,                    \
+                                                                int64_t *nbreak) {                  \
+        for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                            \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW)                                          \
+                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW))                                         \
+            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                    \
+    }                                                                                               \
+    static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,               \
+                                     int64_t *nbreak) {                                             \
+        const uint8_t *intact = sys->bd.intact;                                                     \
+        const int64_t nb = sys->bd.n;                                                               \
+        int64_t kp[4];                                                                              \
+        int np = 0;                                                                                 \
+        for (int64_t p = b0; p < b1; p++) {                                                         \
+            const int64_t k = 4 * p;                                                                \
+            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {       \
+                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                     \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                  \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                 \
+                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);             \
+                continue;                                                                           \
+            }                                                                                       \
+            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                         \
+                if (!intact[q]) continue;                                                           \
+                kp[np++] = q;                                                                       \
+                if (np == 4) {                                                                      \
+                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                      \
+                    np = 0;                                                                         \
+                }                                                                                   \
+            }                                                                                       \
+        }                                                                                           \
+        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                         \
     }
 
-BOND_KERNELS(_base, )
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__AVX2__) && !defined(BALLAST_NO_DISPATCH)
-#define BC_AVX2_CLONE 1
-BOND_KERNELS(_avx2, __attribute__((target("avx2"))))
+BOND_KERNELS(_base, , 0)
+#ifdef BC_AVX2_CLONE
+BOND_KERNELS(_avx2, __attribute__((target("avx2"))), 1)
 #endif
 
 static bc_status push_events(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
-        double *res = sys->bres + BR * k;
+        double *res = sys->bres + BR * k + 3;
         if (b->intact[k] || res[0] == 0.0) continue;
         if (sys->nev == sys->cap_ev) {
             int64_t cap = sys->cap_ev ? 2 * sys->cap_ev : 64;
@@ -477,20 +598,19 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     return BC_OK;
 }
 
-/* Sum of the bond forces and torques on sphere i, in increasing bond index: the stored force
- * F on j (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and
- * the torque of the sphere's side from the result slot. */
+/* Sum of the bond forces and torques on sphere i, in increasing bond index: the force F on j
+ * (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and the
+ * torque of the sphere's side, from the result slot. */
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
     static const double sgn[2] = {-1.0, 1.0};
     const uint8_t *intact = sys->bd.intact;
     const int32_t *inc = sys->binc;
-    const double *state = sys->bd.state, *bres = sys->bres;
+    const double *bres = sys->bres;
     double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
     for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
         const int32_t code = inc[e], k = code >> 1, side = code & 1;
         if (!intact[k]) continue;
-        const double *f = state + BC_BOND_NSTATE * (int64_t)k, sg = sgn[side];
-        const double *tq = bres + BR * (int64_t)k + 3 * side;
+        const double *f = bres + BR * (int64_t)k, sg = sgn[side], *tq = f + 3 + 3 * side;
         f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
         t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
     }

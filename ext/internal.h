@@ -32,10 +32,22 @@ typedef struct {
     double KT[4], KB[4];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
     double iA[4], RbI[4], RbJ[4];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
     double st[4], ss[4];    /* tensile and shear strength [Pa] (contact bond: [N]) */
-    int32_t i[4], j[4];     /* spheres */
+    double ri[4], rj[4];    /* radii of spheres i and j [m] (fixed once the system exists) */
+    int32_t i3[4], j3[4];   /* 3 i, 3 j: offsets of the spheres' rows in x, v, w */
     int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
     int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
+    int32_t mixed;          /* 1 if the lanes differ in cforce or mom (never run as one block) */
+    int32_t pad[7];
 } bc_bkon;
+
+/* Working copy of the state of bonds 4p .. 4p + 3 (lanes 0-3), the same layout as bc_bkon, so a
+ * block of four intact bonds loads and stores whole vectors. It is copied from the caller's
+ * bd.state when bc_advance / bc_init_forces start and back when they return (bc__bonds_load /
+ * bc__bonds_store); in between only this copy is current. */
+typedef struct {
+    double F[3][4], M[3][4];   /* force and moment on j [N], [N m] (state 0-2, 3-5) */
+    double nr[3][4];           /* reference normal (state 6-8) */
+} bc_bblk;
 
 struct bc_system {
     bc_params p;
@@ -101,7 +113,8 @@ struct bc_system {
     bc_bonds bd;
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
     int32_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
-    double *bres;           /* nb x 9 result slots (bonds.c BR) */
+    bc_bblk *bst;           /* (nb + 3) / 4: working copy of the bond state, four bonds a record */
+    double *bres;           /* nb x 9 result slots (bonds.c BR), one bond a record for the gather */
     bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four bonds a record */
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
@@ -135,6 +148,8 @@ bc_status bc__bond_forces(bc_system *sys, int update_history);
 void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T);
 double bc__bond_energy(const bc_system *sys);
 void bc__bonds_free(bc_system *sys);
+void bc__bonds_load(bc_system *sys);         /* bd.state -> working copy (bst) */
+void bc__bonds_store(bc_system *sys);        /* working copy -> bd.state */
 /* clumps.c */
 void bc__bodies_place(bc_system *sys);
 double bc__bodies_drift(bc_system *sys);     /* returns the members' max squared displacement */
