@@ -100,8 +100,10 @@ def main():
                   f"YADE intact (8.6e5)", flush=True)
         # core side per bond, in 8-byte words: result slot 9 (bonds.c BR), working copy of the
         # state 9 (bc_bblk), incidence 1 (two int32), pair map 1, constants 14 (ext/internal.h
-        # bc_bkon: 448 bytes per block of 4 bonds)
-        nbytes = sum(v.nbytes for v in sim._bonds.values()) + sim.n_bonds * (9 + 9 + 1 + 1 + 14) * 8
+        # bc_bkon: 448 bytes per block of 4 bonds, with the slots' bond indices), break list 0.5
+        # (one int32, bbrk)
+        nbytes = (sum(v.nbytes for v in sim._bonds.values())
+                  + sim.n_bonds * ((9 + 9 + 1 + 1 + 14) * 8 + 4))
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
     base = scene(0, 0.1, bonds=False)

@@ -19,7 +19,14 @@
  * A broken bond's force and moment are zero from the step it breaks on; the event is recorded
  * (step, time, bond, mode, centre, sigma, tau) in bond order after the parallel loop.
  * Within a bc_advance / bc_init_forces call the kernels update a copy of the state in blocks of
- * four bonds (bc_bblk, internal.h), taken from and given back to the caller's array once a call.
+ * four slots (bc_bblk, internal.h), taken from and given back to the caller's array once a call.
+ * The copy holds the intact bonds only, packed into whole blocks (constants, bc_bkon, alike;
+ * its kb names each slot's bond, which indexes the result slots, flags and events): laid out in
+ * increasing bond index at the load when the intact set changed, and compacted after each step
+ * that broke bonds (a broken bond's slot takes the last slot's bond, its state goes back to the
+ * caller's array), so every slot is intact when a step starts. A bond's arithmetic does not
+ * depend on its lane or block, and the per-sphere sums run in increasing bond index, so the
+ * layout changes no result.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -42,8 +49,8 @@
 
 void bc__bonds_free(bc_system *sys) {
     free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bres); free(sys->bpair);
-    free(sys->pbond); free(sys->bev); free(sys->bkon);
-    sys->bkon = NULL; sys->bst = NULL;
+    free(sys->pbond); free(sys->bev); free(sys->bkon); free(sys->bbrk);
+    sys->bkon = NULL; sys->bst = NULL; sys->bbrk = NULL; sys->nslot = sys->nbrk = 0;
     sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
@@ -67,7 +74,9 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const size_t nblk = ((size_t)nb + 3) / 4;
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
-    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon) {
+    sys->bbrk = malloc(sizeof(int32_t) * ((size_t)nb + 4));   /* + a packed block's repeats */
+    if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon ||
+        !sys->bbrk) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -86,34 +95,11 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     }
     free(fill);
     memset(sys->bkon, 0, nblk * sizeof(bc_bkon));
-    memset(sys->bst, 0, nblk * sizeof(bc_bblk));   /* lanes past nb stay zero */
-    bc__bonds_load(sys);
-    for (int64_t k = 0; k < nb; k++) {
-        const double *p = b->par + BC_BOND_NPAR * k;
-        const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
-        bc_bkon *c = sys->bkon + k / 4;
-        const int l = (int)(k & 3), cf = b->model[k] == BC_BOND_CONTACT;
-        c->i3[l] = (int32_t)(3 * b->ij[2 * k]);
-        c->j3[l] = (int32_t)(3 * b->ij[2 * k + 1]);
-        c->ri[l] = sys->s.radius[b->ij[2 * k]];
-        c->rj[l] = sys->s.radius[b->ij[2 * k + 1]];
-        c->cforce[l] = cf;
-        c->KN[l] = cf ? kn : kn * A;
-        c->KS[l] = cf ? ks : ks * A;
-        c->KT[l] = cf ? 0.0 : ks * J;
-        c->KB[l] = cf ? 0.0 : kn * I;
-        c->iA[l] = 1.0 / A;
-        c->RbI[l] = cf ? 0.0 : Rb / I;
-        c->RbJ[l] = cf ? 0.0 : Rb / J;
-        c->st[l] = p[3];
-        c->ss[l] = p[4];
-        c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
-    }
-    for (size_t p = 0; p < nblk; p++) {   /* (a last, partial block never runs as one) */
-        bc_bkon *c = sys->bkon + p;
-        for (int l = 1; l < 4; l++)
-            if (c->cforce[l] != c->cforce[0] || c->mom[l] != c->mom[0]) c->mixed = 1;
-    }
+    memset(sys->bst, 0, nblk * sizeof(bc_bblk));   /* lanes past nslot stay zero */
+    for (size_t p = 0; p < nblk; p++)
+        for (int l = 0; l < 4; l++) sys->bkon[p].kb[l] = -1;
+    sys->nslot = sys->nbrk = 0;
+    bc__bonds_load(sys);   /* the slots, their constants and state */
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
@@ -123,17 +109,127 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     return BC_OK;
 }
 
-/* The working copy (bc_bblk) <-> the caller's bond state, nb x BC_BOND_NSTATE: once per
- * bc_advance call, by blocks of four (the lanes past nb of the last block stay zero). */
+/* Lane l of constant block c <- bond k's constants (k < 0: zeros, an empty slot). */
+static void kon_lane(const bc_system *sys, int64_t k, bc_bkon *c, int l) {
+    if (k < 0) {
+        c->KN[l] = c->KS[l] = c->KT[l] = c->KB[l] = c->iA[l] = c->RbI[l] = c->RbJ[l] = 0.0;
+        c->st[l] = c->ss[l] = c->ri[l] = c->rj[l] = 0.0;
+        c->i3[l] = c->j3[l] = c->cforce[l] = c->mom[l] = 0;
+        c->kb[l] = -1;
+        return;
+    }
+    const bc_bonds *b = &sys->bd;
+    const double *p = b->par + BC_BOND_NPAR * k;
+    const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
+    const int cf = b->model[k] == BC_BOND_CONTACT;
+    c->i3[l] = (int32_t)(3 * b->ij[2 * k]);
+    c->j3[l] = (int32_t)(3 * b->ij[2 * k + 1]);
+    c->ri[l] = sys->s.radius[b->ij[2 * k]];
+    c->rj[l] = sys->s.radius[b->ij[2 * k + 1]];
+    c->cforce[l] = cf;
+    c->KN[l] = cf ? kn : kn * A;
+    c->KS[l] = cf ? ks : ks * A;
+    c->KT[l] = cf ? 0.0 : ks * J;
+    c->KB[l] = cf ? 0.0 : kn * I;
+    c->iA[l] = 1.0 / A;
+    c->RbI[l] = cf ? 0.0 : Rb / I;
+    c->RbJ[l] = cf ? 0.0 : Rb / J;
+    c->st[l] = p[3];
+    c->ss[l] = p[4];
+    c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
+    c->kb[l] = (int32_t)k;
+}
+
+/* lane ld of constant block d <- lane ls of block c (moves only) */
+static void kon_move(bc_bkon *d, int ld, const bc_bkon *c, int ls) {
+#define MV(f) d->f[ld] = c->f[ls]
+    MV(KN); MV(KS); MV(KT); MV(KB); MV(iA); MV(RbI); MV(RbJ); MV(st); MV(ss); MV(ri); MV(rj);
+    MV(i3); MV(j3); MV(cforce); MV(mom); MV(kb);
+#undef MV
+}
+
+static void kon_mixed(bc_bkon *c) {   /* (a last, partial block never runs as one) */
+    c->mixed = 0;
+    for (int l = 1; l < 4; l++)
+        if (c->cforce[l] != c->cforce[0] || c->mom[l] != c->mom[0]) c->mixed = 1;
+}
+
+#define SLOTK(sys, s) ((sys)->bkon[(s) / 4].kb[(s) & 3])   /* bond of slot s */
+
+/* slot s of the working copy -> its bond's row of the caller's state */
+static inline void slot_put(bc_system *sys, int64_t s) {
+    const bc_bblk *b = sys->bst + s / 4;
+    const int l = (int)(s & 3);
+    double *sk = sys->bd.state + BC_BOND_NSTATE * (int64_t)SLOTK(sys, s);
+    for (int q = 0; q < 3; q++) {
+        sk[q] = b->F[q][l];
+        sk[3 + q] = b->M[q][l];
+        sk[6 + q] = b->nr[q][l];
+    }
+}
+/* slot t <- empty (zeros, bond -1) */
+static void slot_clear(bc_system *sys, int64_t t) {
+    bc_bblk *b = sys->bst + t / 4;
+    const int l = (int)(t & 3);
+    for (int q = 0; q < 3; q++) b->F[q][l] = b->M[q][l] = b->nr[q][l] = 0.0;
+    kon_lane(sys, -1, sys->bkon + t / 4, l);
+    kon_mixed(sys->bkon + t / 4);
+}
+/* slot s <- slot t, which is left empty */
+static void slot_move(bc_system *sys, int64_t s, int64_t t) {
+    bc_bblk *a = sys->bst + s / 4, *b = sys->bst + t / 4;
+    const int la = (int)(s & 3), lb = (int)(t & 3);
+    for (int q = 0; q < 3; q++) {
+        a->F[q][la] = b->F[q][lb];
+        a->M[q][la] = b->M[q][lb];
+        a->nr[q][la] = b->nr[q][lb];
+    }
+    kon_move(sys->bkon + s / 4, la, sys->bkon + t / 4, lb);
+    kon_mixed(sys->bkon + s / 4);
+    slot_clear(sys, t);
+}
+
+/* The caller's bond state -> the working copy, once per bc_advance / bc_init_forces call. The
+ * slots hold the intact bonds: kept as they are if they hold exactly those (the usual case),
+ * else laid out anew in increasing bond index, constants set where a slot changes bond. */
 void bc__bonds_load(bc_system *sys) {
-    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    const int64_t nb = sys->bd.n;
+    const uint8_t *intact = sys->bd.intact;
+    int64_t ni = 0, held = 0;
+    for (int64_t k = 0; k < nb; k++) ni += intact[k] != 0;
+    if (ni == sys->nslot)
+        for (int64_t s = 0; s < sys->nslot; s++) held += intact[SLOTK(sys, s)] != 0;
+    if (ni != sys->nslot || held != ni) {
+        const int64_t old = sys->nslot;
+        int64_t s = 0, p0 = INT64_MAX;
+        for (int64_t k = 0; k < nb; k++) {
+            if (!intact[k]) continue;
+            if (SLOTK(sys, s) != k) {
+                kon_lane(sys, k, sys->bkon + s / 4, (int)(s & 3));
+                if (s / 4 < p0) p0 = s / 4;
+            }
+            s++;
+        }
+        for (int64_t t = s; t < old; t++) {
+            kon_lane(sys, -1, sys->bkon + t / 4, (int)(t & 3));
+            if (t / 4 < p0) p0 = t / 4;
+        }
+        sys->nslot = s;
+        const int64_t pe = ((old > s ? old : s) + 3) / 4;
+        for (int64_t p = p0; p < pe; p++) kon_mixed(sys->bkon + p);
+    }
+    const int64_t nblk = (sys->nslot + 3) / 4;
     const double *st = sys->bd.state;
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
     for (int64_t p = 0; p < nblk; p++) {
         bc_bblk *b = sys->bst + p;
-        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
-        for (int l = 0; l < nl; l++) {
-            const double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+        const int32_t *kb = sys->bkon[p].kb;
+        for (int l = 0; l < 4; l++) {
+            if (kb[l] < 0) {   /* past nslot */
+                for (int q = 0; q < 3; q++) b->F[q][l] = b->M[q][l] = b->nr[q][l] = 0.0;
+                continue;
+            }
+            const double *sk = st + BC_BOND_NSTATE * (int64_t)kb[l];
             for (int q = 0; q < 3; q++) {
                 b->F[q][l] = sk[q];
                 b->M[q][l] = sk[3 + q];
@@ -143,15 +239,18 @@ void bc__bonds_load(bc_system *sys) {
     }
 }
 
+/* The working copy -> the caller's bond state (the bonds it holds; the others' rows went back
+ * when they left it). */
 void bc__bonds_store(bc_system *sys) {
-    const int64_t nb = sys->bd.n, nblk = (nb + 3) / 4;
+    const int64_t nblk = (sys->nslot + 3) / 4;
     double *st = sys->bd.state;
-#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
+#pragma omp parallel for schedule(static) num_threads(NT(sys)) if(sys->bd.n >= 16384)
     for (int64_t p = 0; p < nblk; p++) {
         const bc_bblk *b = sys->bst + p;
-        const int nl = nb - 4 * p < 4 ? (int)(nb - 4 * p) : 4;
-        for (int l = 0; l < nl; l++) {
-            double *sk = st + BC_BOND_NSTATE * (4 * p + l);
+        const int32_t *kb = sys->bkon[p].kb;
+        for (int l = 0; l < 4; l++) {
+            if (kb[l] < 0) continue;
+            double *sk = st + BC_BOND_NSTATE * (int64_t)kb[l];
             for (int q = 0; q < 3; q++) {
                 sk[q] = b->F[q][l];
                 sk[3 + q] = b->M[q][l];
@@ -159,6 +258,36 @@ void bc__bonds_store(bc_system *sys) {
             }
         }
     }
+}
+
+static int cmp_i32(const void *a, const void *b) {
+    const int32_t x = *(const int32_t *)a, y = *(const int32_t *)b;
+    return (x > y) - (x < y);
+}
+
+/* After a step that broke bonds (slots bbrk, in any order with several threads: sorted first,
+ * so the layout does not depend on the threads' timing, and a slot may come more than once): each broken bond's state goes back to
+ * bd.state and its slot takes the last slot's bond, so the intact bonds again fill whole
+ * blocks. The slots then no longer follow the bond index; nothing depends on that. */
+static void bonds_compact(bc_system *sys) {
+    int32_t *h = sys->bbrk;
+    int64_t lo = 0, hi = 0, n = sys->nslot;
+    qsort(h, (size_t)sys->nbrk, sizeof(int32_t), cmp_i32);
+    for (int64_t q = 0; q < sys->nbrk; q++)   /* a packed block repeats its last lane */
+        if (q == 0 || h[q] != h[hi - 1]) h[hi++] = h[q];
+    while (lo < hi) {
+        if (h[hi - 1] == n - 1) {   /* the last slot is broken: drop it */
+            slot_put(sys, n - 1);
+            slot_clear(sys, n - 1);
+            hi--;
+        } else {                    /* the last slot is intact and fills the first hole */
+            slot_put(sys, h[lo]);
+            slot_move(sys, h[lo++], n - 1);
+        }
+        n--;
+    }
+    sys->nslot = n;
+    sys->nbrk = 0;
 }
 
 /* Contact bonds replace the ordinary contact of their pair while intact: flag those pairs of the
@@ -301,8 +430,9 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
     for (int d = 0; d < 3; d++) v[d] = v[d] + (*qw * t[d] + u[d]);
 }
 
-/* Lanes 0-3 hold the intact bonds kl[0..3]: nl distinct ones, the lanes beyond repeat the last;
- * full: kl = 4p .. 4p + 3 (constants and state of one block: whole-vector loads and stores).
+/* Lanes 0-3 hold the intact bonds of the slots kl[0..3] (bonds SLOTK(kl[l])): nl distinct ones,
+ * the lanes beyond repeat the last; full: kl = 4p .. 4p + 3 (constants and state of one block:
+ * whole-vector loads and stores). The result slots and the flags are by bond index.
  * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
  * the result slot res = F, torque on i [3], torque on j [3]; a bond that breaks gets F = M = 0,
  * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
@@ -459,16 +589,18 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             PUT(nr[q], n[q]);
         }
     if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
-        double *R = sys->bres + BR * kl[0];
+        const int32_t *kb = cb[0]->kb;
+        double *R[4];
+        for (int l = 0; l < 4; l++) R[l] = sys->bres + BR * (int64_t)kb[l];
         vd r[4];
         vtrans(&F[0], &F[1], &F[2], &ti[0], r);
-        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l) = r[l];
+        for (int l = 0; l < 4; l++) *(vdu *)R[l] = r[l];
         vtrans(&ti[1], &ti[2], &tj[0], &tj[1], r);
-        for (int l = 0; l < 4; l++) *(vdu *)(R + BR * l + 4) = r[l];
-        for (int l = 0; l < 4; l++) R[BR * l + 8] = tj[2][l];
+        for (int l = 0; l < 4; l++) *(vdu *)(R[l] + 4) = r[l];
+        for (int l = 0; l < 4; l++) R[l][8] = tj[2][l];
     } else {
         for (int l = 0; l < nl; l++) {
-            double *R = sys->bres + BR * kl[l];
+            double *R = sys->bres + BR * (int64_t)cb[l]->kb[ll[l]];
             for (int q = 0; q < 3; q++) {
                 R[q] = F[q][l];
                 R[3 + q] = ti[q][l];
@@ -483,7 +615,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     if (!upd || !vany(&brk)) return 0;
     for (int l = 0; l < nl; l++) {   /* a break in at least one lane: overwrite its lane */
         if (!brk[l]) continue;
-        const int64_t k = kl[l];
+        const int64_t k = cb[l]->kb[ll[l]];
         bc_bblk *b = sb[l];
         const int m = ll[l];
         const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
@@ -495,13 +627,17 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         res[4] = sigma[l];
         res[5] = tau[l];
         if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
+        int64_t q;
+#pragma omp atomic capture
+        q = sys->nbrk++;
+        sys->bbrk[q] = (int32_t)kl[l];   /* the slot, for bonds_compact */
         (*nbreak)++;
     }
     return 0;
 }
 
-/* A lone bond (lanes that disagree) and the blocks [b0, b1) of four bonds: a block of intact
- * bonds together, otherwise its intact bonds packed with those of the next blocks. Generated
+/* A lone bond (lanes that disagree) and the blocks [b0, b1) of four slots, all intact (the
+ * file header): a whole block together, the last, partial one with its lanes repeated. Generated
  * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
  * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
 #define BOND_KERNELS(SUF, ATTR, HW)                                                                 \
@@ -521,29 +657,21 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     }                                                                                               \
     static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,               \
                                      int64_t *nbreak) {                                             \
-        const uint8_t *intact = sys->bd.intact;                                                     \
-        const int64_t nb = sys->bd.n;                                                               \
-        int64_t kp[4];                                                                              \
-        int np = 0;                                                                                 \
+        const int64_t ns = sys->nslot;   /* all intact: a slot runs once a step */                  \
         for (int64_t p = b0; p < b1; p++) {                                                         \
             const int64_t k = 4 * p;                                                                \
-            if (k + 3 < nb && intact[k] && intact[k + 1] && intact[k + 2] && intact[k + 3]) {       \
+            if (k + 3 < ns) {                                                                       \
                 const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                     \
                 if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                  \
                         : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                 \
                     for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);             \
-                continue;                                                                           \
-            }                                                                                       \
-            for (int64_t q = k; q < k + 4 && q < nb; q++) {                                         \
-                if (!intact[q]) continue;                                                           \
-                kp[np++] = q;                                                                       \
-                if (np == 4) {                                                                      \
-                    bond_packed##SUF(sys, kp, 4, upd, nbreak);                                      \
-                    np = 0;                                                                         \
-                }                                                                                   \
+            } else {   /* the last, partial block */                                                \
+                int64_t kp[4];                                                                      \
+                int np = 0;                                                                         \
+                for (int64_t q = k; q < ns; q++) kp[np++] = q;                                      \
+                if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                 \
             }                                                                                       \
         }                                                                                           \
-        if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                         \
     }
 
 BOND_KERNELS(_base, , 0)
@@ -586,7 +714,7 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     }
     const int64_t nb = sys->bd.n;
     int64_t nbreak = 0;
-    const int64_t np = (nb + 3) / 4;
+    const int64_t np = (sys->nslot + 3) / 4;
     void (*range)(bc_system *, int64_t, int64_t, int, int64_t *) = bond_range_base;
 #ifdef BC_AVX2_CLONE
     if (__builtin_cpu_supports("avx2")) range = bond_range_avx2;
@@ -594,8 +722,9 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
     for (int64_t b = 0; b < (np + 31) / 32; b++)
         range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak);
-    if (nbreak) return push_events(sys);
-    return BC_OK;
+    if (!nbreak) return BC_OK;
+    bonds_compact(sys);
+    return push_events(sys);
 }
 
 /* Sum of the bond forces and torques on sphere i, in increasing bond index: the force F on j

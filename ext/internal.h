@@ -24,9 +24,9 @@
 #define SH 6   /* history as PH */
 #define SF 10  /* normal force on sphere [3], tangential force [3], point [3], energy */
 
-/* Constants of bonds 4p .. 4p + 3 (lanes 0-3), derived from bc_bonds.par at bc_set_bonds for
- * bonds.c's hot loop, which treats four bonds in the four lanes of a vector: each field of a
- * block is one aligned 32-byte load. */
+/* Constants of the bonds in slots 4p .. 4p + 3 (lanes 0-3; the bond of each slot is kb),
+ * derived from bc_bonds.par for bonds.c's hot loop, which treats four bonds in the four lanes of
+ * a vector: each field of a block is one aligned 32-byte load. */
 typedef struct {
     double KN[4], KS[4];    /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
     double KT[4], KB[4];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
@@ -36,14 +36,16 @@ typedef struct {
     int32_t i3[4], j3[4];   /* 3 i, 3 j: offsets of the spheres' rows in x, v, w */
     int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
     int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
+    int32_t kb[4];          /* bond index of each slot (result slot, flags, events), -1 empty */
     int32_t mixed;          /* 1 if the lanes differ in cforce or mom (never run as one block) */
-    int32_t pad[7];
+    int32_t pad[3];
 } bc_bkon;
 
-/* Working copy of the state of bonds 4p .. 4p + 3 (lanes 0-3), the same layout as bc_bkon, so a
- * block of four intact bonds loads and stores whole vectors. It is copied from the caller's
- * bd.state when bc_advance / bc_init_forces start and back when they return (bc__bonds_load /
- * bc__bonds_store); in between only this copy is current. */
+/* Working copy of the state of the bonds in slots 4p .. 4p + 3 (lanes 0-3), the same layout as
+ * bc_bkon, so a block of four intact bonds loads and stores whole vectors. It is copied from the
+ * caller's bd.state when bc_advance / bc_init_forces start and back when they return
+ * (bc__bonds_load / bc__bonds_store); in between only this copy is current for the bonds it
+ * holds. It holds only the intact bonds, packed into whole blocks (bonds.c's header). */
 typedef struct {
     double F[3][4], M[3][4];   /* force and moment on j [N], [N m] (state 0-2, 3-5) */
     double nr[3][4];           /* reference normal (state 6-8) */
@@ -113,9 +115,13 @@ struct bc_system {
     bc_bonds bd;
     int64_t *binc_start;    /* n+1: bonds of each sphere, by increasing bond index */
     int32_t *binc;          /* 2 nb: 2 bond + side (0: the sphere is the bond's i, 1: its j) */
-    bc_bblk *bst;           /* (nb + 3) / 4: working copy of the bond state, four bonds a record */
-    double *bres;           /* nb x 9 result slots (bonds.c BR), one bond a record for the gather */
-    bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four bonds a record */
+    bc_bblk *bst;           /* (nb + 3) / 4: working copy of the bond state, four slots a record */
+    double *bres;           /* nb x 9 result slots (bonds.c BR), one bond a record for the gather,
+                               by bond index */
+    bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four slots a record */
+    int64_t nslot;          /* slots in use, 0 .. nslot - 1: all intact when a step starts */
+    int32_t *bbrk;          /* nb + 4: slots whose bond broke in this step (nbrk entries) */
+    int64_t nbrk;
     int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
