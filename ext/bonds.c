@@ -266,9 +266,10 @@ static int cmp_i32(const void *a, const void *b) {
 }
 
 /* After a step that broke bonds (slots bbrk, in any order with several threads: sorted first,
- * so the layout does not depend on the threads' timing, and a slot may come more than once): each broken bond's state goes back to
- * bd.state and its slot takes the last slot's bond, so the intact bonds again fill whole
- * blocks. The slots then no longer follow the bond index; nothing depends on that. */
+ * so the layout does not depend on the threads' timing; a slot may come more than once): each
+ * broken bond's state goes back to bd.state and its slot takes the last slot's bond, so the
+ * intact bonds again fill whole blocks. The slots then no longer follow the bond index;
+ * nothing depends on that. */
 static void bonds_compact(bc_system *sys) {
     int32_t *h = sys->bbrk;
     int64_t lo = 0, hi = 0, n = sys->nslot;
