@@ -11,7 +11,9 @@ Variants: strong (cohesion 2e5 Pa, v = 0.1 m/s: no break in the timed window) an
 (5e4 Pa: bonds break while timed). Prints particle-steps/s for 1 and 2 threads (median of the
 timed blocks, wall clock, and per CPU second: on a shared machine the latter is the fair
 single-thread figure), the same scene without bonds as the baseline ratio, and the memory of
-the bond arrays per particle.
+the bond arrays per particle. With --contact-bonds also the strong case with contact bonds
+(force only, replacing the pair's contact law while intact: the nearer of our two models to
+YADE's one-spring cohesive law, which has moment springs besides).
 
     PYTHONPATH=. python benchmarks/s3_bonded_cylinder.py [--steps 1000] [--blocks 3]
 
@@ -42,7 +44,12 @@ def hexa_cylinder(rc, hc, r):
     return p[keep]
 
 
-def scene(cohesion, v, bonds=True):
+def scene(cohesion, v, bonds=True, model="parallel"):
+    """S3 with bonds of ``model``: "parallel" (the benchmark: a parallel bond beside the pair's
+    contact law) or "contact" (a contact bond, which replaces the pair's contact law while
+    intact, with no moment: YADE's CohFrictPhys of the deck is one spring per pair in that
+    way, with moment springs besides), same stiffness kn, kt [N/m] and strengths
+    cohesion r^2 [N]."""
     x = hexa_cylinder(0.09, 0.22, R)
     sc = ballast.Scene(gravity=(0, 0, -9.81), skin=0.0005)
     sc.add_material("rock", density=RHO, normal_stiffness=KN, stiffness_ratio=KT / KN,
@@ -55,9 +62,14 @@ def scene(cohesion, v, bonds=True):
         pairs = bonded_pairs(x, np.full(len(x), R), 1e-6)
         A = math.pi * R * R
         for a, b in pairs:
-            sc.add_bond(int(idx[a]), int(idx[b]), normal_stiffness=KN / A,
-                        shear_stiffness=KT / A, tensile_strength=cohesion / math.pi,
-                        shear_strength=cohesion / math.pi)
+            if model == "contact":
+                sc.add_bond(int(idx[a]), int(idx[b]), model="contact", normal_stiffness=KN,
+                            shear_stiffness=KT, tensile_strength=cohesion * R * R,
+                            shear_strength=cohesion * R * R)
+            else:
+                sc.add_bond(int(idx[a]), int(idx[b]), normal_stiffness=KN / A,
+                            shear_stiffness=KT / A, tensile_strength=cohesion / math.pi,
+                            shear_strength=cohesion / math.pi)
         sc.set_agglomerate(idx, 0)
     zmin, zmax = x[:, 2].min() - R, x[:, 2].max() + R
     sc.add_plane((0, 0, zmin), (0, 0, 1), "plate", name="bottom",
@@ -88,9 +100,15 @@ def main():
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--blocks", type=int, default=3)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--contact-bonds", action="store_true",
+                    help="also run the strong case with contact bonds (no moment; they "
+                         "replace the pair's contact law, as YADE's cohesive law does)")
     a = ap.parse_args()
-    for name, coh, v in (("strong", 2e5, 0.1), ("progressive", 5e4, 0.1)):
-        sc = scene(coh, v)
+    cases = [("strong", 2e5, 0.1, "parallel"), ("progressive", 5e4, 0.1, "parallel")]
+    if a.contact_bonds:
+        cases.append(("strong, contact bonds", 2e5, 0.1, "contact"))
+    for name, coh, v, model in cases:
+        sc = scene(coh, v, model=model)
         print(f"S3 {name}: {sc.n_spheres} spheres, {sc.n_bonds} bonds "
               f"({2 * sc.n_bonds / sc.n_spheres:.2f} per sphere)", flush=True)
         for th in a.threads:

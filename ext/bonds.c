@@ -14,7 +14,8 @@
  * the exact rotation exp(wbar dt) of the mean spin wbar = (wi + wj)/2, then by the minimal
  * rotation that takes the rotated reference normal onto the current n. A rigidly moving pair
  * thus keeps its bond force and moment (objectivity, PB-6), and F.n stays the normal part.
- * Contact bonds: force only (M stays 0), kn, ks in N/m, strengths as forces: break when the
+ * Contact bonds: force only (M is 0: read as 0 whatever the state holds, not rotated, no moment
+ * stresses computed), kn, ks in N/m, strengths as forces: break when the
  * tensile force -Fn >= tensile strength or |Fs| >= shear strength.
  * A broken bond's force and moment are zero from the step it breaks on; the event is recorded
  * (step, time, bond, mode, centre, sigma, tau) in bond order after the parallel loop.
@@ -487,10 +488,10 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
     /* F and M are loaded where they are first needed (fewer vectors live across the spin) */
-#define LOAD_FM()                                \
-    for (int q = 0; q < 3; q++) {                \
-        F[q] = LANES(sb, F[q]);                  \
-        M[q] = LANES(sb, M[q]);                  \
+#define LOAD_FM()                                     \
+    for (int q = 0; q < 3; q++) {                     \
+        F[q] = LANES(sb, F[q]);                       \
+        M[q] = cf ? V4(0.0) : LANES(sb, M[q]);        \
     }
     vm dis = {0, 0, 0, 0};   /* lanes whose branches differ from lane 0's */
     if (!upd) LOAD_FM();
@@ -524,7 +525,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
                 qv2[q] = V4(2.0) * qv[q];
             }
             vqrot(&qw, qv, qv2, F);
-            vqrot(&qw, qv, qv2, M);
+            if (!cf) vqrot(&qw, qv, qv2, M);   /* a contact bond's M is 0: nothing to carry */
             for (int q = 0; q < 3; q++) nr[q] = LANES(sb, nr[q]);
             vqrot(&qw, qv, qv2, nr);
         } else {
@@ -540,12 +541,15 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         if (nl > 1) dis |= swing ^ vbcast0(swing);
         if (swing[0]) {
             const vd ic = V4(1.0) / (V4(1.0) + cs);
-            const vd sF = vdot(kk, F) * ic, sM = vdot(kk, M) * ic;
+            const vd sF = vdot(kk, F) * ic;
             vd kv[3];
             vcross(kk, F, kv);
             for (int q = 0; q < 3; q++) F[q] = cs * F[q] + kv[q] + sF * kk[q];
-            vcross(kk, M, kv);
-            for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
+            if (!cf) {
+                const vd sM = vdot(kk, M) * ic;
+                vcross(kk, M, kv);
+                for (int q = 0; q < 3; q++) M[q] = cs * M[q] + kv[q] + sM * kk[q];
+            }
         }
         /* relative motion of j's contact point with respect to i's, times dt */
         vd wxn_i[3], wxn_j[3], du[3], dw[3];
@@ -564,10 +568,18 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             for (int q = 0; q < 3; q++) M[q] = M[q] + (-KT * tn * n[q] - KB * (dw[q] - tn * n[q]));
         }
     }
-    const vd Fn = vdot(F, n), Mn = vdot(M, n);
-    vd Fs[3], Ms[3];
-    for (int q = 0; q < 3; q++) { Fs[q] = F[q] - Fn * n[q]; Ms[q] = M[q] - Mn * n[q]; }
-    const vd fs2 = vdot(Fs, Fs), ms2 = vdot(Ms, Ms), fs = vsqrt(&fs2), ms = vsqrt(&ms2);
+    const vd Fn = vdot(F, n);
+    vd Fs[3];
+    for (int q = 0; q < 3; q++) Fs[q] = F[q] - Fn * n[q];
+    const vd fs2 = vdot(Fs, Fs), fs = vsqrt(&fs2);
+    vd Mn = V4(0.0), ms = V4(0.0);   /* a contact bond's M is 0 */
+    if (!cf) {
+        Mn = vdot(M, n);
+        vd Ms[3];
+        for (int q = 0; q < 3; q++) Ms[q] = M[q] - Mn * n[q];
+        const vd ms2 = vdot(Ms, Ms);
+        ms = vsqrt(&ms2);
+    }
     /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
     const vd iA = KON(iA);
     const vd sigma = -Fn * iA + ms * KON(RbI);
