@@ -168,6 +168,18 @@ static inline void slot_put(bc_system *sys, int64_t s) {
         sk[6 + q] = b->nr[q][l];
     }
 }
+/* slot s of the working copy <- its bond's row of the caller's state (zeros for an empty slot) */
+static inline void slot_get(bc_system *sys, int64_t s) {
+    bc_bblk *b = sys->bst + s / 4;
+    const int l = (int)(s & 3);
+    const int32_t k = SLOTK(sys, s);
+    const double *sk = sys->bd.state + BC_BOND_NSTATE * (int64_t)(k < 0 ? 0 : k);
+    for (int q = 0; q < 3; q++) {
+        b->F[q][l] = k < 0 ? 0.0 : sk[q];
+        b->M[q][l] = k < 0 ? 0.0 : sk[3 + q];
+        b->nr[q][l] = k < 0 ? 0.0 : sk[6 + q];
+    }
+}
 /* slot t <- empty (zeros, bond -1) */
 static void slot_clear(bc_system *sys, int64_t t) {
     bc_bblk *b = sys->bst + t / 4;
@@ -219,46 +231,17 @@ void bc__bonds_load(bc_system *sys) {
         const int64_t pe = ((old > s ? old : s) + 3) / 4;
         for (int64_t p = p0; p < pe; p++) kon_mixed(sys->bkon + p);
     }
-    const int64_t nblk = (sys->nslot + 3) / 4;
-    const double *st = sys->bd.state;
+    const int64_t nfill = 4 * ((sys->nslot + 3) / 4);   /* whole blocks: the lanes past nslot zeroed */
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
-    for (int64_t p = 0; p < nblk; p++) {
-        bc_bblk *b = sys->bst + p;
-        const int32_t *kb = sys->bkon[p].kb;
-        for (int l = 0; l < 4; l++) {
-            if (kb[l] < 0) {   /* past nslot */
-                for (int q = 0; q < 3; q++) b->F[q][l] = b->M[q][l] = b->nr[q][l] = 0.0;
-                continue;
-            }
-            const double *sk = st + BC_BOND_NSTATE * (int64_t)kb[l];
-            for (int q = 0; q < 3; q++) {
-                b->F[q][l] = sk[q];
-                b->M[q][l] = sk[3 + q];
-                b->nr[q][l] = sk[6 + q];
-            }
-        }
-    }
+    for (int64_t s = 0; s < nfill; s++) slot_get(sys, s);
 }
 
 /* The working copy -> the caller's bond state (the bonds it holds; the others' rows went back
  * when they left it). */
 void bc__bonds_store(bc_system *sys) {
-    const int64_t nblk = (sys->nslot + 3) / 4;
-    double *st = sys->bd.state;
+    const int64_t ns = sys->nslot;
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(sys->bd.n >= 16384)
-    for (int64_t p = 0; p < nblk; p++) {
-        const bc_bblk *b = sys->bst + p;
-        const int32_t *kb = sys->bkon[p].kb;
-        for (int l = 0; l < 4; l++) {
-            if (kb[l] < 0) continue;
-            double *sk = st + BC_BOND_NSTATE * (int64_t)kb[l];
-            for (int q = 0; q < 3; q++) {
-                sk[q] = b->F[q][l];
-                sk[3 + q] = b->M[q][l];
-                sk[6 + q] = b->nr[q][l];
-            }
-        }
-    }
+    for (int64_t s = 0; s < ns; s++) slot_put(sys, s);
 }
 
 static int cmp_i32(const void *a, const void *b) {
