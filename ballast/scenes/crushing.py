@@ -175,6 +175,19 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     return sim, speed, steps, info
 
 
+def _press(sim, k, area, stress, chunk, max_travel, message, field):
+    """Run ``sim`` ``chunk`` steps at a time until the stress on the descending plane wall
+    ``k`` (its force over ``area`` [m^2]) has been at least ``stress`` [Pa] on three samples
+    in a row; InputError(``message``, field ``field``) once the wall has gone down more than
+    ``max_travel`` [m] without that."""
+    held = 0
+    while held < 3:
+        if -sim.wall_displacements()[k][2] > max_travel:
+            raise InputError(message, None, None, field)
+        sim.run(steps=chunk, progress=False)
+        held = held + 1 if sim.wall_forces()[k][2] / area >= stress else 0
+
+
 def level(specimen, material, wall_material, stress=3e3, friction=0.0, speed=0.05,
           unload=1e-3, seed=1, dt_factor=0.2, local_damping=0.3, records=400):
     """Compact and level an agglomerate ``specimen`` (`AgglomerateKind`) before the
@@ -227,14 +240,9 @@ def level(specimen, material, wall_material, stress=3e3, friction=0.0, speed=0.0
     area = math.pi * cyl.radius ** 2
     height = top - cyl.z0
     chunk = max(int(height / speed / sim.dt / records), 1)
-    held = 0
-    while held < 3:
-        if height + sim.wall_displacements()[k][2] < 0.4 * specimen.bed_depth:
-            # a bed compacts by a few tens of % at most: deeper means it found no support
-            raise InputError("the levelling plate went below 40 % of the bed depth",
-                             None, None, "stress")
-        sim.run(steps=chunk)
-        held = held + 1 if sim.wall_forces()[k][2] / area >= stress else 0
+    # a bed compacts by a few tens of % at most: deeper means the plate found no support
+    _press(sim, k, area, stress, chunk, height - 0.4 * specimen.bed_depth,
+           "the levelling plate went below 40 % of the bed depth", "stress")
     travel = -float(sim.wall_displacements()[k][2])
     if unload > 0:
         sim.set_wall_velocity(k, (0, 0, speed))
@@ -268,17 +276,12 @@ def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, 
     w = sim.add(ballast.RunWriter(path, every=max(steps // 20, 1),
                                   history_every=max(steps // records, 1)))
     try:
-        chunk = max(steps // records, 1)
-        held = 0
         # seated once the stress stays above seat_stress for 3 samples (0.04 % strain apart
         # at records = 200): the first touch of a stone gives an impact spike of
         # v sqrt(k m), about 180 N = 60 kPa for a 20 mm stone at 0.12 m/s, not a seat
-        while held < 3:
-            if -sim.wall_displacements()[k][2] > 0.5 * info["height"]:
-                raise InputError("the platen found no resistance over half the specimen",
-                                 None, None, "seat_stress")
-            sim.run(steps=chunk, progress=False)
-            held = held + 1 if sim.wall_forces()[k][2] / info["area"] >= seat_stress else 0
+        _press(sim, k, info["area"], seat_stress, max(steps // records, 1),
+               0.5 * info["height"], "the platen found no resistance over half the specimen",
+               "seat_stress")
         seat = -float(sim.wall_displacements()[k][2])
         info.update(seat_time=float(sim.time), seat_displacement=seat,
                     height=info["height"] - seat, seat_stress=seat_stress)

@@ -148,19 +148,13 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
     if not (1 < size_ratio <= 20):
         raise InputError(f"expected a size ratio in (1, 20], got {size_ratio!r}", None, None,
                          "size_ratio")
-    if not (0 <= target_vci <= 100):
-        raise InputError(f"expected a target VCI in [0, 100] [%], got {target_vci!r}", None,
-                         None, "vci")
+    e_b, m_b, m_f = _fouling_target(specimen, material, target_vci, e_f, gs_f)
     if not (0 <= p0075 <= 100):
         raise InputError(f"expected p0075 in [0, 100] [%], got {p0075!r}", None, None, "p0075")
     rng = np.random.default_rng(seed)
     box = specimen.region
     lo, hi = box.bounds
-    n_b = specimen.porosity
-    e_b = n_b / (1 - n_b)
     rho_b, rho_f = material["density"], sand_material["density"]
-    m_b = float(np.sum(rho_b * 4 / 3 * math.pi * specimen.radii ** 3))
-    m_f = fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
     ds = specimen.d50 / size_ratio
     ns = int(round(m_f / (rho_f * math.pi / 6 * ds ** 3)))
     if target_vci > 0:
@@ -317,6 +311,16 @@ def vci_series(specimen, material, wall_material, sand_material, program,
 def _implicit_indices(specimen, material, target_vci, e_f=0.7, gs_f=2.65, p0075=0.0):
     """VCI and FI of a bed fouled implicitly to ``target_vci`` [%]: FI of the sand mass that
     VCI stands for (`fouling_mass` with the bed's e_b), as `rain_sand` reports them."""
+    e_b, m_b, m_f = _fouling_target(specimen, material, target_vci, e_f, gs_f)
+    fi = fi_of_mix(m_b, m_f, p0075)
+    return dict(vci=float(target_vci), vci_in_bed=float(target_vci), fi=fi,
+                fi_class=fouling_class(fi), n_sand=0, fraction_in_bed=float("nan"), e_b=e_b)
+
+
+def _fouling_target(specimen, material, target_vci, e_f, gs_f):
+    """The bed's void ratio e_b, its ballast mass m_b [kg] and the sand mass m_f [kg] that
+    fouls it to ``target_vci`` [%] (`fouling_mass`, ballast specific gravity from its
+    density)."""
     if not (0 <= target_vci <= 100):
         raise InputError(f"expected a target VCI in [0, 100] [%], got {target_vci!r}", None,
                          None, "vci")
@@ -324,7 +328,4 @@ def _implicit_indices(specimen, material, target_vci, e_f=0.7, gs_f=2.65, p0075=
     e_b = n_b / (1 - n_b)
     rho_b = material["density"]
     m_b = float(np.sum(rho_b * 4 / 3 * math.pi * specimen.radii ** 3))
-    m_f = fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
-    fi = fi_of_mix(m_b, m_f, p0075)
-    return dict(vci=float(target_vci), vci_in_bed=float(target_vci), fi=fi,
-                fi_class=fouling_class(fi), n_sand=0, fraction_in_bed=float("nan"), e_b=e_b)
+    return e_b, m_b, fouling_mass(target_vci, e_f, e_b, rho_b / 1000, gs_f, m_b)
