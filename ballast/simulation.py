@@ -525,7 +525,9 @@ class Simulation:
         end), each step being half kick, drift, neighbour rebuild when needed, forces, half kick
         and stability checks; at that step every due operation's ``act`` runs in the order the
         operations were added. Finally (also on an exception or Ctrl-C) every operation's
-        ``finish`` runs, so files are flushed and valid.
+        ``finish`` runs, so files are flushed and valid. A Ctrl-C (SIGINT, in the main thread
+        with Python's default handler) is taken at the end of the current C call, about 0.2 s
+        at most, and raised there as KeyboardInterrupt; a second one interrupts at once.
 
         Raises `StabilityError` if the integration blows up.
         """
@@ -551,8 +553,10 @@ class Simulation:
             op.start(self)
         chunk = 16
         t_start = _time.perf_counter()
+        sigint = _DeferredInterrupt()
         try:
             while self.step < target:
+                sigint.check()
                 due = [op.next_step(self.step) for op in self.operations]
                 nxt = min([d for d in due if d is not None and d > self.step] + [target])
                 todo = min(nxt - self.step, chunk)
@@ -569,12 +573,16 @@ class Simulation:
                     for op, d in zip(self.operations, due):
                         if d == nxt:
                             op.act(self)
+            sigint.check()
         finally:
+            pending = sigint.restore()   # a Ctrl-C after the last check is not lost
             self.wall_time += _time.perf_counter() - t_start
             if bar is not None:
                 bar.close()
             for op in self.operations:
                 op.finish(self)
+            if pending:
+                raise KeyboardInterrupt
 
     def _drain_events(self):
         """Move the core's break events into ``bond_events`` and every writer's events group."""
@@ -818,3 +826,42 @@ def _offset_at(motion, t):
     if motion.kind == 2:
         return p[:3] * math.sin(p[3] * t + p[4])
     return np.zeros(3)
+
+
+class _DeferredInterrupt:
+    """Holds a Ctrl-C back to a point of the run loop where raising it is safe.
+
+    Python raises KeyboardInterrupt wherever the main thread happens to be, also inside a
+    weakref or finalizer callback, where it is printed and dropped ("Exception ignored in"):
+    the run then went on to its end (seen in tests/test_run_cli.py's Ctrl-C test, 1 CI run in
+    about 10). While a run lasts, the first SIGINT only sets a flag that `check` turns into
+    KeyboardInterrupt; a second one raises at once. Only with Python's default handler, in the
+    main thread: a handler of the caller's own is left alone.
+    """
+
+    def __init__(self):
+        import signal
+        import threading
+        self.hit = False
+        self._old = None
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+            self._old = signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame):
+        if self.hit:
+            raise KeyboardInterrupt
+        self.hit = True
+
+    def check(self):
+        if self.hit:
+            self.hit = False
+            raise KeyboardInterrupt
+
+    def restore(self):
+        """Put the previous handler back; returns True if a Ctrl-C is still pending."""
+        if self._old is not None:
+            import signal
+            signal.signal(signal.SIGINT, self._old)
+            self._old = None
+        return self.hit
