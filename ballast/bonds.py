@@ -1,14 +1,19 @@
 """Bonds between spheres: the scene's bond table, strength scatter and the legacy mapping.
 
-Two models (docs/bonds.md):
+Three models (docs/bonds.md):
 
 * ``"parallel"`` (Potyondy & Cundall 2004): a cemented disc of radius
   ``Rb = radius_multiplier * min(Ri, Rj)`` carrying force and moment; stiffnesses per area
   ``normal_stiffness``, ``shear_stiffness`` [Pa/m]; strengths ``tensile_strength``,
   ``shear_strength`` [Pa] compared with ``sigma = -Fn/A + |Ms| Rb/I`` and
-  ``tau = |Fs|/A + |Mn| Rb/J``.
+  ``tau = |Fs|/A + |Mn| Rb/J``. It acts beside the pair's contact law.
 * ``"contact"``: force only, springs ``normal_stiffness``, ``shear_stiffness`` [N/m] (default
-  the contact law's ``Kn`` and ``rns Kn`` of the pair), strengths as forces [N].
+  the contact law's ``Kn`` and ``rns Kn`` of the pair), strengths as forces [N]. While intact
+  it replaces the pair's contact law.
+* ``"cohesive"``: a parallel bond in every formula (force and moment, stiffnesses per area,
+  stresses, strengths [Pa]) that replaces the pair's contact law while intact, as a contact
+  bond does: one interaction per pair, the structure of YADE's cohesive law (CohFrictPhys with
+  moments) and of peer scene S3. After a break the contact law takes over.
 
 Example
 -------
@@ -31,7 +36,8 @@ import numpy as np
 
 from .errors import InputError
 
-MODELS = {"parallel": 0, "contact": 1}
+MODELS = {"parallel": 0, "contact": 1, "cohesive": 2}
+MODEL_NAMES = {v: k for k, v in MODELS.items()}
 COLUMNS = ("i", "j", "model", "radius_multiplier", "normal_stiffness", "shear_stiffness",
            "tensile_strength", "shear_strength")
 
@@ -112,17 +118,17 @@ def resolve_bond(scene, i, j, model, radius_multiplier, normal_stiffness, shear_
     if i == j:
         raise InputError(f"a bond needs two different spheres, got i = j = {i}", None, None, "j")
     if model not in MODELS:
-        raise InputError(f"expected model 'parallel' or 'contact', got {model!r}", None, None,
-                         "model")
+        raise InputError(f"expected model 'parallel', 'contact' or 'cohesive', got {model!r}",
+                         None, None, "model")
     lam = _positive(radius_multiplier, "radius_multiplier")
     s = scene.spheres
     ri, rj = float(s["radius"][i]), float(s["radius"][j])
     mi, mj = scene.materials[s["material"][i]], scene.materials[s["material"][j]]
-    if model == "parallel":
+    if model != "contact":
         if normal_stiffness is None:
             e = bond_modulus if bond_modulus is not None else mi.youngs_modulus
             if e is None:
-                raise InputError("a parallel bond needs normal_stiffness [Pa/m] or bond_modulus "
+                raise InputError(f"a {model} bond needs normal_stiffness [Pa/m] or bond_modulus "
                                  "[Pa] (or a material with youngs_modulus)", None, None,
                                  "normal_stiffness")
             normal_stiffness = _positive(e, "bond_modulus") / (ri + rj)
@@ -141,8 +147,8 @@ def resolve_bond(scene, i, j, model, radius_multiplier, normal_stiffness, shear_
             shear_stiffness = (kn / kn_over_ks) if kn_over_ks is not None else rns * kn
         ks = _positive(shear_stiffness, "shear_stiffness")
     if tensile_strength is None or shear_strength is None:
-        raise InputError("a bond needs tensile_strength and shear_strength ([Pa] parallel, "
-                         "[N] contact; inf for unbreakable)", None, None,
+        raise InputError("a bond needs tensile_strength and shear_strength ([Pa] parallel and "
+                         "cohesive, [N] contact; inf for unbreakable)", None, None,
                          "tensile_strength" if tensile_strength is None else "shear_strength")
     st = _positive(tensile_strength, "tensile_strength", allow_inf=True)
     ss = _positive(shear_strength, "shear_strength", allow_inf=True)

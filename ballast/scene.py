@@ -318,7 +318,10 @@ class Scene:
         with ``bond_modulus`` [Pa] defaulting to sphere i's Young's modulus, and
         ``shear = normal/kn_over_ks``, ``kn_over_ks`` = 2.5), strengths [Pa].
         ``model="contact"``: stiffnesses [N/m] (default the contact law's ``Kn`` and
-        ``rns Kn``), strengths as forces [N]. ``inf`` makes a strength unbreakable.
+        ``rns Kn``), strengths as forces [N], replacing the pair's contact law while intact.
+        ``model="cohesive"``: as ``"parallel"`` in every formula and unit, but replacing the
+        pair's contact law while intact (one interaction per pair, YADE's cohesive law).
+        ``inf`` makes a strength unbreakable.
         Bond radius ``Rb = radius_multiplier min(Ri, Rj)`` [m].
         """
         from .bonds import resolve_bond

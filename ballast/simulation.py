@@ -128,8 +128,9 @@ class SphereView:
 class BondView:
     """Live views of the bonds (empty arrays in a scene without bonds).
 
-    ``intact`` (B,) bool; ``i``, ``j`` sphere indices; ``model`` ("parallel"/"contact");
-    ``radius`` Rb [m]; ``tensile_strength``, ``shear_strength`` ([Pa] parallel, [N] contact);
+    ``intact`` (B,) bool; ``i``, ``j`` sphere indices; ``model`` ("parallel", "contact" or
+    "cohesive"); ``radius`` Rb [m]; ``tensile_strength``, ``shear_strength`` ([Pa] parallel and
+    cohesive, [N] contact);
     ``force`` (B, 3) [N] and ``moment`` (B, 3) [N m] the bond exerts on sphere j (sphere i
     receives the opposite plus the lever-arm torque); ``stresses()`` -> (sigma, tau) [Pa],
     tension-positive sigma; ``n_broken``."""
@@ -167,7 +168,10 @@ class BondView:
     @property
     def model(self):
         m = self._get("model")
-        return np.zeros(0, object) if m is None else np.where(m == 0, "parallel", "contact")
+        if m is None:
+            return np.zeros(0, object)
+        from .bonds import MODEL_NAMES
+        return np.array([MODEL_NAMES[int(v)] for v in range(3)], object)[m]
 
     def _par(self, k):
         p = self._get("par")

@@ -32,6 +32,7 @@ import numpy as np
 
 from . import runfile as rf
 from .operations import Operation, Periodic
+from .bonds import MODELS
 from .runfile import RunFileError
 
 #: real paths of run files open for writing in this process (an HDF5 file opened again in the
@@ -426,7 +427,7 @@ class RunWriter(Operation):
             b = sim.bonds
             area = np.where(np.asarray(b.model) == "contact", np.pi * b.radius ** 2, 1.0)
             out = {"bond_i": np.asarray(b.i, np.int64), "bond_j": np.asarray(b.j, np.int64),
-                   "bond_model": (np.asarray(b.model) == "contact").astype(np.int8),
+                   "bond_model": np.array([MODELS[m] for m in b.model], np.int8),
                    "bond_radius": np.asarray(b.radius, np.float64),
                    "bond_tensile_strength": np.asarray(b.tensile_strength) / area,
                    "bond_shear_strength": np.asarray(b.shear_strength) / area}

@@ -1,21 +1,28 @@
 """Benchmark S3 of shared/peers/README.md: a bonded cylinder compressed between two plates.
 
 6,800-odd spheres of r = 5 mm in a hexagonal packing inside a cylinder R = 0.09 m, H = 0.22 m,
-every touching pair bonded by a parallel bond (force and moment), compressed by two plates
-moving towards each other at v each. The YADE settings (peers/yade/s3_bonded.py) are mapped:
-contact kn = 1e5 N/m (material normal_stiffness), kt/kn = 2/7, mu = 0.5, rho = 2600 kg/m^3,
-dt = 5e-6 s, damping 0.2 (Cundall local damping), gravity on; bond stiffness per area
-kn/A, kt/A with A = pi r^2, bond strength cohesion * r^2 as a force, i.e. cohesion/pi in Pa.
+every touching pair bonded, compressed by two plates moving towards each other at v each. The
+YADE settings (peers/yade/s3_bonded.py) are mapped: contact kn = 1e5 N/m (material
+normal_stiffness), kt/kn = 2/7, mu = 0.5, rho = 2600 kg/m^3, dt = 5e-6 s, damping 0.2 (Cundall
+local damping), gravity on; bond stiffness per area kn/A, kt/A with A = pi r^2, bond strength
+cohesion * r^2 as a force, i.e. cohesion/pi in Pa.
+
+S3's law (CohFrictMat with moments) is one cohesive interaction per pair: normal, shear,
+bending and twisting springs that replace the frictional contact until the bond breaks. Our
+model of that structure is the cohesive bond (``model="cohesive"``: a parallel bond's springs,
+stresses and strengths, replacing the pair's contact law while intact); it is the benchmark's
+headline. The parallel bond of Potyondy & Cundall acts *beside* the contact law (two
+interactions per bonded pair) and is timed too; ``--contact-bonds`` adds contact bonds (force
+only, replacing the contact law).
 
 Variants: strong (cohesion 2e5 Pa, v = 0.1 m/s: no break in the timed window) and progressive
 (5e4 Pa: bonds break while timed). Prints particle-steps/s for 1 and 2 threads (median of the
 timed blocks, wall clock, and per CPU second: on a shared machine the latter is the fair
 single-thread figure), the same scene without bonds as the baseline ratio, and the memory of
-the bond arrays per particle. With --contact-bonds also the strong case with contact bonds
-(force only, replacing the pair's contact law while intact: the nearer of our two models to
-YADE's one-spring cohesive law, which has moment springs besides).
+the bond arrays per particle.
 
     PYTHONPATH=. python benchmarks/s3_bonded_cylinder.py [--steps 1000] [--blocks 3]
+        [--models cohesive parallel] [--contact-bonds]
 
 YADE's figure (peers/results/summary.md): 8.6e5 particle-steps/s intact, 1.23e6 progressive,
 1 thread. Target: 5x YADE's intact figure, 4.3e6.
@@ -44,12 +51,11 @@ def hexa_cylinder(rc, hc, r):
     return p[keep]
 
 
-def scene(cohesion, v, bonds=True, model="parallel"):
-    """S3 with bonds of ``model``: "parallel" (the benchmark: a parallel bond beside the pair's
-    contact law) or "contact" (a contact bond, which replaces the pair's contact law while
-    intact, with no moment: YADE's CohFrictPhys of the deck is one spring per pair in that
-    way, with moment springs besides), same stiffness kn, kt [N/m] and strengths
-    cohesion r^2 [N]."""
+def scene(cohesion, v, bonds=True, model="cohesive"):
+    """S3 with bonds of ``model``: "cohesive" (S3's law: one interaction per pair with force
+    and moment springs, replacing the contact law while intact), "parallel" (a parallel bond
+    beside the pair's contact law) or "contact" (force only, replacing the contact law), same
+    stiffness kn, kt [N/m] and strengths cohesion r^2 [N]."""
     x = hexa_cylinder(0.09, 0.22, R)
     sc = ballast.Scene(gravity=(0, 0, -9.81), skin=0.0005)
     sc.add_material("rock", density=RHO, normal_stiffness=KN, stiffness_ratio=KT / KN,
@@ -67,7 +73,7 @@ def scene(cohesion, v, bonds=True, model="parallel"):
                             shear_stiffness=KT, tensile_strength=cohesion * R * R,
                             shear_strength=cohesion * R * R)
             else:
-                sc.add_bond(int(idx[a]), int(idx[b]), normal_stiffness=KN / A,
+                sc.add_bond(int(idx[a]), int(idx[b]), model=model, normal_stiffness=KN / A,
                             shear_stiffness=KT / A, tensile_strength=cohesion / math.pi,
                             shear_strength=cohesion / math.pi)
         sc.set_agglomerate(idx, 0)
@@ -100,13 +106,20 @@ def main():
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--blocks", type=int, default=3)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--models", nargs="+", default=["cohesive", "parallel"],
+                    choices=["cohesive", "parallel", "contact"],
+                    help="bond models to time (default cohesive, S3's law, and parallel)")
     ap.add_argument("--contact-bonds", action="store_true",
-                    help="also run the strong case with contact bonds (no moment; they "
-                         "replace the pair's contact law, as YADE's cohesive law does)")
+                    help="also run the strong case with contact bonds (force only; they "
+                         "replace the pair's contact law)")
     a = ap.parse_args()
-    cases = [("strong", 2e5, 0.1, "parallel"), ("progressive", 5e4, 0.1, "parallel")]
-    if a.contact_bonds:
-        cases.append(("strong, contact bonds", 2e5, 0.1, "contact"))
+    what = {"cohesive": "cohesive bonds (S3's law: one interaction per pair)",
+            "parallel": "parallel bonds beside the contact law",
+            "contact": "contact bonds"}
+    cases = [(f"strong, {what[m]}", 2e5, 0.1, m) for m in a.models if m != "contact"]
+    cases += [(f"progressive, {what[m]}", 5e4, 0.1, m) for m in a.models if m != "contact"]
+    if a.contact_bonds or "contact" in a.models:
+        cases.append((f"strong, {what['contact']}", 2e5, 0.1, "contact"))
     for name, coh, v, model in cases:
         sc = scene(coh, v, model=model)
         print(f"S3 {name}: {sc.n_spheres} spheres, {sc.n_bonds} bonds "

@@ -99,9 +99,12 @@ typedef struct {
 } bc_params;
 
 /* Bonds (bonds.c), arrays owned by the caller. i, j: sphere indices of each bond. */
-enum { BC_BOND_PARALLEL = 0, BC_BOND_CONTACT = 1 };
-#define BC_BOND_NPAR 8    /* radius Rb [m], kn, ks (parallel: [Pa/m]; contact: [N/m]),
-                             tensile and shear strength (parallel: [Pa]; contact: [N]),
+/* PARALLEL: force and moment, beside the pair's contact law; CONTACT: force only, replacing
+ * the pair's contact law while intact; COHESIVE: a parallel bond's force, moment, stresses and
+ * strengths, replacing the pair's contact law while intact (one interaction per pair) */
+enum { BC_BOND_PARALLEL = 0, BC_BOND_CONTACT = 1, BC_BOND_COHESIVE = 2 };
+#define BC_BOND_NPAR 8    /* radius Rb [m], kn, ks (parallel, cohesive: [Pa/m]; contact: [N/m]),
+                             tensile and shear strength (parallel, cohesive: [Pa]; contact: [N]),
                              A [m^2], I [m^4], J [m^4] */
 #define BC_BOND_NSTATE 9  /* force on j [N] (3), moment on j [N m] (3), reference normal (3) */
 typedef struct {

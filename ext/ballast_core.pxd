@@ -61,6 +61,7 @@ cdef extern from "ballast_core.h" nogil:
 
     int BC_BOND_PARALLEL
     int BC_BOND_CONTACT
+    int BC_BOND_COHESIVE
     int BC_BOND_NPAR
     int BC_BOND_NSTATE
 

@@ -16,7 +16,9 @@
  * thus keeps its bond force and moment (objectivity, PB-6), and F.n stays the normal part.
  * Contact bonds: force only (M is 0: read as 0 whatever the state holds, not rotated, no moment
  * stresses computed), kn, ks in N/m, strengths as forces: break when the
- * tensile force -Fn >= tensile strength or |Fs| >= shear strength.
+ * tensile force -Fn >= tensile strength or |Fs| >= shear strength. Contact and cohesive bonds
+ * (the latter a parallel bond in all its arithmetic) replace the pair's contact law while
+ * intact (its neighbour-list pair is flagged, pbond); a parallel bond acts beside it.
  * A broken bond's force and moment are zero from the step it breaks on; the event is recorded
  * (step, time, bond, mode, centre, sigma, tau) in bond order after the parallel loop.
  * Within a bc_advance / bc_init_forces call the kernels update a copy of the state in blocks of
@@ -63,7 +65,9 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     for (int64_t k = 0; k < nb; k++) {
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i < 0 || j < 0 || i >= n || j >= n || i == j) return BC_ERR_ARG;
-        if (b->model[k] != BC_BOND_PARALLEL && b->model[k] != BC_BOND_CONTACT) return BC_ERR_ARG;
+        if (b->model[k] != BC_BOND_PARALLEL && b->model[k] != BC_BOND_CONTACT &&
+            b->model[k] != BC_BOND_COHESIVE)
+            return BC_ERR_ARG;
     }
     bc__bonds_free(sys);
     if (nb == 0) return BC_OK;
@@ -104,7 +108,7 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
-        if (b->model[k] == BC_BOND_CONTACT) sys->has_cbond = 1;
+        if (b->model[k] != BC_BOND_PARALLEL) sys->has_cbond = 1;   /* replaces a contact */
     }
     sys->pbond_builds = -1;
     return BC_OK;
@@ -275,8 +279,8 @@ static void bonds_compact(bc_system *sys) {
     sys->nbrk = 0;
 }
 
-/* Contact bonds replace the ordinary contact of their pair while intact: flag those pairs of the
- * neighbour list (re-done after every rebuild, which renumbers the pairs). */
+/* Contact and cohesive bonds replace the ordinary contact of their pair while intact: flag those
+ * pairs of the neighbour list (re-done after every rebuild, which renumbers the pairs). */
 static bc_status map_contact_bonds(bc_system *sys) {
     if (sys->pbond_cap < sys->npairs || !sys->pbond) {
         free(sys->pbond);
@@ -288,7 +292,7 @@ static bc_status map_contact_bonds(bc_system *sys) {
     const bc_bonds *b = &sys->bd;
     for (int64_t k = 0; k < b->n; k++) {
         sys->bpair[k] = -1;
-        if (b->model[k] != BC_BOND_CONTACT || !b->intact[k] || !sys->nb_start) continue;
+        if (b->model[k] == BC_BOND_PARALLEL || !b->intact[k] || !sys->nb_start) continue;
         int64_t i = b->ij[2 * k], j = b->ij[2 * k + 1];
         if (i > j) { int64_t t = i; i = j; j = t; }
         int64_t lo = sys->nb_start[i], hi = sys->nb_start[i + 1];

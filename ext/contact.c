@@ -220,12 +220,21 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
     double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
     const int64_t kend = sys->nb_start[i + 1];
     for (int64_t k = sys->nb_start[i]; k < kend; k++) {
+        /* a pair whose contact law a bond replaces is passed before its j is read (a bonded
+         * scene can have almost every listed pair so) */
+        if (pbond && pbond[k]) {
+            if (pact[k]) {
+                pact[k] = 0;
+                if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
+            }
+            continue;
+        }
         const int64_t j = nbj[k];
         double d[3] = {x[3 * j] - xi[0], x[3 * j + 1] - xi[1], x[3 * j + 2] - xi[2]};
         double d2 = dot3(d, d);
         const double rj = rad[j];
         double rs = ri + rj;
-        if (d2 >= rs * rs || d2 == 0.0 || (pbond && pbond[k])) {
+        if (d2 >= rs * rs || d2 == 0.0) {
             if (pact[k]) {
                 pact[k] = 0;
                 if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);

@@ -166,7 +166,8 @@ def test_legacy_keys_set_bond_defaults():
                        3e9 * math.pi * rb ** 2 / (r[i] + r[j]))
 
 
-def test_bonded_stone_bitwise_for_1_and_2_threads():
+@pytest.mark.parametrize("model", ["parallel", "cohesive"])
+def test_bonded_stone_bitwise_for_1_and_2_threads(model):
     # 1100 spheres (above the 1024 at which the core goes parallel), bonded, falling onto a
     # floor and breaking: 1 and 2 threads must agree bit for bit
     stone = build_stone(BoxShape((0.12, 0.12, 0.06)), 0.0035, 0.005, seed=8, growth_stages=8,
@@ -177,7 +178,7 @@ def test_bonded_stone_bitwise_for_1_and_2_threads():
                     friction=0.5)
     add_agglomerate(sc, stone, (0, 0, 0.0305), "rock", velocity=(0, 0, -1.0),
                     tensile_strength=1e5, shear_strength=1e5,
-                    strength_scatter=("weibull", 3.0), seed=2)
+                    strength_scatter=("weibull", 3.0), seed=2, model=model)
     sc.add_plane((0, 0, 0), (0, 0, 1), "rock", name="floor")
     out = []
     for th in (1, 2):

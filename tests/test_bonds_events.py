@@ -118,11 +118,11 @@ def _stone_scene():
         for da, db, dc in ((1, 0, 0), (0, 1, 0), (0, 0, 1)):
             m = idx.get((a + da, b + db, c + dc))
             if m is not None:
-                sc.add_bond(k, m, model="parallel" if (a + b) % 2 else "contact",
-                            normal_stiffness=2e10 if (a + b) % 2 else None,
-                            tensile_strength=float(rng.uniform(2e5, 6e5)) if (a + b) % 2
-                            else 3.0,
-                            shear_strength=float(rng.uniform(2e5, 6e5)) if (a + b) % 2
+                model = ("contact", "parallel", "cohesive")[(a + b + c) % 3]
+                stress = model != "contact"     # strengths [Pa], else [N]
+                sc.add_bond(k, m, model=model, normal_stiffness=2e10 if stress else None,
+                            tensile_strength=float(rng.uniform(2e5, 6e5)) if stress else 3.0,
+                            shear_strength=float(rng.uniform(2e5, 6e5)) if stress
                             else math.inf)
     sc.set_agglomerate(list(idx.values()), 0)
     sc.add_plane((0, 0, 0), (0, 0, 1), "rock", name="floor")
@@ -154,6 +154,6 @@ def test_restart_with_bonds_continues_bitwise(tmp_path):
     assert np.array_equal(cont.bonds.moment, full.bonds.moment)
     for k in cont.bond_events:
         assert np.array_equal(cont.bond_events[k], full.bond_events[k][n_before:]), k
-    # bonds of both models broke
+    # bonds of all three models broke
     model = np.asarray(full.bonds.model)[full.bond_events["bond"]]
-    assert {"parallel", "contact"} <= set(model)
+    assert set(model) == {"parallel", "contact", "cohesive"}

@@ -1,4 +1,5 @@
-"""Parallel-bond pair tests PB-1..PB-4, combined loading and PB-6 (verification.md 5.2, 5.4).
+"""Parallel-bond pair tests PB-1..PB-4, combined loading and PB-6 (verification.md 5.2, 5.4),
+for parallel and cohesive bonds.
 
 Numbers of the pair (bondpair.py): kn A = 1.5708e7 N/m, ks A = 6.2832e6 N/m,
 kn I = 392.70 N m/rad, ks J = 314.16 N m/rad; breaks at F = 314.16 N (tension and shear),
@@ -34,14 +35,22 @@ def test_reference_numbers():
     assert M_TWIST == pytest.approx(1.5708, rel=1e-4)
 
 
-def _sim(**kw):
+# The driven tests run for the parallel bond and for the cohesive bond, which is a parallel bond
+# in every formula but replaces the pair's contact law while intact: the pair only touches (no
+# overlap, friction 0), so the two must give the same numbers.
+@pytest.fixture(params=["parallel", "cohesive"])
+def model(request):
+    return request.param
+
+
+def _sim(model="parallel", **kw):
     # both spheres held and driven: no free mode sets a time step, so give the one the free
     # pair would get (about 1e-6 s); the driven tests do not depend on it
-    return ballast.Simulation(pair_scene(**kw), threads=1, progress=False, dt=1e-6)
+    return ballast.Simulation(pair_scene(model=model, **kw), threads=1, progress=False, dt=1e-6)
 
 
-def test_pb1_axial_stiffness_and_tensile_break():
-    sim = _sim()
+def test_pb1_axial_stiffness_and_tensile_break(model):
+    sim = _sim(model)
     du = F_BREAK / (KN * A) / 1000           # 0.1 % of the break load per step
     v = np.array([[0, 0, 0], [du / sim.dt, 0, 0]])
     w = np.zeros((2, 3))
@@ -57,7 +66,7 @@ def test_pb1_axial_stiffness_and_tensile_break():
     sigma, tau = sim.bonds.stresses()
     assert sigma[0] == pytest.approx(KN * u, rel=1e-9) and tau[0] == pytest.approx(0, abs=1e-6)
 
-    sim = _sim()
+    sim = _sim(model)
     (f_before, _), steps = run_until_break(sim, lambda k: (v, w), 2000)
     inc = KN * A * du
     assert -f_before[0] < F_BREAK <= -f_before[0] + inc * (1 + 1e-9)
@@ -127,10 +136,10 @@ def test_local_damping_decay_per_half_cycle():
         assert q / p == pytest.approx(r, rel=5e-3)
 
 
-def test_pb2_shear_stiffness_and_shear_break():
+def test_pb2_shear_stiffness_and_shear_break(model):
     # sphere 1 moved sideways with its rotation blocked (held, w = 0): shear at the contact
     # point F = ks A du, break at tau_c A; sigma stays tiny (the stretch is second order)
-    sim = _sim()
+    sim = _sim(model)
     du = F_BREAK / (KS * A) / 1000
     v = np.array([[0, 0, 0], [0, du / sim.dt, 0]])
     w = np.zeros((2, 3))
@@ -146,7 +155,7 @@ def test_pb2_shear_stiffness_and_shear_break():
     assert fs[1] < 0
     assert np.allclose(sim.bonds.moment[0], 0, atol=1e-12)
 
-    sim = _sim()
+    sim = _sim(model)
     d = Driver(sim)
     tau_before = 0.0
     while sim.bonds.intact[0]:
@@ -172,8 +181,8 @@ def _bend_drive(sim, omega_vec):
     return drive
 
 
-def test_pb3_bending_stiffness_and_break():
-    sim = _sim()
+def test_pb3_bending_stiffness_and_break(model):
+    sim = _sim(model)
     dth = M_BEND / (KN * I) / 1000
     om = np.array([0, 0, dth / sim.dt])
     drive = _bend_drive(sim, om)
@@ -184,15 +193,15 @@ def test_pb3_bending_stiffness_and_break():
     m = sim.bonds.moment[0]
     assert -m[2] == pytest.approx(KN * I * theta, rel=1e-3)
     assert np.linalg.norm(sim.bonds.force[0]) < 1e-6 * F_BREAK
-    sim = _sim()
+    sim = _sim(model)
     (_, m_before), steps = run_until_break(sim, _bend_drive(sim, om), 2000)
     inc = KN * I * dth
     assert abs(m_before[2]) < M_BEND <= abs(m_before[2]) + inc * (1 + 1e-6)
     assert sim.bond_events["mode"].tolist() == [0]      # bending breaks in tension
 
 
-def test_pb4_twist_stiffness_and_break():
-    sim = _sim()
+def test_pb4_twist_stiffness_and_break(model):
+    sim = _sim(model)
     dth = M_TWIST / (KS * J) / 1000
     om = np.array([dth / sim.dt, 0, 0])
     v = np.zeros((2, 3))
@@ -204,7 +213,7 @@ def test_pb4_twist_stiffness_and_break():
     assert np.linalg.norm(sim.bonds.force[0]) == 0.0
     # the twist acts on the spheres: -M on sphere 0, +M on sphere 1
     assert sim.spheres.torque[1, 0] == pytest.approx(sim.bonds.moment[0, 0], rel=1e-12)
-    sim = _sim()
+    sim = _sim(model)
     (_, m_before), steps = run_until_break(sim, lambda k: (v, w), 2000)
     inc = KS * J * dth
     assert abs(m_before[0]) < M_TWIST <= abs(m_before[0]) + inc * (1 + 1e-6)
@@ -212,11 +221,11 @@ def test_pb4_twist_stiffness_and_break():
 
 
 @pytest.mark.parametrize("share", [0.25, 0.75])
-def test_combined_tension_and_bending_linear_interaction(share):
+def test_combined_tension_and_bending_linear_interaction(share, model):
     # pull and bend together so that tension supplies `share` of sigma_c at the break:
     # the bond must break where F/A + M Rb/I = sigma_c (verification.md 5.2), within one
     # increment (0.1 % of sigma_c per step)
-    sim = _sim()
+    sim = _sim(model)
     steps = 1000
     du = share * SIG_C / KN / steps
     dth = (1 - share) * SIG_C / (KN * R) / steps
@@ -244,11 +253,11 @@ def _rot(axis, angle):
 
 
 @pytest.mark.parametrize("axis", [(0, 0, 1), (1, 0, 0), (1, 1, 1)])
-def test_pb6_objectivity_rigid_rotation(axis):
+def test_pb6_objectivity_rigid_rotation(axis, model):
     # load the bond in tension, shear, bending and twist, then rotate the pair rigidly by 90
     # degrees in 1000 steps: the stored force and moment must turn with the pair and not
     # change otherwise; |dF|, |dM| <= 1e-9 of the loads (verification.md 5.4)
-    sim = _sim(strengths=(math.inf, math.inf))
+    sim = _sim(model, strengths=(math.inf, math.inf))
     d = Driver(sim)
     dt = sim.dt
     for _ in range(100):

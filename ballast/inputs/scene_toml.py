@@ -579,7 +579,7 @@ class _Reader(LocatedErrors):
                               ("bonds", c, k), c)
         for k, v in enumerate(t["model"]):
             if v not in MODELS:
-                self.fail(f"bond {k}: expected 'parallel' or 'contact', got {v!r}",
+                self.fail(f"bond {k}: expected 'parallel', 'contact' or 'cohesive', got {v!r}",
                           ("bonds", "model", k), "model")
         for c in COLUMNS[3:]:
             for k, v in enumerate(t[c]):
