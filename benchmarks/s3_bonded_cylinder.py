@@ -129,12 +129,12 @@ def main():
             print(f"  threads {th}: {rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU "
                   f"second); bonds {b0} -> {b1} in the timed blocks; {rate / 8.6e5:.2f}x "
                   f"YADE intact (8.6e5)", flush=True)
-        # core side per bond, in 8-byte words: result slot 9 (bonds.c BR), working copy of the
-        # state 9 (bc_bblk), incidence 1 (two int32), pair map 1, constants 14 (ext/internal.h
-        # bc_bkon: 448 bytes per block of 4 bonds, with the slots' bond indices), break list 0.5
-        # (one int32, bbrk)
+        # core side per bond [bytes]: result slot 72 (bonds.c BR), working copy of the state 72
+        # (bc_bblk), incidence 8 (two int32), pair map 8, per-slot constants 40 (ext/internal.h
+        # bc_bkon: 160 bytes per block of 4), kind 4, break list 4 (bbrk); per sphere: the
+        # direct sums 48 (bacc); the kind table 80 per distinct kind (1 in S3)
         nbytes = (sum(v.nbytes for v in sim._bonds.values())
-                  + sim.n_bonds * ((9 + 9 + 1 + 1 + 14) * 8 + 4))
+                  + sim.n_bonds * (72 + 72 + 8 + 8 + 40 + 4 + 4) + 48 * sim.n_spheres + 80)
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
     base = scene(0, 0.1, bonds=False)

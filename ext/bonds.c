@@ -28,8 +28,13 @@
  * increasing bond index at the load when the intact set changed, and compacted after each step
  * that broke bonds (a broken bond's slot takes the last slot's bond, its state goes back to the
  * caller's array), so every slot is intact when a step starts. A bond's arithmetic does not
- * depend on its lane or block, and the per-sphere sums run in increasing bond index, so the
- * layout changes no result.
+ * depend on its lane or block, and each sphere's bond sum runs from zero in increasing bond
+ * index, so the layout changes no result. That sum is made by the kernel itself (bacc) with
+ * one thread while the slots are in bond order (until a compaction moves a bond; the next
+ * load lays them out in order again), else gathered from result slots (bc__bond_sum): the same
+ * additions in the same order, so 1 and 2 threads agree bit for bit.
+ * The constants common to many bonds (stiffnesses, bond geometry, radii) are kept once per
+ * kind (bc_bkind); a block of four slots holds their strengths, spheres, kinds and bonds.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -52,11 +57,68 @@
 
 void bc__bonds_free(bc_system *sys) {
     free(sys->binc_start); free(sys->binc); free(sys->bst); free(sys->bres); free(sys->bpair);
-    free(sys->pbond); free(sys->bev); free(sys->bkon); free(sys->bbrk);
-    sys->bkon = NULL; sys->bst = NULL; sys->bbrk = NULL; sys->nslot = sys->nbrk = 0;
+    free(sys->pbond); free(sys->bev); free(sys->bkon); free(sys->bbrk); free(sys->bacc);
+    free(sys->bkind); free(sys->bkind_of);
+    sys->bkind = NULL; sys->bkind_of = NULL;
+    sys->bacc = NULL; sys->bkon = NULL; sys->bst = NULL; sys->bbrk = NULL; sys->nslot = sys->nbrk = 0;
     sys->binc_start = NULL; sys->binc = NULL; sys->bres = NULL; sys->bpair = NULL;
     sys->pbond = NULL; sys->bev = NULL;
     sys->bd.n = 0;
+}
+
+/* Bond k's kind record (zeroed first: records are compared byte for byte). */
+static void kind_of_bond(const bc_system *sys, int64_t k, bc_bkind *c) {
+    const bc_bonds *b = &sys->bd;
+    const double *p = b->par + BC_BOND_NPAR * k;
+    const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
+    const int cf = b->model[k] == BC_BOND_CONTACT;
+    memset(c, 0, sizeof *c);
+    c->ri = sys->s.radius[b->ij[2 * k]];
+    c->rj = sys->s.radius[b->ij[2 * k + 1]];
+    c->cforce = cf;
+    c->KN = cf ? kn : kn * A;
+    c->KS = cf ? ks : ks * A;
+    c->KT = cf ? 0.0 : ks * J;
+    c->KB = cf ? 0.0 : kn * I;
+    c->iA = 1.0 / A;
+    c->RbI = cf ? 0.0 : Rb / I;
+    c->RbJ = cf ? 0.0 : Rb / J;
+    c->mom = c->KT != 0.0 || c->KB != 0.0;
+}
+
+/* The distinct kinds of the bonds (in order of first appearance) and each bond's kind: an open
+ * addressing hash of the records' bytes. */
+static bc_status make_kinds(bc_system *sys) {
+    const int64_t nb = sys->bd.n;
+    size_t cap = 16;
+    while (cap < 2 * (size_t)nb) cap *= 2;
+    int32_t *slot = malloc(sizeof(int32_t) * cap);
+    bc_bkind *kinds = malloc(sizeof(bc_bkind) * (size_t)nb);
+    sys->bkind_of = malloc(sizeof(int32_t) * (size_t)nb);
+    if (!slot || !kinds || !sys->bkind_of) {
+        free(slot); free(kinds);
+        return BC_ERR_NOMEM;
+    }
+    for (size_t q = 0; q < cap; q++) slot[q] = -1;
+    int32_t nk = 0;
+    for (int64_t k = 0; k < nb; k++) {
+        bc_bkind c;
+        kind_of_bond(sys, k, &c);
+        uint64_t h = 1469598103934665603ull;   /* FNV-1a over the bytes */
+        const unsigned char *by = (const unsigned char *)&c;
+        for (size_t q = 0; q < sizeof c; q++) h = (h ^ by[q]) * 1099511628211ull;
+        size_t q = (size_t)h & (cap - 1);
+        while (slot[q] >= 0 && memcmp(kinds + slot[q], &c, sizeof c) != 0) q = (q + 1) & (cap - 1);
+        if (slot[q] < 0) {
+            kinds[nk] = c;
+            slot[q] = nk++;
+        }
+        sys->bkind_of[k] = slot[q];
+    }
+    free(slot);
+    sys->bkind = realloc(kinds, sizeof(bc_bkind) * (size_t)(nk ? nk : 1));
+    if (!sys->bkind) sys->bkind = kinds;
+    return BC_OK;
 }
 
 bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
@@ -80,8 +142,9 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
     sys->bbrk = malloc(sizeof(int32_t) * ((size_t)nb + 4));   /* + a packed block's repeats */
+    sys->bacc = malloc(sizeof(double) * 6 * (size_t)n);
     if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon ||
-        !sys->bbrk) {
+        !sys->bbrk || !sys->bacc || make_kinds(sys) != BC_OK) {
         bc__bonds_free(sys);
         return BC_ERR_NOMEM;
     }
@@ -104,6 +167,7 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     for (size_t p = 0; p < nblk; p++)
         for (int l = 0; l < 4; l++) sys->bkon[p].kb[l] = -1;
     sys->nslot = sys->nbrk = 0;
+    sys->bsorted = 1;
     bc__bonds_load(sys);   /* the slots, their constants and state */
     sys->has_cbond = 0;
     for (int64_t k = 0; k < nb; k++) {
@@ -117,46 +181,37 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
 /* Lane l of constant block c <- bond k's constants (k < 0: zeros, an empty slot). */
 static void kon_lane(const bc_system *sys, int64_t k, bc_bkon *c, int l) {
     if (k < 0) {
-        c->KN[l] = c->KS[l] = c->KT[l] = c->KB[l] = c->iA[l] = c->RbI[l] = c->RbJ[l] = 0.0;
-        c->st[l] = c->ss[l] = c->ri[l] = c->rj[l] = 0.0;
-        c->i3[l] = c->j3[l] = c->cforce[l] = c->mom[l] = 0;
+        c->st[l] = c->ss[l] = 0.0;
+        c->i3[l] = c->j3[l] = c->kd[l] = 0;
         c->kb[l] = -1;
         return;
     }
     const bc_bonds *b = &sys->bd;
     const double *p = b->par + BC_BOND_NPAR * k;
-    const double Rb = p[0], kn = p[1], ks = p[2], A = p[5], I = p[6], J = p[7];
-    const int cf = b->model[k] == BC_BOND_CONTACT;
     c->i3[l] = (int32_t)(3 * b->ij[2 * k]);
     c->j3[l] = (int32_t)(3 * b->ij[2 * k + 1]);
-    c->ri[l] = sys->s.radius[b->ij[2 * k]];
-    c->rj[l] = sys->s.radius[b->ij[2 * k + 1]];
-    c->cforce[l] = cf;
-    c->KN[l] = cf ? kn : kn * A;
-    c->KS[l] = cf ? ks : ks * A;
-    c->KT[l] = cf ? 0.0 : ks * J;
-    c->KB[l] = cf ? 0.0 : kn * I;
-    c->iA[l] = 1.0 / A;
-    c->RbI[l] = cf ? 0.0 : Rb / I;
-    c->RbJ[l] = cf ? 0.0 : Rb / J;
+    c->kd[l] = sys->bkind_of[k];
     c->st[l] = p[3];
     c->ss[l] = p[4];
-    c->mom[l] = c->KT[l] != 0.0 || c->KB[l] != 0.0;
     c->kb[l] = (int32_t)k;
 }
 
 /* lane ld of constant block d <- lane ls of block c (moves only) */
 static void kon_move(bc_bkon *d, int ld, const bc_bkon *c, int ls) {
 #define MV(f) d->f[ld] = c->f[ls]
-    MV(KN); MV(KS); MV(KT); MV(KB); MV(iA); MV(RbI); MV(RbJ); MV(st); MV(ss); MV(ri); MV(rj);
-    MV(i3); MV(j3); MV(cforce); MV(mom); MV(kb);
+    MV(st); MV(ss); MV(i3); MV(j3); MV(kd); MV(kb);
 #undef MV
 }
 
-static void kon_mixed(bc_bkon *c) {   /* (a last, partial block never runs as one) */
+static void kon_mixed(const bc_system *sys, bc_bkon *c) {   /* (a partial block never runs as one) */
+    const bc_bkind *k0 = sys->bkind + c->kd[0];
     c->mixed = 0;
-    for (int l = 1; l < 4; l++)
-        if (c->cforce[l] != c->cforce[0] || c->mom[l] != c->mom[0]) c->mixed = 1;
+    c->uni = 1;
+    for (int l = 1; l < 4; l++) {
+        const bc_bkind *kl = sys->bkind + c->kd[l];
+        if (kl->cforce != k0->cforce || kl->mom != k0->mom) c->mixed = 1;
+        if (c->kd[l] != c->kd[0]) c->uni = 0;
+    }
 }
 
 #define SLOTK(sys, s) ((sys)->bkon[(s) / 4].kb[(s) & 3])   /* bond of slot s */
@@ -190,7 +245,7 @@ static void slot_clear(bc_system *sys, int64_t t) {
     const int l = (int)(t & 3);
     for (int q = 0; q < 3; q++) b->F[q][l] = b->M[q][l] = b->nr[q][l] = 0.0;
     kon_lane(sys, -1, sys->bkon + t / 4, l);
-    kon_mixed(sys->bkon + t / 4);
+    kon_mixed(sys, sys->bkon + t / 4);
 }
 /* slot s <- slot t, which is left empty */
 static void slot_move(bc_system *sys, int64_t s, int64_t t) {
@@ -202,7 +257,7 @@ static void slot_move(bc_system *sys, int64_t s, int64_t t) {
         a->nr[q][la] = b->nr[q][lb];
     }
     kon_move(sys->bkon + s / 4, la, sys->bkon + t / 4, lb);
-    kon_mixed(sys->bkon + s / 4);
+    kon_mixed(sys, sys->bkon + s / 4);
     slot_clear(sys, t);
 }
 
@@ -216,7 +271,9 @@ void bc__bonds_load(bc_system *sys) {
     for (int64_t k = 0; k < nb; k++) ni += intact[k] != 0;
     if (ni == sys->nslot)
         for (int64_t s = 0; s < sys->nslot; s++) held += intact[SLOTK(sys, s)] != 0;
-    if (ni != sys->nslot || held != ni) {
+    /* also when compaction has moved bonds out of increasing order (the one-thread direct sum
+     * needs that order) */
+    if (ni != sys->nslot || held != ni || !sys->bsorted) {
         const int64_t old = sys->nslot;
         int64_t s = 0, p0 = INT64_MAX;
         for (int64_t k = 0; k < nb; k++) {
@@ -233,7 +290,8 @@ void bc__bonds_load(bc_system *sys) {
         }
         sys->nslot = s;
         const int64_t pe = ((old > s ? old : s) + 3) / 4;
-        for (int64_t p = p0; p < pe; p++) kon_mixed(sys->bkon + p);
+        for (int64_t p = p0; p < pe; p++) kon_mixed(sys, sys->bkon + p);
+        sys->bsorted = 1;
     }
     const int64_t nfill = 4 * ((sys->nslot + 3) / 4);   /* whole blocks: the lanes past nslot zeroed */
 #pragma omp parallel for schedule(static) num_threads(NT(sys)) if(nb >= 16384)
@@ -272,6 +330,7 @@ static void bonds_compact(bc_system *sys) {
         } else {                    /* the last slot is intact and fills the first hole */
             slot_put(sys, h[lo]);
             slot_move(sys, h[lo++], n - 1);
+            sys->bsorted = 0;       /* until the next load lays the slots out again */
         }
         n--;
     }
@@ -419,16 +478,18 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
     for (int d = 0; d < 3; d++) v[d] = v[d] + (*qw * t[d] + u[d]);
 }
 
-/* Lanes 0-3 hold the intact bonds of the slots kl[0..3] (bonds SLOTK(kl[l])): nl distinct ones,
- * the lanes beyond repeat the last; full: kl = 4p .. 4p + 3 (constants and state of one block:
+/* Lanes 0-3 hold the intact bonds of the slots kl[0..3] (bonds SLOTK(kl[l])): nd distinct ones,
+ * the lanes beyond repeat the last (nl: 1, one bond broadcast, or 4); full: kl = 4p .. 4p + 3 (constants and state of one block:
  * whole-vector loads and stores). The result slots and the flags are by bond index.
  * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
- * the result slot res = F, torque on i [3], torque on j [3]; a bond that breaks gets F = M = 0,
+ * the result slot res = F, torque on i [3], torque on j [3] (dir: adds F, the torques
+ * onto the spheres' sums bacc instead, lanes in order); a bond that breaks gets F = M = 0,
  * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
  * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
  * the AVX2 copy (the sphere data then come through ld3_avx2). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
-                         const int upd, int64_t *nbreak, const int hw) {
+                         const int upd, int64_t *nbreak, const int hw, const int dir,
+                         const int nd) {
     const bc_spheres *s = &sys->s;
     const double *x = s->x, *v = s->v, *w = s->w;
     const bc_bkon *cb[4];
@@ -457,13 +518,18 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         jl[l] = cb[l]->j3[ll[l]];
     }
     const int32_t *i = full ? cb[0]->i3 : il, *j = full ? cb[0]->j3 : jl;
-    const int cf = cb[0]->cforce[ll[0]], mom = cb[0]->mom[ll[0]];
+    const bc_bkind *kp[4];   /* the lanes' kinds */
+    for (int l = 0; l < 4; l++) kp[l] = sys->bkind + cb[l]->kd[ll[l]];
+    const int cf = kp[0]->cforce, mom = kp[0]->mom;
     if (full) {
         if (cb[0]->mixed) return 1;
     } else if (nl > 1) {
         for (int l = 1; l < 4; l++)
-            if (cb[l]->cforce[ll[l]] != cf || cb[l]->mom[ll[l]] != mom) return 1;
+            if (kp[l]->cforce != cf || kp[l]->mom != mom) return 1;
     }
+    const int uni = nl == 1 || (full && cb[0]->uni);
+    /* constant f of the lanes' kinds: one broadcast when they share one */
+#define KND(f) (uni ? V4(kp[0]->f) : ld4(&kp[0]->f, &kp[1]->f, &kp[2]->f, &kp[3]->f))
     vd n[3], F[3], M[3];
     {
         const v3 xi = LD3(x, i), xj = LD3(x, j);
@@ -471,7 +537,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     }
     const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
     for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
-    const vd ri = KON(ri), rj = KON(rj);
+    const vd ri = KND(ri), rj = KND(rj);
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
     /* F and M are loaded where they are first needed (fewer vectors live across the spin) */
@@ -548,33 +614,35 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             dw[q] = (wj[q] - wi[q]) * V4(dt);
         }
         const vd un = vdot(du, n);
-        const vd KN = KON(KN), KS = KON(KS);
+        const vd KN = KND(KN), KS = KND(KS);
         for (int q = 0; q < 3; q++) F[q] = F[q] + (-KN * un * n[q] - KS * (du[q] - un * n[q]));
         if (mom) {   /* a contact bond keeps M = 0 */
-            const vd tn = vdot(dw, n), KT = KON(KT), KB = KON(KB);
+            const vd tn = vdot(dw, n), KT = KND(KT), KB = KND(KB);
             for (int q = 0; q < 3; q++) M[q] = M[q] + (-KT * tn * n[q] - KB * (dw[q] - tn * n[q]));
         }
     }
     const vd Fn = vdot(F, n);
     vd Fs[3];
     for (int q = 0; q < 3; q++) Fs[q] = F[q] - Fn * n[q];
-    const vd fs2 = vdot(Fs, Fs), fs = vsqrt(&fs2);
-    vd Mn = V4(0.0), ms = V4(0.0);   /* a contact bond's M is 0 */
+    const vd fs2 = vdot(Fs, Fs);
+    vd Mn = V4(0.0), ms2 = V4(0.0);   /* a contact bond's M is 0 */
     if (!cf) {
         Mn = vdot(M, n);
         vd Ms[3];
         for (int q = 0; q < 3; q++) Ms[q] = M[q] - Mn * n[q];
-        const vd ms2 = vdot(Ms, Ms);
-        ms = vsqrt(&ms2);
+        ms2 = vdot(Ms, Ms);
     }
-    /* contact bonds have RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
-    const vd iA = KON(iA);
-    const vd sigma = -Fn * iA + ms * KON(RbI);
-    const vd tau = fs * iA + vabs(Mn) * KON(RbJ);
-    /* strengths: [Pa] parallel, [N] contact (compared with A sigma, A tau) */
-    const vd ts = cf ? -Fn : sigma, ss = cf ? fs : tau;
+    /* The break test without square roots (they share the divider with the two divisions):
+     * sigma = -Fn/A + ms Rb/I >= st  <=>  ms Rb/I >= ct = st + Fn/A, and
+     * tau = fs/A + |Mn| Rb/J >= ss  <=>  fs/A >= cs = ss - |Mn| Rb/J; each holds if its right
+     * side is <= 0, else compare the squares. Contact bonds (strengths [N], RbI = RbJ = 0,
+     * M = 0): -Fn >= st and fs >= ss, i.e. the same with 1 for 1/A. sigma and tau themselves
+     * are computed for a breaking bond only (its event). */
+    const vd iA = KND(iA), RbI = KND(RbI), RbJ = KND(RbJ), kA = cf ? V4(1.0) : iA;
     const vd st = KON(st), ssh = KON(ss);
-    const vm brk = (ts >= st) | (ss >= ssh);
+    const vd ct = st + Fn * kA, cs = ssh - vabs(Mn) * RbJ;
+    const vm brk = (ct <= V4(0.0)) | (ms2 * RbI * RbI >= ct * ct) | (cs <= V4(0.0)) |
+                   (fs2 * kA * kA >= cs * cs);
     if (nl > 1 && vany(&dis)) return 1;
     vd nxF[3], ti[3], tj[3];
     vcross(n, F, nxF);
@@ -588,7 +656,19 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             PUT(M[q], M[q]);
             PUT(nr[q], n[q]);
         }
-    if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
+    if (dir) {   /* one thread, slots in bond order: onto the spheres' sums, lane by lane */
+        double *acc = sys->bacc;
+        for (int l = 0; l < nd; l++) {     /* the distinct lanes (a packed block repeats) */
+            if (upd && brk[l]) continue;   /* a bond that breaks now exerts nothing */
+            double *ai_ = acc + 2 * (int64_t)i[l], *aj_ = acc + 2 * (int64_t)j[l];   /* 6 x */
+            for (int q = 0; q < 3; q++) {
+                ai_[q] -= F[q][l];
+                ai_[3 + q] += ti[q][l];
+                aj_[q] += F[q][l];
+                aj_[3 + q] += tj[q][l];
+            }
+        }
+    } else if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
         const int32_t *kb = cb[0]->kb;
         double *R[4];
         for (int l = 0; l < 4; l++) R[l] = sys->bres + BR * (int64_t)kb[l];
@@ -611,6 +691,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
 #undef LANES
 #undef LOAD_FM
 #undef KON
+#undef KND
 #undef PUT
     if (!upd || !vany(&brk)) return 0;
     for (int l = 0; l < nl; l++) {   /* a break in at least one lane: overwrite its lane */
@@ -618,14 +699,19 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         const int64_t k = cb[l]->kb[ll[l]];
         bc_bblk *b = sb[l];
         const int m = ll[l];
-        const int mode = ts[l] / st[l] >= ss[l] / ssh[l] ? 0 : 1;
+        /* contact bonds: RbI = RbJ = 0 and M = 0: sigma = -Fn/A, tau = fs/A */
+        const double fs = sqrt(fs2[l]), ms = sqrt(ms2[l]);
+        const double sigma_l = -Fn[l] * iA[l] + ms * RbI[l];
+        const double tau_l = fs * iA[l] + fabs(Mn[l]) * RbJ[l];
+        const double ts = cf ? -Fn[l] : sigma_l, ss = cf ? fs : tau_l;   /* [Pa], contact [N] */
+        const int mode = ts / st[l] >= ss / ssh[l] ? 0 : 1;
         double *res = sys->bres + BR * k;
         sys->bd.intact[k] = 0;
         for (int q = 0; q < 3; q++) b->F[q][m] = b->M[q][m] = 0.0;
         for (int q = 0; q < BR; q++) res[q] = 0.0;
         res[3] = 1.0 + mode;
-        res[4] = sigma[l];
-        res[5] = tau[l];
+        res[4] = sigma_l;
+        res[5] = tau_l;
         if (sys->bpair[k] >= 0) sys->pbond[sys->bpair[k]] = 0;   /* the contact law takes over */
         int64_t q;
 #pragma omp atomic capture
@@ -640,36 +726,49 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
  * file header): a whole block together, the last, partial one with its lanes repeated. Generated
  * twice on x86-64: for the build's baseline ISA and for AVX2 (chosen at run time), which runs
  * the same IEEE operations in the same order, so its results are bitwise the baseline's. */
+/* the working copy and the constants of block p, ahead of use (the kernel streams them: on
+ * a large system they come from beyond the L2 cache, and the hardware prefetcher alone left the
+ * kernel about twice as slow per bond as on a system that fits in L2) */
+#ifndef BC_PFD
+#define BC_PFD 4
+#endif
+BC_INLINE void bond_prefetch(const bc_system *sys, int64_t p) {
+    const char *a = (const char *)(sys->bst + p + BC_PFD), *b = (const char *)(sys->bkon + p + BC_PFD);
+    for (size_t o = 0; o < sizeof(bc_bblk); o += 64) __builtin_prefetch(a + o, 1, 3);
+    for (size_t o = 0; o < sizeof(bc_bkon); o += 64) __builtin_prefetch(b + o, 0, 3);
+}
+
 #define BOND_KERNELS(SUF, ATTR, HW)                                                                 \
     static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd,    \
-                                                             int64_t *nbreak) {                     \
+                                                             int64_t *nbreak, int dir) {            \
         const int64_t kl[4] = {k, k, k, k};                                                         \
-        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW);                                          \
-        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW);                                              \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW, dir, 1);                                  \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW, dir, 1);                                      \
     }                                                                                               \
     static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,        \
                                                                 int nl, int upd,                    \
-                                                                int64_t *nbreak) {                  \
+                                                                int64_t *nbreak, int dir) {         \
         for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                            \
-        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW)                                          \
-                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW))                                         \
-            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak);                    \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW, dir, nl)                                 \
+                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW, dir, nl))                                \
+            for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak, dir);               \
     }                                                                                               \
     static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,               \
-                                     int64_t *nbreak) {                                             \
+                                     int64_t *nbreak, int dir) {                                    \
         const int64_t ns = sys->nslot;   /* all intact: a slot runs once a step */                  \
         for (int64_t p = b0; p < b1; p++) {                                                         \
             const int64_t k = 4 * p;                                                                \
+            bond_prefetch(sys, p);                                                                  \
             if (k + 3 < ns) {                                                                       \
                 const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                     \
-                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW)                                  \
-                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW))                                 \
-                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak);             \
+                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW, dir, 4)                          \
+                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW, dir, 4))                         \
+                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak, dir);        \
             } else {   /* the last, partial block */                                                \
                 int64_t kp[4];                                                                      \
                 int np = 0;                                                                         \
                 for (int64_t q = k; q < ns; q++) kp[np++] = q;                                      \
-                if (np) bond_packed##SUF(sys, kp, np, upd, nbreak);                                 \
+                if (np) bond_packed##SUF(sys, kp, np, upd, nbreak, dir);                            \
             }                                                                                       \
         }                                                                                           \
     }
@@ -712,39 +811,55 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
         bc_status st = map_contact_bonds(sys);
         if (st != BC_OK) return st;
     }
-    const int64_t nb = sys->bd.n;
+    const int64_t nb = sys->bd.n, n = sys->s.n;
     int64_t nbreak = 0;
     const int64_t np = (sys->nslot + 3) / 4;
-    void (*range)(bc_system *, int64_t, int64_t, int, int64_t *) = bond_range_base;
+    void (*range)(bc_system *, int64_t, int64_t, int, int64_t *, int) = bond_range_base;
 #ifdef BC_AVX2_CLONE
     if (__builtin_cpu_supports("avx2")) range = bond_range_avx2;
 #endif
+    /* The per-sphere bond sums run in increasing bond index from zero (bc__bond_sum). With one
+     * thread (this loop serial and bc__forces's one-pass path) and the slots in bond order the
+     * kernel adds each bond onto its spheres' sums as it goes, in that very order; otherwise
+     * it writes result slots that bc__bond_sum gathers per sphere. */
+    const int serial = NT(sys) == 1 || nb < 2048;
+    sys->bdirect = sys->bsorted && serial && (NT(sys) == 1 || n < 1024);
+    if (sys->bdirect) {
+        memset(sys->bacc, 0, sizeof(double) * 6 * (size_t)n);
+        range(sys, 0, np, upd, &nbreak, 1);
+    } else {
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
-    for (int64_t b = 0; b < (np + 31) / 32; b++)
-        range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak);
+        for (int64_t b = 0; b < (np + 31) / 32; b++)
+            range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak, 0);
+    }
     if (!nbreak) return BC_OK;
     bonds_compact(sys);
     return push_events(sys);
 }
 
-/* Sum of the bond forces and torques on sphere i, in increasing bond index: the force F on j
- * (-F on i, F - r == F + (-1) r exactly, so the side picks a sign without a branch) and the
- * torque of the sphere's side, from the result slot. */
-void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T) {
-    static const double sgn[2] = {-1.0, 1.0};
-    const uint8_t *intact = sys->bd.intact;
-    const int32_t *inc = sys->binc;
-    const double *bres = sys->bres;
-    double f0 = F[0], f1 = F[1], f2 = F[2], t0 = T[0], t1 = T[1], t2 = T[2];
-    for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
-        const int32_t code = inc[e], k = code >> 1, side = code & 1;
-        if (!intact[k]) continue;
-        const double *f = bres + BR * (int64_t)k, sg = sgn[side], *tq = f + 3 + 3 * side;
-        f0 += sg * f[0]; f1 += sg * f[1]; f2 += sg * f[2];
-        t0 += tq[0]; t1 += tq[1]; t2 += tq[2];
+/* Sphere i's bond force and torque, summed from zero in increasing bond index (the force F on
+ * j, -F on i: acc - F == acc + (-1) F exactly, so the side picks a sign without a branch, and
+ * the torque of the sphere's side), added to F and T. From the kernel's direct sums (bdirect)
+ * or gathered from the result slots. */
+void bc__bond_sum(const bc_system *sys, int64_t i, double *F, double *T) {
+    double b[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    if (sys->bdirect) {
+        memcpy(b, sys->bacc + 6 * i, sizeof b);
+    } else {
+        static const double sgn[2] = {-1.0, 1.0};
+        const uint8_t *intact = sys->bd.intact;
+        const int32_t *inc = sys->binc;
+        const double *bres = sys->bres;
+        for (int64_t e = sys->binc_start[i]; e < sys->binc_start[i + 1]; e++) {
+            const int32_t code = inc[e], k = code >> 1, side = code & 1;
+            if (!intact[k]) continue;
+            const double *f = bres + BR * (int64_t)k, sg = sgn[side], *tq = f + 3 + 3 * side;
+            b[0] += sg * f[0]; b[1] += sg * f[1]; b[2] += sg * f[2];
+            b[3] += tq[0]; b[4] += tq[1]; b[5] += tq[2];
+        }
     }
-    F[0] = f0; F[1] = f1; F[2] = f2;
-    T[0] = t0; T[1] = t1; T[2] = t2;
+    F[0] += b[0]; F[1] += b[1]; F[2] += b[2];
+    T[0] += b[3]; T[1] += b[4]; T[2] += b[5];
 }
 
 double bc__bond_energy(const bc_system *sys) {

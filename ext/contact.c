@@ -514,7 +514,7 @@ static inline int finish(bc_system *sys, int64_t i, const double *own, const dou
         T[q] = own[3 + q];
         T[q] += R[3 + q];
     }
-    if (sys->bd.n) bc__bond_gather(sys, i, F, T);
+    if (sys->bd.n) bc__bond_sum(sys, i, F, T);
     /* most spheres touch no wall: decide that before paying for the call */
     if ((sys->nplanes > 64 || sys->pmask[i]) || sys->mc_start[i] != sys->mc_start[i + 1] ||
         sys->sw[(int64_t)sys->p.nslot * i] >= 0)

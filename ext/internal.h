@@ -24,22 +24,29 @@
 #define SH 6   /* history as PH */
 #define SF 10  /* normal force on sphere [3], tangential force [3], point [3], energy */
 
-/* Constants of the bonds in slots 4p .. 4p + 3 (lanes 0-3; the bond of each slot is kb),
- * derived from bc_bonds.par for bonds.c's hot loop, which treats four bonds in the four lanes of
- * a vector: each field of a block is one aligned 32-byte load. */
+/* The constants a bond's kernel needs besides its strengths: one record per distinct set (a
+ * bond kind; most scenes have a few, as many as bonds at worst), so a block of bonds streams 160
+ * bytes instead of 448. Derived from bc_bonds.par and the radii, fixed once the system exists. */
 typedef struct {
-    double KN[4], KS[4];    /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
-    double KT[4], KB[4];    /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
-    double iA[4], RbI[4], RbJ[4];  /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
+    double KN, KS;          /* force stiffness: kn A, ks A [N/m] (contact bond: kn, ks) */
+    double KT, KB;          /* moment stiffness: ks J (twist), kn I (bending) [N m]; 0 contact */
+    double iA, RbI, RbJ;    /* 1/A [m^-2], Rb/I, Rb/J [m^-3] (0 for a contact bond) */
+    double ri, rj;          /* radii of spheres i and j [m] */
+    int32_t cforce;         /* 1 for a contact bond (force only, strengths in N) */
+    int32_t mom;            /* 1 if KT or KB is nonzero (the moment is updated) */
+} bc_bkind;
+
+/* Per-slot constants of the bonds in slots 4p .. 4p + 3 (lanes 0-3; the bond of each slot is
+ * kb), for bonds.c's hot loop, which treats four bonds in the four lanes of a vector: each
+ * field of a block is one aligned load. */
+typedef struct {
     double st[4], ss[4];    /* tensile and shear strength [Pa] (contact bond: [N]) */
-    double ri[4], rj[4];    /* radii of spheres i and j [m] (fixed once the system exists) */
     int32_t i3[4], j3[4];   /* 3 i, 3 j: offsets of the spheres' rows in x, v, w */
-    int32_t cforce[4];      /* 1 for a contact bond (force only, strengths in N) */
-    int32_t mom[4];         /* 1 if KT or KB is nonzero (the moment is updated) */
+    int32_t kd[4];          /* kind of each slot's bond (bc_bkind) */
     int32_t kb[4];          /* bond index of each slot (result slot, flags, events), -1 empty */
     int32_t mixed;          /* 1 if the lanes differ in cforce or mom (never run as one block) */
-    int32_t pad[3];
-} bc_bkon;
+    int32_t uni;            /* 1 if the four lanes have one kind (its constants broadcast) */
+} __attribute__((aligned(32))) bc_bkon;   /* 160 bytes: whole-vector loads stay aligned */
 
 /* Working copy of the state of the bonds in slots 4p .. 4p + 3 (lanes 0-3), the same layout as
  * bc_bkon, so a block of four intact bonds loads and stores whole vectors. It is copied from the
@@ -118,11 +125,17 @@ struct bc_system {
     bc_bblk *bst;           /* (nb + 3) / 4: working copy of the bond state, four slots a record */
     double *bres;           /* nb x 9 result slots (bonds.c BR), one bond a record for the gather,
                                by bond index */
-    bc_bkon *bkon;          /* (nb + 3) / 4: per-bond constants, four slots a record */
+    bc_bkon *bkon;          /* (nb + 3) / 4: per-slot constants, four slots a record */
+    bc_bkind *bkind;        /* the distinct kinds of constants */
+    int32_t *bkind_of;      /* nb: kind of each bond */
     int64_t nslot;          /* slots in use, 0 .. nslot - 1: all intact when a step starts */
     int32_t *bbrk;          /* nb + 4: slots whose bond broke in this step (nbrk entries) */
     int64_t nbrk;
-    int64_t *bpair;         /* nb: neighbour-list pair of an intact contact bond, or -1 */
+    double *bacc;           /* n x 6: one thread, slots in bond order: each sphere's bond force
+                               and torque sum, added by the kernel as it goes (bdirect) */
+    int bdirect;            /* this evaluation summed into bacc (else: result slots + gather) */
+    int bsorted;            /* the slots hold their bonds in increasing bond index */
+    int64_t *bpair;         /* nb: neighbour-list pair of a bond that replaces a contact, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
     int has_cbond;
@@ -151,7 +164,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
 
 /* bonds.c */
 bc_status bc__bond_forces(bc_system *sys, int update_history);
-void bc__bond_gather(const bc_system *sys, int64_t i, double *F, double *T);
+void bc__bond_sum(const bc_system *sys, int64_t i, double *F, double *T);
 double bc__bond_energy(const bc_system *sys);
 void bc__bonds_free(bc_system *sys);
 void bc__bonds_load(bc_system *sys);         /* bd.state -> working copy (bst) */
