@@ -487,9 +487,19 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
  * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
  * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
  * the AVX2 copy (the sphere data then come through ld3_avx2). */
+/* n (3 vectors) and L of the four bonds whose spheres are at i, j (offsets 3 x index) */
+BC_INLINE void bond_geom4(const double *x, const int32_t *i, const int32_t *j, vd *g,
+                          const int hw) {
+    const v3 xi = LD3(x, i), xj = LD3(x, j);
+    for (int q = 0; q < 3; q++) g[q] = xj.c[q] - xi.c[q];
+    const vd L2 = vdot(g, g), L = vsqrt(&L2), iL = V4(1.0) / L;
+    for (int q = 0; q < 3; q++) g[q] = g[q] * iL;
+    g[3] = L;
+}
+
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
                          const int upd, int64_t *nbreak, const int hw, const int dir,
-                         const int nd) {
+                         const int nd, const vd *geo) {
     const bc_spheres *s = &sys->s;
     const double *x = s->x, *v = s->v, *w = s->w;
     const bc_bkon *cb[4];
@@ -530,13 +540,15 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
     const int uni = nl == 1 || (full && cb[0]->uni);
     /* constant f of the lanes' kinds: one broadcast when they share one */
 #define KND(f) (uni ? V4(kp[0]->f) : ld4(&kp[0]->f, &kp[1]->f, &kp[2]->f, &kp[3]->f))
-    vd n[3], F[3], M[3];
-    {
-        const v3 xi = LD3(x, i), xj = LD3(x, j);
-        for (int q = 0; q < 3; q++) n[q] = xj.c[q] - xi.c[q];
+    vd n[3], F[3], M[3], L;
+    {   /* geo: computed beforehand for a run of blocks (the square root and the division then
+         * overlap across blocks instead of stalling each block's start) */
+        vd g[4];
+        if (geo) for (int q = 0; q < 4; q++) g[q] = geo[q];
+        else bond_geom4(x, i, j, g, hw);
+        for (int q = 0; q < 3; q++) n[q] = g[q];
+        L = g[3];
     }
-    const vd L2 = vdot(n, n), L = vsqrt(&L2), iL = V4(1.0) / L;
-    for (int q = 0; q < 3; q++) n[q] = n[q] * iL;
     const vd ri = KND(ri), rj = KND(rj);
     const vd hdelta = V4(0.5) * (ri + rj - L);
     const vd ai = ri - hdelta, aj = rj - hdelta;
@@ -738,37 +750,46 @@ BC_INLINE void bond_prefetch(const bc_system *sys, int64_t p) {
     for (size_t o = 0; o < sizeof(bc_bkon); o += 64) __builtin_prefetch(b + o, 0, 3);
 }
 
+#define BC_GRUN 16   /* blocks whose geometry is computed ahead in one pass */
 #define BOND_KERNELS(SUF, ATTR, HW)                                                                 \
     static __attribute__((noinline)) ATTR void bond_one##SUF(bc_system *sys, int64_t k, int upd,    \
                                                              int64_t *nbreak, int dir) {            \
         const int64_t kl[4] = {k, k, k, k};                                                         \
-        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW, dir, 1);                                  \
-        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW, dir, 1);                                      \
+        if (upd) bond_lanes(sys, kl, 1, 0, 1, nbreak, HW, dir, 1, NULL);                            \
+        else bond_lanes(sys, kl, 1, 0, 0, nbreak, HW, dir, 1, NULL);                                \
     }                                                                                               \
     static __attribute__((noinline)) ATTR void bond_packed##SUF(bc_system *sys, int64_t *kl,        \
                                                                 int nl, int upd,                    \
                                                                 int64_t *nbreak, int dir) {         \
         for (int l = nl; l < 4; l++) kl[l] = kl[nl - 1];                                            \
-        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW, dir, nl)                                 \
-                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW, dir, nl))                                \
+        if (upd ? bond_lanes(sys, kl, 4, 0, 1, nbreak, HW, dir, nl, NULL)                           \
+                : bond_lanes(sys, kl, 4, 0, 0, nbreak, HW, dir, nl, NULL))                          \
             for (int l = 0; l < nl; l++) bond_one##SUF(sys, kl[l], upd, nbreak, dir);               \
     }                                                                                               \
     static ATTR void bond_range##SUF(bc_system *sys, int64_t b0, int64_t b1, int upd,               \
                                      int64_t *nbreak, int dir) {                                    \
         const int64_t ns = sys->nslot;   /* all intact: a slot runs once a step */                  \
-        for (int64_t p = b0; p < b1; p++) {                                                         \
-            const int64_t k = 4 * p;                                                                \
-            bond_prefetch(sys, p);                                                                  \
-            if (k + 3 < ns) {                                                                       \
-                const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                     \
-                if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW, dir, 4)                          \
-                        : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW, dir, 4))                         \
-                    for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak, dir);        \
-            } else {   /* the last, partial block */                                                \
-                int64_t kp[4];                                                                      \
-                int np = 0;                                                                         \
-                for (int64_t q = k; q < ns; q++) kp[np++] = q;                                      \
-                if (np) bond_packed##SUF(sys, kp, np, upd, nbreak, dir);                            \
+        vd geo[BC_GRUN][4];                                                                         \
+        for (int64_t c0 = b0; c0 < b1; c0 += BC_GRUN) {                                             \
+            const int64_t c1 = c0 + BC_GRUN < b1 ? c0 + BC_GRUN : b1;                               \
+            for (int64_t p = c0; p < c1; p++) {                                                     \
+                bond_prefetch(sys, p);                                                              \
+                if (4 * p + 3 < ns)                                                                 \
+                    bond_geom4(sys->s.x, sys->bkon[p].i3, sys->bkon[p].j3, geo[p - c0], HW);        \
+            }                                                                                       \
+            for (int64_t p = c0; p < c1; p++) {                                                     \
+                const int64_t k = 4 * p;                                                            \
+                if (k + 3 < ns) {                                                                   \
+                    const int64_t kl[4] = {k, k + 1, k + 2, k + 3};                                 \
+                    if (upd ? bond_lanes(sys, kl, 4, 1, 1, nbreak, HW, dir, 4, geo[p - c0])         \
+                            : bond_lanes(sys, kl, 4, 1, 0, nbreak, HW, dir, 4, geo[p - c0]))        \
+                        for (int l = 0; l < 4; l++) bond_one##SUF(sys, k + l, upd, nbreak, dir);    \
+                } else {   /* the last, partial block */                                            \
+                    int64_t kp[4];                                                                  \
+                    int np = 0;                                                                     \
+                    for (int64_t q = k; q < ns; q++) kp[np++] = q;                                  \
+                    if (np) bond_packed##SUF(sys, kp, np, upd, nbreak, dir);                        \
+                }                                                                                   \
             }                                                                                       \
         }                                                                                           \
     }
