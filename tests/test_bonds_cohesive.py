@@ -100,3 +100,13 @@ def test_cohesive_model_in_the_run_file(tmp_path):
     with h5py.File(path, "r") as f:
         assert f["bond_model"][:].tolist() == [2]
         assert f["bond_tensile_strength"][0] == 1e6     # a stress, as for parallel bonds
+
+
+def test_cohesive_model_in_the_scene_file():
+    sc = pair_scene(model="cohesive")
+    back = ballast.Scene.from_toml_string(sc.to_toml())
+    assert list(back.bonds.column("model")) == ["cohesive"]
+    assert back.bonds.column("normal_stiffness")[0] == sc.bonds.column("normal_stiffness")[0]
+    bad = sc.to_toml().replace('"cohesive"', '"glued"')
+    with pytest.raises(ballast.InputError, match="'parallel', 'contact' or 'cohesive'"):
+        ballast.Scene.from_toml_string(bad)
