@@ -669,16 +669,23 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
             PUT(nr[q], n[q]);
         }
     if (dir) {   /* one thread, slots in bond order: onto the spheres' sums, lane by lane */
+        /* rows per lane: (-F, ti0) for i, (F, tj0) for j, (ti1, ti2, tj1, tj2); a + (-F) is
+         * a - F exactly, and each sum still takes one addition per bond in bond order */
+        const vd nF[3] = {-F[0], -F[1], -F[2]};
+        vd ri4[4], rj4[4], rt[4];
+        vtrans(&nF[0], &nF[1], &nF[2], &ti[0], ri4);
+        vtrans(&F[0], &F[1], &F[2], &tj[0], rj4);
+        vtrans(&ti[1], &ti[2], &tj[1], &tj[2], rt);
         double *acc = sys->bacc;
         for (int l = 0; l < nd; l++) {     /* the distinct lanes (a packed block repeats) */
             if (upd && brk[l]) continue;   /* a bond that breaks now exerts nothing */
-            double *ai_ = acc + 2 * (int64_t)i[l], *aj_ = acc + 2 * (int64_t)j[l];   /* 6 x */
-            for (int q = 0; q < 3; q++) {
-                ai_[q] -= F[q][l];
-                ai_[3 + q] += ti[q][l];
-                aj_[q] += F[q][l];
-                aj_[3 + q] += tj[q][l];
-            }
+            double *a = acc + 2 * (int64_t)i[l], *b = acc + 2 * (int64_t)j[l];   /* 6 x */
+            *(vdu *)a = *(vdu *)a + ri4[l];
+            a[4] += rt[l][0];
+            a[5] += rt[l][1];
+            *(vdu *)b = *(vdu *)b + rj4[l];
+            b[4] += rt[l][2];
+            b[5] += rt[l][3];
         }
     } else if (full) {   /* the four bonds' result rows: transposes of (F, ti0) and (ti1, ti2, tj0, tj1) */
         const int32_t *kb = cb[0]->kb;
