@@ -142,7 +142,8 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
     sys->bbrk = malloc(sizeof(int32_t) * ((size_t)nb + 4));   /* + a packed block's repeats */
-    sys->bacc = malloc(sizeof(double) * 6 * (size_t)n);
+    sys->bacc = calloc(6 * (size_t)n, sizeof(double));
+    sys->bacc_dirty = 0;
     if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon ||
         !sys->bbrk || !sys->bacc || make_kinds(sys) != BC_OK) {
         bc__bonds_free(sys);
@@ -853,7 +854,8 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
     const int serial = NT(sys) == 1 || nb < 2048;
     sys->bdirect = sys->bsorted && serial && (NT(sys) == 1 || n < 1024);
     if (sys->bdirect) {
-        memset(sys->bacc, 0, sizeof(double) * 6 * (size_t)n);
+        if (sys->bacc_dirty) memset(sys->bacc, 0, sizeof(double) * 6 * (size_t)n);
+        sys->bacc_dirty = 1;   /* until bc__forces's pass has taken (and zeroed) every row */
         range(sys, 0, np, upd, &nbreak, 1);
     } else {
 #pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
@@ -868,11 +870,14 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
 /* Sphere i's bond force and torque, summed from zero in increasing bond index (the force F on
  * j, -F on i: acc - F == acc + (-1) F exactly, so the side picks a sign without a branch, and
  * the torque of the sphere's side), added to F and T. From the kernel's direct sums (bdirect)
- * or gathered from the result slots. */
-void bc__bond_sum(const bc_system *sys, int64_t i, double *F, double *T) {
+ * or gathered from the result slots. A sphere without bonds is left alone. */
+void bc__bond_sum(bc_system *sys, int64_t i, double *F, double *T) {
+    if (sys->binc_start[i] == sys->binc_start[i + 1]) return;   /* no bond: nothing to add */
     double b[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
     if (sys->bdirect) {
-        memcpy(b, sys->bacc + 6 * i, sizeof b);
+        double *r = sys->bacc + 6 * i;
+        memcpy(b, r, sizeof b);
+        memset(r, 0, sizeof b);   /* ready for the next evaluation */
     } else {
         static const double sgn[2] = {-1.0, 1.0};
         const uint8_t *intact = sys->bd.intact;

@@ -568,6 +568,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
             if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
             for (int q = 0; q < 6; q++) R[q] = 0.0;
         }
+        if (sys->bd.n && sys->bdirect) sys->bacc_dirty = 0;   /* every row taken */
     } else {
         sys->acc_dirty = 1;   /* acc holds own sums now, not a clean reverse sum */
         /* static schedules: each thread sums the spheres the integration and body loops

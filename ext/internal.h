@@ -134,6 +134,8 @@ struct bc_system {
     double *bacc;           /* n x 6: one thread, slots in bond order: each sphere's bond force
                                and torque sum, added by the kernel as it goes (bdirect) */
     int bdirect;            /* this evaluation summed into bacc (else: result slots + gather) */
+    int bacc_dirty;         /* bacc may hold sums a pass did not consume (rows are zeroed as
+                               the force pass takes them) */
     int bsorted;            /* the slots hold their bonds in increasing bond index */
     int64_t *bpair;         /* nb: neighbour-list pair of a bond that replaces a contact, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
@@ -164,7 +166,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
 
 /* bonds.c */
 bc_status bc__bond_forces(bc_system *sys, int update_history);
-void bc__bond_sum(const bc_system *sys, int64_t i, double *F, double *T);
+void bc__bond_sum(bc_system *sys, int64_t i, double *F, double *T);
 double bc__bond_energy(const bc_system *sys);
 void bc__bonds_free(bc_system *sys);
 void bc__bonds_load(bc_system *sys);         /* bd.state -> working copy (bst) */
