@@ -22,13 +22,24 @@ single-thread figure), the same scene without bonds as the baseline ratio, and t
 the bond arrays per particle.
 
     PYTHONPATH=. python benchmarks/s3_bonded_cylinder.py [--steps 1000] [--blocks 3]
-        [--models cohesive parallel] [--contact-bonds]
+        [--models cohesive parallel] [--contact-bonds] [--no-yade] [--peers DIR]
+
+Where YADE is installed (``yade`` on PATH, Debian's package) and the peers folder is found
+(``$PEERS``, ../shared/peers, /work/shared/peers), its S3 deck (peers/yade/s3_bonded.py, strong
+bonds, 1 thread) is run side by side with the same warm-up, steps and blocks, and the ratio of
+the medians is printed too: on a shared machine the published figure and ours are taken at
+different times, the side-by-side ratio at one.
 
 YADE's figure (peers/results/summary.md): 8.6e5 particle-steps/s intact, 1.23e6 progressive,
 1 thread. Target: 5x YADE's intact figure, 4.3e6.
 """
 import argparse
 import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
 import time
 
 import numpy as np
@@ -100,6 +111,28 @@ def measure(sc, threads, warm, steps, blocks):
             sim.n_bonds - sim.bonds.n_broken, sim)
 
 
+def find_peers(given=None):
+    here = os.path.dirname(os.path.abspath(__file__))
+    for d in (given, os.environ.get("PEERS"), os.path.join(here, "..", "..", "shared", "peers"),
+              "/work/shared/peers"):
+        if d and os.path.isfile(os.path.join(d, "yade", "s3_bonded.py")):
+            return d
+    return None
+
+
+def run_yade(peers, warm, steps, blocks):
+    """YADE's S3 deck, strong bonds, 1 thread: median particle-steps/s of the timed blocks."""
+    deck = os.path.join(peers, "yade", "s3_bonded.py")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = subprocess.run(["yade", "-j1", "-n", "-x", deck, "0.09", "0.22", str(warm),
+                              str(steps), str(blocks)], cwd=tmp, capture_output=True, text=True,
+                             timeout=3600)
+    rates = [float(m) for m in re.findall(r"-> ([0-9.eE+]+) particle-steps/s", out.stdout)]
+    if not rates:
+        raise RuntimeError(f"no RESULT lines from YADE:\n{out.stdout[-2000:]}{out.stderr[-2000:]}")
+    return float(np.median(rates))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--warm", type=int, default=1000)
@@ -112,7 +145,11 @@ def main():
     ap.add_argument("--contact-bonds", action="store_true",
                     help="also run the strong case with contact bonds (force only; they "
                          "replace the pair's contact law)")
+    ap.add_argument("--no-yade", action="store_true",
+                    help="do not run YADE's S3 side by side even where it is installed")
+    ap.add_argument("--peers", default=None, help="the peers folder (default: found)")
     a = ap.parse_args()
+    strong = {}
     what = {"cohesive": "cohesive bonds (S3's law: one interaction per pair)",
             "parallel": "parallel bonds beside the contact law",
             "contact": "contact bonds"}
@@ -126,6 +163,8 @@ def main():
               f"({2 * sc.n_bonds / sc.n_spheres:.2f} per sphere)", flush=True)
         for th in a.threads:
             rate, cpu, b0, b1, sim = measure(sc, th, a.warm, a.steps, a.blocks)
+            if th == 1 and coh == 2e5:
+                strong[model] = rate
             print(f"  threads {th}: {rate:.3g} particle-steps/s wall ({cpu:.3g} per CPU "
                   f"second); bonds {b0} -> {b1} in the timed blocks; {rate / 8.6e5:.2f}x "
                   f"YADE intact (8.6e5)", flush=True)
@@ -137,6 +176,15 @@ def main():
                   + sim.n_bonds * (72 + 72 + 8 + 8 + 40 + 4 + 4) + 48 * sim.n_spheres + 80)
         print(f"  bond memory: {nbytes / sim.n_spheres:.0f} bytes per sphere "
               f"({nbytes / sim.n_bonds:.0f} per bond)", flush=True)
+    peers = find_peers(a.peers)
+    if not a.no_yade and shutil.which("yade") and peers and strong:
+        y = run_yade(peers, a.warm, a.steps, a.blocks)
+        print(f"YADE S3 strong, side by side (yade -j1, {a.blocks} x {a.steps} steps): {y:.3g} "
+              f"particle-steps/s; ours / YADE now: " +
+              ", ".join(f"{m} {r / y:.2f}x" for m, r in strong.items()), flush=True)
+    elif not a.no_yade:
+        print("YADE side by side: skipped (" + ("no yade on PATH" if not shutil.which("yade")
+              else "no peers folder" if not peers else "no strong case timed") + ")", flush=True)
     base = scene(0, 0.1, bonds=False)
     for th in a.threads:
         rate, cpu, *_ = measure(base, th, a.warm, a.steps, a.blocks)
