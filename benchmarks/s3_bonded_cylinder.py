@@ -42,9 +42,12 @@ import subprocess
 import tempfile
 import time
 
-import numpy as np
+# the solver uses no BLAS; OpenBLAS's idle threads spin after numpy's calls and on a 2-core
+# machine take time from the timed thread (about 3 % of the samples in perf)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+import numpy as np  # noqa: E402
 
-import ballast
+import ballast  # noqa: E402
 
 R, RHO, KN, KT, MU = 0.005, 2600.0, 1.0e5, 2.0 / 7.0 * 1.0e5, 0.5
 
