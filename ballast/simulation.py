@@ -24,6 +24,7 @@ from . import __version__
 from . import _core
 from .errors import BallastError, InputError, StabilityError, TimeStepError
 from .bodies import BODY_STATE, BodyView, build_bodies
+from .bonds import MODEL_NAMES
 from .operations import Operation
 from .scene import Mesh, Plane
 from .timestep import PAIR_FIELDS, pair_properties, time_step
@@ -170,8 +171,7 @@ class BondView:
         m = self._get("model")
         if m is None:
             return np.zeros(0, object)
-        from .bonds import MODEL_NAMES
-        return np.array([MODEL_NAMES[int(v)] for v in range(3)], object)[m]
+        return np.array([MODEL_NAMES[c] for c in range(len(MODEL_NAMES))], object)[m]
 
     def _par(self, k):
         p = self._get("par")

@@ -141,7 +141,7 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     const size_t nblk = ((size_t)nb + 3) / 4;
     sys->bkon = aligned_alloc(64, 64 * (nblk * sizeof(bc_bkon) / 64 + 1));
     sys->bst = aligned_alloc(64, 64 * (nblk * sizeof(bc_bblk) / 64 + 1));
-    sys->bbrk = malloc(sizeof(int32_t) * ((size_t)nb + 4));   /* + a packed block's repeats */
+    sys->bbrk = malloc(sizeof(int32_t) * (size_t)nb);
     sys->bacc = calloc(6 * (size_t)n, sizeof(double));
     sys->bacc_dirty = 0;
     if (!sys->binc_start || !sys->binc || !sys->bst || !sys->bres || !sys->bpair || !sys->bkon ||
@@ -170,10 +170,10 @@ bc_status bc_set_bonds(bc_system *sys, const bc_bonds *b) {
     sys->nslot = sys->nbrk = 0;
     sys->bsorted = 1;
     bc__bonds_load(sys);   /* the slots, their constants and state */
-    sys->has_cbond = 0;
+    sys->has_rbond = 0;
     for (int64_t k = 0; k < nb; k++) {
         sys->bpair[k] = -1;
-        if (b->model[k] != BC_BOND_PARALLEL) sys->has_cbond = 1;   /* replaces a contact */
+        if (b->model[k] != BC_BOND_PARALLEL) sys->has_rbond = 1;   /* replaces a contact */
     }
     sys->pbond_builds = -1;
     return BC_OK;
@@ -312,17 +312,15 @@ static int cmp_i32(const void *a, const void *b) {
     return (x > y) - (x < y);
 }
 
-/* After a step that broke bonds (slots bbrk, in any order with several threads: sorted first,
- * so the layout does not depend on the threads' timing; a slot may come more than once): each
- * broken bond's state goes back to bd.state and its slot takes the last slot's bond, so the
- * intact bonds again fill whole blocks. The slots then no longer follow the bond index;
- * nothing depends on that. */
+/* After a step that broke bonds (slots bbrk, each once, in any order with several threads:
+ * sorted first, so the layout does not depend on the threads' timing): each broken bond's
+ * state goes back to bd.state and its slot takes the last slot's bond, so the intact bonds
+ * again fill whole blocks. The slots then no longer follow the bond index (bsorted 0: the
+ * one-thread direct sum waits for the next load to lay them out in order). */
 static void bonds_compact(bc_system *sys) {
     int32_t *h = sys->bbrk;
-    int64_t lo = 0, hi = 0, n = sys->nslot;
+    int64_t lo = 0, hi = sys->nbrk, n = sys->nslot;
     qsort(h, (size_t)sys->nbrk, sizeof(int32_t), cmp_i32);
-    for (int64_t q = 0; q < sys->nbrk; q++)   /* a packed block repeats its last lane */
-        if (q == 0 || h[q] != h[hi - 1]) h[hi++] = h[q];
     while (lo < hi) {
         if (h[hi - 1] == n - 1) {   /* the last slot is broken: drop it */
             slot_put(sys, n - 1);
@@ -341,7 +339,7 @@ static void bonds_compact(bc_system *sys) {
 
 /* Contact and cohesive bonds replace the ordinary contact of their pair while intact: flag those
  * pairs of the neighbour list (re-done after every rebuild, which renumbers the pairs). */
-static bc_status map_contact_bonds(bc_system *sys) {
+static bc_status map_replacing_bonds(bc_system *sys) {
     if (sys->pbond_cap < sys->npairs || !sys->pbond) {
         free(sys->pbond);
         sys->pbond_cap = sys->npairs + sys->npairs / 4 + 64;
@@ -479,15 +477,6 @@ BC_INLINE void vqrot(const vd *qw, const vd *qv, const vd *qv2, vd *v) {
     for (int d = 0; d < 3; d++) v[d] = v[d] + (*qw * t[d] + u[d]);
 }
 
-/* Lanes 0-3 hold the intact bonds of the slots kl[0..3] (bonds SLOTK(kl[l])): nd distinct ones,
- * the lanes beyond repeat the last (nl: 1, one bond broadcast, or 4); full: kl = 4p .. 4p + 3 (constants and state of one block:
- * whole-vector loads and stores). The result slots and the flags are by bond index.
- * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
- * the result slot res = F, torque on i [3], torque on j [3] (dir: adds F, the torques
- * onto the spheres' sums bacc instead, lanes in order); a bond that breaks gets F = M = 0,
- * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
- * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
- * the AVX2 copy (the sphere data then come through ld3_avx2). */
 /* n (3 vectors) and L of the four bonds whose spheres are at i, j (offsets 3 x index) */
 BC_INLINE void bond_geom4(const double *x, const int32_t *i, const int32_t *j, vd *g,
                           const int hw) {
@@ -498,6 +487,16 @@ BC_INLINE void bond_geom4(const double *x, const int32_t *i, const int32_t *j, v
     g[3] = L;
 }
 
+/* Lanes 0-3 hold the intact bonds of the slots kl[0..3] (bonds SLOTK(kl[l])): nd distinct
+ * ones, the lanes beyond repeat the last (nl: 1, one bond broadcast, or 4); full: kl = 4p ..
+ * 4p + 3 (constants and state of one block: whole-vector loads and stores). The result slots
+ * and the flags are by bond index.
+ * Reads the stored F, M, nref of the working copy (bc_bblk), writes them back updated (upd) and
+ * the result slot res = F, torque on i [3], torque on j [3] (dir: adds F, the torques
+ * onto the spheres' sums bacc instead, lanes in order); a bond that breaks gets F = M = 0,
+ * intact 0 and res = (0, 0, 0, 1 + mode, sigma, tau, 0 ...) for push_events. Returns 1, having
+ * written nothing, when the lanes would take different branches (nl > 1 only). hw != 0 only in
+ * the AVX2 copy (the sphere data then come through ld3_avx2). */
 BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const int full,
                          const int upd, int64_t *nbreak, const int hw, const int dir,
                          const int nd, const vd *geo) {
@@ -521,7 +520,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
 #define PUT(f, val)                                                                \
     do {                                                                           \
         if (full) *(vd *)sb[0]->f = (val);                                         \
-        else for (int l_ = 0; l_ < nl; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
+        else for (int l_ = 0; l_ < nd; l_++) sb[l_]->f[ll[l_]] = (val)[l_];        \
     } while (0)
     int32_t il[4], jl[4];   /* 3 x the spheres' indices (full: read in place) */
     for (int l = 0; l < 4; l++) {
@@ -678,7 +677,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         vtrans(&F[0], &F[1], &F[2], &tj[0], rj4);
         vtrans(&ti[1], &ti[2], &tj[1], &tj[2], rt);
         double *acc = sys->bacc;
-        for (int l = 0; l < nd; l++) {     /* the distinct lanes (a packed block repeats) */
+        for (int l = 0; l < nd; l++) {
             if (upd && brk[l]) continue;   /* a bond that breaks now exerts nothing */
             double *a = acc + 2 * (int64_t)i[l], *b = acc + 2 * (int64_t)j[l];   /* 6 x */
             *(vdu *)a = *(vdu *)a + ri4[l];
@@ -699,7 +698,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
         for (int l = 0; l < 4; l++) *(vdu *)(R[l] + 4) = r[l];
         for (int l = 0; l < 4; l++) R[l][8] = tj[2][l];
     } else {
-        for (int l = 0; l < nl; l++) {
+        for (int l = 0; l < nd; l++) {
             double *R = sys->bres + BR * (int64_t)cb[l]->kb[ll[l]];
             for (int q = 0; q < 3; q++) {
                 R[q] = F[q][l];
@@ -714,7 +713,7 @@ BC_INLINE int bond_lanes(bc_system *sys, const int64_t *kl, const int nl, const 
 #undef KND
 #undef PUT
     if (!upd || !vany(&brk)) return 0;
-    for (int l = 0; l < nl; l++) {   /* a break in at least one lane: overwrite its lane */
+    for (int l = 0; l < nd; l++) {   /* a break in at least one lane: overwrite its lane */
         if (!brk[l]) continue;
         const int64_t k = cb[l]->kb[ll[l]];
         bc_bblk *b = sb[l];
@@ -836,8 +835,8 @@ static bc_status push_events(bc_system *sys) {
 }
 
 bc_status bc__bond_forces(bc_system *sys, int upd) {
-    if (sys->has_cbond && sys->pbond_builds != sys->nbuilds) {
-        bc_status st = map_contact_bonds(sys);
+    if (sys->has_rbond && sys->pbond_builds != sys->nbuilds) {
+        bc_status st = map_replacing_bonds(sys);
         if (st != BC_OK) return st;
     }
     const int64_t nb = sys->bd.n, n = sys->s.n;
@@ -851,14 +850,14 @@ bc_status bc__bond_forces(bc_system *sys, int upd) {
      * thread (this loop serial and bc__forces's one-pass path) and the slots in bond order the
      * kernel adds each bond onto its spheres' sums as it goes, in that very order; otherwise
      * it writes result slots that bc__bond_sum gathers per sphere. */
-    const int serial = NT(sys) == 1 || nb < 2048;
-    sys->bdirect = sys->bsorted && serial && (NT(sys) == 1 || n < 1024);
+    const int serial = NT(sys) == 1 || nb < BC_BONDS_PAR;
+    sys->bdirect = sys->bsorted && serial && bc__one_pass(sys);
     if (sys->bdirect) {
         if (sys->bacc_dirty) memset(sys->bacc, 0, sizeof(double) * 6 * (size_t)n);
         sys->bacc_dirty = 1;   /* until bc__forces's pass has taken (and zeroed) every row */
         range(sys, 0, np, upd, &nbreak, 1);
     } else {
-#pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= 2048)
+#pragma omp parallel for schedule(static) reduction(+ : nbreak) num_threads(NT(sys)) if(nb >= BC_BONDS_PAR)
         for (int64_t b = 0; b < (np + 31) / 32; b++)
             range(sys, 32 * b, 32 * b + 32 < np ? 32 * b + 32 : np, upd, &nbreak, 0);
     }

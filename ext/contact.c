@@ -556,7 +556,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
         bc_status st = bc__bond_forces(sys, update_history);
         if (st != BC_OK) return st;
     }
-    if (NT(sys) == 1 || n < 1024) {
+    if (bc__one_pass(sys)) {
         /* one pass: sphere i's reverse sum is complete once the spheres before it are done */
         double *rev = sys->acc;
         if (sys->acc_dirty) memset(rev, 0, sizeof(double) * 6 * (size_t)n);

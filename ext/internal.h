@@ -48,8 +48,8 @@ typedef struct {
     int32_t uni;            /* 1 if the four lanes have one kind (its constants broadcast) */
 } __attribute__((aligned(32))) bc_bkon;   /* 160 bytes: whole-vector loads stay aligned */
 
-/* Working copy of the state of the bonds in slots 4p .. 4p + 3 (lanes 0-3), the same layout as
- * bc_bkon, so a block of four intact bonds loads and stores whole vectors. It is copied from the
+/* Working copy of the state of the bonds in slots 4p .. 4p + 3 (lanes 0-3), four lanes a field
+ * as in bc_bkon, so a block of four intact bonds loads and stores whole vectors. It is copied from the
  * caller's bd.state when bc_advance / bc_init_forces start and back when they return
  * (bc__bonds_load / bc__bonds_store); in between only this copy is current for the bonds it
  * holds. It holds only the intact bonds, packed into whole blocks (bonds.c's header). */
@@ -129,7 +129,7 @@ struct bc_system {
     bc_bkind *bkind;        /* the distinct kinds of constants */
     int32_t *bkind_of;      /* nb: kind of each bond */
     int64_t nslot;          /* slots in use, 0 .. nslot - 1: all intact when a step starts */
-    int32_t *bbrk;          /* nb + 4: slots whose bond broke in this step (nbrk entries) */
+    int32_t *bbrk;          /* nb: slots whose bond broke in this step (nbrk entries) */
     int64_t nbrk;
     double *bacc;           /* n x 6: one thread, slots in bond order: each sphere's bond force
                                and torque sum, added by the kernel as it goes (bdirect) */
@@ -140,7 +140,7 @@ struct bc_system {
     int64_t *bpair;         /* nb: neighbour-list pair of a bond that replaces a contact, or -1 */
     uint8_t *pbond;         /* >= npairs: 1 if the pair's contact law is replaced by a bond */
     int64_t pbond_cap, pbond_builds;
-    int has_cbond;
+    int has_rbond;          /* some bond replaces its pair's contact law (contact, cohesive) */
     double *bev;            /* break events waiting to be drained */
     int64_t nev, cap_ev;
     bc_bodies b;            /* rigid clumps (clumps.c); b.nb == 0 and b.body == NULL without */
@@ -150,6 +150,11 @@ struct bc_system {
     int64_t err_step, err_particle;
     double err_value;
 };
+
+/* bc__forces sums the pairs in one pass (one thread, or too few spheres to share out); the
+ * bond kernels' direct sums rely on it */
+static inline int bc__one_pass(const bc_system *sys) { return NT(sys) == 1 || sys->s.n < 1024; }
+#define BC_BONDS_PAR 2048   /* bonds from which the bond loop runs on several threads */
 
 /* neighbor.c */
 bc_status bc__build(bc_system *sys);
