@@ -26,22 +26,29 @@ from .agglomerate import SphereShape, add_agglomerate, build_stone
 
 #: target Weibull modulus of stone strength (middle of 2.35-3, ballast.md 5.3)
 M_STONE = 2.7
-#: Weibull modulus of the bond strengths inside a stone (calibrated: docs/bonds.md). The
-#: stone modulus comes out at 2.2-2.35 for any M_BOND from 1.5 to 20 (packing disorder
-#: dominates); 4 gives 2.33, inside the published 2.35-3 within its fit error (+-0.3, 30 stones)
+#: Weibull modulus of the bond strengths inside a stone. The stone modulus depends on it only
+#: weakly (60-sphere stones bonded at gap 0.1, 300 stones each: 2.25 / 2.38 / 2.44 for M_BOND
+#: 4 / 8 / 20) and strongly on the stones' bond coordination (`CRUSH_GAP`), docs/bonds.md
 M_BOND = 4.0
-#: target characteristic (37 %) stress F/d^2 [Pa] of a 40 mm stone (a chosen default, see
-#: docs/bonds.md: the reference data give m and the size law, not this value)
-SIGMA37_40 = 20e6
+#: gap tolerance [fraction of the smaller radius] of the calibrated stones' bonds: 0.3 gives
+#: 6.2 bonds per sphere and a stone Weibull modulus of 2.70 +- 0.09 (500 stones of 40 mm),
+#: the middle of the published 2.35-3; the builder's 0.1 (4.9 per sphere) gives 2.25 +- 0.11
+CRUSH_GAP = 0.3
+#: mean bond strength [Pa] of a 40 mm stone (bonds of other sizes follow the size law of
+#: `stone_bond_strength`). The reference data give m and the size law, not an absolute level:
+#: this is a chosen default (209.4 MPa), the level the crushing scene (docs/scenes.md) was set
+#: up with, where it was written as a 20 MPa stone over the earlier ratio 0.0955
+SIGMA_BOND_40 = 20e6 / 0.0955
 #: calibrated ratio sigma37(stone) / mean bond strength for the default stones (60 spheres,
-#: radii 0.6-1 r0, solid fraction 0.55, E_ROCK, mu = 0.5, M_BOND = 4, platen at 10 d/s):
-#: 36.3 MPa / 380 MPa over 20 stones of 40 mm (docs/bonds.md)
-STONE_TO_BOND = 0.0955
-#: mean bond strength [Pa] of a 40 mm stone
-SIGMA_BOND_40 = SIGMA37_40 / STONE_TO_BOND
+#: radii 0.6-1 r0, solid fraction 0.55, bonds at CRUSH_GAP, E_ROCK, mu = 0.5, M_BOND = 4,
+#: platen at 10 d/s): 0.1496 over 500 stones of 40 mm (seeds 31-33, 41, 42), 0.1484 over 200
+#: (seeds 51, 52; benchmarks/crushing_calibration.py, docs/bonds.md)
+STONE_TO_BOND = 0.149
+#: characteristic (37 %) stress F/d^2 [Pa] of a default 40 mm stone (31.2 MPa)
+SIGMA37_40 = STONE_TO_BOND * SIGMA_BOND_40
 #: bond modulus and contact Young's modulus of the crushing agglomerates [Pa]. A DEM
 #: parameter, 10x granite's modulus: the stones must stay brittle (bond strain at break
-#: below 1e-3); at 5e10 Pa with strengths of 20 MPa stones the failure turns ductile and the
+#: below 1e-3); at 5e10 Pa with bond strengths of 380 MPa the failure turns ductile and the
 #: Weibull modulus falls to about 1.4 (docs/bonds.md)
 E_ROCK = 5e11
 
@@ -127,10 +134,11 @@ def weibull_fit(stress):
 
 
 def crush_population(d, n, seed=1, spheres_per_stone=60, strength=None, m_bond=None,
-                     **kw):
+                     gap_tolerance=CRUSH_GAP, **kw):
     """Crush ``n`` stones of equivalent diameter d [m] (spherical shape, radii in
     [0.6, 1] r0 with r0 set for about ``spheres_per_stone`` spheres), the bond strengths
-    from `stone_bond_strength` with Weibull scatter ``M_BOND``; returns the `CrushResult` list.
+    from `stone_bond_strength` with Weibull scatter ``M_BOND``, bonds between spheres whose gap
+    is at most ``gap_tolerance`` of the smaller radius; returns the `CrushResult` list.
     """
     # radii scale with d (geometrically similar stones)
     frac = 0.55
@@ -141,7 +149,7 @@ def crush_population(d, n, seed=1, spheres_per_stone=60, strength=None, m_bond=N
     mb = M_BOND if m_bond is None else m_bond
     for k in range(n):
         stone = build_stone(SphereShape(d / 2), 0.6 * r0, r0, seed=seed * 1000 + k,
-                            fraction=frac)
+                            fraction=frac, gap_tolerance=gap_tolerance)
         out.append(crush(stone, sigma, strength_scatter=("weibull", mb),
                          seed=seed * 1000 + k, **kw))
     return out

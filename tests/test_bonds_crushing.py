@@ -1,8 +1,9 @@
 """Single-stone crushing and the strength statistics of a population (ballast.md 5.3, 5.4).
 
-Targets: single-agglomerate crushing gives a Weibull modulus within 2-4 and a 37 % strength
-that falls with size as d^(-3/m) (ballast.md 5.4 (a)); the defaults put 40 mm stones at
-sigma37 = SIGMA37_40 (docs/bonds.md, "Calibration").
+Targets: the defaults are calibrated to a stone Weibull modulus of 2.35-3 (ballast.md 5.3,
+the "scene default" line of 5.4; its validation band is the wider 2-4) and a 37 % strength
+that falls with size as d^(-3/m); 40 mm stones have sigma37 = SIGMA37_40 (docs/bonds.md,
+"Crushing and calibration").
 """
 
 import numpy as np
@@ -29,14 +30,16 @@ def test_single_stone_force_displacement_and_peak():
 
 
 def test_population_weibull_modulus_and_size_effect():
-    # 10 stones at each of 30, 40 and 60 mm. Tolerances from the sampling error of 10
-    # stones: sigma0 to about 15 % (1.05/(m sqrt n)), so the log-log slope over 30..60 mm to
-    # about 0.3 (we allow 0.45, 1.5 standard errors); m of the pooled size-normalised
-    # strengths (30 stones, error ~ 0.35) must lie in the target band 2-4.
+    # 20 stones at each of 30, 40 and 60 mm (the calibration used 500 at 40 mm: m = 2.68 +-
+    # 0.09). Tolerances from the sampling error of the maximum-likelihood fit: sigma0 of 20
+    # stones to about 1.05/(m sqrt n) = 9 %, so the log-log slope over the three sizes to
+    # 0.09/sqrt(sum (ln d - mean)^2) = 0.20 (we allow 0.45); m of the 60 pooled size-normalised
+    # strengths to 0.78 m/sqrt(n) = 0.27, so it must lie in the calibration band 2.35-3
+    # widened by that; their sigma0 to 5 %, so within 15 % of SIGMA37_40.
     sizes = (0.03, 0.04, 0.06)
     s37, pooled = [], []
     for d in sizes:
-        st = np.array([r.stress for r in crush_population(d, 10, seed=3)])
+        st = np.array([r.stress for r in crush_population(d, 20, seed=3)])
         m, s0 = weibull_fit(st)
         s37.append(s0)
         pooled.extend(st * (d / 0.04) ** (3.0 / M_STONE))
@@ -44,6 +47,6 @@ def test_population_weibull_modulus_and_size_effect():
     assert slope == pytest.approx(-3.0 / M_STONE, abs=0.45), (slope, s37)
     assert s37[0] > s37[1] > s37[2]
     m, s0 = weibull_fit(pooled)
-    assert 2.0 <= m <= 4.0, m
+    assert 2.35 - 0.27 <= m <= 3.0 + 0.27, m
     # the calibrated 40 mm strength (pooled, normalised to 40 mm), to the sampling error
-    assert s0 == pytest.approx(SIGMA37_40, rel=0.25), s0
+    assert s0 == pytest.approx(SIGMA37_40, rel=0.15), s0

@@ -15,8 +15,9 @@ compacts and levels the deposited bed first (a plate at a few kPa, frictionless)
 specimen is compacted and its top levelled, so the platen bears on many stones at once.
 
 Bond strengths: the calibrated defaults of the bonds work (`ballast.crushing`: mean
-``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that 40 mm stones have
-sigma37 = 20 MPa and sigma37 ~ d^(-3/2.7), ballast.md 5.3) unless ``bond`` overrides them;
+``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that the default 40 mm
+stones have a Weibull modulus of 2.35-3 and sigma37 ~ d^(-3/2.7), ballast.md 5.3; docs/bonds.md)
+unless ``bond`` overrides them;
 bond modulus ``E_ROCK`` unless overridden (docs/scenes.md, "Crushing", for the CI choice).
 
 `agglomerate_layout` below is a simpler fcc layout kept for builders that want a regular
