@@ -78,10 +78,13 @@ def _env():
 
 
 def _start_run(scene, out):
-    """`ballast run` in a child process (1 thread, unbuffered)."""
+    """`ballast run` in a child process (1 thread, unbuffered). SIGINT is reset to its
+    default in the child: a test run started in the background of a non-interactive shell
+    ignores SIGINT, the child would inherit that and the Ctrl-C test would see no Ctrl-C."""
     return subprocess.Popen([sys.executable, "-m", "ballast.cli", "run", str(scene), "-o",
                              str(out), "-q"], env=_env(), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE)
+                            stderr=subprocess.PIPE,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def _frames(path):
