@@ -65,22 +65,22 @@ def test_crushing_broken_bonds_rise_with_strain(tmp_path):
     seats at 200 kPa over three samples and goes to 8 % axial strain at 3 /s (inertial
     number 3 d / sqrt(p / rho) = 0.007 at the seat, less as the stress rises: quasi-static).
 
-    Measured (docs/scenes.md, seeds 1 / 2 / 3 / 4 / 5; the test runs seed 1): first break
-    at 1.32 / 1.24 / 0.64 / 0.80 / 0.92 % strain; broken bonds at 2 / 4 / 6 / 8 %
-    3 / 41 / 80 / 102, 7 / 36 / 80 / 96, 4 / 13 / 56 / 74, 8 / 21 / 47 / 61,
-    16 / 51 / 109 / 136; breaks in all seven 1 %-bins from 1 to 8 % for each seed; peak
-    stress 35.6 / 30.5 / 29.3 / 12.8 / 33.3 MPa. Thresholds, set so that all five seeds
-    pass with room:
+    Measured (docs/scenes.md, seeds 1 / 2 / 3 / 4 / 5, commit 202a2fc; the test runs seed
+    1): first break at 1.01 / 1.12 / 1.40 / 1.04 / 1.52 % strain; broken bonds at 2 / 4 / 6 /
+    8 % 2 / 32 / 80 / 92, 2 / 23 / 82 / 109, 12 / 42 / 81 / 97, 24 / 37 / 52 / 67,
+    6 / 49 / 68 / 125; breaks in all seven 1 %-bins from 1 to 8 % for each seed; peak
+    stress 33.4 / 37.9 / 32.4 / 11.1 / 40.5 MPa. Thresholds (set when all five seeds passed
+    them with room; seed 4, the smallest bed, now misses the two marked *, docs/scenes.md):
     the strain reaches 8 % (the issue's minimum); broken bonds never decrease (a broken bond
     stays broken) and equal the events group's rows; breakage is a curve over the original
     study's 0.009-0.076 series (ballast.md 5.4, a regression record): bonds break in at
     least 6 of the 7 one-%-bins between 1 and 8 % (7 for every seed), at least 40 bonds
-    are broken at 8 % (61-136), at most a quarter of them by 2 % (0.03-0.13: not one early
-    burst), more between 4 and 8 % than between 0 and 4 % (the curve does not flatten:
-    61 / 60 / 61 / 40 / 85 against 41 / 36 / 13 / 21 / 51) and the rank correlation of
-    broken bonds with strain is above 0.9 (0.996-0.999); the first break lies below 3 %
-    (0.6-1.3 %); the peak stress exceeds the seat's 200 kPa (the bed stiffens). Cost: 55 s
-    CPU (deposition 26 s, levelling 3 s, loading 25 s)."""
+    are broken at 8 % (67-125), at most a quarter of them by 2 %* (0.02-0.12; seed 4 0.36:
+    not one early burst), more between 4 and 8 % than between 0 and 4 %* (the curve does
+    not flatten: 60 / 86 / 55 / 30 / 76 against 32 / 23 / 42 / 37 / 49) and the rank
+    correlation of broken bonds with strain is above 0.9 (0.995-0.997); the first break lies
+    below 3 % (1.0-1.5 %); the peak stress exceeds the seat's 200 kPa (the bed stiffens). Cost:
+    46 s CPU."""
     import h5py
     from scipy.stats import spearmanr
     path = str(tmp_path / "crush.h5")
