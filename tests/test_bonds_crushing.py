@@ -30,7 +30,7 @@ def test_single_stone_force_displacement_and_peak():
 
 
 def test_population_weibull_modulus_and_size_effect():
-    # 20 stones at each of 30, 40 and 60 mm (the calibration used 500 at 40 mm: m = 2.68 +-
+    # 20 stones at each of 30, 40 and 60 mm (the calibration used 500 at 40 mm: m = 2.70 +-
     # 0.09). Tolerances from the sampling error of the maximum-likelihood fit: sigma0 of 20
     # stones to about 1.05/(m sqrt n) = 9 %, so the log-log slope over the three sizes to
     # 0.09/sqrt(sum (ln d - mean)^2) = 0.20 (we allow 0.45); m of the 60 pooled size-normalised
