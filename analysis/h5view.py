@@ -46,6 +46,10 @@ class H5Array(BackendArray):
                                                   indexing.IndexingSupport.BASIC, self._raw)
 
     def _raw(self, key):
+        # bounds from this array's shape, which may be shorter than the dataset's (a file
+        # being written: `open_dataset`'s limits), never from the dataset
+        key = tuple(slice(*k.indices(n)) if isinstance(k, slice) else (k + n if k < 0 else k)
+                    for k, n in zip(key, self.shape)) + tuple(key[len(self.shape):])
         with _LOCK:
             ds = self.manager.acquire()[self.name]
             if self.strings:
@@ -67,8 +71,13 @@ def _dims(ds, own):
     return out
 
 
-def open_dataset(path, group=None, read_kwargs=None):
-    """The variables of one group (None: root) as a lazy Dataset; subgroups are not read."""
+def open_dataset(path, group=None, read_kwargs=None, limits=None):
+    """The variables of one group (None: root) as a lazy Dataset; subgroups are not read.
+
+    ``limits``: dimension name -> length; a variable longer along that dimension is seen cut
+    to it (the writer resizes the variables along an unlimited dimension one by one, so they
+    may differ in length; `ballast.runfile.complete_counts` gives the lengths to use).
+    """
     import h5py
     manager = CachingFileManager(h5py.File, path, mode="r", kwargs=dict(read_kwargs or {}))
     f = manager.acquire()
@@ -84,10 +93,12 @@ def open_dataset(path, group=None, read_kwargs=None):
             continue                  # a dimension only, no data
         strings = h5py.check_string_dtype(ds.dtype) is not None
         dims = _dims(ds, key if is_scale else None)
+        shape = tuple(min(n, limits[d]) if limits and d in limits else n
+                      for d, n in zip(dims, ds.shape))
         a = {k: _decode(v) for k, v in attrs.items() if k not in _HIDDEN}
         for c in str(a.pop("coordinates", "")).split():
             coords.add(c)
-        data = indexing.LazilyIndexedArray(H5Array(manager, ds.name, ds.shape, ds.dtype,
+        data = indexing.LazilyIndexedArray(H5Array(manager, ds.name, shape, ds.dtype,
                                                    strings))
         fill = a.pop("_FillValue", None)
         variables[key] = xr.Variable(dims, data, attrs=a,

@@ -22,127 +22,20 @@ import tomllib
 
 import numpy as np
 
-SCHEMA = "ballastdem-run"
-#: schema versions this reader understands
-SCHEMA_VERSIONS = (1,)
-#: h5py / xarray ``driver_kwds`` for every read (SWMR read mode)
-READ_KWARGS = {"swmr": True, "libver": "latest"}
+from ballast.runfile import (READ_KWARGS, SCHEMA, SCHEMA_VERSIONS,  # noqa: F401
+                             RunFileError, check_not_truncated, complete_count, open_h5,
+                             read_counts, superblock)
+from ballast.runfile import as_scalar as _scalar, as_str as _str  # noqa: F401
+
 #: the groups `open_run` puts in its DataTree (the checkpoint is for restarts, not analysis)
 GROUPS = ("contacts", "history", "events")
 
 
-class RunFileError(OSError):
-    """A file that is missing, truncated, not HDF5, or not a ``ballastdem-run`` run file."""
-
-
-# ------------------------------------------------------------------------------ low level
-def _str(v):
-    if isinstance(v, np.ndarray) and v.size == 1:
-        v = v.reshape(-1)[0]
-    if isinstance(v, np.generic):
-        v = v.item()
-    return v.decode() if isinstance(v, bytes) else str(v)
-
-
-def _scalar(v):
-    if isinstance(v, np.ndarray) and v.size == 1:
-        return v.reshape(-1)[0].item()
-    if isinstance(v, np.generic):
-        return v.item()
-    return v
-
-
-def superblock(path):
-    """The first 48 bytes of the HDF5 superblock of a file, from its signature on (the
-    signature may follow a user block of 512, 1024 ... 8192 bytes), with the offset where it
-    starts: ``(offset, head)``; None if the file has no HDF5 signature there."""
-    sig = b"\x89HDF\r\n\x1a\n"
-    with open(path, "rb") as fh:
-        for offset in (0, 512, 1024, 2048, 4096, 8192):     # after a possible user block
-            fh.seek(offset)
-            head = fh.read(48)
-            if head[:8] == sig:
-                return offset, head
-    return None
-
-
-def _check_not_truncated(path):
-    """Refuse a file shorter than the end-of-file address in its superblock.
-
-    A truncated file can still open, and then every metadata read of an SWMR reader fails its
-    checksum and is retried with growing sleeps for minutes; the superblock (version 2 or 3,
-    the layout of run files) states where the file ends, so compare that with the size.
-    """
-    size = os.path.getsize(path)
-    found = superblock(path)
-    if found is None:
-        return
-    offset, head = found
-    if len(head) < 36 or head[8] < 2 or head[9] != 8:
-        return          # another superblock layout: let HDF5 judge
-    eof = int.from_bytes(head[28:36], "little")
-    if offset + eof > size:
-        raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, "
-                           f"the superblock says {offset + eof})")
-
-
-def open_h5(path):
-    """The run file as a read-only ``h5py.File`` in SWMR read mode, after checking the schema.
-
-    Raises `RunFileError` naming the path for a missing, truncated or foreign file, and for a
-    ``schema_version`` this reader does not know.
-    """
-    import h5py
-    path = os.fspath(path)
-    if not os.path.exists(path):
-        raise RunFileError(f"run file '{path}' does not exist")
-    if os.path.isdir(path):
-        raise RunFileError(f"run file '{path}' is a directory")
-    _check_not_truncated(path)
-    try:
-        f = h5py.File(path, "r", **READ_KWARGS)
-    except OSError as exc:
-        size = os.path.getsize(path)
-        raise RunFileError(f"cannot open run file '{path}' ({size} bytes): not an HDF5 file, "
-                           f"or truncated ({exc})") from None
-    try:
-        if "schema" not in f.attrs:
-            raise RunFileError(f"'{path}' is not a {SCHEMA} run file: HDF5 without a "
-                               "'schema' root attribute")
-        schema = _str(f.attrs["schema"])
-        if schema != SCHEMA:
-            raise RunFileError(f"'{path}' is not a {SCHEMA} run file (schema '{schema}')")
-        version = int(_scalar(f.attrs.get("schema_version", -1)))
-        if version not in SCHEMA_VERSIONS:
-            raise RunFileError(f"'{path}' has {SCHEMA} schema_version {version}; this reader "
-                               f"knows {', '.join(map(str, SCHEMA_VERSIONS))}")
-        missing = [k for k in ("time", "step", "position", "radius", "contacts", "history",
-                               "events") if k not in f]
-        if missing:
-            raise RunFileError(f"'{path}' is a damaged {SCHEMA} file: missing "
-                               f"{', '.join(missing)}")
-    except RunFileError:
-        f.close()
-        raise
-    except Exception as exc:       # HDF5 metadata cut off or overwritten
-        f.close()
-        raise RunFileError(f"cannot read run file '{path}' ({os.path.getsize(path)} bytes): "
-                           f"truncated or damaged ({type(exc).__name__}: {exc})") from None
-    return f
-
-
-def complete_count(time_values):
-    """Number of leading entries whose ``time`` is written (finite): the complete ones."""
-    t = np.asarray(time_values, dtype=float)
-    bad = np.flatnonzero(~np.isfinite(t))
-    return int(bad[0]) if bad.size else len(t)
-
-
-def _open_xr(path, group):
+def _open_xr(path, group, limits=None):
     from . import h5view
     for attempt in range(50):
         try:
-            return h5view.open_dataset(path, group, READ_KWARGS)
+            return h5view.open_dataset(path, group, READ_KWARGS, limits)
         except ValueError as exc:
             # a writer resizes the datasets along an unlimited dimension one by one: a reader
             # may catch them at different lengths between two flushes; look again
@@ -182,42 +75,23 @@ def release(path):
             pass
 
 
-def _limits(path):
-    """Counts of complete frames, contacts, samples and events, read in one SWMR open."""
-    with open_h5(path) as f:
-        try:
-            n = complete_count(f["time"][...])
-            start = f["contacts/frame_start"][:n]
-            count = f["contacts/frame_count"][:n]
-            nc = int(start[-1] + count[-1]) if n else 0
-            return {"frame": n, "contact": nc,
-                    "sample": complete_count(f["history/time"][...]),
-                    "event": complete_count(f["events/time"][...])}
-        except (OSError, RuntimeError, KeyError, ValueError) as exc:
-            raise RunFileError(f"cannot read run file '{path}': truncated or damaged "
-                               f"({type(exc).__name__}: {exc})") from None
-
-
 def open_group(path, group=None, complete=True, _limits_=None):
     """One group of a run file as a lazy `xarray.Dataset` (SWMR read).
 
     ``group``: None or "/" (frames), "contacts", "history" or "events". With ``complete``
-    only finished frames (samples, events) are kept. Each call sees the file as it is now:
-    reopen to follow a run being written.
+    only finished frames (samples, events) are kept (`ballast.runfile.complete_counts`);
+    without, every entry that all variables along its dimension already have. Each call sees
+    the file as it is now: reopen to follow a run being written.
     """
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
     if _limits_ is None:
         release(path)
-    lim = _limits(path) if _limits_ is None else _limits_
+    lim = read_counts(path, complete) if _limits_ is None else _limits_
     grp = None if group in (None, "/") else str(group).strip("/")
-    ds = _open_xr(path, grp)
+    ds = _open_xr(path, grp, lim)
     ds.encoding["source"] = path
-    if not complete:
-        return ds
-    cut = {d: slice(0, lim[d]) for d in ("frame", "contact", "sample", "event")
-           if d in ds.dims}
-    return ds.isel(cut) if cut else ds
+    return ds
 
 
 def open_run(path, complete=True):
@@ -236,22 +110,13 @@ def open_run(path, complete=True):
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
     release(path)
-    lim = _limits(path)
-    root = open_group(path, None, complete, lim)
-    parts = {"/": root}
+    # one count for every group, so the frames of the root and of contacts agree
+    lim = read_counts(path, complete)
+    parts = {"/": open_group(path, None, complete, lim)}
     for g in GROUPS:
         parts[g] = open_group(path, g, complete, lim)
-    if complete:
-        # the frames of contacts must match the root's (a frame may have finished between
-        # the two opens)
-        n = root.sizes["frame"]
-        c = parts["contacts"]
-        if c.sizes["frame"] != n:
-            c = c.isel(frame=slice(0, n))
-            end = int(c["frame_start"][-1] + c["frame_count"][-1]) if n else 0
-            parts["contacts"] = c.isel(contact=slice(0, end))
     tree = xr.DataTree.from_dict(parts)
-    tree.attrs = dict(root.attrs)
+    tree.attrs = dict(parts["/"].attrs)
     tree.attrs["source"] = path
     return tree
 

@@ -3,7 +3,7 @@
 The file is HDF5 laid out as netCDF4 and written in SWMR mode, so other processes can read it
 while it grows, and a writer killed at any moment leaves a file holding every frame flushed
 before the kill. The layout and the rules are in ``docs/run-file.md``; the variable tables are
-in `ballast.runfile`.
+in `ballast.runfile` (whose `checkpoint` module writes the checkpoint group).
 
 Example
 -------
@@ -35,9 +35,6 @@ from .operations import Operation, Periodic
 from .bonds import MODELS
 from .runfile import RunFileError
 
-#: real paths of run files open for writing in this process (an HDF5 file opened again in the
-#: same process shares the writer's handle, so `runfile.describe` cannot see the flag there)
-_OPEN_FILES: set[str] = set()
 #: writers with an open file, closed at interpreter exit so their files end closed cleanly
 _LIVE = weakref.WeakSet()
 
@@ -105,7 +102,7 @@ class RunWriter(Operation):
         self._ds = {}
         self._layout = {}
         self._first_state = None
-        self._slot = -1
+        self._checkpoint = None
         self._check_path()
 
     # ------------------------------------------------------------------ Operation interface
@@ -168,7 +165,9 @@ class RunWriter(Operation):
             self._nc.close()
             self._h5.close()
         finally:
-            _OPEN_FILES.discard(os.path.realpath(self.path))
+            # an HDF5 file opened again in this process shares the writer's handle, so
+            # `runfile.describe` cannot see the flag: it asks the registry
+            rf.mark_closed(self.path)
             _LIVE.discard(self)
             self._h5 = self._nc = None
             self._ds = {}
@@ -253,36 +252,23 @@ class RunWriter(Operation):
             h5.close()
             raise
         self._h5, self._nc = h5, nc
-        _OPEN_FILES.add(os.path.realpath(self.path))
+        rf.mark_writing(self.path)
         _LIVE.add(self)
         self._ds = {}
         for group, variables in rf.GROUPS.items():
+            if group.startswith("checkpoint"):
+                continue                 # the checkpoint's own (CheckpointSlots)
             for v in variables:
-                key = self._key(group, v)
+                key = rf.key(group, v)
                 self._ds[key] = h5[key]
-        for slot in rf.CHECKPOINT_SLOTS:
-            for name in self._layout:
-                self._ds[f"checkpoint/{slot}/{name}"] = h5[f"checkpoint/{slot}/{name}"]
-        self._slot = -1
+        self._checkpoint = rf.CheckpointSlots(h5, self._layout, self.flush) \
+            if self.checkpoint_every else None
         # unlimited dimension (path of its scale) -> the datasets along it, and their axis
         self._along = {}
-        for group, variables in rf.GROUPS.items():
-            for v in variables:
-                for axis, d in enumerate(v.dims):
-                    if d in ("frame", "contact", "sample", "event"):
-                        scale = d if d == "frame" else f"{group}/{d}"
-                        self._along.setdefault(scale, []).append(
-                            (self._ds[self._key(group, v)], axis))
-        for slot in rf.CHECKPOINT_SLOTS:
-            for name in self._layout:
-                self._along[f"checkpoint/{slot}/ckpt_{name}"] = [
-                    (self._ds[f"checkpoint/{slot}/{name}"], 0)]
-        for scale, users in self._along.items():
-            users.append((h5[scale], 0))
-
-    @staticmethod
-    def _key(group, v):
-        return v.name if group == "/" else f"{group}/{v.name}"
+        for dim, group in rf.UNLIMITED.items():
+            scale = dim if group == "/" else f"{group}/{dim}"
+            self._along[scale] = [(self._ds[key], axis) for key, axis in rf.along(dim)
+                                  if key in self._ds] + [(h5[scale], 0)]
 
     def _resize(self, scale, size):
         """Set the length of an unlimited dimension on every dataset along it (what h5netcdf's
@@ -291,7 +277,6 @@ class RunWriter(Operation):
             ds.resize(size, axis=axis)
 
     def _define(self, nc, sim):
-        import h5py
         n = int(sim.n_spheres)
         w = int(sim.n_walls)
         nb = int(getattr(sim, "n_bodies", 0) or 0)
@@ -314,19 +299,12 @@ class RunWriter(Operation):
             return tuple(max(sizes[d], 1) for d in v.dims)
 
         def make(group, v, data=None):
-            unlimited = v.dims and v.dims[0] in ("frame", "contact", "sample", "event")
             kw = {}
-            if unlimited:
+            if v.dims and v.dims[0] in rf.UNLIMITED:
                 kw["chunks"] = chunks(v)
                 if v.name in compressed:
                     kw.update(z)
-            if v.fill is not None:
-                kw["fillvalue"] = v.fill
-            dtype = h5py.string_dtype() if v.dtype == "str" else v.dtype
-            var = group.create_variable(v.name, v.dims, dtype, data=data, **kw)
-            var.attrs["units"] = v.units
-            var.attrs["long_name"] = v.long_name
-            return var
+            return rf.create_variable(group, v, data, **kw)
 
         # ---- root: static and per-frame variables
         static = self._static_data(sim, n, w)
@@ -363,42 +341,14 @@ class RunWriter(Operation):
                         "member": len(tdata.get("member_radius", ()))}
         for v in rf.TEMPLATE_VARIABLES:
             make(g, v, tdata.get(v.name))
-        # ---- checkpoint: two slots, written in turn
-        g = nc.create_group("checkpoint")
-        self._layout = self._checkpoint_layout(sim) if self.checkpoint_every else {}
+        # ---- checkpoint: two slots, written in turn (the simulation's layout)
+        self._layout = rf.checkpoint_layout(sim.checkpoint_layout()) \
+            if self.checkpoint_every else {}
         first_len = {}
         if self._layout:
             state = self._first_state = sim.checkpoint_state()
             first_len = {k: len(np.asarray(state[k])) for k in self._layout if k in state}
-        for v in rf.CHECKPOINT_VARIABLES:
-            make(g, v)
-        g["current"][()] = -1
-        g.attrs["arrays"] = " ".join(self._layout)
-        g.attrs["description"] = ("restart state in two slots written in turn; 'current' names "
-                                  "the slot with the latest complete checkpoint (-1: none)")
-        for slot in rf.CHECKPOINT_SLOTS:
-            sg = g.create_group(slot)
-            sg.dimensions = {f"ckpt_{name}": None for name in self._layout}
-            for name, (dtype, trailing, units) in self._layout.items():
-                dims = (f"ckpt_{name}",) + rf.checkpoint_trailing_dims(name, trailing)
-                for d, size in zip(dims[1:], trailing):
-                    if d.startswith("ckpt_"):
-                        sg.dimensions[d] = size
-                stored = np.dtype(np.int8) if dtype.kind == "b" else dtype
-                # chunks of about the array's first length, at most 256 KiB: uncompressed
-                # chunks are allocated whole and rewritten in place
-                row = max(int(np.prod(trailing, dtype=np.int64)) * stored.itemsize, 1)
-                rows = min(max(first_len.get(name, 0), 64), max(64, (1 << 18) // row))
-                var = sg.create_variable(name, dims, stored, chunks=(rows,) + tuple(
-                    max(int(t), 1) for t in trailing))
-                var.attrs["units"] = units
-                var.attrs["long_name"] = f"restart state array '{name}'"
-                var.attrs["numpy_dtype"] = dtype.str
-            for v in rf.CHECKPOINT_SCALARS:
-                make(sg, v)
-            sg["step"][()] = -1
-            sg["frame_index"][()] = -1
-            sg.attrs["arrays"] = " ".join(self._layout)
+        rf.define_checkpoint(nc, self._layout, first_len)
         # ---- root attributes (the schema's, then the simulation's run_info)
         from . import __version__
         attrs = {"schema": rf.SCHEMA, "schema_version": rf.SCHEMA_VERSION,
@@ -460,19 +410,6 @@ class RunWriter(Operation):
                 value = str(value)
             out[str(key)] = value
         return out
-
-    @staticmethod
-    def _checkpoint_layout(sim):
-        layout = {}
-        scalars = {v.name for v in rf.CHECKPOINT_SCALARS}
-        for name, spec in dict(sim.checkpoint_layout()).items():
-            if not str(name).isidentifier() or name in scalars:
-                raise ValueError(f"checkpoint array name {name!r} is not usable (must be an "
-                                 f"identifier other than {sorted(scalars)})")
-            dtype, trailing = np.dtype(spec[0]), tuple(int(t) for t in spec[1])
-            units = spec[2] if len(spec) > 2 else rf.CHECKPOINT_UNITS.get(name, "unknown")
-            layout[str(name)] = (dtype, trailing, str(units))
-        return layout
 
     # ------------------------------------------------------------------------------ writing
     def _write_frame(self, sim):
@@ -553,37 +490,12 @@ class RunWriter(Operation):
         self.last_sample_step = s
 
     def _write_checkpoint(self, sim, state=None):
-        ds = self._ds
         state = sim.checkpoint_state() if state is None else state
         scalars = state.get("scalars", {})
-        arrays = {}
-        for name, (dtype, trailing, _) in self._layout.items():
-            if name not in state:
-                raise ValueError(f"checkpoint_state() lacks the array '{name}' of its layout")
-            a = np.asarray(state[name])
-            if a.dtype != dtype or a.shape[1:] != trailing:
-                raise ValueError(f"checkpoint array '{name}' is {a.dtype} {a.shape}, the "
-                                 f"layout says {dtype} (n, {', '.join(map(str, trailing))})")
-            arrays[name] = a.view(np.int8) if dtype.kind == "b" else a
-        slot = 0 if self._slot < 0 else 1 - self._slot      # never the current one
-        name_ = rf.CHECKPOINT_SLOTS[slot]
-        p = f"checkpoint/{name_}/"
-        ds[p + "step"][()] = -1                 # this slot is invalid while being rewritten
-        self.flush()
-        for name, a in arrays.items():
-            self._resize(f"{p}ckpt_{name}", len(a))
-            if a.size:
-                ds[p + name][...] = a
         step = int(scalars.get("step", sim.step))
-        ds[p + "time"][()] = float(scalars.get("time", sim.time))
-        ds[p + "dt"][()] = float(scalars.get("dt", sim.dt))
-        ds[p + "frame_index"][()] = (self.frames_written - 1 if step == self.last_frame_step
-                                     else -1)
-        self.flush()
-        ds[p + "step"][()] = step               # last: the slot is valid from here on
-        ds["checkpoint/current"][()] = slot
-        self.flush()
-        self._slot = slot
+        self._checkpoint.write(state, step, scalars.get("time", sim.time),
+                               scalars.get("dt", sim.dt),
+                               self.frames_written - 1 if step == self.last_frame_step else -1)
         self.last_checkpoint_step = int(sim.step)
 
 

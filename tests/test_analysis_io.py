@@ -45,9 +45,14 @@ def fake(tmp_path_factory):
 
 
 def test_analysis_does_not_import_the_solver():
+    """analysis loads of ``ballast`` only the run-file package (and the exception module it
+    derives RunFileError from, which imports nothing), whatever it opens."""
     code = ("import sys, analysis; r = analysis.open_run; "
             "import analysis.settlement, analysis.reporting, analysis.export, analysis.cli; "
-            "bad = [m for m in sys.modules if m == 'ballast' or m.startswith('ballast.')]; "
+            "import analysis.render.runread, analysis.backend; "
+            "ok = ('ballast', 'ballast.errors', 'ballast.runfile'); "
+            "bad = [m for m in sys.modules if m.startswith('ballast.') and m not in ok "
+            "and not m.startswith('ballast.runfile.')]; "
             "print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True,
                        text=True)

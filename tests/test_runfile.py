@@ -1,4 +1,5 @@
-"""Run file (schema ballastdem-run v1): `ballast.RunWriter` and the readers in `ballast.runfile`.
+"""Run file (schema ballastdem-run v1): `ballast.RunWriter`, the package `ballast.runfile`, and
+the file read back through `analysis` (the xarray view).
 
 The simulation is `fakesim.FakeSim`, whose every value is a pure function of (seed, step), so
 the expected content of any frame can be recomputed. Unless a test says otherwise, values are
@@ -22,13 +23,20 @@ import xarray as xr
 
 from fakesim import FakeSim
 
+import analysis
+from analysis.io import open_group
 from ballast import runfile
-from ballast.runfile import RunFileError, open_frames, open_group, read_checkpoint
+from ballast.runfile import RunFileError, read_checkpoint
 from ballast.writer import RunWriter
 
 SWMR = {"swmr": True, "libver": "latest"}
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
+
+
+def open_frames(path):
+    """The complete frames (root group) as a Dataset."""
+    return open_group(path, None)
 
 
 def child_env():
@@ -135,8 +143,9 @@ def test_contacts_of_each_frame(tmp_path):
     assert list(c["frame_count"].values) == [sim.n_contacts_at(s) for s in steps]
     assert c["frame_start"].values[0] == 0
     np.testing.assert_array_equal(np.diff(c["frame_start"].values), c["frame_count"].values[:-1])
+    tree = analysis.open_run(path)
     for k, s in enumerate(steps):
-        got = runfile.frame_contacts(c, k)
+        got = analysis.frame_contacts(tree, k)
         exp = sim.contacts_at(s)
         for key in ("i", "j", "point", "normal_force", "tangential_force"):
             assert np.array_equal(got[key].values, exp[key]), (k, key)
@@ -284,7 +293,7 @@ def test_not_a_run_file(tmp_path):
     p = tmp_path / "other.h5"
     with h5py.File(p, "w") as f:
         f["x"] = 1
-    with pytest.raises(RunFileError, match="not a ballastdem-run file"):
+    with pytest.raises(RunFileError, match="not a ballastdem-run run file"):
         runfile.describe(p)
     with pytest.raises(RunFileError, match="does not exist"):
         open_frames(tmp_path / "none.h5")
@@ -333,13 +342,14 @@ import json, sys, time
 import h5py, numpy as np
 from fakesim import FakeSim
 from ballast import runfile
+from analysis.io import open_group
 path, total = sys.argv[1], int(sys.argv[2])
 sim = FakeSim()
 seen, bad, desc = [], [], None
 print("ready", flush=True)
 deadline = time.time() + 60
 while time.time() < deadline:
-    ds = runfile.open_frames(path)
+    ds = open_group(path)
     n = ds.sizes["frame"]
     t, st = ds["time"].values, ds["step"].values
     if not np.all(np.isfinite(t)):
@@ -352,7 +362,7 @@ while time.time() < deadline:
     ds.close()
     with h5py.File(path, "r", swmr=True, libver="latest") as f:
         raw = f["time"][...]
-        k = runfile._complete_count(raw)
+        k = runfile.complete_count(raw)
         if np.any(np.isfinite(raw[k:])):
             bad.append("a written time after an unwritten one")
         if k and f["step"][k - 1] != int(round(raw[k - 1] / sim.dt)):
@@ -470,7 +480,7 @@ def test_sigkill_leaves_every_flushed_frame(tmp_path):
         s = 2 * k
         assert ds["step"].values[k] == s and ds["time"].values[k] == sim.time_at(s)
         assert np.array_equal(ds["position"].values[k], sim.spheres_at(s).position)
-        got, exp = runfile.frame_contacts(c, k), sim.contacts_at(s)
+        got, exp = analysis.frame_contacts(path, k), sim.contacts_at(s)
         assert np.array_equal(got["normal_force"].values, exp["normal_force"])
     h = open_group(path, "history").load()
     assert h.sizes["sample"] >= 2 * (flushed - 1) + 1
@@ -533,7 +543,7 @@ def test_with_the_real_simulation(tmp_path):
     c = open_group(path, "contacts").load()
     now = sim.contacts()
     assert c["frame_count"].values[-1] == len(now["i"]) > 0
-    last = runfile.frame_contacts(c, len(ds["step"]) - 1)
+    last = analysis.frame_contacts(path, len(ds["step"]) - 1)
     for key in ("i", "j", "point", "normal_force", "tangential_force"):
         assert np.array_equal(last[key].values, now[key]), key
     h = open_group(path, "history").load()

@@ -11,56 +11,25 @@ are moved by ``wall_position(frame) - reference`` (reference: plane point, mesh 
 """
 from __future__ import annotations
 
+import json
 import os
-import socket
 import tomllib
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..io import READ_KWARGS, SCHEMA, RunFileError, open_h5, superblock  # noqa: F401
-from ..io import _parse_scene, _scalar as _value
+from ballast.runfile import (CYCLIC_TEST, READ_KWARGS, SCHEMA, RunFileError,  # noqa: F401
+                             as_scalar, as_str, complete_counts, open_h5, superblock_flags,
+                             write_state)
+from ..io import _parse_scene
 
-#: the renderer's name for `analysis.io.RunFileError` (a missing, truncated or foreign file)
+#: the renderer's name for `ballast.runfile.RunFileError` (a missing, truncated or foreign file)
 RunReadError = RunFileError
 
 
 def _scalar(v):
-    v = _value(v)
+    v = as_scalar(v)
     return v.decode() if isinstance(v, bytes) else v
-
-
-def superblock_flags(path):
-    """HDF5 consistency flags (byte 11 of a v2/v3 superblock), or None if not recognised.
-
-    Bit 0 (open for write) and bit 2 (open for SWMR write) are set while a writer has the file
-    open and stay set after a crash; a clean close clears them (docs/run-file.md, "Is the
-    writer still running?").
-    """
-    found = superblock(path)
-    if found is None:
-        return None
-    head = found[1]
-    return head[11] if len(head) >= 12 and head[8] >= 2 else None
-
-
-def write_state(path, pid=None, host=None):
-    """``"closed"``, ``"open"`` (a writer is running) or ``"crashed"`` (flag set, writer gone).
-
-    ``pid``/``host``: the root attributes ``writer_pid``/``writer_host``. A writer on another
-    host cannot be checked and counts as running while the flag is set.
-    """
-    flags = superblock_flags(path)
-    if flags is None or not flags & 0b101:
-        return "closed"
-    if pid is not None and host == socket.gethostname() and pid > 0:
-        try:
-            os.kill(pid, 0)
-        except ProcessLookupError:
-            return "crashed"
-        except PermissionError:
-            pass
-    return "open"
 
 
 @dataclass
@@ -120,23 +89,8 @@ class RunData:
                 from None
 
     def _bond_pairs(self):
-        """(n_bonds, 2) sphere indices of the bonds, if the file says (else None)."""
-        for name in ("bond_sphere", "bond_pair", "bond_spheres"):
-            if name in self.f and self.f[name].ndim == 2:
-                return self.f[name][...].astype(np.int64)
-        if "bond_i" in self.f and "bond_j" in self.f:
-            return np.stack([self.f["bond_i"][...], self.f["bond_j"][...]], 1).astype(np.int64)
-        bonds = self._scene().get("bonds")
-        if isinstance(bonds, list):
-            pairs = []
-            for b in bonds:
-                i, j = b.get("i"), b.get("j")
-                if i is None or j is None:
-                    return None
-                pairs.append(np.broadcast_arrays(np.atleast_1d(i), np.atleast_1d(j)))
-            if pairs:
-                return np.concatenate([np.stack(p, 1) for p in pairs]).astype(np.int64)
-        return None
+        """(n_bonds, 2) sphere indices of the bonds (``bond_i``, ``bond_j``)."""
+        return np.stack([self.f["bond_i"][...], self.f["bond_j"][...]], 1).astype(np.int64)
 
     def _walls(self):
         names = [str(_scalar(v)) for v in self.f["wall_name"][...]] if "wall_name" in self.f \
@@ -161,10 +115,12 @@ class RunData:
         return len(self.radius)
 
     def load_frequency(self):
-        """Frequency [Hz] of the cyclic load: a root attribute, else a sinusoidal wall."""
-        for key in ("load_frequency", "frequency"):
-            if key in self.f.attrs:
-                return float(_scalar(self.f.attrs[key]))
+        """Frequency [Hz] of the cyclic load: the cyclic test's (root attribute
+        ``cyclic_test``, key ``frequency``), else that of a sinusoidal wall motion; None."""
+        if CYCLIC_TEST in self.f.attrs:
+            info = json.loads(as_str(self.f.attrs[CYCLIC_TEST]))
+            if info.get("frequency"):
+                return float(info["frequency"])
         freqs = [w.frequency for w in self.walls if w.frequency]
         return freqs[0] if freqs else None
 
@@ -179,15 +135,8 @@ class RunData:
                 self.f[name].refresh()
 
     def n_frames(self):
-        """Number of complete frames (a trailing frame whose time is NaN is being written)."""
-        t = self.f["time"][...]
-        bad = np.flatnonzero(~np.isfinite(t))
-        n = int(bad[0]) if bad.size else len(t)
-        # every per-frame array must already be as long (they are resized one by one)
-        for name in ("position", "step", "contacts/frame_count"):
-            if name in self.f:
-                n = min(n, self.f[name].shape[0])
-        return n
+        """Number of complete frames (`ballast.runfile.complete_counts`)."""
+        return complete_counts(self.f)["frame"]
 
     def times(self):
         return self.f["time"][: self.n_frames()].astype(float)
@@ -232,7 +181,9 @@ class RunData:
         return Frame(k, float(f["time"][k]), int(f["step"][k]), pos, vel, wp, bi, q, con)
 
     def state(self):
-        return write_state(self.path, self.writer_pid, self.writer_host)
+        """``"closed"``, ``"open"`` (a writer is running) or ``"crashed"`` (flag set, writer
+        gone), see `ballast.runfile.write_state`."""
+        return write_state(self.path, self.f)[0]
 
     def close(self):
         self.f.close()

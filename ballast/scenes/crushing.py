@@ -269,9 +269,8 @@ def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, 
     strain, and it then goes on to ``final_strain`` of the seated height. The history is
     sampled ``records`` times over the loading; ``crushing_test`` (JSON) stores the seat
     (time, displacement, height)."""
-    import json
-    import h5py
     import ballast
+    from .. import runfile
     sim, speed, steps, info = build(specimen, material, wall_material, **kw)
     k = sim.scene.wall_index("platen")
     w = sim.add(ballast.RunWriter(path, every=max(steps // 20, 1),
@@ -290,8 +289,7 @@ def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, 
                 progress=kw.get("progress", False))
     finally:
         w.close()
-    with h5py.File(path, "a") as f:
-        f.attrs["crushing_test"] = json.dumps(info)
+    runfile.write_test_attribute(path, runfile.CRUSHING_TEST, info)
     return path
 
 

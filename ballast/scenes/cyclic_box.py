@@ -310,9 +310,10 @@ class CyclicBox:
 
 
 def write_test_info(path, info):
-    import h5py
-    with h5py.File(path, "a") as f:
-        f.attrs["cyclic_test"] = json.dumps(info)
+    """Store the test description ``info`` in the run file's root attribute ``cyclic_test``
+    (JSON; its keys are the schema's, `ballast.runfile.TEST_ATTRIBUTES`)."""
+    from .. import runfile
+    runfile.write_test_attribute(path, runfile.CYCLIC_TEST, info)
 
 
 def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,

@@ -1,0 +1,190 @@
+"""Opening a run file: SWMR read, the truncation and schema checks, the complete counts.
+
+Always open with ``swmr=True`` (`READ_KWARGS`): it works on a closed file, on a file being
+written and on a file left by a crashed writer (whose "open for write" flag stays set, so a
+plain open fails). An entry (frame, history sample, event) counts as complete when its
+``time`` is written (finite: the fill value is NaN) and every variable along its dimension
+is already that long (the writer resizes them one by one).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from .errors import RunFileError
+from .schema import READ_KWARGS, SCHEMA, SCHEMA_VERSIONS, UNLIMITED, along
+
+#: what every run file holds; a file without one of these is damaged
+_REQUIRED = ("time", "step", "position", "radius", "contacts", "history", "events")
+
+
+def as_scalar(v):
+    """An attribute or element value as a Python scalar (h5netcdf may store a number as a
+    1-element array; h5py gives numpy scalars)."""
+    if isinstance(v, np.ndarray) and v.size == 1:
+        return v.reshape(-1)[0].item()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def as_str(v):
+    """An attribute or element value as a str (bytes decoded as UTF-8)."""
+    v = as_scalar(v)
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def superblock(path):
+    """The first 48 bytes of the HDF5 superblock of a file, from its signature on (the
+    signature may follow a user block of 512, 1024 ... 8192 bytes), with the offset where it
+    starts: ``(offset, head)``; None if the file has no HDF5 signature there."""
+    sig = b"\x89HDF\r\n\x1a\n"
+    with open(path, "rb") as fh:
+        for offset in (0, 512, 1024, 2048, 4096, 8192):     # after a possible user block
+            fh.seek(offset)
+            head = fh.read(48)
+            if head[:8] == sig:
+                return offset, head
+    return None
+
+
+def check_not_truncated(path):
+    """Refuse a file shorter than the end-of-file address in its superblock.
+
+    A truncated file can still open, and then every metadata read of an SWMR reader fails its
+    checksum and is retried with growing sleeps for minutes; the superblock (version 2 or 3,
+    the layout of run files) states where the file ends, so compare that with the size.
+    """
+    size = os.path.getsize(path)
+    found = superblock(path)
+    if found is None:
+        return
+    offset, head = found
+    if len(head) < 36 or head[8] < 2 or head[9] != 8:
+        return          # another superblock layout: let HDF5 judge
+    eof = int.from_bytes(head[28:36], "little")
+    if offset + eof > size:
+        raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, "
+                           f"the superblock says {offset + eof})")
+
+
+def open_h5(path):
+    """The run file as a read-only ``h5py.File`` in SWMR read mode, after checking it.
+
+    Raises `RunFileError` naming the path for a missing, truncated, foreign or damaged file,
+    and for a ``schema_version`` this reader does not know.
+    """
+    import h5py
+    path = os.fspath(path)
+    if not os.path.exists(path):
+        raise RunFileError(f"run file '{path}' does not exist")
+    if os.path.isdir(path):
+        raise RunFileError(f"run file '{path}' is a directory")
+    check_not_truncated(path)
+    try:
+        f = h5py.File(path, "r", **READ_KWARGS)
+    except OSError as exc:
+        size = os.path.getsize(path)
+        raise RunFileError(f"cannot open run file '{path}' ({size} bytes): not an HDF5 file, "
+                           f"or truncated ({exc})") from None
+    try:
+        if "schema" not in f.attrs:
+            raise RunFileError(f"'{path}' is not a {SCHEMA} run file: HDF5 without a "
+                               "'schema' root attribute")
+        schema = as_str(f.attrs["schema"])
+        if schema != SCHEMA:
+            raise RunFileError(f"'{path}' is not a {SCHEMA} run file (schema '{schema}')")
+        version = int(as_scalar(f.attrs.get("schema_version", -1)))
+        if version not in SCHEMA_VERSIONS:
+            raise RunFileError(f"'{path}' has {SCHEMA} schema_version {version}; this reader "
+                               f"knows {', '.join(map(str, SCHEMA_VERSIONS))}")
+        missing = [k for k in _REQUIRED if k not in f]
+        if missing:
+            raise RunFileError(f"'{path}' is a damaged {SCHEMA} file: missing "
+                               f"{', '.join(missing)}")
+    except RunFileError:
+        f.close()
+        raise
+    except Exception as exc:       # HDF5 metadata cut off or overwritten
+        f.close()
+        raise RunFileError(f"cannot read run file '{path}' ({os.path.getsize(path)} bytes): "
+                           f"truncated or damaged ({type(exc).__name__}: {exc})") from None
+    return f
+
+
+def complete_count(time_values):
+    """Number of leading entries whose ``time`` is written (finite)."""
+    t = np.asarray(time_values, dtype=float)
+    bad = np.flatnonzero(~np.isfinite(t))
+    return int(bad[0]) if bad.size else len(t)
+
+
+def _shortest(f, dim, n):
+    """``n`` cut to the length of the shortest variable along ``dim`` in the file."""
+    for path, axis in along(dim):
+        if path in f:
+            n = min(n, int(f[path].shape[axis]))
+    return n
+
+
+def complete_counts(f):
+    """Complete entries of an open run file (h5py, SWMR): ``{"frame", "contact", "sample",
+    "event"}``.
+
+    ``frame`` is the number of leading frames whose ``time`` is finite, cut to the length of
+    the shortest variable along ``frame`` (so a file cut between two resizes, by a kill or a
+    reader catching the writer in between, reads as its complete frames); ``contact`` ends
+    with the last complete frame's contacts; ``sample`` and ``event`` likewise from their
+    groups' ``time``.
+    """
+    try:
+        out = {}
+        for dim, group in UNLIMITED.items():
+            if dim == "contact":
+                continue
+            t = f["time" if group == "/" else f"{group}/time"]
+            out[dim] = _shortest(f, dim, complete_count(t[...]))
+        n = out["frame"]
+        end = 0
+        if n:
+            end = int(f["contacts/frame_start"][n - 1] + f["contacts/frame_count"][n - 1])
+        out["contact"] = _shortest(f, "contact", end)
+        if out["contact"] < end:     # contacts are written before their frame's arrays
+            raise RunFileError(f"run file '{f.filename}': frame {n - 1} ends at contact "
+                               f"{end}, the contact arrays hold {out['contact']}")
+        return {d: out[d] for d in UNLIMITED}
+    except (OSError, RuntimeError, KeyError, ValueError) as exc:
+        if isinstance(exc, RunFileError):
+            raise
+        raise RunFileError(f"cannot read run file '{f.filename}': truncated or damaged "
+                           f"({type(exc).__name__}: {exc})") from None
+
+
+def shortest_lengths(f):
+    """Length of the shortest variable along each unlimited dimension of an open run file:
+    every entry below it exists in every variable, written or not (``time`` NaN)."""
+    out = {}
+    for dim in UNLIMITED:
+        lengths = [int(f[p].shape[axis]) for p, axis in along(dim) if p in f]
+        out[dim] = min(lengths) if lengths else 0
+    return out
+
+
+def read_counts(path, complete=True):
+    """`complete_counts` (or with ``complete=False`` `shortest_lengths`) of the run file at
+    ``path``, opened and closed here."""
+    with open_h5(path) as f:
+        if complete:
+            return complete_counts(f)
+        try:
+            return shortest_lengths(f)
+        except (OSError, RuntimeError, KeyError, ValueError) as exc:
+            raise RunFileError(f"cannot read run file '{f.filename}': truncated or damaged "
+                               f"({type(exc).__name__}: {exc})") from None
+
+
+def read_scene_text(path):
+    """The scene of a run as TOML text (root attribute ``scene``; `Scene.from_toml_string`)."""
+    with open_h5(path) as f:
+        return as_str(f.attrs["scene"])
