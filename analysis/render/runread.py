@@ -18,9 +18,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ballast.runfile import (CYCLIC_TEST, READ_KWARGS, SCHEMA, RunFileError,  # noqa: F401
-                             as_scalar, as_str, complete_counts, open_h5, superblock_flags,
-                             write_state)
+from ballast.runfile import (CYCLIC_TEST, READ_KWARGS, SCHEMA, UNLIMITED,  # noqa: F401
+                             RunFileError, along, as_scalar, as_str, complete_counts, open_h5,
+                             superblock_flags, write_state)
 from ..io import _parse_scene
 
 #: the renderer's name for `ballast.runfile.RunFileError` (a missing, truncated or foreign file)
@@ -126,13 +126,12 @@ class RunData:
 
     # ------------------------------------------------------------------------------- frames
     def refresh(self):
-        """See frames written since the file was opened (SWMR)."""
-        for name in ("time", "step", "position", "velocity", "wall_position", "bond_intact",
-                     "orientation", "contacts/frame_start", "contacts/frame_count",
-                     "contacts/i", "contacts/j", "contacts/normal_force", "contacts/point",
-                     "contacts/bonded"):
-            if name in self.f:
-                self.f[name].refresh()
+        """See frames written since the file was opened (SWMR): every variable along an
+        unlimited dimension (the complete count reads all their lengths)."""
+        for dim in UNLIMITED:
+            for name, _ in along(dim):
+                if name in self.f:
+                    self.f[name].refresh()
 
     def n_frames(self):
         """Number of complete frames (`ballast.runfile.complete_counts`)."""
