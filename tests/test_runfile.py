@@ -561,3 +561,92 @@ def test_with_the_real_simulation(tmp_path):
     assert again.step == sim.step
     assert np.array_equal(again.spheres.position, sim.spheres.position)
     assert np.array_equal(again.spheres.velocity, sim.spheres.velocity)
+
+
+# ------------------------------------------------------------------------ the package itself
+def test_import_runfile_loads_neither_solver_core_nor_xarray():
+    """``import ballast.runfile`` in a fresh interpreter leaves the compiled core, the
+    simulation and xarray unloaded (the analysis package reads files through it); the public
+    names are still reachable from ``ballast`` on first use."""
+    code = ("import sys, ballast.runfile as rf; "
+            "heavy = [m for m in ('ballast._core', 'ballast.simulation', 'ballast.writer', "
+            "'ballast.scene', 'xarray', 'h5netcdf') if m in sys.modules]; "
+            "print(heavy); sys.exit(1 if heavy else 0)")
+    r = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    code = ("import ballast; from ballast import Simulation, RunWriter, Scene; "
+            "assert ballast.scene.Fixed is ballast.Fixed; print('ok')")
+    r = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr
+
+
+def test_one_run_file_error_class():
+    """The writer, the analysis package and the renderer raise the same RunFileError class
+    (catching one catches all); it is an OSError and a BallastError."""
+    import analysis.io
+    import analysis.render
+    from ballast.errors import BallastError
+    from ballast import writer
+    assert analysis.RunFileError is runfile.RunFileError is analysis.io.RunFileError
+    assert analysis.render.RunReadError is runfile.RunFileError is writer.RunFileError
+    assert issubclass(RunFileError, OSError) and issubclass(RunFileError, BallastError)
+
+
+def test_file_cut_between_resizes_reads_as_its_complete_frames(tmp_path):
+    """A file whose ``time`` (finite) is one frame longer than ``position`` (a writer killed
+    between the resizes of the frame variables, simulated by cutting ``position`` back) opens
+    in analysis.open_run, the renderer's RunData and describe() with the shorter length: the
+    complete-frame count is the minimum over the frame variables and the finite times."""
+    from analysis.render import RunData
+    sim, path = written(tmp_path, steps=35)
+    steps = expected_frame_steps(0, 35, 10)          # 5 frames
+    with h5py.File(path, "a") as f:
+        n = f["time"].shape[0]
+        assert n == len(steps) and np.all(np.isfinite(f["time"][...]))
+        f["position"].resize(n - 1, axis=0)
+    with h5py.File(path, "r", **SWMR) as f:
+        assert runfile.complete_counts(f)["frame"] == n - 1
+        assert runfile.complete_count(f["time"][...]) == n
+    tree = analysis.open_run(path)
+    assert tree.sizes["frame"] == n - 1
+    assert list(tree["step"].values) == steps[:-1]
+    np.testing.assert_array_equal(tree["position"].values[-1],
+                                  sim.spheres_at(steps[-2]).position)
+    c = tree["contacts"]
+    assert c.sizes["frame"] == n - 1
+    assert c.sizes["contact"] == sum(sim.n_contacts_at(s) for s in steps[:-1])
+    tree.close()
+    with RunData(path) as rd:
+        assert rd.n_frames() == n - 1
+        fr = rd.frame(-1)
+        assert fr.step == steps[-2]
+        np.testing.assert_array_equal(fr.position, sim.spheres_at(steps[-2]).position)
+    assert f"frames: {n - 1}, step 0 .. {steps[-2]}" in runfile.describe(path)
+
+
+def test_test_attribute_keys_are_the_schemas(tmp_path):
+    """write_test_attribute stores a test description the schema defines, refuses a key it
+    does not define (naming it) and a missing required key; read_test_attribute gives it back."""
+    _, path = written(tmp_path)
+    spec = runfile.TEST_ATTRIBUTES[runfile.CRUSHING_TEST]
+    info = {k.name: 1.0 for k in spec.keys}
+    runfile.write_test_attribute(path, runfile.CRUSHING_TEST, info)
+    assert runfile.read_test_attribute(path, runfile.CRUSHING_TEST) == info
+    with pytest.raises(ValueError, match="keys not in the schema: bogus"):
+        runfile.write_test_attribute(path, runfile.CRUSHING_TEST, dict(info, bogus=1))
+    with pytest.raises(ValueError, match="missing keys: platen"):
+        runfile.write_test_attribute(path, runfile.CRUSHING_TEST,
+                                     {k: v for k, v in info.items() if k != "platen"})
+    with pytest.raises(RunFileError, match="no 'cyclic_test' attribute"):
+        runfile.read_test_attribute(path, runfile.CYCLIC_TEST)
+
+
+def test_test_attributes_are_documented():
+    """Every test-description attribute and key of the schema appears in docs/run-file.md."""
+    doc = (ROOT / "docs" / "run-file.md").read_text()
+    for name, spec in runfile.TEST_ATTRIBUTES.items():
+        assert f"`{name}`" in doc, name
+        for k in spec.keys:
+            assert f"`{k.name}`" in doc, (name, k.name)
