@@ -17,7 +17,6 @@ from __future__ import annotations
 import functools
 import os
 import re
-import time as _time
 import tomllib
 
 import numpy as np
@@ -31,20 +30,15 @@ from ballast.runfile import as_scalar as _scalar, as_str as _str  # noqa: F401
 GROUPS = ("contacts", "history", "events")
 
 
-def _open_xr(path, group, limits=None):
+def _open_xr(path, group, limits):
+    """One group as a Dataset, every variable cut to ``limits`` (`read_counts`): the writer
+    resizes the variables along an unlimited dimension one by one, so they may differ."""
     from . import h5view
-    for attempt in range(50):
-        try:
-            return h5view.open_dataset(path, group, READ_KWARGS, limits)
-        except ValueError as exc:
-            # a writer resizes the datasets along an unlimited dimension one by one: a reader
-            # may catch them at different lengths between two flushes; look again
-            if "conflicting sizes" not in str(exc) or attempt == 49:
-                raise
-            _time.sleep(0.01)
-        except (OSError, KeyError, RuntimeError) as exc:
-            raise RunFileError(f"cannot read group '{group or '/'}' of run file '{path}': "
-                               f"{exc}") from None
+    try:
+        return h5view.open_dataset(path, group, READ_KWARGS, limits)
+    except (OSError, KeyError, RuntimeError) as exc:
+        raise RunFileError(f"cannot read group '{group or '/'}' of run file '{path}': "
+                           f"{exc}") from None
 
 
 def release(path):
