@@ -1,4 +1,5 @@
-"""Run file (schema ballastdem-run v1): `ballast.RunWriter` and the readers in `ballast.runfile`.
+"""Run file (schema ballastdem-run v1): `ballast.RunWriter`, the package `ballast.runfile`, and
+the file read back through `analysis` (the xarray view).
 
 The simulation is `fakesim.FakeSim`, whose every value is a pure function of (seed, step), so
 the expected content of any frame can be recomputed. Unless a test says otherwise, values are
@@ -22,13 +23,20 @@ import xarray as xr
 
 from fakesim import FakeSim
 
+import analysis
+from analysis.io import open_group
 from ballast import runfile
-from ballast.runfile import RunFileError, open_frames, open_group, read_checkpoint
+from ballast.runfile import RunFileError, read_checkpoint
 from ballast.writer import RunWriter
 
 SWMR = {"swmr": True, "libver": "latest"}
 TESTS = Path(__file__).resolve().parent
 ROOT = TESTS.parent
+
+
+def open_frames(path):
+    """The complete frames (root group) as a Dataset."""
+    return open_group(path, None)
 
 
 def child_env():
@@ -135,8 +143,9 @@ def test_contacts_of_each_frame(tmp_path):
     assert list(c["frame_count"].values) == [sim.n_contacts_at(s) for s in steps]
     assert c["frame_start"].values[0] == 0
     np.testing.assert_array_equal(np.diff(c["frame_start"].values), c["frame_count"].values[:-1])
+    tree = analysis.open_run(path)
     for k, s in enumerate(steps):
-        got = runfile.frame_contacts(c, k)
+        got = analysis.frame_contacts(tree, k)
         exp = sim.contacts_at(s)
         for key in ("i", "j", "point", "normal_force", "tangential_force"):
             assert np.array_equal(got[key].values, exp[key]), (k, key)
@@ -284,7 +293,7 @@ def test_not_a_run_file(tmp_path):
     p = tmp_path / "other.h5"
     with h5py.File(p, "w") as f:
         f["x"] = 1
-    with pytest.raises(RunFileError, match="not a ballastdem-run file"):
+    with pytest.raises(RunFileError, match="not a ballastdem-run run file"):
         runfile.describe(p)
     with pytest.raises(RunFileError, match="does not exist"):
         open_frames(tmp_path / "none.h5")
@@ -333,13 +342,14 @@ import json, sys, time
 import h5py, numpy as np
 from fakesim import FakeSim
 from ballast import runfile
+from analysis.io import open_group
 path, total = sys.argv[1], int(sys.argv[2])
 sim = FakeSim()
 seen, bad, desc = [], [], None
 print("ready", flush=True)
 deadline = time.time() + 60
 while time.time() < deadline:
-    ds = runfile.open_frames(path)
+    ds = open_group(path)
     n = ds.sizes["frame"]
     t, st = ds["time"].values, ds["step"].values
     if not np.all(np.isfinite(t)):
@@ -352,7 +362,7 @@ while time.time() < deadline:
     ds.close()
     with h5py.File(path, "r", swmr=True, libver="latest") as f:
         raw = f["time"][...]
-        k = runfile._complete_count(raw)
+        k = runfile.complete_count(raw)
         if np.any(np.isfinite(raw[k:])):
             bad.append("a written time after an unwritten one")
         if k and f["step"][k - 1] != int(round(raw[k - 1] / sim.dt)):
@@ -470,7 +480,7 @@ def test_sigkill_leaves_every_flushed_frame(tmp_path):
         s = 2 * k
         assert ds["step"].values[k] == s and ds["time"].values[k] == sim.time_at(s)
         assert np.array_equal(ds["position"].values[k], sim.spheres_at(s).position)
-        got, exp = runfile.frame_contacts(c, k), sim.contacts_at(s)
+        got, exp = analysis.frame_contacts(path, k), sim.contacts_at(s)
         assert np.array_equal(got["normal_force"].values, exp["normal_force"])
     h = open_group(path, "history").load()
     assert h.sizes["sample"] >= 2 * (flushed - 1) + 1
@@ -533,7 +543,7 @@ def test_with_the_real_simulation(tmp_path):
     c = open_group(path, "contacts").load()
     now = sim.contacts()
     assert c["frame_count"].values[-1] == len(now["i"]) > 0
-    last = runfile.frame_contacts(c, len(ds["step"]) - 1)
+    last = analysis.frame_contacts(path, len(ds["step"]) - 1)
     for key in ("i", "j", "point", "normal_force", "tangential_force"):
         assert np.array_equal(last[key].values, now[key]), key
     h = open_group(path, "history").load()
@@ -551,3 +561,92 @@ def test_with_the_real_simulation(tmp_path):
     assert again.step == sim.step
     assert np.array_equal(again.spheres.position, sim.spheres.position)
     assert np.array_equal(again.spheres.velocity, sim.spheres.velocity)
+
+
+# ------------------------------------------------------------------------ the package itself
+def test_import_runfile_loads_neither_solver_core_nor_xarray():
+    """``import ballast.runfile`` in a fresh interpreter leaves the compiled core, the
+    simulation and xarray unloaded (the analysis package reads files through it); the public
+    names are still reachable from ``ballast`` on first use."""
+    code = ("import sys, ballast.runfile as rf; "
+            "heavy = [m for m in ('ballast._core', 'ballast.simulation', 'ballast.writer', "
+            "'ballast.scene', 'xarray', 'h5netcdf') if m in sys.modules]; "
+            "print(heavy); sys.exit(1 if heavy else 0)")
+    r = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    code = ("import ballast; from ballast import Simulation, RunWriter, Scene; "
+            "assert ballast.scene.Fixed is ballast.Fixed; print('ok')")
+    r = subprocess.run([sys.executable, "-c", code], env=child_env(), capture_output=True,
+                       text=True, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stdout + r.stderr
+
+
+def test_one_run_file_error_class():
+    """The writer, the analysis package and the renderer raise the same RunFileError class
+    (catching one catches all); it is an OSError and a BallastError."""
+    import analysis.io
+    import analysis.render
+    from ballast.errors import BallastError
+    from ballast import writer
+    assert analysis.RunFileError is runfile.RunFileError is analysis.io.RunFileError
+    assert analysis.render.RunReadError is runfile.RunFileError is writer.RunFileError
+    assert issubclass(RunFileError, OSError) and issubclass(RunFileError, BallastError)
+
+
+def test_file_cut_between_resizes_reads_as_its_complete_frames(tmp_path):
+    """A file whose ``time`` (finite) is one frame longer than ``position`` (a writer killed
+    between the resizes of the frame variables, simulated by cutting ``position`` back) opens
+    in analysis.open_run, the renderer's RunData and describe() with the shorter length: the
+    complete-frame count is the minimum over the frame variables and the finite times."""
+    from analysis.render import RunData
+    sim, path = written(tmp_path, steps=35)
+    steps = expected_frame_steps(0, 35, 10)          # 5 frames
+    with h5py.File(path, "a") as f:
+        n = f["time"].shape[0]
+        assert n == len(steps) and np.all(np.isfinite(f["time"][...]))
+        f["position"].resize(n - 1, axis=0)
+    with h5py.File(path, "r", **SWMR) as f:
+        assert runfile.complete_counts(f)["frame"] == n - 1
+        assert runfile.complete_count(f["time"][...]) == n
+    tree = analysis.open_run(path)
+    assert tree.sizes["frame"] == n - 1
+    assert list(tree["step"].values) == steps[:-1]
+    np.testing.assert_array_equal(tree["position"].values[-1],
+                                  sim.spheres_at(steps[-2]).position)
+    c = tree["contacts"]
+    assert c.sizes["frame"] == n - 1
+    assert c.sizes["contact"] == sum(sim.n_contacts_at(s) for s in steps[:-1])
+    tree.close()
+    with RunData(path) as rd:
+        assert rd.n_frames() == n - 1
+        fr = rd.frame(-1)
+        assert fr.step == steps[-2]
+        np.testing.assert_array_equal(fr.position, sim.spheres_at(steps[-2]).position)
+    assert f"frames: {n - 1}, step 0 .. {steps[-2]}" in runfile.describe(path)
+
+
+def test_test_attribute_keys_are_the_schemas(tmp_path):
+    """write_test_attribute stores a test description the schema defines, refuses a key it
+    does not define (naming it) and a missing required key; read_test_attribute gives it back."""
+    _, path = written(tmp_path)
+    spec = runfile.TEST_ATTRIBUTES[runfile.CRUSHING_TEST]
+    info = {k.name: 1.0 for k in spec.keys}
+    runfile.write_test_attribute(path, runfile.CRUSHING_TEST, info)
+    assert runfile.read_test_attribute(path, runfile.CRUSHING_TEST) == info
+    with pytest.raises(ValueError, match="keys not in the schema: bogus"):
+        runfile.write_test_attribute(path, runfile.CRUSHING_TEST, dict(info, bogus=1))
+    with pytest.raises(ValueError, match="missing keys: platen"):
+        runfile.write_test_attribute(path, runfile.CRUSHING_TEST,
+                                     {k: v for k, v in info.items() if k != "platen"})
+    with pytest.raises(RunFileError, match="no 'cyclic_test' attribute"):
+        runfile.read_test_attribute(path, runfile.CYCLIC_TEST)
+
+
+def test_test_attributes_are_documented():
+    """Every test-description attribute and key of the schema appears in docs/run-file.md."""
+    doc = (ROOT / "docs" / "run-file.md").read_text()
+    for name, spec in runfile.TEST_ATTRIBUTES.items():
+        assert f"`{name}`" in doc, name
+        for k in spec.keys:
+            assert f"`{k.name}`" in doc, (name, k.name)
