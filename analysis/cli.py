@@ -1,7 +1,7 @@
 """``ballast report run.h5 -o report.pdf``: the analysis subcommands of the ``ballast`` CLI.
 
 `register(subparsers)` adds them to ``ballast``'s argument parser (called from
-``ballast/cli.py``); this module does not import the solver.
+``ballast/cli/``, lazily); this module does not import the solver.
 """
 from __future__ import annotations
 

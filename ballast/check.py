@@ -1,4 +1,5 @@
-"""``ballast check SCENE``: the time step, its margin, the expected cost, and warnings.
+"""The checks of ``ballast check SCENE`` (the command: `ballast.cli.check`): the time step, its
+margin, the expected cost, and warnings.
 
 What it reports (issue 8, part 4):
 
@@ -35,7 +36,6 @@ Example
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -120,15 +120,6 @@ def _hms(s):
     if s < 7200:
         return f"{s / 60:.3g} min"
     return f"{s / 3600:.3g} h"
-
-
-def _run_steps(scene, dt):
-    rs = scene.run_settings
-    if rs.get("steps"):
-        return int(rs["steps"])
-    if rs.get("time"):
-        return int(math.ceil(rs["time"] / dt))
-    return None
 
 
 def _max_speed(scene):
@@ -224,7 +215,12 @@ def skin_warnings(scene, skin, dt):
 
 
 def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=None):
-    """Check a scene: dt, margins, cost from a ``probe_steps`` timing run, and warnings.
+    """Check a scene run by its ``[run]`` table: dt, margins, cost from a ``probe_steps``
+    timing run, and warnings.
+
+    The `Simulation` is made from the ``[run]`` table as ``ballast run`` makes it
+    (`ballast.runsettings.simulation_kwargs`), except that a ``dt`` above the limit is
+    accepted (it is reported, not refused).
 
     Parameters
     ----------
@@ -235,18 +231,34 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
         Wall time [h] above which the materials count as impractically stiff.
     probe_steps : int
         Steps of the timing run.
+    threads : int or None
+        OpenMP threads of the timing run (None: the ``[run]`` table's, else the default).
     """
     import ballast
+    from .runsettings import run_length, simulation_kwargs
+    _check_outputs(outputs)
+    rs = scene.run_settings
+    sim = ballast.Simulation(scene, progress=False, **simulation_kwargs(
+        rs, overrides={"threads": threads, "force_dt": True}))
+    length = run_length(rs, required=False)
+    steps = None if length.steps is None and length.time is None else length.total_steps(sim.dt)
+    return check_simulation(sim, steps, outputs, budget_hours, probe_steps)
+
+
+def _check_outputs(outputs):
     for o in outputs:
         if o not in SPHERES_PER_STONE:
             raise ValueError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})")
-    rs = scene.run_settings
-    sim = ballast.Simulation(scene, dt=rs.get("dt"), force_dt=True, icont=rs.get("icont", 1),
-                             isearch=rs.get("isearch"), threads=threads, progress=False)
+
+
+def check_simulation(sim, steps=None, outputs=(), budget_hours=24.0, probe_steps=200):
+    """Check a built `Simulation` (it is advanced by ``probe_steps`` steps): ``steps`` is the
+    run's length in steps (None: unknown); the other arguments as in `check_scene`."""
+    _check_outputs(outputs)
+    scene = sim.scene
     rep = sim.timestep
-    steps = _run_steps(scene, sim.dt)
     t0 = time.perf_counter()
-    sim.run(steps=probe_steps)
+    sim.run(steps=probe_steps, progress=False)
     per = (time.perf_counter() - t0) / max(probe_steps, 1)
     out = CheckReport(sim.dt, rep.dt, rep.dt_crit, rep.governing, rep.critical, steps, per)
     if sim.dt > rep.dt_crit:
@@ -258,33 +270,3 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
     out.warnings += stiffness_warnings(scene, steps, per, budget_hours)
     out.warnings += skin_warnings(scene, sim.skin, sim.dt)
     return out
-
-
-def cmd_check(args):
-    from .cli import _load_scene
-    scene = _load_scene(args.scene, args.structure)
-    outputs = [o for part in (args.outputs or []) for o in part.split(",") if o]
-    try:
-        rep = check_scene(scene, outputs=outputs, budget_hours=args.budget,
-                          probe_steps=args.probe_steps)
-    except ValueError as exc:
-        print(f"ballast check: {exc}", file=sys.stderr)
-        return 2
-    print(f"scene: {scene}")
-    for line in rep.lines():
-        print(line)
-    return 0
-
-
-def register(subparsers):
-    """Add the ``check`` subcommand."""
-    c = subparsers.add_parser("check", help="time step, its margin, the expected cost and "
-                                            "warnings for a scene")
-    c.add_argument("scene")
-    c.add_argument("--structure", help="legacy structure (triangle) file for a parameter file")
-    c.add_argument("--for", dest="outputs", action="append", metavar="OUTPUT",
-                   help=f"what the run is for (repeat or comma-separate): {', '.join(OUTPUTS)}")
-    c.add_argument("--budget", type=float, default=24.0,
-                   help="wall-time budget [h] for the run length (default 24)")
-    c.add_argument("--probe-steps", type=int, default=200, help="steps of the timing run")
-    c.set_defaults(func=cmd_check)

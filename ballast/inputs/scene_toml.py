@@ -26,7 +26,7 @@ from .meshfile import read_mesh_file
 from .structure import read_structure
 from .toml_locator import LocatedErrors, TomlLocator
 
-__all__ = ["read_scene_toml", "read_scene_toml_string", "TABLES", "RUN_KEYS"]
+__all__ = ["read_scene_toml", "read_scene_toml_string", "read_run_table", "TABLES", "RUN_KEYS"]
 
 #: top-level tables of a scene file
 TABLES = ("scene", "materials", "spheres", "walls", "templates", "clumps", "bonds",
@@ -46,6 +46,7 @@ _RUN = {
     "threads": ("int", 1), "max_overlap": ("real", 0.0, True, 1.0), "output_every": ("int", 1),
     "frames": ("int", 1), "history_every": ("int", 1), "checkpoint_every": ("int", 1),
     "write_contacts": ("bool",), "output": ("str",), "wall_slots": ("int", 1, 16),
+    "local_damping": ("real", 0.0, False, 1.0),
 }
 #: keys of the [run] table
 RUN_KEYS = tuple(_RUN)
@@ -75,6 +76,17 @@ def read_scene_toml_string(text, source="<string>", base_dir="."):
     except tomllib.TOMLDecodeError as exc:
         raise _syntax_error(exc, text, source) from None
     return _Reader(text, source, base_dir).build(data)
+
+
+def read_run_table(table, text="", source="<string>", keys=RUN_KEYS):
+    """Validate a ``[run]`` table of another TOML file (a study file) as a scene's is
+    validated, allowing only ``keys``; ``text`` (the file's text) gives the errors their line.
+    Returns the checked table (as ``scene.run_settings``)."""
+    r = _Reader(text, source, ".")
+    if not isinstance(table, dict):
+        r.fail("expected a table [run]", ("run",), "run")
+    r.unknown(table, tuple(keys), ("run",), "[run]")
+    return r.run(table)
 
 
 def _syntax_error(exc, text, source):

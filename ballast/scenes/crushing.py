@@ -85,7 +85,7 @@ def agglomerate_builder(sub_radius, bond):
 
 def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
           strain_rate=10.0, final_strain=0.08, seed=1, dt_factor=0.2, local_damping=0.3,
-          sub_radius=None, strength_scale=1.0, progress=False):
+          sub_radius=None, strength_scale=1.0, simulation=None, progress=False):
     """The crushing test on a packed ``specimen`` in a `Cylinder` region.
 
     An agglomerate specimen (`AgglomerateKind`) is used as deposited: its intact bonds are
@@ -103,6 +103,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     (>= 0.08). ``strength_scale`` multiplies every bond strength (default 1: the calibrated
     values); a scaled model of a full-size specimen uses ``(d_model / d_prototype)^(3 / M_STONE)``
     so that its stones have the prototype's F/d^2 strength (docs/scenes.md, "Crushing").
+    ``simulation``: further `Simulation` keyword arguments (a study file's ``[run]`` table).
     Returns ``(sim, platen_speed [m/s], steps, info)``.
     """
     import ballast
@@ -167,7 +168,8 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     sc.add_plane(point=(0, 0, top), normal=(0, 0, -1), material="wall", name="platen",
                  motion=ballast.scene.ConstantVelocity((0, 0, -speed)))
     sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(None, sc, dt_factor),
-                             local_damping=local_damping, progress=progress)
+                             local_damping=local_damping, progress=progress,
+                             **dict(simulation or {}))
     steps = int(math.ceil(final_strain / strain_rate / sim.dt))
     info = dict(height=height, area=math.pi * cyl.radius ** 2, platen="platen",
                 strain_rate=strain_rate, final_strain=final_strain, n_stones=int(n_stones),

@@ -318,13 +318,14 @@ def write_test_info(path, info):
 def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,
           sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=5, alpha=1.0,
           v_max=0.1, layers=1.0, local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
-          sand_material=None, progress=False):
+          sand_material=None, simulation=None, progress=False):
     """A `CyclicBox` on a packed ``specimen`` (made in a `Box` region).
 
     The sleeper spans the box along y (less ``gap`` [m] each side, so it never touches the side
     walls) and is ``sleeper_width`` [m] wide along x (default: 0.4 of the box length), centred,
     its bottom at the highest sphere top under its footprint; the servo first seats it (see
-    `ForceServo`), and the load cycles start there.
+    `ForceServo`), and the load cycles start there. ``simulation``: further `Simulation`
+    keyword arguments (a study file's ``[run]`` table: threads, wall_slots ...).
     """
     import ballast
     from .specimen import build_scene, stable_dt
@@ -355,7 +356,7 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     specimen.add_to(sc, "ballast")
     dt = stable_dt(None, sc, dt_factor)
     sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,
-                             progress=progress)
+                             progress=progress, **dict(simulation or {}))
     kn = _wall_kn(sc, material, wall_material)
     from ..materials import damping_ratio_from_restitution
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))

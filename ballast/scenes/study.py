@@ -22,6 +22,9 @@ Format (see examples/cyclic_box.toml for every key with its source)::
                                    # rolling friction lowered with VCI (e_f, gs_f, rolling)
     [level]                        # crushing: arguments of crushing.level (stress, friction)
     [crushing]                     # crushing: arguments of crushing.run
+    [run]                          # optional: threads, wall_slots, max_overlap, isearch of
+                                   # the test's simulation (as a scene's [run] table;
+                                   # ballast.runsettings)
 
 Legacy key names are accepted in [specimen] (``GROWTH``, ``NGROWTH``, ``NFILL``, ``restart``,
 ``IPATTERN``, ``DMAX/D``, ``DMIN/D``, ``D``).
@@ -58,6 +61,10 @@ DEMO = {
     "test": {"cycles": 10},
 }
 
+#: [run] keys of a study file: `Simulation` settings of the test's simulation that leave the
+#: test itself unchanged (its seed is [study]'s; its time step and damping the builders' own)
+STUDY_RUN_KEYS = ("threads", "wall_slots", "max_overlap", "isearch")
+
 _LEGACY = {"GROWTH": "growth", "NGROWTH": "ngrowth", "NFILL": "nfill", "restart": "restart",
            "pattern": "pattern", "cc": "cc"}
 
@@ -67,15 +74,19 @@ def read_study(path):
     import tomllib
     try:
         with open(path, "rb") as f:
-            d = tomllib.load(f)
+            text = f.read().decode("utf-8")
+        d = tomllib.loads(text)
     except OSError as exc:
         raise InputError(f"cannot read the study file: {exc.strerror}", str(path), None,
                          None) from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"not valid TOML: {exc}", str(path), None, None) from None
     for key in ("study", "materials", "specimen"):
         if key not in d:
             raise InputError(f"missing table [{key}]", str(path), None, key)
+    if "run" in d:
+        from ..inputs.scene_toml import read_run_table
+        d["run"] = read_run_table(d["run"], text, str(path), keys=STUDY_RUN_KEYS)
     d["_base"] = os.path.dirname(os.path.abspath(path))
     return d
 
@@ -106,6 +117,63 @@ def _specimen(study, progress):
                     seed=study["study"].get("seed", 1), progress=progress, **sp)
 
 
+def _simulation(study):
+    """The `Simulation` keyword arguments of a study's optional [run] table."""
+    from ..runsettings import simulation_kwargs
+    return simulation_kwargs({k: v for k, v in study.get("run", {}).items()
+                              if k in STUDY_RUN_KEYS})
+
+
+def _crushing_specimen(study, specimen, progress):
+    m, seed = study["materials"], study["study"].get("seed", 1)
+    if "level" in study:
+        from . import crushing
+        # compact and level the top with the deposition materials ([level] holds the
+        # keyword arguments of crushing.level: stress [Pa], friction ...)
+        specimen = crushing.level(specimen, m["ballast"], m.get("wall", m["ballast"]),
+                                  seed=seed, **dict(study["level"]))
+    return specimen
+
+
+def study_simulation(study, progress=False, log=None):
+    """The simulation a study (dict from `read_study`, or `DEMO`) runs, built but not run, with
+    its specimen generated (or reloaded from its cache) as `run_study` does: for
+    ``ballast check``. Returns ``(sim, steps)``, ``steps`` the steps of the loading (the
+    cyclic box: its load cycles, not the seating before them; the crushing test: platen
+    travel to the final strain, not the seating). ``log``: a callable given one line per stage.
+
+    A sand study's beds are made by runs of their own (raining sand into the bed), so it is
+    not built here: an `InputError` says to check its cyclic box as a ``cyclic_box`` study."""
+    import math
+    from . import cyclic_box as cb
+    study = copy.deepcopy(study)
+    kind = study["study"].get("type", "cyclic_box")
+    if kind not in ("cyclic_box", "crushing"):
+        raise InputError(f"a {kind!r} study cannot be checked before its runs (its beds are "
+                         "made by raining sand); check its cyclic box as a study of type "
+                         "cyclic_box", None, None, "study.type")
+    seed = study["study"].get("seed", 1)
+    m = study["materials"]
+    if log:
+        log("generating the study's specimen (or reloading it from its cache)")
+    specimen = _specimen(study, progress)
+    if log:
+        log(f"{specimen.n} particles, bed porosity {specimen.porosity:.3f}")
+    if kind == "crushing":
+        from . import crushing
+        specimen = _crushing_specimen(study, specimen, progress)
+        kw = {k: v for k, v in dict(study.get("crushing", {})).items()
+              if k not in ("records", "seat_stress")}           # crushing.run's own
+        sim, _, steps, _ = crushing.build(specimen, m["crushing_ballast"], m["crushing_wall"],
+                                          seed=seed, progress=progress,
+                                          simulation=_simulation(study), **kw)
+        return sim, steps
+    program = cb.load_from_dict(study.get("load", {}))
+    box = cb.build(specimen, m["ballast"], m.get("wall", m["ballast"]), program, seed=seed,
+                   progress=progress, simulation=_simulation(study), **study.get("test", {}))
+    return box.sim, int(math.ceil(box.cycles * box.period / box.sim.dt))
+
+
 def run_study(study, output=None, progress=None):
     """Run a study (dict from `read_study`, or `DEMO`); returns the run file path(s)."""
     from . import cyclic_box as cb
@@ -117,15 +185,13 @@ def run_study(study, output=None, progress=None):
     specimen = _specimen(study, progress)
     if kind == "crushing":
         from . import crushing
-        if "level" in study:
-            # compact and level the top with the deposition materials ([level] holds the
-            # keyword arguments of crushing.level: stress [Pa], friction ...)
-            specimen = crushing.level(specimen, m["ballast"], m.get("wall", m["ballast"]),
-                                      seed=seed, **dict(study["level"]))
+        specimen = _crushing_specimen(study, specimen, progress)
         return crushing.run(specimen, m["crushing_ballast"], m["crushing_wall"], out, seed=seed,
-                            progress=progress, **dict(study.get("crushing", {})))
+                            progress=progress, simulation=_simulation(study),
+                            **dict(study.get("crushing", {})))
     program = cb.load_from_dict(study.get("load", {}))
     test = dict(study.get("test", {}))
+    test["simulation"] = _simulation(study)
     if kind == "cyclic_box":
         box = cb.build(specimen, m["ballast"], m.get("wall", m["ballast"]), program, seed=seed,
                        progress=progress, **test)

@@ -1,4 +1,5 @@
-"""Parameter studies: ``ballast sweep SWEEP.toml`` on Dask distributed.
+"""Parameter studies on Dask distributed (the command ``ballast sweep SWEEP.toml`` is
+`ballast.cli.sweep`).
 
 A sweep file (docs/sweep-format.md) names a base scene, the scene values to vary, the seeds
 and the outputs to compute from each run. Every point runs as one Dask task writing its own
@@ -10,11 +11,10 @@ on; the results are gathered into one xarray Dataset (``sweep.nc``) with a summa
 >>> result = run_sweep(read_sweep("examples/sweep_box_friction.toml"), workers=2)  # doctest: +SKIP
 >>> result.dataset["bed_height"].mean("seed")                      # doctest: +SKIP
 """
-from .cli import register
 from .spec import Output, Parameter, Point, Sweep, latin_hypercube, read_sweep, set_path
 
 __all__ = ["read_sweep", "run_sweep", "gather", "Sweep", "Parameter", "Output", "Point",
-           "latin_hypercube", "set_path", "register"]
+           "latin_hypercube", "set_path"]
 
 
 def __getattr__(name):      # Dask and xarray load only when a sweep runs

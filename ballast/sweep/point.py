@@ -59,28 +59,20 @@ def write_atomic(path, write):
 
 def run_scene(scene, path, progress=False):
     """Run ``scene`` by its ``[run]`` settings to the run file ``path``, as ``ballast run``
-    does (same defaults: 100 frames, checkpoint every frame), with one thread unless
+    does (`ballast.runsettings`: the same keys, the same defaults), with one thread unless
     ``run.threads`` says otherwise. Returns the finished `Simulation`."""
     import ballast
+    from ..runsettings import run_length, simulation_kwargs, writer_kwargs
     rs = scene.run_settings
-    kw = dict(seed=rs.get("seed", 1), dt=rs.get("dt"), force_dt=rs.get("force_dt", False),
-              threads=rs.get("threads", 1), icont=rs.get("icont", 1), isearch=rs.get("isearch"),
-              progress=progress)
-    if "max_overlap" in rs:
-        kw["max_overlap"] = rs["max_overlap"]
-    sim = ballast.Simulation(scene, **kw)
-    steps, t = rs.get("steps"), rs.get("time")
-    total = steps if steps is not None else int(round(t / sim.dt))
-    every = rs.get("output_every") or max(1, total // max(1, int(rs.get("frames", 100))))
-    writer = ballast.RunWriter(path, every=int(every), history_every=rs.get("history_every"),
-                               contacts=rs.get("write_contacts", True),
-                               checkpoint_every=rs.get("checkpoint_every", 1))
+    # one thread per point by default: the points themselves run in parallel
+    sim = ballast.Simulation(scene, progress=progress,
+                             **simulation_kwargs(rs, defaults={"threads": 1}))
+    length = run_length(rs)
+    writer = ballast.RunWriter(**writer_kwargs(rs, length.total_steps(sim.dt),
+                                               overrides={"output": os.fspath(path)}))
     sim.add(writer)
     try:
-        if steps is not None:
-            sim.run(steps=int(steps))
-        else:
-            sim.run(time=float(t))
+        length.run(sim)
     finally:
         writer.close()
     return sim

@@ -1,38 +1,39 @@
 """``ballast demo`` and ``ballast study``: run the default cyclic box (or a study file) end to end.
 
 ``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
-writes ``demo.h5``; then, if the analysis package provides ``analysis.report`` and the display
-package ``analysis.render``, also ``demo-report.pdf`` and ``demo.mp4`` (otherwise it says
-they are not installed yet). ``ballast study FILE.toml`` runs any study file.
+writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, needs matplotlib) and
+``demo.mp4`` (`analysis.render`, needs pyvista/VTK, imageio-ffmpeg and off-screen OpenGL);
+where one of them cannot be imported it says what to install. ``ballast study FILE.toml``
+runs any study file. Both import the analysis package only here, after the run.
 """
 from __future__ import annotations
 
 import os
 
 
+#: what each extra of the demo needs, for the message when it cannot be imported
+_NEEDS = {"report": "matplotlib (pip install matplotlib)",
+          "render": "pyvista with VTK and imageio-ffmpeg (pip install pyvista imageio-ffmpeg)"}
+
+
 def _function(name, inner):
-    """``analysis.<name>`` as a callable (a function, or a module holding ``inner``)."""
+    """``analysis.<name>`` as a callable (a function, or a module holding ``inner``), or the
+    ImportError that kept it from loading."""
+    import importlib
     try:
-        import analysis
-    except ImportError:
-        return None
-    obj = getattr(analysis, name, None)
-    if obj is None:
-        import importlib
-        try:
-            obj = importlib.import_module(f"analysis.{name}")
-        except ImportError:
-            return None
+        obj = importlib.import_module(f"analysis.{name}")
+    except ImportError as exc:
+        return exc
     if not callable(obj):
         obj = getattr(obj, inner, None)
-    return obj if callable(obj) else None
+    return obj if callable(obj) else ImportError(f"analysis.{name} has no {inner}")
 
 
 def _extras(run, outdir, stem):
     made = []
-    report = _function("report", "report")
-    if report is None:
-        print("ballast demo: analysis.report is not available yet (issue 6): no report written")
+    report = _function("reporting", "report")
+    if isinstance(report, ImportError):
+        print(f"ballast demo: no report written: it needs {_NEEDS['report']} ({report})")
     else:
         pdf = os.path.join(outdir, f"{stem}-report.pdf")
         try:
@@ -41,9 +42,8 @@ def _extras(run, outdir, stem):
         except Exception as exc:          # the run file stands; say why there is no report
             print(f"ballast demo: no report: {type(exc).__name__}: {exc}")
     render = _function("render", "animate")
-    if render is None:
-        print("ballast demo: analysis.render is not available yet (issue 7): no animation "
-              "written")
+    if isinstance(render, ImportError):
+        print(f"ballast demo: no animation written: it needs {_NEEDS['render']} ({render})")
     else:
         mp4 = os.path.join(outdir, f"{stem}.mp4")
         try:
@@ -55,8 +55,8 @@ def _extras(run, outdir, stem):
 
 
 def cmd_demo(args):
-    from .scenes.cyclic_box import cycle_metrics
-    from .scenes.study import DEMO, run_study
+    from ..scenes.cyclic_box import cycle_metrics
+    from ..scenes.study import DEMO, run_study
     import copy
     os.makedirs(args.output, exist_ok=True)
     study = copy.deepcopy(DEMO)
@@ -76,7 +76,7 @@ def cmd_demo(args):
 
 
 def cmd_study(args):
-    from .scenes.study import read_study, run_study
+    from ..scenes.study import read_study, run_study
     out = run_study(read_study(args.file), output=args.output, progress=not args.quiet)
     print(f"ballast study: wrote {out}")
     return 0

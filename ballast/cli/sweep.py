@@ -31,7 +31,7 @@ def register(subparsers):
 
 
 def cmd_sweep(args):
-    from .spec import read_sweep
+    from ..sweep.spec import read_sweep
     if not os.path.exists(args.sweep):
         print(f"ballast sweep: no such sweep file: {args.sweep}", file=sys.stderr)
         return 2
@@ -44,7 +44,7 @@ def cmd_sweep(args):
         return 2
     sweep = read_sweep(args.sweep)
     if args.list:
-        from .runner import plan
+        from ..sweep.runner import plan
         done, todo = plan(sweep)
         finished = {t.key for t in done}
         failed = {t.key for t in todo if os.path.exists(t.error_file)}
@@ -55,7 +55,7 @@ def cmd_sweep(args):
         print(f"{len(done)} of {len(sweep.points)} points finished; output folder "
               f"{sweep.output_dir}")
         return 0
-    from .runner import SchedulerError, run_sweep
+    from ..sweep.runner import SchedulerError, run_sweep
     try:
         res = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers,
                         progress=not args.quiet, figure=not args.no_figure)
