@@ -4,7 +4,7 @@ The public API (DESIGN.md section 3): `Scene`, `Material`, the wall motions `Fix
 `ConstantVelocity` and `Sinusoid`, `Simulation` with its operations (`RunWriter`, ...), and the
 errors `InputError`, `StabilityError`, `TimeStepError`.
 """
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: F401
 
 from .errors import BallastError, InputError, StabilityError, TimeStepError  # noqa: F401
 from .materials import Material  # noqa: F401

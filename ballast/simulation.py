@@ -20,7 +20,7 @@ import time as _time
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from . import _core
 from .errors import BallastError, InputError, StabilityError, TimeStepError
 from .bodies import BODY_STATE, BodyView, build_bodies

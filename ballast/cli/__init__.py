@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .. import __version__
+from .._version import __version__
 
 __all__ = ["main", "SOLVER_COMMANDS", "ANALYSIS_COMMANDS"]
 

@@ -1,0 +1,2 @@
+"""The package version (one place; ``ballast.__version__`` and the run files read it)."""
+__version__ = "0.1.0"
