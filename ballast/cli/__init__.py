@@ -60,9 +60,12 @@ def main(argv=None):
     """Run the ``ballast`` command line; returns the exit status."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = parser(_command(argv)).parse_args(argv)
-    from ..errors import InputError
+    from ..errors import BallastError, InputError
     try:
         return args.func(args)
     except InputError as exc:
         print(f"ballast: {exc}", file=sys.stderr)
         return 2
+    except BallastError as exc:      # e.g. a scene that cannot start (wall slots, stability)
+        print(f"ballast {args.command}: {exc}", file=sys.stderr)
+        return 1
