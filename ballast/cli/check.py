@@ -31,8 +31,9 @@ def _log(line):
 def cmd_check(args):
     from ..check import check_scene, check_simulation
     outputs = [o for part in (args.outputs or []) for o in part.split(",") if o]
+    study = _is_study(args.scene)
     try:
-        if _is_study(args.scene):
+        if study:
             from ..scenes.study import read_study, study_simulation
             sim, steps = study_simulation(read_study(args.scene), progress=False, log=_log)
             scene = sim.scene
@@ -49,6 +50,9 @@ def cmd_check(args):
     print(f"scene: {scene}")
     for line in rep.lines():
         print(line)
+    if study:
+        print("(a study's cost counts its loading: the load cycles or the platen's travel, not "
+              "the seating before it)")
     return 0
 
 
