@@ -1,6 +1,6 @@
 """BallastDEM: discrete element simulation of railway ballast beds.
 
-The public API (DESIGN.md section 3): `Scene`, `Material`, the wall motions `Fixed`,
+The public API (the design document's section 3): `Scene`, `Material`, the wall motions `Fixed`,
 `ConstantVelocity` and `Sinusoid`, `Simulation` with its operations (`RunWriter`, ...), and the
 errors `InputError`, `StabilityError`, `TimeStepError`.
 
@@ -9,7 +9,7 @@ which the analysis package reads files with) does not load the solver or the com
 """
 import importlib
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: F401
 
 #: public name -> the submodule that defines it
 _NAMES = {
@@ -25,8 +25,7 @@ _NAMES = {
     "RunWriter": "writer",
 }
 #: submodules reachable as attributes (``ballast.scene.Fixed``) without importing them first
-_SUBMODULES = ("agglomerate", "bodies", "bonds", "check", "cli", "clumps", "crushing", "demo",
-               "errors", "inputs", "materials", "operations", "runfile", "scene", "scenes",
+_SUBMODULES = ("agglomerate", "bodies", "bonds", "check", "clumps", "crushing", "errors", "inputs", "materials", "operations", "runfile", "scene", "scenes",
                "shapes", "simulation", "stability_map", "sweep", "timestep", "writer")
 #: what needs the compiled core ballast._core
 _CORE = ("Simulation", "RunWriter", "Operation", "Trigger", "Periodic", "Callback")
