@@ -25,8 +25,8 @@ _NAMES = {
     "RunWriter": "writer",
 }
 #: submodules reachable as attributes (``ballast.scene.Fixed``) without importing them first
-_SUBMODULES = ("agglomerate", "bodies", "bonds", "check", "clumps", "crushing", "errors", "inputs", "materials", "operations", "runfile", "scene", "scenes",
-               "shapes", "simulation", "stability_map", "sweep", "timestep", "writer")
+_SUBMODULES = ("agglomerate", "bodies", "bonds", "check", "clumps", "crushing", "errors",
+               "inputs", "materials", "operations", "runfile", "scene", "scenes", "shapes", "simulation", "stability_map", "sweep", "timestep", "writer")
 #: what needs the compiled core ballast._core
 _CORE = ("Simulation", "RunWriter", "Operation", "Trigger", "Periodic", "Callback")
 

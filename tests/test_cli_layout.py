@@ -125,6 +125,11 @@ def test_layering_front_door_solver_analysis():
         if name.startswith("ballast") and not front:
             assert not {d for d in deps if d.split(".")[0] == "analysis"}, \
                 f"solver module {name} imports analysis"
+        if name == "ballast.runfile" or name.startswith("ballast.runfile."):
+            # the schema imports nothing of ours but the exception classes (a leaf module)
+            bad = {d for d in deps if not (d.startswith("ballast.runfile") or d in
+                                           ("ballast", "ballast.errors"))}
+            assert not bad, f"schema module {name} imports {sorted(bad)}"
         if name.startswith("analysis"):
             bad = {d for d in deps if d.split(".")[0] == "ballast"
                    and not (d == "ballast.runfile" or d.startswith("ballast.runfile."))}
