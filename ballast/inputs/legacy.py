@@ -21,6 +21,8 @@ import re
 from ..errors import InputError
 from ..scene import Scene
 from ._common import parse_integer, parse_real, read_text, strip_comment
+from .legacy_study_keys import (STUDY_KINDS, STUDY_SPEC, STUDY_WHY, check_study_value,
+                                convert_study_token, is_list_key)
 
 __all__ = ["LegacyParameters", "read_legacy_parameters", "read_legacy_parameters_string",
            "scene_from_legacy", "LEGACY_KEYS", "UNUSED_KEYS", "GENERATION_KEYS",
@@ -73,6 +75,10 @@ _WHY = {  # what a bound means, for the messages
 
 #: every key of the parameter file, canonical spelling, in the manual's order
 LEGACY_KEYS = tuple(_SPEC)
+# the loading-test keys (TEST = cyclic | sand | crushing, LOAD_MEAN, ...) are read like the
+# manual's: ballast/inputs/legacy_study_keys.py, ballast/inputs/legacy_study.py
+_SPEC.update(STUDY_SPEC)
+_WHY.update(STUDY_WHY)
 #: keys kept in ``scene.legacy`` whose physics is not used by the solver (``mxnb``: the contact
 #: lists grow as needed). BOND_MODEL, RPBN and BSTRENGTH set the bond defaults of the
 #: agglomerates added to the scene (ballast.bonds.legacy_bond_settings, docs/bonds.md);
@@ -102,7 +108,7 @@ def canonical_key(name):
 
 
 def _allowed():
-    return ", ".join(LEGACY_KEYS)
+    return ", ".join(LEGACY_KEYS) + "; or a loading-test key: " + ", ".join(STUDY_SPEC)
 
 
 def _check_bounds(key, v, file, line):
@@ -125,6 +131,8 @@ def _check_bounds(key, v, file, line):
 def _convert_token(key, token, file, line):
     """The value of ``key`` from one text token of a parameter file."""
     kind = _SPEC[key][0]
+    if kind in STUDY_KINDS:
+        return convert_study_token(key, token, file, line, _check_bounds)
     quoted = len(token) >= 2 and token[0] in "'\"" and token[-1] == token[0]
     bare = token[1:-1].strip() if quoted else token
     if kind == "bond":
@@ -153,6 +161,8 @@ def check_legacy_value(key, value, file=None, line=None):
     """Validate a Python value for a legacy key (used for the ``[legacy]`` table of a scene
     file); ``key`` must be canonical. Returns the value (reals as float)."""
     kind = _SPEC[key][0]
+    if kind in STUDY_KINDS:
+        return check_study_value(key, value, file, line, _check_bounds)
     if kind == "logical":
         if not isinstance(value, bool):
             raise InputError(f"expected true or false, got {value!r}", file, line, key)
@@ -249,6 +259,8 @@ def _read_lines(text, source):
                                  source, no, name)
         if not values:
             raise InputError("no value after '='", source, no, canonical_key(names[0]))
+        if len(names) == 1 and is_list_key(canonical_key(names[0])):
+            values = [" ".join(values)]
         if len(values) != len(names):
             what = (f"{len(names)} keys ({' '.join(names)}) need {len(names)} values"
                     if len(names) > 1 else "expected one value")
@@ -346,6 +358,8 @@ def _assignments(body, params, source, group, group_line):
         key0, line0 = canonical_key(names[0][1]), names[0][2]
         if not values:
             raise InputError("no value after '='", source, line0, key0)
+        if len(names) == 1 and is_list_key(key0):
+            values = [("word", " ".join(v[1] for v in values), values[0][2])]
         if len(values) != len(names):
             listed = " ".join(v[1] for v in values)
             raise InputError(f"expected {len(names)} value{'s' if len(names) > 1 else ''}, got "

@@ -63,8 +63,14 @@ _LEGACY = {"GROWTH": "growth", "NGROWTH": "ngrowth", "NFILL": "nfill", "restart"
 
 
 def read_study(path):
-    """Read a study TOML file into a dict (errors name the file)."""
+    """Read a study TOML file into a dict (errors name the file).
+
+    A BallastDEM 1.0 parameter file with a ``TEST`` key is read too
+    (`ballast.inputs.legacy_study`, docs/legacy-inputs.md "Loading tests"): the same dict."""
     import tomllib
+    from ..inputs.legacy_study import is_legacy_study, read_legacy_study
+    if is_legacy_study(path):
+        return read_legacy_study(path)
     try:
         with open(path, "rb") as f:
             d = tomllib.load(f)
