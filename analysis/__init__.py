@@ -16,7 +16,8 @@ Computations (xarray objects with ``units`` attributes)
     `analysis.breakage`: bond failures over time, by mode, per agglomerate, against strain;
     `analysis.fragments`: fragments, size distributions, ballast breakage index;
     `analysis.forcechains`: force networks (networkx) and chains (Peters et al. 2005);
-    `analysis.stats`: summary tables (pandas), contact-force statistics.
+    `analysis.stats`: summary tables (pandas), contact-force statistics;
+    `analysis.displacement`: sphere displacement since a reference frame.
 Figures, report, exports
     `analysis.figures` (each returns a matplotlib Figure), `report(run, "report.pdf")`
     (also ``ballast report run.h5 -o report.pdf``), `analysis.export` (Parquet, GraphML, VTU).
@@ -45,7 +46,8 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
 """
 import importlib
 
-_SUBMODULES = ("accessor", "backend", "breakage", "export", "figures", "forcechains",
+_SUBMODULES = ("accessor", "backend", "breakage", "displacement", "export", "figures",
+               "forcechains",
                "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
                "stats")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")

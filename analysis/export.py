@@ -1,6 +1,10 @@
-"""Exports: contacts to a DataFrame and Parquet, force networks to GraphML, frames to VTU.
+"""Exports: contacts and spheres to Parquet, force networks to GraphML, frames to VTU.
+
+Sphere exports carry the ``displacement`` [m] of every sphere since a reference frame
+(``displacement_from``, default 0: the first frame; `analysis.displacement`).
 
 >>> to_parquet("run.h5", "contacts.parquet")              # all frames      # doctest: +SKIP
+>>> spheres_to_parquet("run.h5", "spheres.parquet", displacement_from=2)   # doctest: +SKIP
 >>> to_graphml("run.h5", "network.graphml", frame=-1)                      # doctest: +SKIP
 >>> to_vtu("run.h5", "frames/run")   # frames/run_0000.vtu ... + run.pvd   # doctest: +SKIP
 """
@@ -11,6 +15,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from .displacement import displacement
 from .io import as_run, contacts_dataframe, frames, n_frames, _frame_index
 
 
@@ -44,6 +49,72 @@ def to_parquet(run, path, frames_=None):
     return rows
 
 
+#: units of the columns of `spheres_dataframe`
+SPHERE_UNITS = {"time": "s", "x": "m", "y": "m", "z": "m", "radius": "m", "vx": "m/s",
+                "vy": "m/s", "vz": "m/s", "speed": "m/s", "ux": "m", "uy": "m", "uz": "m",
+                "displacement": "m"}
+
+
+def spheres_dataframe(run, frames_=None, displacement_from=0):
+    """One row per sphere and frame (default all frames): ``frame``, ``time`` [s],
+    ``sphere``, centre ``x y z`` [m], ``radius`` [m], velocity ``vx vy vz`` and ``speed``
+    [m/s], displacement since frame ``displacement_from`` ``ux uy uz`` [m] and its length
+    ``displacement`` [m]."""
+    import pandas as pd
+    tree = as_run(run)
+    ds = frames(tree)
+    ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
+                                                         np.atleast_1d(frames_)]
+    ref = ds["position"].isel(frame=_frame_index(tree, displacement_from)).values
+    r = ds["radius"].values
+    parts = []
+    for k in ks:
+        x = ds["position"].isel(frame=k).values
+        v = ds["velocity"].isel(frame=k).values
+        u = displacement(x, ref)
+        n = len(x)
+        parts.append(pd.DataFrame({
+            "frame": np.full(n, k, np.int64), "time": np.full(n, float(tree["time"][k])),
+            "sphere": np.arange(n, dtype=np.int64), "x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
+            "radius": r, "vx": v[:, 0], "vy": v[:, 1], "vz": v[:, 2],
+            "speed": np.linalg.norm(v, axis=1), "ux": u[:, 0], "uy": u[:, 1], "uz": u[:, 2],
+            "displacement": np.linalg.norm(u, axis=1)}))
+    if not parts:
+        return pd.DataFrame({c: pd.Series(dtype=float) for c in
+                             ["frame", "time", "sphere", *list(SPHERE_UNITS)[1:]]})
+    return pd.concat(parts, ignore_index=True)
+
+
+def spheres_to_parquet(run, path, frames_=None, displacement_from=0):
+    """Write `spheres_dataframe` to a Parquet file, one row group per frame (one frame in
+    memory at a time), units and the displacement's reference frame in the schema metadata.
+    Returns the number of rows written."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    tree = as_run(run)
+    ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
+                                                         np.atleast_1d(frames_)]
+    ref = _frame_index(tree, displacement_from)
+    writer, rows = None, 0
+    try:
+        for k in list(ks) or [None]:
+            df = spheres_dataframe(tree, [] if k is None else [k], ref)
+            table = pa.Table.from_pandas(df, preserve_index=False)
+            meta = dict(table.schema.metadata or {})
+            meta[b"units"] = repr(SPHERE_UNITS).encode()
+            meta[b"displacement_from"] = str(ref).encode()
+            meta[b"source"] = str(tree.attrs.get("source", "")).encode()
+            table = table.replace_schema_metadata(meta)
+            if writer is None:
+                writer = pq.ParquetWriter(os.fspath(path), table.schema)
+            writer.write_table(table)
+            rows += len(df)
+    finally:
+        if writer is not None:
+            writer.close()
+    return rows
+
+
 def to_graphml(run, path, frame=-1, chains_only=False):
     """Write the force network of a frame (`force_network`) to GraphML; with
     ``chains_only`` only the force-chain links, with a ``chain`` attribute on each edge."""
@@ -54,10 +125,11 @@ def to_graphml(run, path, frame=-1, chains_only=False):
     return g
 
 
-def frame_mesh(run, frame):
+def frame_mesh(run, frame, displacement_from=0):
     """A `meshio.Mesh` of one frame: one vertex per sphere, point data ``radius`` [m],
-    ``velocity`` [m/s], ``angular_velocity`` [rad/s], ``speed`` [m/s], ``fragment``,
-    ``agglomerate``, ``body``, ``material``."""
+    ``velocity`` [m/s], ``angular_velocity`` [rad/s], ``speed`` [m/s], ``displacement`` [m]
+    (vector since frame ``displacement_from``), ``fragment``, ``agglomerate``, ``body``,
+    ``material``."""
     import meshio
     from .fragments import fragment_labels
     tree = as_run(run)
@@ -65,20 +137,23 @@ def frame_mesh(run, frame):
     ds = frames(tree)
     x = ds["position"].isel(frame=k).values
     v = ds["velocity"].isel(frame=k).values
+    ref = ds["position"].isel(frame=_frame_index(tree, displacement_from)).values
     n = len(x)
     data = {"radius": ds["radius"].values, "velocity": v,
             "angular_velocity": ds["angular_velocity"].isel(frame=k).values,
-            "speed": np.linalg.norm(v, axis=1),
+            "speed": np.linalg.norm(v, axis=1), "displacement": displacement(x, ref),
             "fragment": fragment_labels(tree, k).values.astype(np.int64),
             "agglomerate": ds["agglomerate_of"].values, "body": ds["body_of"].values,
             "material": ds["material_of"].values.astype(np.int64)}
     return meshio.Mesh(x, [("vertex", np.arange(n).reshape(-1, 1))], point_data=data)
 
 
-def to_vtu(run, prefix, frames_=None):
+def to_vtu(run, prefix, frames_=None, displacement_from=0):
     """Write frames to ``<prefix>_<k>.vtu`` (VTK unstructured grids of sphere vertices, see
-    `frame_mesh`) and a ParaView collection ``<prefix>.pvd`` with their times; returns the
-    list of files written. In ParaView, apply the Glyph filter (sphere, scale by radius)."""
+    `frame_mesh`; ``displacement`` since frame ``displacement_from``) and a ParaView
+    collection ``<prefix>.pvd`` with their times; returns the list of files written. In
+    ParaView, apply the Glyph filter (sphere, scale by radius); colour by ``displacement``
+    (its Magnitude) for the displacement field."""
     tree = as_run(run)
     ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
                                                          np.atleast_1d(frames_)]
@@ -87,7 +162,7 @@ def to_vtu(run, prefix, frames_=None):
     files, entries = [], []
     for k in ks:
         p = f"{prefix}_{k:04d}.vtu"
-        frame_mesh(tree, k).write(p)
+        frame_mesh(tree, k, displacement_from).write(p)
         files.append(p)
         entries.append(f'    <DataSet timestep="{float(tree["time"][k])!r}" part="0" '
                        f'file={quoteattr(os.path.basename(p))}/>')

@@ -52,8 +52,13 @@ def _add_display_options(p, animation):
     g = p.add_argument_group("display options (BallastDEM 1.0 viewer, DESIGN.md sec. 6)")
     g.add_argument("--background", help=h("background", "background colour (default white)"))
     g.add_argument("--color-by", choices=COLOR_BY,
-                   help=h("color_by", "colour spheres by speed (default), diameter, one "
-                          "constant colour, or distinct blocks (fragments)"))
+                   help=h("color_by", "colour spheres by speed (default), diameter, "
+                          "displacement (since --displacement-from), one constant colour, or "
+                          "distinct blocks (fragments)"))
+    g.add_argument("--displacement-from", type=int, metavar="K",
+                   help=h("displacement_from", "reference frame of --color-by displacement "
+                          "and of the --stats displacement row (default 0; negative from the "
+                          "end)"))
     g.add_argument("--cmap", help=h("cmap", "colour map, blue to red (default jet)"))
     g.add_argument("--color-range", type=_range, metavar="run|frame|LOW,HIGH",
                    help=h("color_range", "colour range: over the run, per frame, or fixed"))
@@ -113,7 +118,7 @@ def _add_display_options(p, animation):
                        help="with --follow: also stop after S seconds without a new frame")
 
 
-_FIELDS = ("background", "color_by", "cmap", "color_range", "colorbar", "color", "light",
+_FIELDS = ("background", "color_by", "displacement_from", "cmap", "color_range", "colorbar", "color", "light",
            "chains", "chain_threshold", "chain_width", "particle_opacity", "section_axis",
            "section_front", "section_rear", "walls", "wall_color", "wall_opacity", "size",
            "camera", "camera_position", "focal_point", "view_up", "zoom", "parallel",

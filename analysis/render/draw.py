@@ -19,6 +19,7 @@ import colorsys
 import numpy as np
 
 from .. import forcechains as _forcechains, fragments as _fragments
+from ..displacement import displacement_magnitude, magnitude_unit
 from . import headless
 from .options import DisplayOptions
 
@@ -112,6 +113,30 @@ def plane_box_polygon(point, normal, lo, hi):
     return pts[np.argsort(ang)]
 
 
+def bar_title(options, high=None, reference=None):
+    """Colour-bar title of the coloured quantity and the factor from SI to its unit.
+
+    Speed [m/s] and diameter [m] are shown in SI; displacement in mm below 1 m (``high``: the
+    top of the colour range [m], `analysis.displacement.magnitude_unit`), titled with its
+    reference frame ``reference``."""
+    if options.color_by == "speed":
+        return "speed [m/s]", 1.0
+    if options.color_by == "diameter":
+        return "diameter [m]", 1.0
+    if options.color_by == "displacement":
+        unit, factor = magnitude_unit(0.0 if high is None else high)
+        ref = options.displacement_from if reference is None else reference
+        return f"displacement since frame {ref} [{unit}]", factor
+    return None, 1.0
+
+
+def displacement_reference(run, frame):
+    """(index, positions [m]) of the reference frame of the displacement (negative from the
+    end; out of range: IndexError)."""
+    f = run.frame(frame)
+    return f.index, f.position
+
+
 class FrameRenderer:
     """Draws frames of one run with one set of `DisplayOptions`.
 
@@ -142,6 +167,12 @@ class FrameRenderer:
         self.section = (a0 + o.section_front * (a1 - a0), a0 + o.section_rear * (a1 - a0))
         self.section_all = o.section_front == 0.0 and o.section_rear == 1.0
         self.freq = o.cycle_frequency or run.load_frequency()
+        # the displacement reference (colour and --stats): frame 0 is f0, read already
+        self.reference_index = self.reference = None
+        if o.color_by == "displacement" or o.stats:
+            self.reference_index, self.reference = (
+                (f0.index, f0.position) if o.displacement_from in (0, -run.n_frames())
+                else displacement_reference(run, o.displacement_from))
 
         import vtk
         # plain FreeType text: the detecting backend hands some strings to matplotlib's
@@ -256,8 +287,9 @@ class FrameRenderer:
             return
         common = dict(font_family="times", color=self.tcolor, title_font_size=14,
                       label_font_size=12, n_labels=5 if o.size[0] >= 800 else 3, fmt="%.3g")
-        if o.color_by in ("speed", "diameter") and o.chains != "alone":
-            title = "speed [m/s]" if o.color_by == "speed" else "diameter [m]"
+        if o.color_by in ("speed", "diameter", "displacement") and o.chains != "alone":
+            title, _ = bar_title(o, None if self.fixed_range is None else self.fixed_range[1],
+                                 self.reference_index)
             d = pv.PolyData(np.zeros((1, 3)))
             d["v"] = np.zeros(1)
             self.bar_dummy = self.pl.add_mesh(d, scalars="v", cmap=o.cmap, clim=(0, 1),
@@ -280,11 +312,14 @@ class FrameRenderer:
 
     # ------------------------------------------------------------------------------ colours
     def sphere_values(self, fr):
-        """The coloured quantity of each sphere: speed [m/s] or diameter [m] (else None)."""
+        """The coloured quantity of each sphere: speed [m/s], diameter [m] or the length of
+        its displacement since the reference frame [m] (else None)."""
         if self.o.color_by == "speed":
             return np.linalg.norm(fr.velocity, axis=1)
         if self.o.color_by == "diameter":
             return 2.0 * self.run.radius
+        if self.o.color_by == "displacement":
+            return displacement_magnitude(fr.position, self.reference)
         return None
 
     def fragment_labels(self, fr):
@@ -444,7 +479,10 @@ class FrameRenderer:
                 self.spheres_actor.mapper.SetInputData(data)
             self.spheres_actor.SetVisibility(bool(mask.any()))
             if self.bar_dummy is not None and crange is not None:
-                self.bar_dummy.mapper.scalar_range = crange
+                title, factor = bar_title(o, crange[1], self.reference_index)
+                self.bar_dummy.mapper.scalar_range = (crange[0] * factor, crange[1] * factor)
+                if self.sphere_bar is not None and self.sphere_bar.GetTitle() != title:
+                    self.sphere_bar.SetTitle(title)
         if o.chains != "off":
             for a in self.chain_actors:
                 pl.remove_actor(a, render=False)
@@ -484,11 +522,15 @@ def color_range_over(run, frames, options):
     if options.color_by == "diameter":
         d = 2.0 * run.radius
         return float(d.min()), float(d.max())
-    if options.color_by != "speed" or options.chains == "alone":
+    if options.color_by not in ("speed", "displacement") or options.chains == "alone":
         return None
+    ref = None
+    if options.color_by == "displacement":
+        ref = displacement_reference(run, options.displacement_from)[1]
     lo, hi = np.inf, -np.inf
     for k in frames:
-        s = run.speeds(k)
+        s = run.speeds(k) if ref is None else \
+            displacement_magnitude(run.frame(k).position, ref)
         if len(s):
             lo, hi = min(lo, float(s.min())), max(hi, float(s.max()))
     return (lo, hi) if np.isfinite(lo) else None

@@ -12,7 +12,7 @@ fields that implement them. Colours are anything matplotlib understands (``"whit
 >>> DisplayOptions(color_by="colour")
 Traceback (most recent call last):
 ...
-ValueError: display option 'color_by': expected one of speed, diameter, constant, blocks, got 'colour'
+ValueError: display option 'color_by': expected one of speed, diameter, displacement, constant, blocks, got 'colour'
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-COLOR_BY = ("speed", "diameter", "constant", "blocks")
+COLOR_BY = ("speed", "diameter", "displacement", "constant", "blocks")
 LIGHTS = ("kit", "camera", "x", "y", "z", "-x", "-y", "-z")
 CAMERAS = ("iso", "front", "back", "left", "right", "top", "bottom")
 CHAINS = ("off", "with_particles", "alone")
@@ -40,9 +40,10 @@ class Option:
 #: the 15 options of the old viewer: number, manual section, name, the fields here, meaning
 OPTIONS = (
     Option(1, "3.2.1", "Background", ("background",), "any background colour"),
-    Option(2, "3.2.2", "Speed / Diameter", ("color_by", "cmap", "color_range", "colorbar"),
-           "colour by speed [m/s] or diameter [m], blue to red, range from the data's min "
-           "and max, with a colour bar"),
+    Option(2, "3.2.2", "Speed / Diameter", ("color_by", "cmap", "color_range", "colorbar",
+                                            "displacement_from"),
+           "colour by speed [m/s] or diameter [m] (or, new, displacement since a chosen "
+           "frame), blue to red, range from the data's min and max, with a colour bar"),
     Option(3, "3.2.3", "Constant", ("color_by", "color"), "one colour for all particles"),
     Option(4, "3.2.4", "Light position", ("light",), "light placed on the X, Y or Z axis"),
     Option(5, "3.2.5", "Distinct blocks", ("color_by",),
@@ -96,11 +97,15 @@ class DisplayOptions:
     Parameters (manual section in brackets)
     ----------
     background : colour, default ``"white"``  [3.2.1]
-    color_by : ``"speed"`` (default), ``"diameter"``, ``"constant"`` or ``"blocks"``  [3.2.2,
-        3.2.3, 3.2.5]. ``"blocks"`` gives each fragment its own colour: spheres joined by
+    color_by : ``"speed"`` (default), ``"diameter"``, ``"displacement"``, ``"constant"`` or
+        ``"blocks"``  [3.2.2, 3.2.3, 3.2.5]. ``"displacement"``: the length of each sphere's
+        displacement [m] since frame ``displacement_from`` (`analysis.displacement`); its
+        colour bar is in mm below 1 m. ``"blocks"`` gives each fragment its own colour: spheres joined by
         intact bonds (or bonded contacts) or belonging to one clump form one fragment; a
         fragment keeps the colour of its lowest sphere index, so an unbroken agglomerate keeps
         its colour and the pieces that break off get new ones.
+    displacement_from : the reference frame of ``color_by="displacement"`` and of the
+        displacement row of ``stats`` (negative counts from the end), default 0  [3.2.2]
     cmap : colour map from low (blue) to high (red), default ``"jet"``  [3.2.2]
     color_range : None, ``"run"``, ``"frame"`` or ``(low, high)`` in the quantity's units.
         None: ``"run"`` for animations (min and max over all frames drawn, so colours mean the
@@ -144,6 +149,7 @@ class DisplayOptions:
 
     background: object = "white"
     color_by: str = "speed"
+    displacement_from: int = 0
     cmap: str = "jet"
     color_range: object = None
     colorbar: bool = True
@@ -186,6 +192,11 @@ class DisplayOptions:
                               ("sphere_style", SPHERE_STYLES)):
             if getattr(self, name) not in allowed:
                 _fail(name, "one of " + ", ".join(allowed), getattr(self, name))
+        if isinstance(self.displacement_from, bool) or \
+                not isinstance(self.displacement_from, (int, np.integer)):
+            _fail("displacement_from", "a frame index (an integer, negative from the end)",
+                  self.displacement_from)
+        object.__setattr__(self, "displacement_from", int(self.displacement_from))
         import matplotlib
         if self.cmap not in matplotlib.colormaps:
             _fail("cmap", "a matplotlib colour map name", self.cmap)

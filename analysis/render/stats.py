@@ -28,6 +28,12 @@ def frame_statistics(renderer, fr, mask):
         "normal force mean [N]": float(fn.mean()) if len(fn) else 0.0,
         "normal force max [N]": float(fn.max()) if len(fn) else 0.0,
     }
+    if getattr(renderer, "reference", None) is not None:
+        from ..displacement import displacement_magnitude
+        u = displacement_magnitude(fr.position, renderer.reference)
+        out["displacement from frame"] = int(renderer.reference_index)
+        out["displacement mean [m]"] = float(u.mean()) if len(u) else 0.0
+        out["displacement max [m]"] = float(u.max()) if len(u) else 0.0
     if len(fr.bond_intact):
         out["bonds intact"] = int(fr.bond_intact.sum())
         out["bonds"] = int(len(fr.bond_intact))
@@ -49,10 +55,17 @@ def format_statistics(s):
             ("contacts", f"{s['contacts']} ({s['sphere-sphere contacts']} sphere-sphere)"),
             ("force", f"|Fn| mean {s['normal force mean [N]']:.3g}  max "
                      f"{s['normal force max [N]']:.3g} N")]
+    if "displacement from frame" in s:
+        from ..displacement import magnitude_unit
+        unit, f = magnitude_unit(s["displacement max [m]"])
+        rows.append(("displacement", f"mean {s['displacement mean [m]'] * f:.3g}  max "
+                                     f"{s['displacement max [m]'] * f:.3g} {unit} since frame "
+                                     f"{s['displacement from frame']}"))
     if "bonds" in s:
         rows.append(("bonds", f"{s['bonds intact']}/{s['bonds']} intact"))
     if "fragments" in s:
         rows.append(("fragments", f"{s['fragments']}"))
     if "chains" in s:
         rows.append(("chains", f"{s['chains']} above {s['chain threshold [N]']:.3g} N"))
-    return "\n".join(f"{k:<9} {v}" for k, v in rows)
+    w = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{w}} {v}" for k, v in rows)
