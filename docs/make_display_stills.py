@@ -1,6 +1,7 @@
 """Make the pictures of docs/display.md: one still (or short GIF) per display option.
 
     PYTHONPATH=. python docs/make_display_stills.py [--out docs/display] [--size 400x225]
+        [--only 02-displacement.png ...]     # only these stills (no GIFs)
 
 Data: the default example (examples/box_drop.toml, 288 stones rained into a box; run here
 with `ballast run`, about 20 s), plus two small made-up runs written with the real run writer
@@ -86,6 +87,9 @@ STILLS = [
      "`color_by=\"speed\"` (default): blue slow to red fast, range from the run's min and max"),
     ("02-diameter.png", 2, "3.2.2", "box", dict(color_by="diameter"),
      "`color_by=\"diameter\"`: blue small to red large"),
+    ("02-displacement.png", 2, "3.2.2", "box",
+     dict(frame=20, color_by="displacement", displacement_from=8),
+     "`color_by=\"displacement\", displacement_from=8`: how far each stone moved since frame 8"),
     ("03-constant.png", 3, "3.2.3", "box", dict(color_by="constant", color="yellowgreen"),
      "`color_by=\"constant\", color=\"yellowgreen\"`"),
     ("04-light-x.png", 4, "3.2.4", "box", dict(light="x", color_by="constant", color="white"),
@@ -129,6 +133,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "display"))
     ap.add_argument("--size", default="400x225")
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="make only these stills")
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.size.split("x"))
     os.makedirs(args.out, exist_ok=True)
@@ -138,11 +143,15 @@ def main(argv=None):
                 "flat": flat_run(os.path.join(d, "f.h5"))}
         run_example(data["box"])
         for name, num, sec, src, opts, caption in STILLS:
+            if args.only and name not in args.only:
+                continue
             opts = dict(opts)
             opts.setdefault("size", (w, h))
             opts.setdefault("zoom", 1.25 if src == "box" else 1.2)
             snapshot(data[src], os.path.join(args.out, name), **opts)
             print(f"option {num:2d} ({sec}): {name}")
+        if args.only:
+            return
         # 9: playback speed, a short GIF
         animate(data["box"], os.path.join(args.out, "09-playback.gif"), size=(240, 136),
                 fps=8, stride=4, zoom=1.25, progress=False)
