@@ -96,6 +96,7 @@ def _replace(key, new):
     ("OUTPUT", "OUTPUT = ''", "expected a file name"),
     ("CYLINDER", "CYLINDER = 0.1 0.3", "give BOX or CYLINDER, not both"),
     ("IPATTERN", "IPATTERN = 1", "the sizes are given twice"),
+    ("TContact", "TContact = 2", "takes its stiffness from YoungM, not KN"),
 ])
 def test_bad_values_name_the_key_and_line(key, line, fragment):
     replaced = {"KN": "YoungM", "IPATTERN": "IPATTERN", "CYLINDER": "CYLINDER"}.get(key, key)
@@ -139,8 +140,13 @@ def test_crushing_bond_keys_of_the_manual():
 
 def test_unused_manual_keys_are_named_in_a_warning():
     line = len(CYCLIC.splitlines()) + 1
-    with pytest.warns(UserWarning, match=rf"nstep \(line {line}\)"):
-        read_legacy_study_string(CYCLIC + "nstep = 1000\n", "p.txt")
+    with pytest.warns(UserWarning, match=rf"nstep \(line {line}\), BSTRENGTH \(line "
+                                         rf"{line + 1}\)"):
+        # the bond strength is a crushing-test key: the cyclic test has no bonds
+        read_legacy_study_string(CYCLIC + "nstep = 1000\nBSTRENGTH = 1e6\n", "p.txt")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")          # every key of the example is used
+        read_legacy_study(EXAMPLES / "legacy" / "cyclic_box.txt")
 
 
 def test_which_files_are_loading_tests():

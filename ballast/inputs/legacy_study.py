@@ -33,9 +33,11 @@ __all__ = ["study_from_legacy", "read_legacy_study", "is_legacy_study", "STUDY_T
 STUDY_TYPES = {"cyclic": "cyclic_box", "sand": "sand", "crushing": "crushing"}
 
 # keys of the manual a study reads (the rest are named in a warning)
-_USED = {"dens", "YoungM", "rns", "rzs", "amu", "eps", "ARF", "nu_Wall", "eps_Wall", "cc",
-         "pattern", "GROWTH", "NGROWTH", "NFILL", "restart", "IPATTERN", "D", "DMAX/D",
-         "DMIN/D", "XO", "YO", "ZO", "TContact", "BSTRENGTH", "RPBN", "BOND_MODEL"}
+_USED_ALL = {"dens", "YoungM", "rns", "rzs", "amu", "eps", "ARF", "nu_Wall", "eps_Wall", "cc",
+             "pattern", "GROWTH", "NGROWTH", "NFILL", "restart", "IPATTERN", "D", "DMAX/D",
+             "DMIN/D", "XO", "YO", "ZO"}
+_USED = {"cyclic_box": _USED_ALL | {"TContact"}, "sand": _USED_ALL | {"TContact"},
+         "crushing": _USED_ALL | {"BSTRENGTH", "RPBN", "BOND_MODEL"}}
 # keys of the manual that go unchanged into [specimen] (study.py reads the legacy spellings)
 _SPECIMEN = ("cc", "pattern", "GROWTH", "NGROWTH", "NFILL", "restart")
 _SIZES = ("IPATTERN", "D", "DMAX/D", "DMIN/D")
@@ -187,6 +189,9 @@ def study_from_legacy(params):
     sp["cache"] = p.get("CACHE", os.path.splitext(os.path.basename(p.file))[0] +
                         ".specimen.npz")
     if "TContact" in p and kind != "crushing":
+        if p["TContact"] == 2 and "KN" in p:
+            raise _err(p, "TContact", "TContact = 2 (Hertz-Mindlin) takes its stiffness from "
+                                      f"YoungM, not KN (line {p.lines['KN']})")
         law = {1: "linear", 2: "hertz"}[p["TContact"]]
         sp["contact_law"] = law
         study.setdefault("test", {})["contact_law"] = law
@@ -225,10 +230,10 @@ def study_from_legacy(params):
         study.setdefault("test", {})
         if kind == "sand":
             _sand(p, study, ballast)
-    unused = [k for k in p if k not in _USED and k not in STUDY_SPEC]
+    unused = [k for k in p if k not in _USED[kind] and k not in STUDY_SPEC]
     if unused:
-        warnings.warn(f"{p.file}: keys not used by a loading test (it sets its own time step, "
-                      f"duration, outputs and gravity): "
+        warnings.warn(f"{p.file}: keys not used by TEST = {p['TEST']} (a loading test sets "
+                      f"its own time step, duration, outputs and gravity): "
                       f"{', '.join(f'{k} (line {p.lines.get(k)})' for k in unused)}",
                       stacklevel=2)
     study["_base"] = os.path.dirname(os.path.abspath(p.file))
@@ -287,7 +292,9 @@ def is_legacy_study(path):
     """True if ``path`` is a parameter file with a ``TEST`` key (not a study TOML file).
 
     Decided from the text alone (a TOML file with a ``[study]`` table is not one); a file that
-    cannot be read is not one (the reader then says why)."""
+    cannot be read, or is named ``*.toml``, is not one (the reader then says why)."""
+    if os.fspath(path).lower().endswith(".toml"):
+        return False
     try:
         with open(path, "rb") as f:
             text = f.read().decode("utf-8", "replace")
