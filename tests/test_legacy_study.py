@@ -13,7 +13,7 @@ import pytest
 from ballast.errors import InputError
 from ballast.inputs.legacy_study import (is_legacy_study, read_legacy_study,
                                          read_legacy_study_string)
-from ballast.inputs.legacy_study_keys import STUDY_KEYS
+from ballast.inputs.legacy_study_keys import STUDY_KEYS, study_keys_markdown
 from ballast.materials import Material
 from ballast.scenes.study import read_study, run_study
 
@@ -158,6 +158,7 @@ def test_which_files_are_loading_tests():
 
 def test_every_study_key_is_documented():
     doc = (ROOT / "docs" / "legacy-inputs.md").read_text()
+    assert study_keys_markdown() in doc          # the table is made from the key table
     for key, *_ in STUDY_KEYS:
         assert f"| `{key}` |" in doc, key
 
@@ -207,3 +208,20 @@ def test_tiny_cyclic_study_from_a_parameter_file(tmp_path):
     # servo lags the load by a few samples; measured 3 %)
     assert force[on].mean() == pytest.approx(200.0, rel=0.10)
     assert os.path.exists(tmp_path / "tiny.specimen.npz")          # CACHE default
+
+
+def test_implicit_fouling():
+    sand = (EXAMPLES / "legacy" / "sand_penetration.txt").read_text()
+    keep = [ln for ln in sand.splitlines()
+            if not re.match(r"(SAND_SIZE_RATIO|VIBRATION|VIBRATE_TIME|\w+_Sand)\s*=", ln)]
+    text = "\n".join(keep) + "\nFOULING = implicit\nSAND_ROLLING = .false.\n"
+    st = read_legacy_study_string(text, "s.txt")
+    assert st["sand"] == {"vci": [0.0, 10.0, 25.0, 40.0], "fouling": "implicit",
+                          "e_f": 0.7, "gs_f": 2.65, "rolling": False}
+    assert "sand" not in st["materials"]          # no sand spheres
+    with pytest.raises(InputError) as e:
+        read_legacy_study_string(text + "SAND_SIZE_RATIO = 3\n", "s.txt")
+    assert e.value.field == "SAND_SIZE_RATIO" and e.value.line == len(keep) + 3
+    with pytest.raises(InputError) as e:
+        read_legacy_study_string(sand + "SAND_ROLLING = F\n", "s.txt")
+    assert e.value.field == "SAND_ROLLING" and "FOULING = implicit" in e.value.reason

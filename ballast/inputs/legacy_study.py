@@ -52,7 +52,8 @@ _PLAIN = {
     "VCI": ("sand", "vci"), "FOULING": ("sand", "fouling"),
     "SAND_SIZE_RATIO": ("sand", "size_ratio"), "E_F": ("sand", "e_f"),
     "GS_F": ("sand", "gs_f"), "VIBRATION": ("sand", "vibration"),
-    "VIBRATE_TIME": ("sand", "vibrate_time"),
+    "VIBRATE_TIME": ("sand", "vibrate_time"), "P0075": ("sand", "p0075"),
+    "SAND_ROLLING": ("sand", "rolling"),
     "LEVEL_STRESS": ("level", "stress"), "LEVEL_FRICTION": ("level", "friction"),
     "FINAL_STRAIN": ("crushing", "final_strain"), "STRAIN_RATE": ("crushing", "strain_rate"),
     "SEAT_STRESS": ("crushing", "seat_stress"),
@@ -70,7 +71,7 @@ for _k in ("LOAD", "CYCLES", "SLEEPER_WIDTH", "SLEEPER_LENGTH", "SLEEPER_HEIGHT"
     _ONLY["cyclic_box"].add(_k)
     _ONLY["sand"].add(_k)
 for _k in ("VCI", "FOULING", "SAND_SIZE_RATIO", "E_F", "GS_F", "VIBRATION", "VIBRATE_TIME",
-           "dens_Sand", "amu_Sand", "eps_Sand", "ARF_Sand"):
+           "P0075", "SAND_ROLLING", "dens_Sand", "amu_Sand", "eps_Sand", "ARF_Sand"):
     _ONLY["sand"].add(_k)
 for _k in ("SPHERES_PER_STONE", "BOND_MODULUS_FILL", "KN_FILL", "AMU_FILL", "LEVEL_STRESS",
            "LEVEL_FRICTION", "FINAL_STRAIN", "STRAIN_RATE", "SEAT_STRESS", "BOND_MODULUS"):
@@ -274,6 +275,9 @@ def _sand(p, study, ballast):
             if key in p:
                 raise _err(p, key, f"{key} needs sand spheres: FOULING = implicit rains none")
         return
+    if "SAND_ROLLING" in p:
+        raise _err(p, "SAND_ROLLING", "SAND_ROLLING is a key of FOULING = implicit (explicit "
+                                      "fouling rains sand spheres with their own ARF_Sand)")
     s = {"density": p.get("dens_Sand", 1000.0 * p.get("GS_F", 2.65))}
     for k in ("youngs_modulus", "normal_stiffness", "stiffness_ratio", "damping_ratio"):
         if k in ballast:

@@ -91,6 +91,11 @@ STUDY_KEYS = (
      "sand.size_ratio", "d50 of the ballast / diameter of the (coarse-grained) sand", "sand"),
     ("E_F", "real", _POS, "", "0.7", "sand.e_f", "void ratio of the sand in the voids", "sand"),
     ("GS_F", "real", _POS, "", "2.65", "sand.gs_f", "specific gravity of the sand", "sand"),
+    ("P0075", "real", dict(lo=0.0, hi=100.0), "%", "0", "sand.p0075",
+     "percent of the real sand passing 75 um (for the fouling index FI)", "sand"),
+    ("SAND_ROLLING", "logical", {}, "", ".true.", "sand.rolling",
+     "implicit fouling: lower the rolling friction with VCI too (.false.: the sliding "
+     "friction alone)", "sand (implicit)"),
     ("VIBRATION", "reals", dict(n=2, **_POS), "m, Hz", "0.001 30", "sand.vibration",
      "floor amplitude and frequency while the sand works in", "sand"),
     ("VIBRATE_TIME", "real", _POS, "s", "0.3", "sand.vibrate_time", "vibration time", "sand"),
@@ -200,3 +205,32 @@ def check_study_value(key, value, file, line, check):
         out.append(check(key, float(v), file, line))
     _count(key, out, bounds, file, line)
     return out
+
+
+def _rule(kind, b):
+    if kind == "word":
+        w = b.get("words")
+        return "one of " + (", ".join(f"`{x}`" for x in w) if w else "the gradation names")
+    if kind == "name":
+        return "file name"
+    if kind == "logical":
+        return "logical"
+    r = []
+    if b.get("lo") is not None:
+        r.append((">" if b.get("lo_open") else ">=") + f" {b['lo']:g}")
+    if b.get("hi") is not None:
+        r.append(("<" if b.get("hi_open") else "<=") + f" {b['hi']:g}")
+    base = {"int": "integer", "real": "real"}.get(kind)
+    if kind == "reals":
+        base = f"{b['n']} reals" if "n" in b else "1 or more reals"
+    return base + (" " + ", ".join(r) if r else "")
+
+
+def study_keys_markdown():
+    """The table of docs/legacy-inputs.md ("Loading tests"), made from `STUDY_KEYS`."""
+    rows = ["| key | type, rule | meaning | units | default | study key | tests |",
+            "|---|---|---|---|---|---|---|"]
+    for key, kind, b, units, default, maps, meaning, tests in STUDY_KEYS:
+        rows.append(f"| `{key}` | {_rule(kind, b)} | {meaning} | "
+                    f"{'[' + units + ']' if units else ''} | {default} | `{maps}` | {tests} |")
+    return "\n".join(rows) + "\n"
