@@ -74,6 +74,8 @@ def test_colour_range_and_bar_title(run, small_run):
         lo, hi = color_range_over(rd, range(N_FRAMES), o2)
         assert (lo, hi) == (0.0, pytest.approx(0.015, abs=1e-15))   # frame 0 since frame 3
         assert bar_title(o2, hi, reference=3)[0] == "displacement since frame 3 [mm]"
+        with pytest.raises(IndexError, match="display option 'displacement_from': frame 4"):
+            color_range_over(rd, range(N_FRAMES), o.with_(displacement_from=N_FRAMES))
     with RunData(run) as rd:
         o = DisplayOptions(color_by="displacement")
         assert color_range_over(rd, range(N_FRAMES), o)[1] == pytest.approx(3.0)

@@ -133,7 +133,10 @@ def bar_title(options, high=None, reference=None):
 def displacement_reference(run, frame):
     """(index, positions [m]) of the reference frame of the displacement (negative from the
     end; out of range: IndexError)."""
-    f = run.frame(frame)
+    try:
+        f = run.frame(frame)
+    except IndexError as exc:
+        raise IndexError(f"display option 'displacement_from': {exc}") from None
     return f.index, f.position
 
 
