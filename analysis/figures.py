@@ -28,17 +28,23 @@ def _empty(ax, text):
 
 def settlement_figure(run, wall=None, **cycle_kw):
     """Settlement [mm] vs time, and permanent settlement vs load cycle N with the fit
-    S = a + b ln N (coefficients in the legend)."""
+    S = a + b ln N (coefficients in the legend; fitted to the complete cycles, an incomplete
+    one drawn as an open marker labelled so)."""
     tree = as_run(run)
     fig, (a1, a2) = _fig(2, (10, 4))
     s = settlement.settlement(tree, wall)
     a1.plot(s["time"].values, 1e3 * s.values, lw=0.8)
-    a1.set(xlabel="time [s]", ylabel="settlement [mm]", title=f"wall '{s.attrs['wall']}'")
+    a1.set(xlabel="time [s]", ylabel="settlement [mm]",
+           title=f"wall '{s.attrs['wall']}', zero at the {s.attrs['zero']}", )
+    a1.title.set_fontsize(8)
     c = settlement.cycles(tree, wall, **cycle_kw)
-    if c.sizes["cycle"] >= 2:
+    done = c["complete"].values
+    if int(done.sum()) >= 2:
         fit = settlement.settlement_fit(c)
         N = c["cycle"].values
-        a2.semilogx(N, 1e3 * c["permanent"].values, "o", ms=3, label="permanent")
+        a2.semilogx(N[done], 1e3 * c["permanent"].values[done], "o", ms=3, label="permanent")
+        _incomplete(a2, N, 1e3 * c["permanent"].values, done, semilog=True)
+        N = N[done]
         nn = np.geomspace(N.min(), N.max(), 100)
         a, b = float(fit["a"]), float(fit["b"])
         a2.semilogx(nn, 1e3 * (a + b * np.log(nn)), "-",
@@ -47,28 +53,41 @@ def settlement_figure(run, wall=None, **cycle_kw):
         a2.legend()
         a2.set(xlabel="load cycle N", ylabel="permanent settlement [mm]")
     else:
-        _empty(a2, "fewer than 2 load cycles")
+        _empty(a2, "fewer than 2 complete load cycles")
     return fig
 
 
+def _incomplete(ax, N, y, done, semilog=False):
+    """Incomplete cycles as open markers, labelled, so they are never read as complete."""
+    bad = ~done & np.isfinite(y)
+    if bad.any():
+        (ax.semilogx if semilog else ax.plot)(N[bad], y[bad], "o", mfc="none", ms=5,
+                                              color="tab:red", label="incomplete cycle")
+        ax.legend()
+
+
 def modulus_figure(run, wall=None, **cycle_kw):
-    """Resilient modulus [MPa] and resilient displacement [mm] per load cycle."""
+    """Resilient modulus [MPa] and resilient displacement [mm] per complete load cycle (an
+    incomplete one as an open marker, labelled so)."""
     c = settlement.cycles(run, wall, **cycle_kw)
     fig, (a1, a2) = _fig(2, (10, 4))
-    if c.sizes["cycle"] == 0:
-        _empty(a1, "no load cycles")
-        _empty(a2, "no load cycles")
+    done = c["complete"].values
+    if not done.any():
+        _empty(a1, "no complete load cycles")
+        _empty(a2, "no complete load cycles")
         return fig
     N = c["cycle"].values
-    if np.all(np.isfinite(c["modulus"].values)):
-        a1.plot(N, 1e-6 * c["modulus"].values, "o-", ms=3)
-        a1.set(ylabel="resilient modulus [MPa]")
+    if np.all(np.isfinite(c["modulus"].values[done])):
+        y, label = 1e-6 * c["modulus"].values, "resilient modulus [MPa]"
     else:
-        a1.plot(N, 1e-6 * c["stiffness"].values, "o-", ms=3)
-        a1.set(ylabel="resilient stiffness [MN/m]")
+        y, label = 1e-6 * c["stiffness"].values, "resilient stiffness [MN/m]"
+    a1.plot(N[done], y[done], "o-", ms=3)
+    _incomplete(a1, N, y, done)
+    a1.set(ylabel=label)
     a1.set(xlabel="load cycle N", title=f"area {c.attrs['area']:.4g} m², depth "
            f"{c.attrs['depth']:.4g} m")
-    a2.plot(N, 1e3 * c["resilient"].values, "o-", ms=3)
+    a2.plot(N[done], 1e3 * c["resilient"].values[done], "o-", ms=3)
+    _incomplete(a2, N, 1e3 * c["resilient"].values, done)
     a2.set(xlabel="load cycle N", ylabel="resilient displacement [mm]")
     return fig
 

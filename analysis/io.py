@@ -397,6 +397,27 @@ def scene(run, spheres=False):
                            f"valid TOML: {exc}") from None
 
 
+#: root attributes (JSON) in which a scene's test driver describes its test; read by name
+#: here only (the run-file schema owns the names)
+CYCLIC_TEST = "cyclic_test"
+CRUSHING_TEST = "crushing_test"
+
+
+def stored_test(run, name=CYCLIC_TEST):
+    """The test description a scene stored in the run file's root attribute ``name`` (JSON:
+    ``cyclic_test`` of the cyclic box, ``crushing_test`` of the crushing test) as a dict, or
+    None when the run has no such attribute."""
+    text = as_run(run).attrs.get(name)
+    if text is None:
+        return None
+    import json
+    try:
+        return json.loads(_str(text))
+    except ValueError as exc:
+        raise RunFileError(f"the {name!r} attribute of run file '{source_of(run)}' is not "
+                           f"valid JSON: {exc}") from None
+
+
 def wall_names(run):
     tree = as_run(run)
     return [_str(w) for w in tree["wall_name"].values] if "wall_name" in tree else []

@@ -146,6 +146,7 @@ def _tables_page(tree, frame, recorded):
                 lines += [f"settlement fit S = a + b ln N (wall {c.attrs['wall']}): a = "
                           f"{float(fit['a']):.6g} m, b = {float(fit['b']):.6g} m, R^2 = "
                           f"{float(fit['r2']):.4f}, {int(fit['n'])} cycles", "",
+                          *settlement.cycle_lines(c), "",
                           c.to_dataframe().to_string(float_format=lambda v: f"{v:.4g}",
                                                      max_rows=30), ""]
         except Exception as exc:

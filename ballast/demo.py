@@ -54,8 +54,15 @@ def _extras(run, outdir, stem):
     return made
 
 
+def print_cycles(run):
+    """Print the per-cycle settlement and resilient modulus of a cyclic run, computed by
+    `analysis.settlement.cycles` (the numbers of the report and of ``.ballast.cycles()``)."""
+    from analysis.settlement import cycle_lines, cycles
+    for line in cycle_lines(cycles(run)):
+        print(f"  {line}")
+
+
 def cmd_demo(args):
-    from .scenes.cyclic_box import cycle_metrics
     from .scenes.study import DEMO, run_study
     import copy
     os.makedirs(args.output, exist_ok=True)
@@ -65,11 +72,8 @@ def cmd_demo(args):
         study["test"]["cycles"] = args.cycles
     run = run_study(study, output=os.path.join(args.output, "demo.h5"),
                     progress=not args.quiet)
-    m = cycle_metrics(run)
     print(f"ballast demo: wrote {run}")
-    for n, (s, e) in enumerate(zip(m["settlement"], m["modulus"]), 1):
-        mod = f"{e / 1e6:8.2f} MPa" if e == e else "   n/a (no rebound in this cycle)"
-        print(f"  cycle {n:3d}: settlement {s * 1e3:7.3f} mm, effective modulus {mod}")
+    print_cycles(run)
     for f in _extras(run, args.output, "demo"):
         print(f"ballast demo: wrote {f}")
     return 0
@@ -77,8 +81,12 @@ def cmd_demo(args):
 
 def cmd_study(args):
     from .scenes.study import read_study, run_study
-    out = run_study(read_study(args.file), output=args.output, progress=not args.quiet)
-    print(f"ballast study: wrote {out}")
+    study = read_study(args.file)
+    out = run_study(study, output=args.output, progress=not args.quiet)
+    for path in (out if isinstance(out, list) else [out]):
+        print(f"ballast study: wrote {path}")
+        if study.get("study", {}).get("type", "cyclic_box") in ("cyclic_box", "sand"):
+            print_cycles(path)
     return 0
 
 

@@ -29,7 +29,7 @@ from ballast.scenes import cyclic_box as cb
 from ballast.scenes import sand
 from ballast.scenes.specimen import Specimen, build_scene, place, stable_dt
 
-from scene_trends import MAT, PROGRAM, WALL, bed, sand_material
+from scene_trends import MAT, PROGRAM, WALL, bed, metrics, sand_material
 
 
 def deposit(region, rb, n_sand, ds, smat, seed, cc=0.3, damping=0.3):
@@ -93,10 +93,10 @@ def main():
             name = "clean" if mu is None else f"sand mu {mu:g}"
             path = os.path.join(a.dir, f"mixed_{seed}_{name.replace(' ', '')}.h5")
             box.run(path)
-            m = cb.cycle_metrics(path)
+            m = metrics(path)
             res[name] = m["settlement_total"]
             print(f"seed {seed} {name}: {ns} sand, stone surface {top * 1e3:.1f} mm, sand on top "
-                  f"{m['info']['sand_on_top'] * 1e3:.2f} mm, seating {m['seating'] * 1e3:.2f} "
+                  f"{m['sand_on_top'] * 1e3:.2f} mm, seating {m['seating'] * 1e3:.2f} "
                   f"mm, per cycle from first contact {np.round(m['settlement_total'] * 1e3, 2)}"
                   f" mm, from t0 {np.round(m['settlement'] * 1e3, 2)} mm "
                   f"[{time.process_time() - t:.1f} s CPU]", flush=True)

@@ -29,10 +29,32 @@ import time
 
 import numpy as np
 
+from analysis.settlement import cycles
 from ballast.scenes import cyclic_box as cb
 from ballast.scenes import sand
 from ballast.scenes.regions import Box
 from ballast.scenes.specimen import generate
+
+
+def metrics(path):
+    """The settlement of a run per cycle [m] by `analysis.settlement.cycles` (the one
+    definition): ``settlement`` from t0, ``settlement_total`` from first contact,
+    ``seating``, ``sand_on_top``."""
+    c = cycles(path)
+    return dict(settlement=c["permanent"].values, settlement_total=c["settlement_total"].values,
+                seating=float(c["seating"]), sand_on_top=c.attrs["sand_on_top"])
+
+
+def with_ratios(rs):
+    """`vci_series` results with their `metrics` and ``ratio_total`` (final settlement from
+    first contact over the VCI-0 level's)."""
+    for r in rs:
+        r.update(metrics(r["path"]))
+    clean = [r for r in rs if r["vci_target"] == 0]
+    for r in rs:
+        r["ratio_total"] = (float(r["settlement_total"][-1] / clean[0]["settlement_total"][-1])
+                            if clean else float("nan"))
+    return rs
 
 # the beds and load of tests/test_scenes_cyclic.py and tests/test_scenes_trends.py
 MAT = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
@@ -92,7 +114,7 @@ def main():
                                seed=seed)
                 path = os.path.join(a.dir, f"trend_{seed}_mu{mu:g}.h5")
                 box.run(path)
-                m = cb.cycle_metrics(path)
+                m = metrics(path)
                 fric[f"mu {mu:g}"].append((m["settlement_total"][-1], m["settlement"][-1]))
                 print(f"seed {seed} ({b.n} stones) mu {mu:g}: seating {m['seating'] * 1e3:.2f}"
                       f" mm, per cycle from t0 {np.round(m['settlement'] * 1e3, 2)} mm "
@@ -104,6 +126,7 @@ def main():
                                      output=os.path.join(a.dir, f"trend_{seed}_s{mu:g}.h5"),
                                      cycles=a.cycles, seed=seed,
                                      sand=dict(RAIN, hold_stones=a.hold))
+                rs = with_ratios(rs)
                 for r in rs:
                     foul[mu][f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
                                                                  r["settlement"][-1]))
@@ -120,6 +143,7 @@ def main():
                                  output=os.path.join(a.dir, f"trend_{seed}_implicit.h5"),
                                  cycles=a.cycles, seed=seed, fouling="implicit",
                                  sand=dict(rolling=not a.sliding_only))
+            rs = with_ratios(rs)
             for r in rs:
                 impl[f"VCI {r['vci_target']:g}"].append((r["settlement_total"][-1],
                                                         r["settlement"][-1]))

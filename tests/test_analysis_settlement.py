@@ -100,3 +100,77 @@ def test_accessor_and_errors(sleeper):
         st.settlement(path, wall="nope")
     with pytest.raises(ValueError, match="axis must be"):
         st.settlement(path, axis="w")
+
+
+# ------------------------------------------------------------- a run with a cyclic_test
+INFO = dict(t0=0.2, frequency=5.0, cycles=10, sleeper_area=0.04, bed_depth=0.25,
+            sand_on_top=0.5e-3, sleeper_wall="sleeper")
+
+
+@pytest.fixture(scope="module")
+def seated(tmp_path_factory):
+    """The synthetic sleeper with the test description a cyclic box writes: seated at
+    t0 = 0.2 s (one load period in), 10 cycles counted from there, area and depth given."""
+    from ballast.scenes.cyclic_box import write_test_info
+    sl = Sleeper()
+    path = sl.make(tmp_path_factory.mktemp("seated") / "run.h5")
+    write_test_info(str(path), INFO)
+    return sl, str(path)
+
+
+def test_cycles_zero_at_end_of_seating(seated):
+    """With ``cyclic_test``: settlement zero at t0, windows from t0, at most ``cycles``
+    cycles, area and depth from the test. By hand (D of `Sleeper`): the valley after cycle N
+    from t0 is at (N + 1)/f, so the permanent settlement is D((N+1)/f) - D(1/f) = b ln(N+1);
+    seating D(1/f) - D(0) = a; from first contact a + b ln(N+1); less the sand on top."""
+    sl, path = seated
+    c = st.cycles(path)
+    N = c["cycle"].values
+    assert list(N) == list(range(1, 11)) and bool(c["complete"].all())
+    assert c.attrs["zero"].startswith("end of seating") and c.attrs["start"] == 0.2
+    assert c.attrs["area"] == 0.04 and c.attrs["depth"] == 0.25
+    np.testing.assert_allclose(c["permanent"].values, sl.b * np.log(N + 1), rtol=1e-9)
+    assert float(c["seating"]) == pytest.approx(sl.a, rel=1e-9)
+    np.testing.assert_allclose(c["settlement_total"].values, sl.a + sl.b * np.log(N + 1),
+                               rtol=1e-9)
+    np.testing.assert_allclose(c["settlement_stones"].values,
+                               sl.a + sl.b * np.log(N + 1) - 0.5e-3, rtol=1e-9)
+    res = sl.A + sl.D((N + 0.5) / sl.f) - 0.5 * (sl.D(N / sl.f) + sl.D((N + 1) / sl.f))
+    np.testing.assert_allclose(c["modulus"].values, (sl.F1 / 0.04) / (res / 0.25), rtol=1e-9)
+    s = st.settlement(path)
+    assert s.attrs["zero"] == c.attrs["zero"]
+    assert float(s.sel(time=0.2, method="nearest")) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_incomplete_last_cycle_is_flagged(tmp_path):
+    """A run stopped half-way through its 4th cycle: cycles 1-3 complete, the 4th listed
+    with complete = False (its peak is the last sample, so no unloading: NaN permanent and
+    modulus), and the fit and figures use the complete ones only."""
+    sl = Sleeper()
+    path = sl.make(tmp_path / "half.h5", cycles=3.5)
+    c = st.cycles(path)
+    assert list(c["cycle"].values) == [1, 2, 3, 4]
+    assert list(c["complete"].values) == [True, True, True, False]
+    assert np.isnan(c["permanent"].values[3]) and np.isnan(c["modulus"].values[3])
+    assert int(st.settlement_fit(c)["n"]) == 3
+    assert float(st.final_settlement(path)) == pytest.approx(sl.a + sl.b * np.log(3),
+                                                             rel=1e-9)
+    lines = st.cycle_lines(c)
+    assert lines[-1].endswith("(incomplete cycle)") and "incomplete" not in lines[-2]
+
+
+def test_demo_prints_the_accessors_numbers(seated, capsys):
+    """`ballast demo` prints per cycle the settlement [mm] and modulus [MPa] of
+    ``run.ballast.cycles()``, to the digits printed (3 and 2 decimals), on the same file."""
+    from ballast.demo import print_cycles
+    sl, path = seated
+    print_cycles(path)
+    out = capsys.readouterr().out.splitlines()
+    c = analysis.open_run(path).ballast.cycles()
+    assert "zero at the end of seating" in out[0]
+    rows = [ln for ln in out if ln.strip().startswith("cycle")]
+    assert len(rows) == c.sizes["cycle"] == 10
+    for ln, s, e in zip(rows, c["permanent"].values, c["modulus"].values):
+        got_s = ln.split("settlement")[1].split("mm")[0].strip()
+        got_e = ln.split("modulus")[1].split("MPa")[0].strip()
+        assert got_s == f"{s * 1e3:.3f}" and got_e == f"{e / 1e6:.2f}"

@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 import pytest
 
+from analysis.settlement import cycles
 from ballast.scenes import cyclic_box as cb
 from ballast.scenes.regions import Box
 from ballast.scenes.specimen import generate
@@ -38,7 +39,7 @@ def _run(bed, path, mu):
     mat = dict(MAT, friction=mu)
     box = cb.build(bed, mat, WALL, PROGRAM, cycles=CYCLES, seed=1)
     box.run(str(path), samples_per_cycle=40)
-    return box, cb.cycle_metrics(str(path))
+    return box, cycles(str(path))
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +57,8 @@ def test_servo_holds_the_force(runs):
     0.9 on this bed; single stones slipping under the sleeper make the force jump faster than
     a servo updating every 5 steps can follow)."""
     for name, (box, m, _) in runs.items():
-        assert np.all(m["tracking_error"][1:] < 0.05), (name, m["tracking_error"])
+        te = m["tracking_error"].values
+        assert np.all(te[1:] < 0.05), (name, te)
 
 
 def test_history_resolves_cycles_and_carries_the_load(runs):
@@ -75,7 +77,9 @@ def test_history_resolves_cycles_and_carries_the_load(runs):
 
 def test_settlement_grows_and_its_rate_falls(runs):
     _, m, _ = runs["clean"]
-    s = m["settlement"]
+    assert m.attrs["zero"].startswith("end of seating")     # zero at t0, after seating
+    assert bool(m["complete"].all())
+    s = m["permanent"].values
     assert len(s) == CYCLES
     assert s[-1] > s[0] > 0
     inc = np.diff(np.r_[0.0, s])
@@ -85,25 +89,36 @@ def test_settlement_grows_and_its_rate_falls(runs):
 
 def test_effective_elasticity_from_history(runs):
     """From the history group alone: the resilient displacement of every cycle after the
-    first is positive and the modulus is (dF / A) / (dz / H) recomputed by hand from the
-    samples; the bed stiffness it implies is of the order of the contact stiffness times the
-    contacts per layer over the layers (1e5-1e7 N/m for kn = 1e6 N/m)."""
+    first is positive and the modulus is (dF / A) / (s_r / H) recomputed by hand from the
+    samples, with s_r the peak's settlement against the chord between the two valleys
+    (analysis.settlement); the bed stiffness it implies is of the order of the contact
+    stiffness times the contacts per layer over the layers (1e5-1e7 N/m for kn = 1e6 N/m).
+
+    By hand: the load recorded is the program L(t - t0), a cosine with its minima at
+    t0 + nT, so the valleys of cycle n + 1 are the samples nearest t0 + nT and t0 + (n+1)T
+    and its peak the one nearest t0 + (n + 1/2)T (40 samples a cycle: the next sample is
+    1 - cos(2 pi / 40) = 1.2 % of the range away). Same float64 numbers: 1e-12 relative.
+    Was the rebound from the peak to the lowest force after it, with the measured force:
+    that leaves out half the permanent drift of the cycle (the chord correction), so the
+    old modulus was larger; the stiffness band 1e5-1e7 N/m holds for both."""
     box, m, path = runs["clean"]
     with h5py.File(path) as f:
         info = json.loads(f.attrs["cyclic_test"])
         t = f["history/time"][()]
-        F = f["history/wall_force"][:, -1, 2]
-        z = f["history/wall_displacement"][:, -1, 2]
+        L = f["history/load"][()]
+        s = -f["history/wall_displacement"][:, -1, 2]
     T = 1 / PROGRAM.frequency
     n = 2                                          # third cycle, by hand
-    sel = (t >= info["t0"] + n * T - 1e-12) & (t <= info["t0"] + (n + 1) * T + 1e-12)
-    i = int(np.argmax(F[sel]))
-    j = i + int(np.argmin(F[sel][i:]))
-    dF, dz = F[sel][i] - F[sel][j], z[sel][j] - z[sel][i]
-    E = (dF / info["sleeper_area"]) / (dz / info["bed_depth"])
-    assert m["modulus"][n] == pytest.approx(E, rel=1e-12)
-    assert np.all(m["resilient"][1:] > 0)
-    assert np.all((m["stiffness"][1:] > 1e5) & (m["stiffness"][1:] < 1e7))
+    t0 = info["t0"]
+    v0, p, v1 = (int(np.argmin(np.abs(t - (t0 + x * T)))) for x in (n, n + 0.5, n + 1))
+    dF = L[p] - 0.5 * (L[v0] + L[v1])
+    s_r = s[p] - 0.5 * (s[v0] + s[v1])
+    E = (dF / info["sleeper_area"]) / (s_r / info["bed_depth"])
+    assert m["modulus"].values[n] == pytest.approx(E, rel=1e-12)
+    assert m.attrs["area"] == info["sleeper_area"] and m.attrs["depth"] == info["bed_depth"]
+    assert np.all(m["resilient"].values[1:] > 0)
+    k = m["stiffness"].values[1:]
+    assert np.all((k > 1e5) & (k < 1e7)), k
 
 
 def test_load_programs():

@@ -18,6 +18,7 @@ import h5py
 import numpy as np
 import pytest
 
+from analysis.settlement import cycles
 from ballast.scenes import cyclic_box as cb
 from ballast.scenes import sand
 from ballast.scenes.regions import Box
@@ -39,6 +40,13 @@ FINES = dict(SAND, friction=0.0, rolling_friction=0.0)
 RAIN = dict(size_ratio=3.0, vibrate_time=0.2, sweep=True)
 PROGRAM = cb.SinusoidLoad(mean=1500.0, amplitude=1000.0, frequency=10.0)
 CYCLES = 2
+
+
+def _cycles(path):
+    """The settlement per cycle of a run (analysis.settlement.cycles), every cycle complete."""
+    c = cycles(path)
+    assert bool(c["complete"].all()), c["complete"].values
+    return c
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +77,10 @@ def test_higher_friction_settles_less(beds, tmp_path):
                            seed=seed)
             path = str(tmp_path / f"mu{mu}_{seed}.h5")
             box.run(path)
-            m = cb.cycle_metrics(path)
-            assert m["settlement_total"][-1] == pytest.approx(m["seating"] + m["settlement"][-1])
-            vals.append(m["settlement_total"][-1])
+            m = _cycles(path)
+            assert float(m["settlement_total"][-1]) == pytest.approx(
+                float(m["seating"]) + float(m["permanent"][-1]))
+            vals.append(float(m["settlement_total"][-1]))
         s[mu] = np.array(vals)
     assert np.all(s[0.2] > s[0.8]), s
     assert s[0.2].mean() > 1.3 * s[0.8].mean(), s
@@ -92,22 +101,23 @@ def test_vci_series_runs_the_same_test_on_each_bed(beds, tmp_path):
                           output=str(tmp_path / "sand.h5"), cycles=1, seed=1,
                           sand=dict(size_ratio=3.0, vibrate_time=0.2))
     clean, fouled = res
+    c = {r["vci_target"]: _cycles(r["path"]) for r in res}
     assert clean["n_sand"] == 0 and clean["vci"] == 0 and clean["fi_class"] == "clean"
-    assert clean["ratio"] == 1.0
     assert fouled["vci"] == pytest.approx(10.0, abs=0.1)        # to one sand sphere (0.06 %)
     assert fouled["vci_in_bed"] <= fouled["vci"]
     # FI = sand mass fraction, 5 % for this bed's porosity 0.478: Selig & Waters 1-10 %
     assert fouled["fi_class"] == "moderately clean"
-    assert fouled["ratio"] == pytest.approx(fouled["settlement"][-1] / clean["settlement"][-1])
     for r in res:
-        assert len(r["settlement"]) == 1 and r["settlement"][0] > 0
+        m = c[r["vci_target"]]
+        assert m.sizes["cycle"] == 1 and float(m["permanent"][0]) > 0
         with h5py.File(r["path"]) as f:
             info = json.loads(f.attrs["cyclic_test"])
         assert info["vci_target"] == r["vci_target"] and info["program"] == PROGRAM.to_dict()
         # from the stones' top: the sand the sleeper met above them left out
-        assert r["settlement_stones"][-1] == pytest.approx(r["settlement_total"][-1]
-                                                           - r["sand_on_top"])
-    assert clean["sand_on_top"] == 0.0 and clean["ratio_total"] == 1.0
+        assert float(m["settlement_stones"][-1]) == pytest.approx(
+            float(m["settlement_total"][-1]) - info["sand_on_top"])
+        assert m.attrs["sand_on_top"] == info["sand_on_top"]
+    assert c[0.0].attrs["sand_on_top"] == 0.0
 
 
 def test_lubricating_fines_settle_more_than_frictional_fines(beds, tmp_path):
@@ -141,7 +151,7 @@ def test_lubricating_fines_settle_more_than_frictional_fines(beds, tmp_path):
                                  seed=seed, sand=RAIN)
             assert r["vci"] == pytest.approx(r["vci_in_bed"])    # all sand left is in the bed
             assert 20 < r["vci"] <= 25.1                           # swept: 2-5 % of the sand
-            vals.append(r["settlement_total"][-1])
+            vals.append(float(_cycles(r["path"])["settlement_total"][-1]))
         s[name] = np.array(vals)
     assert np.all(s["fines"] > s["sand"]), s
     assert s["fines"].mean() > 1.1 * s["sand"].mean(), s
@@ -181,7 +191,7 @@ def test_implicitly_fouled_bed_settles_more_than_the_clean_one(beds, tmp_path):
             assert r["friction"] == pytest.approx(sand.implicit_friction(0.6, r["vci_target"]))
             assert r["rolling_friction"] == pytest.approx(
                 sand.implicit_friction(0.2, r["vci_target"]))
-            s[r["vci_target"]].append(r["settlement_total"][-1])
+            s[r["vci_target"]].append(float(_cycles(r["path"])["settlement_total"][-1]))
         # FI of the sand mass VCI 40 stands for on this bed (porosity 0.46-0.48): 16-18 %
         assert res[1]["fi_class"] == "moderately fouled"
     clean, fouled = np.array(s[0.0]), np.array(s[40.0])

@@ -4,8 +4,10 @@ The sleeper is a rigid cuboid mesh (wall ``sleeper``) placed on the bed surface.
 `ForceServo` drives it so that the force the bed exerts on it follows a load program
 (`SinusoidLoad` or the several-axle `TrainLoad`). The run file's history group then holds, at
 every sample, the sleeper force (``wall_force``), its displacement (``wall_displacement``) and
-the target (``load``), so `cycle_metrics` gets the settlement per cycle and the effective
-elasticity from the file alone.
+the target (``load``), and the root attribute ``cyclic_test`` describes the test (t0, the
+end of seating; frequency; cycles; sleeper area; bed depth ...), so the settlement per cycle
+and the resilient modulus follow from the file alone: `analysis.settlement.cycles` (the
+solver computes none of them).
 
 Control law (every ``every`` steps, update interval Tu = every * dt)::
 
@@ -340,7 +342,8 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     under = (np.abs(x[:, 0] - cx) < 0.5 * sw + r) & (np.abs(x[:, 1] - cy) < 0.5 * sl + r)
     z_bot = float(np.max((x[:, 2] + r)[under])) + 1e-4
     # sand lying higher than the stones under the footprint: the seating squeezes it first,
-    # so descent from first contact includes it (reported, see cycle_metrics)
+    # so descent from first contact includes it (analysis.settlement.cycles reports
+    # settlement_stones, that descent less this layer)
     stones = under if specimen.is_sand is None else under & ~specimen.is_sand
     sand_on_top = (z_bot - 1e-4 - float(np.max((x[:, 2] + r)[stones]))) if stones.any() else 0.0
     sc = build_scene(box.with_top(z_bot + sleeper_height + 0.1), material, wall_material,
@@ -384,70 +387,3 @@ def _wall_kn(scene, material, wall_material):
     # Hertz: a representative secant stiffness is not defined; use the ballast's E * d50 scale
     E = material.get("youngs_modulus", 1e9)
     return float(E) * 0.02
-
-
-# ---------------------------------------------------------------------------- metrics
-def cycle_metrics(path):
-    """Settlement per cycle and effective elasticity from a cyclic box run file.
-
-    Returns a dict of arrays over cycles n = 1..N: ``settlement`` [m] (sleeper descent at the
-    end of cycle n, from its position at the first load minimum, t0), ``resilient`` [m]
-    (rebound on the unloading branch, from the peak force to the lowest force after it),
-    ``load_amplitude`` [N] (that force range), ``stiffness`` [N/m] = force range / resilient displacement,
-    ``modulus`` [Pa] = (force range / sleeper area) / (resilient / bed depth), and the
-    tracking error of the force (max |F - L| / (L_max - L_min) per cycle).
-
-    Also ``seating`` [m] (scalar): the sleeper's descent from its start, 0.1 mm above the
-    highest stone under it, to t0 (pressing the top stones down until it carries L(0)), and
-    ``settlement_total`` [m] = seating + settlement, the descent from first contact. Lab
-    practice zeroes at t0 (after a seating load); the total is what to compare where the
-    beds are the same packing and only a contact property differs, since such a bed may give
-    way while seating or in the first cycle depending on the stones (see docs/scenes.md).
-    ``settlement_stones`` [m] = settlement_total - ``sand_on_top`` (build's info: the height
-    of sand above the highest stone under the sleeper), the descent from the stones' top:
-    on a fouled bed it leaves out the sand layer the sleeper squeezes before it meets a stone
-    (0 for a clean bed).
-    """
-    import h5py
-    with h5py.File(path, "r") as f:
-        info = json.loads(f.attrs["cyclic_test"])
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["wall_name"][()]] \
-            if "wall_name" in f else None
-        h = f["history"]
-        t = h["time"][()]
-        wf = h["wall_force"][()]
-        wd = h["wall_displacement"][()]
-        load = h["load"][()]
-    k = names.index(info["sleeper_wall"]) if names else -1
-    F, z = wf[:, k, 2], wd[:, k, 2]
-    T = 1.0 / info["frequency"]
-    t0 = info["t0"]
-    out = {key: [] for key in ("settlement", "resilient", "load_amplitude", "stiffness",
-                               "modulus", "tracking_error")}
-    z0 = float(np.interp(t0, t, z))
-    seating = float(z[0]) - z0
-    for n in range(int(info["cycles"])):
-        sel = (t >= t0 + n * T - 1e-12) & (t <= t0 + (n + 1) * T + 1e-12)
-        if np.count_nonzero(sel) < 4:
-            break
-        Fi, zi, Li = F[sel], z[sel], load[sel]
-        # resilient part: the rebound on the unloading branch, peak force to the lowest
-        # force after it (the permanent part of the cycle is excluded)
-        imax = int(np.argmax(Fi))
-        imin = imax + int(np.argmin(Fi[imax:]))
-        dF = float(Fi[imax] - Fi[imin])
-        dz = float(zi[imin] - zi[imax])
-        out["settlement"].append(z0 - float(zi[-1]))
-        out["resilient"].append(dz)
-        out["load_amplitude"].append(dF)
-        out["stiffness"].append(dF / dz if dz > 0 else np.nan)
-        out["modulus"].append((dF / info["sleeper_area"]) / (dz / info["bed_depth"])
-                              if dz > 0 else np.nan)
-        out["tracking_error"].append(float(np.sqrt(np.mean((Fi - Li) ** 2)) /
-                                           max(np.ptp(Li), 1e-300)))
-    res = {k_: np.array(v) for k_, v in out.items()}
-    res["seating"] = seating
-    res["settlement_total"] = seating + res["settlement"]
-    res["settlement_stones"] = res["settlement_total"] - float(info.get("sand_on_top", 0.0))
-    res["info"] = info
-    return res

@@ -244,13 +244,11 @@ def vci_series(specimen, material, wall_material, sand_material, program,
     Returns a list of dicts, one per level: ``vci_target``, ``vci``, ``vci_in_bed``, ``fi``,
     ``fi_class``, ``n_sand``, ``fraction_in_bed`` (see `rain_sand`; implicit: vci and
     vci_in_bed are the target, n_sand 0, fraction_in_bed nan), ``friction`` and
-    ``rolling_friction`` of the ballast in the test, ``path`` (run file),
-    ``settlement`` (per cycle [m], from the seated sleeper at t0), ``seating`` [m],
-    ``settlement_total`` (per cycle [m], from first contact) and ``ratio``: final settlement
-    over that of the VCI-0 bed (nan when 0 is not among the levels); ``settlement_stones``
-    (per cycle [m], from the top of the stones under the sleeper: the sand layer above them
-    left out), ``sand_on_top`` [m] (that layer's height) and ``ratio_total``,
-    ``ratio_stones``, the same ratio for those two measures.
+    ``rolling_friction`` of the ballast in the test, and ``path``, the run file. The
+    settlement of each level comes from that file (`analysis.settlement.cycles`: ``permanent``
+    from the seated sleeper at t0, ``settlement_total`` from first contact,
+    ``settlement_stones`` from the top of the stones under the sleeper); this solver module
+    computes none of it.
     """
     import os
     from . import cyclic_box as cb
@@ -292,19 +290,10 @@ def vci_series(specimen, material, wall_material, sand_material, program,
                         rolling_friction=mat.get("rolling_friction"))
         path = f"{stem}_vci{int(round(v)):02d}.h5"
         box.run(path, progress=progress)
-        m = cb.cycle_metrics(path)
         out.append(dict({k: rs[k] for k in ("vci", "vci_in_bed", "fi", "fi_class", "n_sand",
                                             "fraction_in_bed")},
-                        vci_target=v, path=path, settlement=m["settlement"],
-                        seating=m["seating"], settlement_total=m["settlement_total"],
-                        settlement_stones=m["settlement_stones"],
-                        sand_on_top=m["info"]["sand_on_top"], friction=mat.get("friction"),
+                        vci_target=v, path=path, friction=mat.get("friction"),
                         rolling_friction=mat.get("rolling_friction")))
-    clean = [o for o in out if o["vci_target"] == 0]
-    for o in out:
-        for key, s in (("ratio", "settlement"), ("ratio_total", "settlement_total"),
-                       ("ratio_stones", "settlement_stones")):
-            o[key] = float(o[s][-1] / clean[0][s][-1]) if clean else float("nan")
     return out
 
 

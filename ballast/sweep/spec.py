@@ -519,7 +519,7 @@ class _Reader(LocatedErrors):
             self.fail(f"expected a name of letters, digits and _, got {name!r}", base + ("name",))
         fn = self.string(b["function"], base + ("function",), "\"module:function\"")
         if not _FUNCTION.match(fn):
-            self.fail(f"expected \"module:function\" (e.g. \"analysis:final_settlement\"), got "
+            self.fail(f"expected \"module:function\" (e.g. \"analysis.settlement:final_settlement\"), got "
                       f"{fn!r}", base + ("function",))
         inp = b.get("input", "path")
         if inp not in INPUTS:
