@@ -10,9 +10,13 @@ Opening (`analysis.io`)
     `analysis.backend`); the ``.ballast`` accessor on Dataset, DataArray and DataTree
     (`analysis.accessor`); `frame_contacts(run, k)`, `contacts_dataframe(run, frames)`.
 Computations (xarray objects with ``units`` attributes)
-    `analysis.settlement`: settlement vs time, `cycles` (permanent / resilient displacement,
-    stiffness and resilient modulus per cycle), `settlement_fit` (S = a + b ln N);
-    `analysis.packing`: axial and volumetric strain, porosity, coordination number;
+    `analysis.settlement`: settlement vs time (zero at the end of seating), `cycles`
+    (permanent / resilient displacement, stiffness and resilient modulus per cycle, complete
+    flag, seating, tracking error), `settlement_fit` (S = a + b ln N), `final_settlement`;
+    `analysis.packing`: axial and volumetric strain (compression positive), porosity (union
+    volume of the spheres), coordination number;
+    `analysis.crushing`: platen test strain, stress and peak stress, single-stone
+    characteristic stress F/d^2, Weibull fit of stone strengths;
     `analysis.breakage`: bond failures over time, by mode, per agglomerate, against strain;
     `analysis.fragments`: fragments, size distributions, ballast breakage index;
     `analysis.forcechains`: force networks (networkx) and chains (Peters et al. 2005);
@@ -45,7 +49,7 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
 """
 import importlib
 
-_SUBMODULES = ("accessor", "backend", "breakage", "export", "figures", "forcechains",
+_SUBMODULES = ("accessor", "backend", "breakage", "crushing", "export", "figures", "forcechains",
                "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
                "stats")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")

@@ -1,10 +1,10 @@
 """Single-stone crushing between two platens, and the calibrated default stone strength.
 
 `crush` squeezes one agglomerate between a fixed floor and a platen moving down at constant
-speed, records the platen force against its displacement, and reports the peak force and the
-characteristic stress ``sigma = F_peak / d^2`` (McDowell & Amon 2000; d the stone's equivalent
-diameter). Over a population, ``P_s(sigma) = exp(-(sigma/sigma0)^m)``; `weibull_fit` gives m and
-the 37 % strength sigma0.
+speed and records the platen force against its displacement; the characteristic stress
+``sigma = F_peak / d^2`` (McDowell & Amon 2000; d the stone's equivalent diameter) and the
+Weibull fit of a population are analysis (`analysis.crushing.characteristic_stress`,
+`analysis.crushing.weibull_fit`).
 
 Default strengths (`stone_bond_strength`): bond strengths follow the weakest-link size law
 ``sigma_bond(d) = SIGMA_BOND_40 (d / 40 mm)^(-3/M_STONE)`` with Weibull scatter of modulus
@@ -60,13 +60,11 @@ def stone_bond_strength(d):
 
 @dataclass
 class CrushResult:
-    """``displacement`` [m] and ``force`` [N] of the platen, ``peak_force`` [N],
-    ``stress`` = F_peak/d^2 [Pa], ``diameter`` d [m], bonds broken at the end, bond count."""
+    """``displacement`` [m] and ``force`` [N] of the platen, ``diameter`` d [m], bonds broken
+    at the end, bond count (metrics: `analysis.crushing`)."""
 
     displacement: np.ndarray
     force: np.ndarray
-    peak_force: float
-    stress: float
     diameter: float
     broken: int
     n_bonds: int
@@ -120,17 +118,8 @@ def crush(stone, tensile_strength, shear_strength=None, strength_scatter=None, s
     chunk = record_every * 50
     while not done[0]:
         sim.run(steps=chunk)
-    disp, force = np.array(disp), np.array(force)
-    k = int(np.argmax(force))
-    return CrushResult(disp, force, float(force[k]), float(force[k]) / d ** 2, d,
-                       int(sim.bonds.n_broken), sim.n_bonds)
-
-
-def weibull_fit(stress):
-    """(m, sigma0) of ``P_s = exp(-(sigma/sigma0)^m)`` fitted by maximum likelihood (scipy)."""
-    from scipy.stats import weibull_min
-    m, _, s0 = weibull_min.fit(np.asarray(stress, float), floc=0)
-    return float(m), float(s0)
+    return CrushResult(np.array(disp), np.array(force), d, int(sim.bonds.n_broken),
+                       sim.n_bonds)
 
 
 def crush_population(d, n, seed=1, spheres_per_stone=60, strength=None, m_bond=None,

@@ -22,6 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
+from analysis.crushing import characteristic_stress, weibull_fit  # noqa: E402
 from ballast import crushing  # noqa: E402
 
 
@@ -29,12 +30,12 @@ def _block(args):
     d, n, seed, spheres, m_bond, gap = args
     res = crushing.crush_population(d, n, seed=seed, spheres_per_stone=spheres, m_bond=m_bond,
                                     gap_tolerance=gap, threads=1)
-    return d, np.array([r.stress for r in res])
+    return d, np.array([characteristic_stress(r.force, r.diameter) for r in res])
 
 
 def _fit(st, rng, boot=200):
-    m, s0 = crushing.weibull_fit(st)
-    se = np.std([crushing.weibull_fit(rng.choice(st, len(st)))[0] for _ in range(boot)])
+    m, s0 = weibull_fit(st)
+    se = np.std([weibull_fit(rng.choice(st, len(st)))[0] for _ in range(boot)])
     return m, se, s0
 
 

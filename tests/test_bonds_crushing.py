@@ -9,23 +9,25 @@ that falls with size as d^(-3/m); 40 mm stones have sigma37 = SIGMA37_40 (docs/b
 import numpy as np
 import pytest
 
+from analysis.crushing import characteristic_stress, peak_force, weibull_fit
 from ballast.agglomerate import SphereShape, build_stone
-from ballast.crushing import (M_STONE, SIGMA37_40, crush, crush_population,
-                              stone_bond_strength, weibull_fit)
+from ballast.crushing import M_STONE, SIGMA37_40, crush, crush_population, stone_bond_strength
 
 
 def test_single_stone_force_displacement_and_peak():
     stone = build_stone(SphereShape(0.02), 0.0029, 0.0049, seed=1)
     r = crush(stone, stone_bond_strength(0.04), strength_scatter=("weibull", 4.0), seed=1)
     k = int(np.argmax(r.force))
+    fp = peak_force(r.force)
     # loading branch rises, then the stone fails: force falls to half the peak or less
-    assert k > 5 and r.force[-1] <= 0.5 * r.peak_force
+    assert k > 5 and r.force[-1] <= 0.5 * fp
     assert np.all(np.diff(r.displacement) > 0)
-    assert r.stress == pytest.approx(r.peak_force / 0.04 ** 2, rel=1e-12)
+    assert characteristic_stress(r.force, r.diameter) == pytest.approx(fp / 0.04 ** 2,
+                                                                       rel=1e-12)
     assert r.diameter == pytest.approx(0.04, rel=1e-12)
     assert 0 < r.broken < r.n_bonds
     # initial stiffness positive and the curve below the peak roughly linear (brittle stone)
-    assert r.force[k // 2] == pytest.approx(r.peak_force * r.displacement[k // 2]
+    assert r.force[k // 2] == pytest.approx(fp * r.displacement[k // 2]
                                             / r.displacement[k], rel=0.5)
 
 
@@ -39,7 +41,8 @@ def test_population_weibull_modulus_and_size_effect():
     sizes = (0.03, 0.04, 0.06)
     s37, pooled = [], []
     for d in sizes:
-        st = np.array([r.stress for r in crush_population(d, 20, seed=3)])
+        st = np.array([characteristic_stress(r.force, r.diameter)
+                       for r in crush_population(d, 20, seed=3)])
         m, s0 = weibull_fit(st)
         s37.append(s0)
         pooled.extend(st * (d / 0.04) ** (3.0 / M_STONE))

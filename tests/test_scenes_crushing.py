@@ -29,7 +29,9 @@ def test_agglomerate_layout_is_fcc_inside_the_stone():
 
 def crushing_curve(path, seed=1):
     """The CI crushing test of docs/scenes.md ("Crushing") for ``seed``, run to ``path``;
-    returns `crushing_metrics` of the run (also used to check other seeds by hand)."""
+    returns `analysis.crushing.crushing_metrics` of the run (also used to check other seeds
+    by hand)."""
+    from analysis.crushing import crushing_metrics
     from ballast.scenes import crushing as cr
     from ballast.scenes.kinds import AgglomerateKind
     from ballast.scenes.regions import Cylinder
@@ -45,12 +47,12 @@ def crushing_curve(path, seed=1):
     cw = dict(density=7800.0, youngs_modulus=5e10, restitution=0.4, friction=0.4)
     cr.run(sp, cm, cw, path, seat_stress=200e3, strain_rate=3.0, seed=seed,
            bond=dict(bond_modulus=5e10))
-    return cr.crushing_metrics(path)
+    return crushing_metrics(path)
 
 
 def broken_at(m, strain):
     """Broken bonds at the last history sample at or below ``strain``."""
-    s, b = m["strain"], m["broken_bonds"]
+    s, b = m["strain"].values, m["broken_bonds"].values
     return int(b[np.flatnonzero(s <= strain)[-1]])
 
 
@@ -85,10 +87,10 @@ def test_crushing_broken_bonds_rise_with_strain(tmp_path):
     from scipy.stats import spearmanr
     path = str(tmp_path / "crush.h5")
     m = crushing_curve(path, seed=1)
-    s, b = m["strain"], m["broken_bonds"]
+    s, b = m["strain"].values, m["broken_bonds"].values
     assert s[-1] >= 0.08 - 1e-6
-    loading = s >= 0
-    assert np.max(m["stress"][loading]) > 200e3
+    from analysis.crushing import peak_stress
+    assert float(peak_stress(path)) > 200e3
     assert np.all(np.diff(b) >= 0)
     with h5py.File(path) as f:
         assert f["events"]["step"].shape[0] == b[-1]

@@ -9,8 +9,9 @@ which leaves gaps: the stones are smaller than the spheres they replace, and the
 find no resistance). A rigid platen (a plane ``platen``) descends at constant speed to the
 final axial strain (default 8 %, covering the original study's 0.009-0.076). The run file
 records the platen force (history ``wall_force``), its displacement, and every bond break
-(events group), so axial stress = F / (pi R^2), axial strain = platen travel / specimen
-height, and broken bonds vs strain follow from the file (`crushing_metrics`). `level`
+(events group), and ``crushing_test`` (JSON) the seat and the specimen's height and area, so
+axial stress, axial strain and broken bonds vs strain follow from the file
+(`analysis.crushing.crushing_metrics`; the solver computes none of them). `level`
 compacts and levels the deposited bed first (a plate at a few kPa, frictionless), as a lab
 specimen is compacted and its top levelled, so the platen bears on many stones at once.
 
@@ -293,20 +294,3 @@ def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, 
     with h5py.File(path, "a") as f:
         f.attrs["crushing_test"] = json.dumps(info)
     return path
-
-
-def crushing_metrics(path):
-    """Axial strain (from the seat), stress [Pa] and broken-bond count per history sample of a
-    crushing run (samples before the seat have negative strain)."""
-    import json
-    import h5py
-    with h5py.File(path, "r") as f:
-        info = json.loads(f.attrs["crushing_test"])
-        names = [n.decode() if isinstance(n, bytes) else str(n) for n in f["wall_name"][()]]
-        k = names.index(info["platen"])
-        h = f["history"]
-        seat = info.get("seat_displacement", 0.0)
-        strain = (-h["wall_displacement"][:, k, 2] - seat) / info["height"]
-        stress = h["wall_force"][:, k, 2] / info["area"]   # bed pushes the platen up
-        broken = h["broken_bonds"][()]
-    return {"strain": strain, "stress": stress, "broken_bonds": broken}
