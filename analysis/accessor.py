@@ -42,8 +42,8 @@ class _RunAccessor:
     def volumetric_strain(self, **kw):
         return packing.volumetric_strain(self._obj, **kw)
 
-    def porosity(self, box=None):
-        return packing.porosity(self._obj, box)
+    def porosity(self, box=None, spacing=None):
+        return packing.porosity(self._obj, box, spacing)
 
     def coordination_number(self, walls=False):
         return packing.coordination_number(self._obj, walls)

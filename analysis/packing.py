@@ -1,15 +1,22 @@
 """Strains, porosity and coordination number, per frame.
 
-Compression is positive for both strains, as in soil mechanics:
-``eps_a = -(h - h0) / h0`` and ``eps_v = -(V - V0) / V0`` with ``h`` the specimen height and
-``V`` its volume at a frame, ``h0``/``V0`` at the reference frame (default the first).
+Sign convention, for every strain of this package (here and `analysis.crushing`):
+compression is positive, as in soil mechanics: ``eps_a = -(h - h0) / h0`` and
+``eps_v = -(V - V0) / V0`` with ``h`` the specimen height and ``V`` its volume at a frame,
+``h0``/``V0`` at the reference frame (default the first).
 
 The height comes from two walls (``top`` and ``bottom``, distance of their reference points
 along ``axis``) when they are given, else from the sphere extents ``max(x + r) - min(x - r)``;
 the volume is the product of the extents along x, y and z (a box specimen). Porosity is
-``1 - V_solid / V_box`` over a box: the spheres with centres in the box count whole (their
-overlaps and parts outside are not subtracted: exact for spheres that neither overlap nor
-cross the box faces, and within the overlap volume otherwise).
+``1 - V_solid / V_box`` over a box, with V_solid the volume of the *union* of the spheres
+inside the box (`union_volume_in_box`): overlapping clump members are counted once and the
+parts of spheres outside the box are left out. Spheres wholly inside the box that overlap no
+other sphere count exactly (4/3 pi r^3); the others are point-counted on a grid of cell
+centres (spacing h, default a twentieth of their smallest radius), whose error is bounded by
+the volume of the shells of half-width sqrt(3) h / 2 around their surfaces (the
+``error_bound`` attribute, a hard bound, about 5.2 h / r of their volume); the error met is
+far smaller, the cells' errors cancelling: for two overlapping spheres at r / h = 20, 3e-5
+mean and 1.2e-3 worst over grid offsets (/work/shared/reference/verification.md 7.2).
 
 Coordination number (mean contacts per particle) ``Z = 2 C / N`` counts the sphere-sphere
 contacts C of the frame; contacts with walls are left out unless ``walls=True`` (then each
@@ -87,23 +94,80 @@ def volumetric_strain(run, reference=0):
     return e.rename("volumetric_strain")
 
 
-def porosity(run, box=None):
-    """Porosity [1] per frame in a box ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` [m];
-    default the box of the sphere extents at each frame."""
+def union_volume_in_box(centers, radii, lo, hi, spacing=None, max_cells=50_000_000):
+    """Volume [m^3] of the union of spheres (``centers`` (N, 3) [m], ``radii`` (N,) [m])
+    inside the box ``lo``..``hi`` [m], and a hard bound on its error [m^3]: ``(V, bound)``.
+
+    Spheres wholly inside that overlap no other sphere count exactly; the rest are
+    point-counted on cell centres of a grid fitted to the box (spacing ``spacing`` [m], default
+    a twentieth of their smallest radius, coarsened so the grid has at most ``max_cells``). A cell
+    is misjudged only if a sphere surface crosses it, so the error is below the volume of the
+    shells of half-width sqrt(3) h / 2 around those spheres' surfaces."""
+    x = np.asarray(centers, float).reshape(-1, 3)
+    r = np.asarray(radii, float).reshape(-1)
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    touches = np.all((x + r[:, None] > lo) & (x - r[:, None] < hi), axis=1)
+    x, r = x[touches], r[touches]
+    tol = 1e-9 * (r.max() if len(r) else 1.0)
+    inside = np.all((x - r[:, None] >= lo - tol) & (x + r[:, None] <= hi + tol), axis=1)
+    overlaps = np.zeros(len(r), bool)
+    if len(r) > 1:
+        from scipy.spatial import cKDTree
+        pairs = cKDTree(x).query_pairs(2 * float(r.max()), output_type="ndarray")
+        if len(pairs):
+            i, j = pairs[:, 0], pairs[:, 1]
+            d = np.linalg.norm(x[i] - x[j], axis=1)
+            # touching (d = r_i + r_j to rounding) is not overlapping
+            hit = d < (r[i] + r[j]) * (1 - 1e-9)
+            overlaps[i[hit]] = True
+            overlaps[j[hit]] = True
+    exact = inside & ~overlaps
+    vol = float(np.sum(4.0 / 3.0 * np.pi * r[exact] ** 3))
+    g = ~exact
+    if not g.any():
+        return vol, 0.0
+    xg, rg = x[g], r[g]
+    h = float(spacing) if spacing else 0.05 * float(rg.min())
+    size = hi - lo
+    h = max(h, float(np.prod(size) / max_cells) ** (1 / 3))
+    n = np.maximum(np.ceil(size / h).astype(np.int64), 1)
+    step = size / n
+    grid = np.zeros(tuple(n), bool)
+    for c, rad in zip(xg, rg):
+        a = np.clip(np.floor((c - rad - lo) / step - 0.5).astype(np.int64), 0, n)
+        b = np.clip(np.ceil((c + rad - lo) / step + 0.5).astype(np.int64), 0, n)
+        if np.any(b <= a):
+            continue
+        axes = [((np.arange(a[k], b[k]) + 0.5) * step[k] + lo[k] - c[k]) ** 2 for k in range(3)]
+        d2 = axes[0][:, None, None] + axes[1][None, :, None] + axes[2][None, None, :]
+        grid[a[0]:b[0], a[1]:b[1], a[2]:b[2]] |= d2 <= rad * rad
+    vol += float(np.count_nonzero(grid)) * float(np.prod(step))
+    delta = 0.5 * np.sqrt(3.0) * float(step.max())
+    bound = float(np.sum(4.0 / 3.0 * np.pi * ((rg + delta) ** 3 - np.maximum(rg - delta, 0) ** 3)))
+    return vol, bound
+
+
+def porosity(run, box=None, spacing=None):
+    """Porosity [1] per frame in a box ``((xmin, ymin, zmin), (xmax, ymax, zmax))`` [m],
+    default the box of the sphere extents at each frame: ``1 - V_union / V_box`` with the
+    union volume of `union_volume_in_box` (grid ``spacing`` [m]; attribute ``error_bound``
+    [1], the largest hard bound on the porosity's error over the frames)."""
     tree = as_run(run)
     ds = frames(tree)
     r = ds["radius"].values
-    vs = 4.0 / 3.0 * np.pi * r ** 3
-    out = []
+    out, worst = [], 0.0
     for k in range(ds.sizes["frame"]):
         x = ds["position"].isel(frame=k).values
         if box is None:
             lo, hi = (x - r[:, None]).min(axis=0), (x + r[:, None]).max(axis=0)
         else:
             lo, hi = np.asarray(box[0], float), np.asarray(box[1], float)
-        inside = np.all((x >= lo) & (x <= hi), axis=1)
-        out.append(1.0 - vs[inside].sum() / float(np.prod(hi - lo)))
-    return _per_frame(out, tree, "porosity", "1", "porosity (void volume / box volume)",
+        v, bound = union_volume_in_box(x, r, lo, hi, spacing)
+        vb = float(np.prod(hi - lo))
+        out.append(1.0 - v / vb)
+        worst = max(worst, bound / vb)
+    return _per_frame(out, tree, "porosity", "1", "porosity (void volume / box volume, "
+                      "union of the spheres)", error_bound=worst,
                       box="sphere extents" if box is None else str(np.asarray(box).tolist()))
 
 

@@ -72,3 +72,37 @@ def test_strains(lattice):
     v = lat.height(steps) * lat.width_x(steps) / (h0 * w0)
     ev = packing.volumetric_strain(run)
     np.testing.assert_allclose(ev.values, -(v - 1), rtol=1e-9, atol=1e-15)
+
+
+def test_porosity_counts_overlapping_members_once(tmp_path):
+    """Two spheres r = 1 cm with centres 1 cm apart (a two-sphere clump): the solid volume is
+    their union, 7.0685835 r^3 (sphere + sphere - lens, verification.md 7.1), not the
+    8.37758 r^3 of the members summed (18.5 % more). A third sphere away from both counts
+    exactly (4/3 pi r^3). Grid error on three grid offsets: at the default r / h = 20,
+    verification.md 7.2's acceptance 2e-3 of the pair's volume (measured 0.9e-3, -0.2e-3,
+    -1.0e-3); at r / h = 40 its suggested 5e-4 is not met with the centres on grid nodes
+    (offset 0: 8.4e-4, a lattice effect the reference warns of; 5.8e-4 and 0.6e-4 at the
+    others), so 1.2e-3, the reference's worst at r / h = 20, is asserted. The hard bound of
+    the ``error_bound`` attribute holds too."""
+    from fakesim import FakeSim
+    from analysis_runs import write
+    r = 0.01
+    pair = 7.0685835 * r ** 3
+    lo, hi = np.zeros(3), np.array([0.2, 0.1, 0.1])
+    vb = float(np.prod(hi))
+    for k, off in enumerate((0.0, 0.37e-3, 0.81e-3)):       # fractions of a 1 mm cell
+        x = np.array([[0.05, 0.05, 0.05], [0.06, 0.05, 0.05], [0.15, 0.05, 0.05]]) + off
+        sim = FakeSim(centers=x, radii=r, n_walls=1, n_bodies=1, body=[0, 0, -1],
+                      script={"position": lambda s, k, x=x: x})
+        p = write(sim, tmp_path / f"clump{k}.h5", 2, every=1)
+        union = pair + 4 / 3 * np.pi * r ** 3
+        phi = packing.porosity(p, box=(lo, hi))
+        err = abs((1 - float(phi[0])) * vb - union)
+        assert err <= 2e-3 * pair, err / pair
+        assert err <= phi.attrs["error_bound"] * vb
+        fine = packing.porosity(p, box=(lo, hi), spacing=r / 40)
+        assert abs((1 - float(fine[0])) * vb - union) <= 1.2e-3 * pair
+    # a box cutting the lone sphere through its centre keeps half of it (gridded)
+    half = packing.union_volume_in_box([[0.15, 0.05, 0.05]], [r], (0.15, 0, 0),
+                                       (0.2, 0.1, 0.1))[0]
+    assert half == pytest.approx(2 / 3 * np.pi * r ** 3, rel=2e-3)
