@@ -33,7 +33,8 @@ beyond its ``cycles`` count is listed. Then, per cycle,
   not count the permanent drift accumulated inside the cycle (exactly so for a drift linear
   in time);
 * load amplitude ``dF(N) = F(peak) - (F(valley before) + F(valley after)) / 2`` [N];
-* bed stiffness ``k(N) = dF / s_r`` [N/m] and resilient (effective) modulus
+* bed stiffness ``k(N) = dF / s_r`` [N/m] (NaN where s_r <= 0: the bed gave way within the
+  cycle, so the peak does not stand above the chord) and resilient (effective) modulus
   ``E_r(N) = (dF / A) / (s_r / H)`` [Pa], with A the loaded area and H the bed depth
   (../shared/reference/ballast.md 3.5: ``E_eff = d sigma / (d s_resilient / H)``): both from
   ``cyclic_test`` (``sleeper_area``; ``bed_depth``, floor to the sleeper's bottom at the
@@ -281,8 +282,11 @@ def cycles(run, wall=None, axis="z", frequency=None, start=None, area=None, dept
     done = np.array([r[6] for r in rows], bool)
     N = a[:, 0].astype(np.int64)
     with np.errstate(divide="ignore", invalid="ignore"):
-        stiff = a[:, 5] / a[:, 4]
-        mod = (a[:, 5] / area) / (a[:, 4] / depth) if area and depth else np.full(len(a), np.nan)
+        # no stiffness where the peak does not stand above the chord (a bed giving way
+        # within the cycle, typically the first): NaN, not a negative modulus
+        rebound = np.where(a[:, 4] > 0, a[:, 4], np.nan)
+        stiff = a[:, 5] / rebound
+        mod = (a[:, 5] / area) / (rebound / depth) if area and depth else np.full(len(a), np.nan)
 
     def var(x, units, long_name):
         return xr.DataArray(x, dims="cycle", attrs={"units": units, "long_name": long_name})
