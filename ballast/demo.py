@@ -85,8 +85,16 @@ def cmd_study(args):
     out = run_study(study, output=args.output, progress=not args.quiet)
     for path in (out if isinstance(out, list) else [out]):
         print(f"ballast study: wrote {path}")
-        if study.get("study", {}).get("type", "cyclic_box") in ("cyclic_box", "sand"):
+        kind = study.get("study", {}).get("type", "cyclic_box")
+        if kind in ("cyclic_box", "sand"):
             print_cycles(path)
+        elif kind == "crushing":
+            from analysis.crushing import crushing_metrics, peak_stress
+            p, m = peak_stress(path), crushing_metrics(path)
+            print(f"  peak axial stress {float(p) / 1e6:.3f} MPa at strain "
+                  f"{100 * p.attrs['strain']:.2f} % (platen travel from the seat / seated "
+                  f"height, compression +); {int(m['broken_bonds'][-1])} bonds broken at "
+                  f"{100 * float(m['strain'][-1]):.2f} %")
     return 0
 
 

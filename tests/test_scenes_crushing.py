@@ -89,6 +89,7 @@ def test_crushing_broken_bonds_rise_with_strain(tmp_path):
     m = crushing_curve(path, seed=1)
     s, b = m["strain"].values, m["broken_bonds"].values
     assert s[-1] >= 0.08 - 1e-6
+    loading = s >= 0
     from analysis.crushing import peak_stress
     assert float(peak_stress(path)) > 200e3
     assert np.all(np.diff(b) >= 0)
