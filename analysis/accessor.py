@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import xarray as xr
 
-from . import breakage, forcechains, fragments, packing, settlement, stats
+from . import breakage, crushing, forcechains, fragments, packing, settlement, stats
 from .io import contacts_dataframe, frame_contacts
 
 
@@ -32,6 +32,15 @@ class _RunAccessor:
 
     def cycles(self, **kw):
         return settlement.cycles(self._obj, **kw)
+
+    def final_settlement(self, measure="permanent", **kw):
+        return settlement.final_settlement(self._obj, measure, **kw)
+
+    def crushing_metrics(self):
+        return crushing.crushing_metrics(self._obj)
+
+    def peak_stress(self):
+        return crushing.peak_stress(self._obj)
 
     def settlement_fit(self, **kw):
         return settlement.settlement_fit(settlement.cycles(self._obj, **kw))

@@ -77,3 +77,11 @@ def test_not_a_crushing_run(tmp_path):
     path = write(sim, str(tmp_path / "plain.h5"), 20, every=10)
     with pytest.raises(ValueError, match="no 'crushing_test' attribute"):
         ac.crushing_metrics(path)
+
+
+def test_accessor_gives_the_same_numbers(crush_run):
+    import analysis
+    run = analysis.open_run(crush_run)
+    assert float(run.ballast.peak_stress()) == float(ac.peak_stress(crush_run))
+    np.testing.assert_array_equal(run.ballast.crushing_metrics()["strain"].values,
+                                  ac.crushing_metrics(crush_run)["strain"].values)
