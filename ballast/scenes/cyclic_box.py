@@ -190,8 +190,8 @@ class ForceServo(Operation):
     cn : float
         Normal dashpot [N s/m] of one sphere-sleeper contact.
 
-    Statistics: ``errors`` holds the relative tracking error ``(F_z - L)/amplitude`` at every
-    update after ``t0``.
+    Record: `tracking` gives the target and measured force at every update after ``t0``
+    (the tracking error per cycle is `analysis.settlement.cycles`'s, from the run file).
     """
 
     def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
