@@ -21,8 +21,10 @@ import tomllib
 
 import numpy as np
 
-from ballast.runfile import (READ_KWARGS, SCHEMA, SCHEMA_VERSIONS,  # noqa: F401
-                             RunFileError, check_not_truncated, complete_count, open_h5,
+# CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
+# describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
+from ballast.runfile import (CRUSHING_TEST, CYCLIC_TEST, READ_KWARGS,  # noqa: F401
+                             SCHEMA, SCHEMA_VERSIONS, RunFileError, check_not_truncated, complete_count, open_h5,
                              read_counts, superblock)
 from ballast.runfile import as_scalar as _scalar, as_str as _str  # noqa: F401
 
@@ -256,10 +258,6 @@ def scene(run, spheres=False):
                            f"valid TOML: {exc}") from None
 
 
-#: root attributes (JSON) in which a scene's test driver describes its test; read by name
-#: here only (the run-file schema owns the names)
-CYCLIC_TEST = "cyclic_test"
-CRUSHING_TEST = "crushing_test"
 
 
 def stored_test(run, name=CYCLIC_TEST):
