@@ -188,6 +188,16 @@ def validate_mesh(vertices, triangles, file=None, name="mesh", line_of_triangle=
 
 
 # ------------------------------------------------------------------------------------- scene
+_FIRST_CAPACITY = 16
+
+
+def _empty_columns(capacity):
+    """Uninitialised sphere columns for ``capacity`` spheres."""
+    return dict(center=np.empty((capacity, 3)), radius=np.empty(capacity),
+                material=np.empty(capacity, np.int32), velocity=np.empty((capacity, 3)),
+                angular_velocity=np.empty((capacity, 3)), fixed=np.empty(capacity, bool))
+
+
 class Scene:
     """Validated description of a simulation.
 
@@ -211,11 +221,18 @@ class Scene:
         self.materials: list[Material] = []
         self._mat_index: dict[str, int] = {}
         self.walls: list = []
-        self._blocks: list[dict] = []   # appended sphere data, concatenated lazily
+        # sphere columns with spare capacity, doubled when full, so that appending one sphere
+        # costs O(1) amortised; `spheres` hands out views of the first `_n` rows
+        self._n = 0
+        self._cols = _empty_columns(_FIRST_CAPACITY)
+        #: number of times the sphere columns grew and rows they copied doing so (amortised
+        #: O(1): at most about 2 copies per sphere)
+        self.sphere_growths = 0
+        self.sphere_rows_copied = 0
         #: clump templates (`ballast.ClumpTemplate`) and clumps (dicts), see `add_clump`
         self.templates: list = []
         self.clumps: list[dict] = []
-        self._cache = None
+        self._view = None
         #: run controls read from a scene file (steps, dt, output intervals, ...)
         self.run_settings: dict = {}
         #: legacy parameter-file keys kept as given, and those whose physics is not used yet
@@ -255,8 +272,32 @@ class Scene:
 
         ``fixed=True`` holds it in place (all six degrees of freedom). Returns its index.
         """
-        return int(self.add_spheres([center], [radius], material, [velocity],
-                                    [angular_velocity], fixed)[0])
+        # plain Python for the common valid case: numpy's per-call overhead on 3-vectors is
+        # what made a loop of single calls slow; anything unusual takes the checked path
+        try:
+            c, v, w = (tuple(float(x) for x in a) for a in (center, velocity, angular_velocity))
+            r = float(radius)
+            ok = (len(c) == len(v) == len(w) == 3 and r > 0 and math.isfinite(r)
+                  and all(math.isfinite(x) for x in c + v + w)
+                  and isinstance(fixed, (bool, np.bool_)))
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            return int(self.add_spheres([center], [radius], material, [velocity],
+                                        [angular_velocity], fixed)[0])
+        mi = self.material_index(material)
+        k = self._n
+        self._reserve(k + 1)
+        cols = self._cols
+        cols["center"][k] = c
+        cols["radius"][k] = r
+        cols["material"][k] = mi
+        cols["velocity"][k] = v
+        cols["angular_velocity"][k] = w
+        cols["fixed"][k] = fixed
+        self._n = k + 1
+        self._view = None
+        return k
 
     def add_spheres(self, centers, radii, material, velocities=None, angular_velocities=None,
                     fixed=False):
@@ -266,14 +307,18 @@ class Scene:
         angular_velocities (N, 3) [rad/s]; fixed bool or (N,) bool.
         """
         mi = self.material_index(material)
-        c = np.asarray(centers, dtype=float).reshape(-1, 3) if np.size(centers) else np.zeros((0, 3))
+        c = np.asarray(centers, dtype=float)
+        if c.size % 3:
+            raise InputError(f"sphere {self.n_spheres}: expected centers of 3 coordinates [m], "
+                             f"got an array of shape {c.shape}", None, None, "center")
+        c = c.reshape(-1, 3)
         n = len(c)
-        r = np.broadcast_to(np.asarray(radii, dtype=float), (n,)).copy()
+        r = np.broadcast_to(np.asarray(radii, dtype=float), (n,))
         v = np.zeros((n, 3)) if velocities is None else np.broadcast_to(
-            np.asarray(velocities, dtype=float), (n, 3)).copy()
+            np.asarray(velocities, dtype=float), (n, 3))
         w = np.zeros((n, 3)) if angular_velocities is None else np.broadcast_to(
-            np.asarray(angular_velocities, dtype=float), (n, 3)).copy()
-        fx = np.broadcast_to(np.asarray(fixed, dtype=bool), (n,)).copy()
+            np.asarray(angular_velocities, dtype=float), (n, 3))
+        fx = np.broadcast_to(np.asarray(fixed, dtype=bool), (n,))
         for name, arr in (("center", c), ("velocity", v), ("angular_velocity", w)):
             bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
             if bad.size:
@@ -283,30 +328,51 @@ class Scene:
         if bad.size:
             raise InputError(f"sphere {self.n_spheres + bad[0]}: radius must be a positive "
                              f"finite length [m], got {r[bad[0]]!r}", None, None, "radius")
-        start = self.n_spheres
-        self._blocks.append(dict(center=c, radius=r, material=np.full(n, mi, np.int32),
-                                 velocity=v, angular_velocity=w, fixed=fx))
-        self._cache = None
+        start = self._n
+        self._reserve(start + n)
+        sl = slice(start, start + n)
+        cols = self._cols
+        cols["center"][sl] = c
+        cols["radius"][sl] = r
+        cols["material"][sl] = mi
+        cols["velocity"][sl] = v
+        cols["angular_velocity"][sl] = w
+        cols["fixed"][sl] = fx
+        self._n = start + n
+        self._view = None
         return np.arange(start, start + n)
+
+    def _reserve(self, n):
+        """Make room for ``n`` spheres, at least doubling the capacity when it grows."""
+        cap = len(self._cols["radius"])
+        if n <= cap:
+            return
+        new = _empty_columns(max(n, 2 * cap))
+        for key, a in self._cols.items():
+            new[key][:self._n] = a[:self._n]
+        self._cols = new
+        self.sphere_growths += 1
+        self.sphere_rows_copied += self._n
 
     @property
     def n_spheres(self):
-        return sum(len(b["radius"]) for b in self._blocks)
+        return self._n
 
     @property
     def spheres(self):
-        """Dict of concatenated sphere arrays: center, radius, material, velocity,
-        angular_velocity, fixed."""
-        if self._cache is None:
-            keys = ("center", "radius", "material", "velocity", "angular_velocity", "fixed")
-            if not self._blocks:
-                self._cache = dict(center=np.zeros((0, 3)), radius=np.zeros(0),
-                                   material=np.zeros(0, np.int32), velocity=np.zeros((0, 3)),
-                                   angular_velocity=np.zeros((0, 3)), fixed=np.zeros(0, bool))
-            else:
-                self._cache = {k: np.concatenate([b[k] for b in self._blocks]) for k in keys}
-            self._blocks = [dict(self._cache)]
-        return self._cache
+        """Dict of sphere arrays (views, no copy; read them, do not write): center (N, 3) [m],
+        radius (N,) [m], material (N,) index, velocity (N, 3) [m/s], angular_velocity (N, 3)
+        [rad/s], fixed (N,) bool."""
+        if self._view is None:
+            self._view = {k: a[:self._n] for k, a in self._cols.items()}
+        return self._view
+
+    def __getstate__(self):
+        # copies and pickles carry the spheres, not the spare capacity
+        state = dict(self.__dict__)
+        state["_cols"] = {k: a[:self._n].copy() for k, a in self._cols.items()}
+        state["_view"] = None
+        return state
 
     # ---- bonds and agglomerates
     def add_bond(self, i, j, model="parallel", radius_multiplier=1.0, normal_stiffness=None,

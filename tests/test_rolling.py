@@ -9,12 +9,13 @@ import ballast
 R, RHO, G = 0.02, 2500.0, 9.81
 
 
-def _scene(mu, mur, gravity):
+def _scene(mu, mur, gravity, velocity=(0, 0, 0)):
     s = ballast.Scene(gravity=gravity)
     s.add_material("ball", density=RHO, normal_stiffness=1e5, restitution=0.5, friction=mu,
                    rolling_friction=mur, damping_ratio=1.0)
     m = RHO * 4 / 3 * math.pi * R ** 3
-    s.add_sphere((0, 0, R - m * math.sqrt(gravity[0] ** 2 + gravity[2] ** 2) / 1e5), R, "ball")
+    s.add_sphere((0, 0, R - m * math.sqrt(gravity[0] ** 2 + gravity[2] ** 2) / 1e5), R, "ball",
+                 velocity=velocity)
     s.add_plane((0, 0, 0), (0, 0, 1), "ball", name="floor")
     return s, m
 
@@ -23,9 +24,7 @@ def test_rr1_sliding_then_rolling_to_rest():
     # RR-1 worked example: v0 = 1 m/s, w0 = 0, mu = 0.8, mu_r = 0.1: slip ends at
     # t_s = 0.03998 s with v_s = 0.6863 m/s; total 0.3698 m in 1.019 s. Tolerance 1 %
     # (verification.md); then a true rest, |w| < 1e-6 rad/s (the type-C spring holds it)
-    s, m = _scene(0.8, 0.1, (0, 0, -G))
-    s._blocks[0]["velocity"][0] = (1.0, 0, 0)
-    s._cache = None
+    s, m = _scene(0.8, 0.1, (0, 0, -G), velocity=(1.0, 0, 0))
     sim = ballast.Simulation(s, progress=False)
     # slip phase: contact-point velocity v - w R reaches zero at t_s
     ts = 1.0 / (G * (3.5 * 0.8 - 2.5 * 0.1))
