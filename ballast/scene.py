@@ -26,6 +26,9 @@ from .errors import InputError
 from .materials import Material, _finite
 
 CONTACT_LAWS = ("linear", "hertz")
+#: gravity of a scene that names none [m/s^2] (standard gravity, rounded as the legacy files give
+#: it), -z being down
+STANDARD_GRAVITY = (0.0, 0.0, -9.81)
 
 
 # ----------------------------------------------------------------------------------- motions
@@ -211,7 +214,7 @@ class Scene:
         Verlet skin [m] of the neighbour search; None picks 10 % of the smallest diameter.
     """
 
-    def __init__(self, gravity=(0.0, 0.0, -9.81), contact_law="linear", skin=None):
+    def __init__(self, gravity=STANDARD_GRAVITY, contact_law="linear", skin=None):
         self.gravity = _vec3(gravity, "gravity")
         if contact_law not in CONTACT_LAWS:
             raise InputError(f"expected one of {CONTACT_LAWS}, got {contact_law!r}", None, None,

@@ -7,8 +7,6 @@ test needs to compute the expected results by hand.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 import ballast

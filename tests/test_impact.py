@@ -4,12 +4,10 @@ references of 3 (CO-2).
 Every impact runs with g = 0 (trap 3 of verification.md) at the rule's dt = T_bc/50, with the
 first touch in the middle of a step (phase 0.37), so the numbers are not a lucky landing.
 """
-import math
 
 import numpy as np
 import pytest
 
-import ballast
 from impact import closed_form, collision
 
 K = 1e5

@@ -146,3 +146,20 @@ def test_ballast_run_generates_then_runs(generated):
     import h5py
     with h5py.File(out, "r") as f:
         assert f["radius"].shape[0] == sp.n
+
+
+def test_key_blocks_are_deposited_under_the_files_gravity(tmp_path, monkeypatch):
+    # gz of the parameter file is the deposition's gravity (it was 9.81 whatever the file said)
+    from ballast.scenes import specimen
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    seen = {}
+
+    def fake_generate(*args, **kw):
+        seen.update(kw)
+        raise RuntimeError("stop")
+    monkeypatch.setattr(specimen, "generate", fake_generate)
+    scene = make_scene(tmp_path, gz="-3.5")
+    assert scene.gravity == (0.0, 0.0, -3.5)
+    with pytest.raises(RuntimeError, match="stop"):
+        generate_legacy_specimen(scene, seed=3)
+    assert seen["gravity"] == (0.0, 0.0, -3.5)

@@ -11,7 +11,6 @@ trend is lost in the stone-by-stone scatter under a 0.12 x 0.19 m sleeper (183-s
 cycles: 6.6, 4.3, 5.8 and 8.5 mm for mu = 0.2, 0.386, 0.6, 0.9); counted from first contact
 on the same bed, it holds (docs/scenes.md, "Measured trends").
 """
-import copy
 import json
 
 import h5py

@@ -355,3 +355,36 @@ def test_agglomerates_deposit_with_bonds_intact(tmp_path):
     again.add_to(sc, "ballast")
     assert sc.n_bonds == len(p["pairs"]) and sc.n_agglomerates == sp.n_particles
     assert np.array_equal(again.particles["x"], p["x"])
+
+
+def test_deposition_falls_under_the_given_gravity():
+    """Spheres of one size placed far apart (cc 0.05) fall freely during ``nfill`` steps, the
+    same placement for every gravity (the seed fixes it): a sphere that does not reach the
+    floor drops ``g (1 - alpha) t^2 / 2`` (Cundall local damping alpha opposes the motion, the
+    generator's damped acceleration), t = nfill dt. Velocity Verlet is exact for a constant
+    acceleration; only the first step, at v = 0, is undamped (1/nfill = 5e-4 of the drop), so
+    1e-3. The zero-gravity bed gives the placement."""
+    from ballast.scenes.specimen import build_scene, generate, stable_dt
+    box = Box((0, 0, 0), (0.2, 0.2, 1.0))
+    alpha, nfill = 0.3, 2000
+    kw = dict(legacy={"IPATTERN": 1, "D": 0.04, "DMAX/D": 1.0, "DMIN/D": 1.0}, bed_depth=1.0,
+              porosity_estimate=0.975, cc=0.05, seed=2, nfill=nfill, settle=0,
+              local_damping=alpha)
+    z = {g: generate(box, MAT, WALL, gravity=(0, 0, -g), **kw).centers[:, 2]
+         for g in (0.0, 9.81, 2.0)}
+    probe = build_scene(box, MAT, WALL)       # the generator's own time step
+    probe.add_spheres([[0, 0, 0.5], [0, 0, 0.6]], 0.02, "ballast")
+    t = nfill * stable_dt(None, probe, 0.2)
+    free = z[0.0] > 0.1                 # 2 d above the floor: never touched it
+    assert free.sum() > 20
+    for g in (9.81, 2.0):
+        drop = z[0.0][free] - z[g][free]
+        np.testing.assert_allclose(drop, 0.5 * g * (1 - alpha) * t ** 2, rtol=1e-3)
+
+
+def test_default_deposition_time_needs_gravity_down():
+    from ballast.scenes.specimen import generate
+    with pytest.raises(InputError, match="give nfill and settle") as e:
+        generate(Box((0, 0, 0), (0.2, 0.2, 0.4)), MAT, WALL, bed_depth=0.05, cc=0.1,
+                 gravity=(0, 0, 0))
+    assert e.value.field == "gravity"

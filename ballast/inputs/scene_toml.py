@@ -24,7 +24,7 @@ from .legacy import (GENERATION_KEYS, LEGACY_KEYS, UNUSED_KEYS, canonical_key,
                      check_legacy_value)
 from .meshfile import read_mesh_file
 from .structure import read_structure
-from .toml_locator import LocatedErrors, TomlLocator
+from .toml_locator import LocatedErrors
 
 __all__ = ["read_scene_toml", "read_scene_toml_string", "TABLES", "RUN_KEYS"]
 

@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..scene import STANDARD_GRAVITY
 
 
 def agglomerate_layout(d, sub_radius, rng, jitter=0.05):
@@ -65,22 +66,6 @@ def agglomerate_layout(d, sub_radius, rng, jitter=0.05):
     from scipy.spatial import cKDTree
     pairs = np.array(sorted(cKDTree(pts).query_pairs(2 * r * 1.001)), dtype=np.int64).reshape(-1, 2)
     return pts, radii, pairs
-
-
-def agglomerate_builder(sub_radius, bond):
-    """A builder for `ballast.scenes.kinds.AgglomerateKind`: ``bond`` holds the keyword
-    arguments of ``scene.add_bond`` (model, radius_multiplier, stiffnesses [Pa/m],
-    strengths [Pa])."""
-    def build(scene, center, d, material, rng):
-        if not hasattr(scene, "add_bond"):
-            raise InputError("the crushing test needs Scene.add_bond (the bonds work, issue 4)",
-                             None, None, "bond")
-        c, r, pairs = agglomerate_layout(d, sub_radius, rng)
-        idx = scene.add_spheres(np.asarray(center) + c, r, material)
-        for i, j in pairs:
-            scene.add_bond(int(idx[i]), int(idx[j]), **bond)
-        return idx
-    return build
 
 
 def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
@@ -121,7 +106,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     rng = np.random.default_rng(seed)
     top = float(np.max(specimen.centers[:, 2] + specimen.radii))
     height = top - cyl.z0
-    sc = ballast.Scene(gravity=(0, 0, -9.81))
+    sc = ballast.Scene(gravity=STANDARD_GRAVITY)
     sc.add_material("ballast", **material)
     sc.add_material("wall", **wall_material)
     v, t = cyl.mesh(32, top + 0.05)

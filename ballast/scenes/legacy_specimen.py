@@ -98,7 +98,8 @@ def generate_legacy_specimen(scene, cache=None, bed_depth=None, seed=1, progress
     kw = generate_kwargs_from_legacy(p)
     kw["restart"] = bool(kw.get("restart", False))
     sp = generate(region, _material(scene, "ballast"), _material(scene, "wall"), bed_depth=depth,
-                  seed=seed, cache=cache, contact_law=scene.contact_law, progress=progress, **kw)
+                  seed=seed, cache=cache, contact_law=scene.contact_law, progress=progress,
+                  gravity=scene.gravity, **kw)
     origin = np.array([p.get("XO", 0.0), p.get("YO", 0.0), p.get("ZO", 0.0)], float)
     scene.add_spheres(np.asarray(sp.centers) + origin, np.asarray(sp.radii), "ballast")
     return sp

@@ -39,6 +39,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..scene import STANDARD_GRAVITY
 
 FI_CLASSES = ((1.0, "clean"), (10.0, "moderately clean"), (20.0, "moderately fouled"),
               (40.0, "fouled"), (math.inf, "highly fouled"))
@@ -165,7 +166,7 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
         xs = place(layer, np.full(ns, ds), cc, rng, pattern=1)
     else:
         xs = np.zeros((0, 3))
-    sc = ballast.Scene(gravity=(0, 0, -9.81))
+    sc = ballast.Scene(gravity=STANDARD_GRAVITY)
     sc.add_material("ballast", **material)
     sc.add_material("wall", **wall_material)
     sc.add_material("sand", **sand_material)
@@ -191,7 +192,7 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
                                  local_damping=local_damping, progress=progress)
         sim.run(time=vibrate_time)
         sim.set_wall_velocity("floor", (0, 0, 0))
-        fall = math.sqrt(2 * (z_top - lo[2]) / 9.81)
+        fall = math.sqrt(2 * (z_top - lo[2]) / -sc.gravity[2])
         sim.run(time=max(0.1, 0.5 * fall))
         x = np.array(sim.spheres.position)
         r = np.array(sim.spheres.radius)

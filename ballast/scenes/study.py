@@ -37,8 +37,6 @@ from __future__ import annotations
 import copy
 import os
 
-import numpy as np
-
 from ..errors import InputError
 
 #: The default study of ``ballast demo``: a small single-sleeper box, 10 cycles at 5 Hz

@@ -27,12 +27,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
 from ..inputs._common import read_text
 from ..inputs.legacy import canonical_key
 from ..inputs.scene_toml import (MESH_KEYS, MOTION_KEYS, PLANE_KEYS, RUN_KEYS, SCENE_KEYS,
                                  SPHERE_KEYS, _kind, _syntax_error)
-from ..inputs.toml_locator import LocatedErrors, TomlLocator
+from ..inputs.toml_locator import LocatedErrors
 from ..materials import Material
 
 __all__ = ["Sweep", "Parameter", "Output", "Point", "read_sweep", "set_path", "INPUTS"]
