@@ -37,6 +37,10 @@ Stable names for other packages (the off-screen renderer in ``analysis.render``)
 
 ``run`` is everywhere a path, the DataTree of `open_run`, or a Dataset opened from a run file.
 
+The examples in the modules' docstrings read a run file ``run.h5``; the numbers they show are
+those of the one tests/test_doctests.py writes (8 spheres: a row of five on the floor and a
+stone of three bonded spheres dropped onto it, whose two bonds break; 11 frames).
+
 >>> import analysis
 >>> run = analysis.open_run("run.h5")                                   # doctest: +SKIP
 >>> c = analysis.settlement.cycles(run, wall="sleeper")                  # doctest: +SKIP

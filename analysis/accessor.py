@@ -3,10 +3,14 @@
 On a run (the DataTree of `open_run`, or a Dataset opened with ``engine="ballast"``) it gives
 the analysis functions without the first argument:
 
->>> run = analysis.open_run("run.h5")                            # doctest: +SKIP
->>> run.ballast.contacts(-1)          # contacts of the last frame   # doctest: +SKIP
->>> run.ballast.cycles(wall="sleeper")                            # doctest: +SKIP
->>> run["velocity"].ballast.summary(frame=-1)     # statistics table  # doctest: +SKIP
+>>> import analysis
+>>> run = analysis.open_run("run.h5")
+>>> c = run.ballast.contacts(-1)           # contacts of the last frame (a Dataset)
+>>> sorted(c.data_vars)
+['bonded', 'i', 'j', 'normal_force', 'point', 'tangential_force']
+>>> run.ballast.cycles(wall="sleeper")    # a cyclic-load run  # doctest: +SKIP
+>>> int(run["velocity"].ballast.summary(frame=-1).loc["|velocity|", "count"])   # a table
+8
 """
 from __future__ import annotations
 

@@ -7,7 +7,12 @@ ballast = "analysis.backend:BallastBackend"``), so after installation
 >>> ds = xr.open_dataset("run.h5", engine="ballast")                     # doctest: +SKIP
 >>> h = xr.open_dataset("run.h5", engine="ballast", group="history")      # doctest: +SKIP
 
-Without installation, pass the class: ``engine=analysis.backend.BallastBackend``.
+Without installation, pass the class:
+
+>>> from analysis.backend import BallastBackend
+>>> ds = xr.open_dataset("run.h5", engine=BallastBackend)
+>>> ds.sizes["sphere"], ds.sizes["frame"]
+(8, 11)
 """
 from __future__ import annotations
 

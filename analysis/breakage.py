@@ -5,8 +5,14 @@ position, stresses); counts are read from it alone, so no frame is read. The agg
 broken bond is that of its first sphere when the run has a bond table, else that of the sphere
 nearest to the break position in the last frame before the break.
 
->>> bf = bond_failures("run.h5")          # cumulative counts vs time   # doctest: +SKIP
->>> failures_by_mode("run.h5").to_series()                             # doctest: +SKIP
+>>> bf = bond_failures("run.h5")          # cumulative counts vs time
+>>> int(bf["total"][-1]), bf.attrs["n_bonds"]
+(2, 2)
+>>> failures_by_mode("run.h5").to_series()
+mode
+tension    2
+shear      0
+Name: failures, dtype: int64
 """
 from __future__ import annotations
 

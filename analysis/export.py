@@ -1,8 +1,10 @@
 """Exports: contacts to a DataFrame and Parquet, force networks to GraphML, frames to VTU.
 
->>> to_parquet("run.h5", "contacts.parquet")              # all frames      # doctest: +SKIP
->>> to_graphml("run.h5", "network.graphml", frame=-1)                      # doctest: +SKIP
->>> to_vtu("run.h5", "frames/run")   # frames/run_0000.vtu ... + run.pvd   # doctest: +SKIP
+>>> to_parquet("run.h5", "contacts.parquet")              # all frames: rows written
+71
+>>> g = to_graphml("run.h5", "network.graphml", frame=-1)
+>>> to_vtu("run.h5", "frames/run")[-2:]   # frames/run_0000.vtu ... + run.pvd
+['frames/run_0010.vtu', 'frames/run.pvd']
 """
 from __future__ import annotations
 

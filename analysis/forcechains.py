@@ -26,8 +26,11 @@ Stable API for the renderer: `chain_edges(run, frame)` (sphere pairs, force, cha
 `strong_contacts(contacts, threshold)` (the force network above a force threshold, which the
 renderer's force-chain display option draws).
 
->>> g = force_network("run.h5", -1)                                 # doctest: +SKIP
->>> chain_statistics("run.h5", -1).to_dataframe()                   # doctest: +SKIP
+>>> g = force_network("run.h5", -1)         # a networkx graph, one node per particle
+>>> g.number_of_nodes()
+8
+>>> sorted(chain_statistics("run.h5", -1).data_vars)
+['length', 'mean_force', 'n_particles', 'orientation', 'span']
 """
 from __future__ import annotations
 

@@ -20,8 +20,11 @@ at ``d_min = 0.075 mm`` to 100 % at the largest size ``d_max`` of the initial PS
 integrated exactly (the PSDs are step functions in log d, the boundary is linear), with
 negative parts (a curve above the boundary) counted as zero.
 
->>> labels = fragment_labels("run.h5", -1)          # fragment of each sphere   # doctest: +SKIP
->>> breakage_index("run.h5")["BBI"]                                             # doctest: +SKIP
+>>> labels = fragment_labels("run.h5", -1)          # fragment of each sphere
+>>> labels.attrs["n_fragments"]       # the example run's 3-sphere stone broke apart
+8
+>>> 0 < float(breakage_index("run.h5")["BBI"]) < 1
+True
 """
 from __future__ import annotations
 

@@ -16,7 +16,9 @@ contacts C of the frame; contacts with walls are left out unless ``walls=True`` 
 adds 1 to its sphere); with clumps, member spheres of one body are one particle and contacts
 between members of the same body do not count.
 
->>> z = coordination_number("run.h5")       # DataArray along frame  # doctest: +SKIP
+>>> z = coordination_number("run.h5")
+>>> z.dims, z.attrs["long_name"]
+(('frame',), 'mean contacts per particle')
 """
 from __future__ import annotations
 

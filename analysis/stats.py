@@ -7,7 +7,11 @@ and ``units``. `field_statistics` does it for a named field of a frame (``positi
 ``tangential_force``, ``fn``, ``ft``); `frame_statistics` gives the mean, std, min and max of
 a field's magnitude at every frame, reading one frame at a time.
 
->>> field_statistics("run.h5", "velocity", frame=-1)              # doctest: +SKIP
+>>> table = field_statistics("run.h5", "velocity", frame=-1)      # a pandas DataFrame
+>>> list(table.index)
+['velocity_x', 'velocity_y', 'velocity_z', '|velocity|']
+>>> list(table.columns)
+['count', 'mean', 'std', 'min', '25%', '50%', '75%', 'max', 'units']
 """
 from __future__ import annotations
 

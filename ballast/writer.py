@@ -7,8 +7,18 @@ in `ballast.runfile`.
 
 Example
 -------
->>> sim.add(ballast.RunWriter("run.h5", every=100))        # doctest: +SKIP
->>> sim.run(steps=10_000)                                  # doctest: +SKIP
+>>> import ballast, h5py
+>>> scene = ballast.Scene()
+>>> _ = scene.add_material("granite", density=2700.0, normal_stiffness=1e4)
+>>> _ = scene.add_sphere((0, 0, 0.05), 0.02, "granite")
+>>> sim = ballast.Simulation(scene, progress=False)
+>>> writer = ballast.RunWriter("drop.h5", every=100)
+>>> sim.add(writer)                                 # writes the initial frame
+RunWriter('drop.h5', every=100, history_every=10, 1 frames, open)
+>>> sim.run(steps=1000)
+>>> writer.close()
+>>> h5py.File("drop.h5", "r")["time"].shape        # the initial frame and one per 100 steps
+(11,)
 
 Write order (what makes reading during the run safe): for a frame, the contacts are appended
 first, then the per-frame arrays, the file is flushed, then ``time`` is written, then the file is
