@@ -14,7 +14,9 @@ size) then carry the size law into the stone strengths (docs/bonds.md, "Calibrat
 Example
 -------
 >>> from ballast.crushing import crush_population
->>> res = crush_population(0.04, 2, seed=1, spheres_per_stone=40)   # doctest: +SKIP
+>>> res = crush_population(0.04, 2, seed=1, spheres_per_stone=40)   # two 40 mm stones
+>>> all(5e6 < r.stress < 5e7 for r in res)     # F_peak / d^2 of tens of MPa
+True
 """
 from __future__ import annotations
 

@@ -82,6 +82,8 @@ def test_docstring_examples(name, workdir, monkeypatch):
         from analysis.render import headless
         ok, detail = headless.probe()
         if not ok:
+            if os.environ.get("BALLAST_REQUIRE_RENDER") == "1":     # as tests/test_render.py
+                pytest.fail(f"off-screen rendering unavailable: {detail}")
             pytest.skip(f"off-screen rendering unavailable: {detail}")
     if any('"run.h5"' in ex.source for t in tests for ex in t.examples
            if not ex.options.get(doctest.SKIP)) and not (workdir / "run.h5").exists():

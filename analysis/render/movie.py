@@ -1,7 +1,9 @@
 """Stills and animations of a run file: `snapshot`, `animate` (MP4 or GIF), following a run.
 
 >>> from analysis.render import snapshot, animate
->>> img = snapshot("run.h5", "still.png", frame=-1, color_by="diameter")   # doctest: +SKIP
+>>> img = snapshot("run.h5", "still.png", frame=-1, color_by="diameter")
+>>> img.shape                                    # RGB, the default 1280 x 720
+(720, 1280, 3)
 >>> animate("run.h5", "movie.mp4", fps=15, stride=2, camera="front")         # doctest: +SKIP
 >>> animate("run.h5", "live.mp4", follow=True)   # while `ballast run` writes it  # doctest: +SKIP
 """
