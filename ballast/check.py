@@ -1,6 +1,6 @@
 """``ballast check SCENE``: the time step, its margin, the expected cost, and warnings.
 
-What it reports (issue 8, part 4):
+What it reports:
 
 * the rule's ``dt`` and what sets it, the single-contact stability limit and the margin of the
   ``dt`` in use to it, and the margin to the smallest limit the stability map measured

@@ -215,8 +215,6 @@ class ClumpKind:
         return state
 
     def add(self, scene, state, material):
-        if not hasattr(scene, "add_clump"):
-            raise InputError("clump particles need Scene.add_clump", None, None, "kind")
         tpls = []
         for k in range(len(state["size"])):
             tpl = self.scaled(int(state["template"][k]), float(state["scale"][k]))
@@ -387,8 +385,6 @@ class AgglomerateKind:
         return state
 
     def add(self, scene, state, material):
-        if not hasattr(scene, "add_bond"):
-            raise InputError("agglomerate particles need Scene.add_bond", None, None, "kind")
         start = scene.n_spheres
         idx = scene.add_spheres(state["x"], state["r"], material, velocities=state["v"],
                                 angular_velocities=state["w"])
