@@ -15,8 +15,8 @@ Example
 -------
 >>> from ballast.crushing import crush_population
 >>> res = crush_population(0.04, 2, seed=1, spheres_per_stone=40)   # two 40 mm stones
->>> all(5e6 < r.stress < 5e7 for r in res)     # F_peak / d^2 of tens of MPa
-True
+>>> len(res), all(r.force.max() > 0 for r in res)    # force curves [N]; metrics: analysis
+(2, True)
 """
 from __future__ import annotations
 
