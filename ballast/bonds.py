@@ -34,9 +34,11 @@ import math
 
 import numpy as np
 
+from . import _core
 from .errors import InputError
 
-MODELS = {"parallel": 0, "contact": 1, "cohesive": 2}
+#: bond model name -> the core's code (ballast_core.h, through `ballast._core`)
+MODELS = dict(_core.BOND_MODELS)
 MODEL_NAMES = {v: k for k, v in MODELS.items()}
 COLUMNS = ("i", "j", "model", "radius_multiplier", "normal_stiffness", "shear_stiffness",
            "tensile_strength", "shear_strength")
@@ -66,7 +68,7 @@ class BondTable:
         r = np.asarray(scene.spheres["radius"], dtype=float)
         i, j = self.column("i"), self.column("j")
         rb = self.column("radius_multiplier") * np.minimum(r[i], r[j]) if nb else np.zeros(0)
-        par = np.zeros((nb, 8))
+        par = np.zeros((nb, _core.BOND_NPAR))
         par[:, 0] = rb
         par[:, 1] = self.column("normal_stiffness")
         par[:, 2] = self.column("shear_stiffness")

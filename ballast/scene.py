@@ -25,7 +25,15 @@ import numpy as np
 from .errors import InputError
 from .materials import Material, _finite
 
+#: contact law names; their codes are the core's (`ballast._core.CONTACT_LAWS`)
 CONTACT_LAWS = ("linear", "hertz")
+
+
+def _motion_code(name):
+    """The core's code of a motion type (`ballast._core.MOTIONS`); imported when asked, so
+    scenes are made and checked without the compiled core."""
+    from . import _core
+    return _core.MOTIONS[name]
 
 
 # ----------------------------------------------------------------------------------- motions
@@ -33,7 +41,9 @@ CONTACT_LAWS = ("linear", "hertz")
 class Fixed:
     """A wall that does not move."""
 
-    kind = 0
+    @property
+    def kind(self):
+        return _motion_code("fixed")
 
     def params(self):
         return np.zeros(7)
@@ -47,7 +57,10 @@ class ConstantVelocity:
     """Translation at a constant velocity [m/s]: ``x(t) = x0 + v t``."""
 
     velocity: tuple
-    kind = 1
+
+    @property
+    def kind(self):
+        return _motion_code("velocity")
 
     def __post_init__(self):
         object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity"))
@@ -69,7 +82,10 @@ class Sinusoid:
     amplitude: tuple
     frequency: float
     phase: float = 0.0
-    kind = 2
+
+    @property
+    def kind(self):
+        return _motion_code("sinusoid")
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _vec3(self.amplitude, "motion.amplitude"))

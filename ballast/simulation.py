@@ -14,6 +14,7 @@ Example
 """
 from __future__ import annotations
 
+import json
 import math
 import os
 import time as _time
@@ -21,16 +22,12 @@ import time as _time
 import numpy as np
 
 from . import __version__
-from . import _core
+from . import _core, assemble
 from .errors import BallastError, InputError, StabilityError, TimeStepError
-from .bodies import BODY_STATE, BodyView, build_bodies
+from .bodies import BODY_STATE, BodyView
 from .bonds import MODEL_NAMES
 from .operations import Operation
-from .scene import Mesh, Plane
-from .timestep import PAIR_FIELDS, pair_properties, time_step
-
-_LAWS = {"linear": 0, "hertz": 1}
-
+from .timestep import time_step
 
 class SphereView:
     """Live views of the sphere state: position [m], velocity [m/s], angular_velocity [rad/s],
@@ -316,45 +313,17 @@ class Simulation:
                                      "youngs_modulus [Pa]", None, None, "youngs_modulus")
         self.threads = int(threads if threads is not None
                            else os.environ.get("OMP_NUM_THREADS", "0") or 0)
-        sp = scene.spheres
-        n = len(sp["radius"])
-        mats = scene.materials
-        dens = np.array([mats[m].density for m in sp["material"]], dtype=float)
-        radius = np.ascontiguousarray(sp["radius"], dtype=np.float64)
-        mass = dens * 4.0 / 3.0 * math.pi * radius ** 3
-        inertia = 0.4 * mass * radius ** 2
-        fixed = sp["fixed"]
-        st = {
-            "x": np.ascontiguousarray(sp["center"], dtype=np.float64).copy(),
-            "v": np.where(fixed[:, None], 0.0, sp["velocity"]).astype(np.float64),
-            "w": np.where(fixed[:, None], 0.0, sp["angular_velocity"]).astype(np.float64),
-            "f": np.zeros((n, 3)), "t": np.zeros((n, 3)), "fext": np.zeros((n, 3)),
-            "radius": radius, "mass": mass,
-            "inv_mass": np.where(fixed, 0.0, 1.0 / mass),
-            "inv_inertia": np.where(fixed, 0.0, 1.0 / inertia),
-            "kbody": np.array([mats[m].body_stiffness(r) for m, r in zip(sp["material"], radius)],
-                              dtype=np.float64),
-            "mat": np.ascontiguousarray(sp["material"], dtype=np.int32),
-        }
-        for k in ("v", "w"):
-            st[k] = np.ascontiguousarray(st[k])
-        self._n_free = n
-        self._bodies = None
-        if scene.clumps:      # member spheres follow the free ones (ballast/bodies.py)
-            st, self._bodies = _with_members(st, scene)
-            n = len(st["radius"])
-            radius = st["radius"]
+        sa = assemble.sphere_arrays(scene)
+        st = sa.state
+        self._n_free = sa.n_free
+        self._bodies = sa.bodies
         self._state = st
-        self.total_mass = float(mass[~fixed].sum()) if self._n_free else 0.0
-        if self._bodies is not None:
-            self.total_mass += float(self._bodies["mass"][self._bodies["inv_mass"] > 0].sum())
+        self.total_mass = sa.total_mass
+        n = len(st["radius"])
+        radius = st["radius"]
 
         speeds = [np.linalg.norm(st["v"], axis=1).max() if n else 0.0]
-        for w in scene.walls:
-            if hasattr(w.motion, "velocity"):
-                speeds.append(np.linalg.norm(w.motion.velocity))
-            elif hasattr(w.motion, "amplitude"):
-                speeds.append(np.linalg.norm(w.motion.amplitude) * 2 * math.pi * w.motion.frequency)
+        speeds += assemble.wall_speeds(scene)
         self.impact_velocity = float(impact_velocity or max(1.0, 2 * max(speeds)))
 
         self.icont = int(icont)
@@ -379,68 +348,43 @@ class Simulation:
         if not (self.skin > 0):
             raise InputError(f"expected a positive skin [m], got {skin!r}", None, None, "skin")
 
-        walls, tris, tri_wall = [], [], []
-        for k, w in enumerate(scene.walls):
-            m = mats[w.material]
-            wd = dict(mat=w.material, motion=w.motion.kind, mparam=list(w.motion.params()),
-                      k_const=m.normal_stiffness or 0.0,
-                      k_per_radius=0.0 if m.normal_stiffness else math.pi * m.youngs_modulus / 2,
-                      point=[0.0] * 3, normal=[0.0] * 3, tri_start=0, tri_count=0)
-            if isinstance(w, Plane):
-                wd.update(type=0, point=list(w.point), normal=list(w.normal))
-            else:
-                wd.update(type=1, tri_start=len(tris), tri_count=len(w.triangles))
-                tris.extend(w.vertices[w.triangles].reshape(-1, 9))
-                tri_wall.extend([k] * len(w.triangles))
-            walls.append(wd)
-        tri = np.ascontiguousarray(np.array(tris, dtype=np.float64).reshape(-1, 9))
-        tri_wall = np.ascontiguousarray(np.array(tri_wall, dtype=np.int32))
-        nm = len(mats)
-        pp = np.zeros((nm * nm, 8))
-        pw = np.zeros((nm * nm, 8))
-        for a in range(nm):
-            for b in range(nm):
-                pp[a * nm + b] = [pair_properties(mats[a], mats[b])[f] for f in PAIR_FIELDS]
-                pw[a * nm + b] = [pair_properties(mats[a], mats[b], wall=True)[f]
-                                  for f in PAIR_FIELDS]
-        if n:
-            lo, hi = st["x"].min(axis=0), st["x"].max(axis=0)
-            extent = float(np.linalg.norm(hi - lo) + 2 * radius.max())
-        else:
-            extent = 1.0
-        g = float(np.linalg.norm(scene.gravity))
-        energy_floor = max(self.total_mass * (g * extent + self.impact_velocity ** 2), 1e-300)
-        params = dict(dt=dt, gravity=list(scene.gravity), skin=self.skin,
-                      law=_LAWS[scene.contact_law], nmat=nm, max_overlap=float(max_overlap),
-                      energy_floor=energy_floor, energy_factor=1e3, check_every=100,
-                      isearch=int(isearch or 0), nthreads=self.threads, nslot=int(wall_slots),
-                      local_damping=float(local_damping))
+        wa = assemble.wall_arrays(scene)
+        pp, pw = assemble.pair_tables(scene)
+        floor = assemble.energy_floor(st["x"], radius, self.total_mass, scene.gravity,
+                                      self.impact_velocity)
+        self.isearch = int(isearch or 0)
+        self.wall_slots = int(wall_slots)
+        params = assemble.core_params(scene, dt, self.skin, max_overlap, floor, self.isearch,
+                                      self.threads, self.wall_slots, local_damping)
         self.max_overlap = float(max_overlap)
         self.local_damping = float(local_damping)
-        self._wall_ref = []
-        for w in scene.walls:
-            self._wall_ref.append(np.array(w.point) if isinstance(w, Plane)
-                                  else w.vertices.mean(axis=0))
-        self._wall_ref = np.array(self._wall_ref).reshape(-1, 3)
+        self._wall_ref = wa.reference
         t0, step0 = (0.0, 0) if _restart is None else (_restart["time"], _restart["step"])
-        self._core = _core.Core(st, walls, tri, tri_wall, pp, pw, params, float(t0), int(step0))
-        self._off0 = np.array([_offset_at(w.motion, 0.0) for w in scene.walls]).reshape(-1, 3)
+        self._core = _core.Core(st, wa.records, wa.tri, wa.tri_wall, pp, pw, params, float(t0),
+                                int(step0))
+        self._off0 = np.array([assemble.motion_offset(w.motion, 0.0)
+                               for w in scene.walls]).reshape(-1, 3)
         self._bonds = None
         self.bond_events = _empty_events()
         if len(scene.bonds):
-            self._bonds = _bond_arrays(scene, st["x"], _restart)
+            self._bonds = assemble.bond_arrays(scene, st["x"], _restart)
             self._core.set_bonds(self._bonds)
         if self._bodies is not None:
             if _restart is not None:
                 for k in BODY_STATE:
                     self._bodies[k][...] = _restart["body_" + k]
             self._core.set_bodies(self._bodies)
+        #: states of operations read from a checkpoint, by key, not yet claimed by `add`
+        self.restored_operations = {}
         if _restart is None:
             self._guard(self._core.init_forces)
         else:
             for k in ("x", "v", "w", "f", "t", "fext"):
                 st[k][...] = _restart[k]
             self._core.import_history(_restart["history"])
+            for k, row in enumerate(_restart.get("wall_motion", ())):
+                self._core.set_wall_motion(k, int(row[0]), row[1:])
+            self.restored_operations = dict(_restart.get("operations", {}))
         self.spheres = SphereView(self)
         self.bodies = BodyView(self)
         self.walls = WallsView(self)
@@ -488,7 +432,6 @@ class Simulation:
         """The run file's templates group: names, member offsets in the body frame, radii."""
         if not self.n_bodies:
             return {}
-        from .clumps import quat_mul  # noqa: F401  (frame as used by the core)
         names, start, count, centers, radii = [], [], [], [], []
         for t in self.scene.templates:
             dens = [self.scene.materials[c["material"]].density for c in self.scene.clumps
@@ -514,12 +457,46 @@ class Simulation:
 
     # ------------------------------------------------------------------ operations
     def add(self, operation):
-        """Add an operation (a `RunWriter`, a load, a `Callback`); returns it."""
+        """Add an operation (a `RunWriter`, a load, a `Callback`); returns it.
+
+        On a simulation made by `restart`, an operation whose `key` has state in the
+        checkpoint (``restored_operations``) gets that state (``restore``) and ``resume``s
+        instead of being attached afresh: re-add a restarted run's operations, built as
+        before, before its first `run`.
+        """
         if not isinstance(operation, Operation):
             raise TypeError(f"expected a ballast Operation, got {type(operation).__name__}")
+        key = operation.key
+        for other in self.operations:
+            if key is not None and other.key == key:
+                raise ValueError(f"two operations with the key {key!r}")
+            clash = set(operation.provides) & set(other.provides)
+            if clash:
+                raise ValueError(f"two operations provide the history variable "
+                                 f"{sorted(clash)[0]!r}")
         self.operations.append(operation)
-        operation.attach(self)
+        state = self.restored_operations.pop(key, None) if key is not None else None
+        if state is None:
+            operation.attach(self)
+        else:
+            operation.restore(state)
+            operation.resume(self)
         return operation
+
+    def history_values(self):
+        """The run file's history variables the operations supply now ({name: value}, each
+        name declared in its operation's ``provides``)."""
+        out = {}
+        for op in self.operations:
+            if not op.provides:
+                continue
+            vals = dict(op.history_values(self))
+            extra = set(vals) - set(op.provides)
+            if extra:
+                raise ValueError(f"{type(op).__name__} gave the history value "
+                                 f"{sorted(extra)[0]!r} it does not declare in provides")
+            out.update(vals)
+        return out
 
     def run(self, steps=None, time=None, progress=None):
         """Advance the simulation by ``steps`` steps or by ``time`` [s] of simulated time.
@@ -596,9 +573,7 @@ class Simulation:
         self.bond_events = {k: np.concatenate([self.bond_events[k], ev[k]])
                             for k in self.bond_events}
         for op in self.operations:
-            if hasattr(op, "add_events") and getattr(op, "attached", True):
-                op.add_events(ev["step"], ev["time"], ev["bond"], ev["mode"], ev["position"],
-                              ev["normal_stress"], ev["shear_stress"])
+            op.bond_events(ev)
 
     def _guard(self, fn, *args):
         try:
@@ -654,8 +629,8 @@ class Simulation:
 
         The wall continues from where it is (no jump): its motion becomes a constant velocity
         whose offset at t = 0 is chosen so that the current position is kept. Servos call this
-        every few steps. The change is not stored in the scene, so a restart from a checkpoint
-        starts the wall with the scene's motion again.
+        every few steps. The change is not stored in the scene; the checkpoint keeps it (array
+        ``wall_motion``) and `restart` gives it back.
 
         >>> import ballast
         >>> sc = ballast.Scene(gravity=(0, 0, 0))
@@ -677,10 +652,10 @@ class Simulation:
             raise InputError(f"expected a finite velocity of 3 numbers [m/s], got {velocity!r}",
                              None, None, "velocity")
         off = self._core.wall_offsets()[k]
-        mp = np.zeros(7)
+        mp = np.zeros(_core.MOTION_NPAR)
         mp[:3] = v
         mp[3:6] = off - v * self.time
-        self._core.set_wall_motion(k, 1, mp)
+        self._core.set_wall_motion(k, _core.MOTION_VELOCITY, mp)
 
     def energies(self):
         """Kinetic (translation + rotation) and elastic (springs) energy [J]."""
@@ -699,16 +674,31 @@ class Simulation:
     CHECKPOINT_LAYOUT = {
         "x": ("f8", (3,)), "v": ("f8", (3,)), "w": ("f8", (3,)), "f": ("f8", (3,)),
         "t": ("f8", (3,)), "fext": ("f8", (3,)),
-        "pair_i": ("i8", ()), "pair_j": ("i8", ()), "pair_history": ("f8", (6,)),
+        "pair_i": ("i8", ()), "pair_j": ("i8", ()),
+        "pair_history": ("f8", (_core.HISTORY_NVAL,)),
         "wall_sphere": ("i8", ()), "wall_index": ("i4", ()), "wall_key": ("i8", ()),
-        "wall_history": ("f8", (6,)),
+        "wall_history": ("f8", (_core.HISTORY_NVAL,)),
+        # the walls' motions now (kind, parameters): servos change them (set_wall_velocity)
+        "wall_motion": ("f8", (1 + _core.MOTION_NPAR,), "1 (motion kind), then its "
+                        "parameters: velocity m/s (3), offset at t = 0 m (3); or amplitude m "
+                        "(3), omega rad/s, phase rad"),
+        # JSON text (UTF-8 bytes): {key: state} of the keyed operations (Operation.state)
+        "operations": ("u1", (), "1 (UTF-8 JSON text)"),
+        # JSON text: the settings of this Simulation that a restart takes as its defaults
+        "settings": ("u1", (), "1 (UTF-8 JSON text)"),
     }
+
+    #: Simulation arguments a restart takes from the checkpoint unless given
+    RESTART_SETTINGS = ("local_damping", "max_overlap", "isearch", "skin", "wall_slots",
+                        "impact_velocity", "icont")
 
     BODY_UNITS = {"x": "m", "v": "m/s", "q": "1", "w": "rad/s", "f": "N", "t": "N m",
                   "fext": "N", "text": "N m", "tbody": "N m"}
 
     def checkpoint_layout(self):
-        out = {k: (np.dtype(d), s) for k, (d, s) in self.CHECKPOINT_LAYOUT.items()}
+        """Arrays of the checkpoint: name -> (dtype, trailing shape[, units]); the first axis
+        of each has the length of the array at that checkpoint."""
+        out = {k: (np.dtype(v[0]),) + tuple(v[1:]) for k, v in self.CHECKPOINT_LAYOUT.items()}
         if self._bonds is not None:
             out["bond_state"] = (np.dtype("f8"), (9,), "N, N m, 1: force and moment on j, "
                                  "reference normal")
@@ -721,8 +711,13 @@ class Simulation:
 
     def checkpoint_state(self):
         """Everything needed to continue bitwise: float64 state, forces, contact history,
-        bond state."""
+        bond state, the walls' current motions, the keyed operations' states and the
+        settings (`RESTART_SETTINGS`)."""
         out = {k: self._state[k].copy() for k in ("x", "v", "w", "f", "t", "fext")}
+        out["wall_motion"] = self._core.wall_motions()
+        ops = {op.key: op.state() for op in self.operations if op.key is not None}
+        out["operations"] = _json_bytes(ops)
+        out["settings"] = _json_bytes({k: getattr(self, k) for k in self.RESTART_SETTINGS})
         if self.n_bodies:
             out.update({"body_" + k: self._bodies[k].copy() for k in BODY_STATE})
         out.update(self._core.export_history())
@@ -737,8 +732,12 @@ class Simulation:
         """Continue the run stored in a run file's checkpoint group.
 
         The scene comes from the file's root ``scene`` attribute; keyword arguments are those
-        of `Simulation` (``dt`` defaults to the checkpoint's). Operations are not restored:
-        add a new `RunWriter`.
+        of `Simulation`: ``dt`` and the `RESTART_SETTINGS` (local damping, skin, ...) default
+        to the checkpoint's. The walls move as they did at the checkpoint (also where a servo
+        had changed their motion). The keyed operations' states are in
+        ``restored_operations``: add the run's operations again, built as before (e.g.
+        ``ballast.scenes.cyclic_box.CyclicBox.restart`` does so), and each takes its state
+        back when added (`add`). A new `RunWriter` writes the continuation.
         """
         from .runfile import read_checkpoint, read_scene_text
         from .scene import Scene
@@ -766,10 +765,23 @@ class Simulation:
                                  f"{scene.n_bonds}", str(path), None, "checkpoint")
             state["bond_state"] = np.asarray(ck["bond_state"], np.float64)
             state["bond_intact"] = np.asarray(ck["bond_intact"])
+        extra = {}
+        if "wall_motion" in ck:
+            wm = np.asarray(ck["wall_motion"], np.float64)
+            if wm.shape != (len(scene.walls), 1 + _core.MOTION_NPAR):
+                raise InputError(f"checkpoint holds {wm.shape} wall motions, the scene has "
+                                 f"{len(scene.walls)} walls", str(path), None, "wall_motion")
+            extra["wall_motion"] = wm
+        if "operations" in ck:
+            extra["operations"] = json.loads(bytes(np.asarray(ck["operations"], np.uint8)))
+        if "settings" in ck:
+            for k, v in json.loads(bytes(np.asarray(ck["settings"], np.uint8))).items():
+                if k in cls.RESTART_SETTINGS:
+                    kwargs.setdefault(k, v)
         kwargs.setdefault("dt", sc["dt"])
         kwargs.setdefault("force_dt", True)
         kwargs.setdefault("seed", max(int(sc.get("seed", 1)), 0))
-        return cls(scene, _restart={**state, "history": hist, "time": sc["time"],
+        return cls(scene, _restart={**state, **extra, "history": hist, "time": sc["time"],
                                     "step": sc["step"]}, **kwargs)
 
     def __repr__(self):
@@ -778,58 +790,17 @@ class Simulation:
                 f"t = {self.time:.6g} s, dt = {self._dt:.4g} s)")
 
 
+def _json_bytes(obj):
+    """``obj`` as UTF-8 JSON in a uint8 array (a checkpoint array; floats exact: JSON writes
+    a float's shortest round-trip repr)."""
+    return np.frombuffer(json.dumps(obj, sort_keys=True, allow_nan=True).encode("utf-8"),
+                         dtype=np.uint8).copy()
+
+
 def _empty_events():
     return {"step": np.zeros(0, np.int64), "time": np.zeros(0), "bond": np.zeros(0, np.int64),
             "mode": np.zeros(0, np.int8), "position": np.zeros((0, 3)),
             "normal_stress": np.zeros(0), "shear_stress": np.zeros(0)}
-
-
-def _bond_arrays(scene, x, restart):
-    """Arrays of the bonds for the core: the table, and the state (zero force and moment,
-    reference normal i -> j from the current positions) or the restart's."""
-    b = scene.bonds.arrays(scene)
-    nb = len(b["model"])
-    state = np.zeros((nb, 9))
-    d = x[b["ij"][:, 1]] - x[b["ij"][:, 0]]
-    L = np.linalg.norm(d, axis=1)
-    if np.any(L == 0):
-        k = int(np.flatnonzero(L == 0)[0])
-        raise InputError(f"bond {k}: spheres {b['ij'][k, 0]} and {b['ij'][k, 1]} are at the "
-                         "same place", None, None, "bonds")
-    state[:, 6:9] = d / L[:, None]
-    intact = np.ones(nb, np.uint8)
-    if restart is not None and "bond_state" in restart:
-        state[...] = restart["bond_state"]
-        intact[...] = np.asarray(restart["bond_intact"]).astype(np.uint8)
-    b.update(state=state, intact=intact)
-    return b
-def _with_members(st, scene):
-    """The state arrays with the clump members appended, and the body arrays."""
-    mem, b = build_bodies(scene)
-    mats = scene.materials
-    add = {"x": mem["center"], "v": mem["velocity"], "w": mem["angular_velocity"],
-           "radius": mem["radius"], "mass": mem["mass"], "inv_mass": mem["inv_mass"],
-           "inv_inertia": mem["inv_inertia"], "mat": mem["material"],
-           "kbody": np.array([mats[m].body_stiffness(r) for m, r in
-                              zip(mem["material"], mem["radius"])], dtype=np.float64)}
-    m = len(mem["radius"])
-    for k in ("f", "t", "fext"):
-        add[k] = np.zeros((m, 3))
-    out = {k: np.ascontiguousarray(np.concatenate([st[k], add[k].astype(st[k].dtype)]))
-           for k in st}
-    n_free = len(st["radius"])
-    b["body"] = np.concatenate([np.full(n_free, -1, np.int32), mem["body"]])
-    b["members"] = (np.arange(m) + n_free).astype(np.int32)
-    return out, b
-
-
-def _offset_at(motion, t):
-    p = motion.params()
-    if motion.kind == 1:
-        return p[:3] * t + p[3:6]
-    if motion.kind == 2:
-        return p[:3] * math.sin(p[3] * t + p[4])
-    return np.zeros(3)
 
 
 class _DeferredInterrupt:

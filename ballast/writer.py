@@ -184,6 +184,13 @@ class RunWriter(Operation):
         """True while the file is open for writing."""
         return self._h5 is not None
 
+    def bond_events(self, events):
+        """`Operation.bond_events`: append the simulation's bond breaks while attached."""
+        if self._h5 is not None:
+            self.add_events(events["step"], events["time"], events["bond"], events["mode"],
+                            events["position"], events["normal_stress"],
+                            events["shear_stress"])
+
     def add_events(self, step, time, bond, mode, position, normal_stress, shear_stress):
         """Append bond-break events (group ``events``) and flush.
 
@@ -294,8 +301,8 @@ class RunWriter(Operation):
         import h5py
         n = int(sim.n_spheres)
         w = int(sim.n_walls)
-        nb = int(getattr(sim, "n_bodies", 0) or 0)
-        nbond = int(getattr(sim, "n_bonds", 0) or 0)
+        nb = int(sim.n_bodies)
+        nbond = int(sim.n_bonds)
         nc.dimensions = {"frame": None, "sphere": n, "body": nb, "bond": nbond, "wall": w,
                          "xyz": 3, "quat": 4}
         z = dict(compression="gzip", compression_opts=self.compression, shuffle=True) \
@@ -357,7 +364,7 @@ class RunWriter(Operation):
         for v in rf.EVENT_VARIABLES:
             make(g, v)
         # ---- clump templates (members in the body frame; docs/run-file.md)
-        tdata = sim.template_data() if hasattr(sim, "template_data") else {}
+        tdata = sim.template_data()
         g = nc.create_group("templates")
         g.dimensions = {"template": len(tdata.get("template_name", ())),
                         "member": len(tdata.get("member_radius", ()))}
@@ -420,10 +427,8 @@ class RunWriter(Operation):
     @staticmethod
     def _static_data(sim, n, w):
         sp = sim.spheres
-        body = getattr(sp, "body", None)
-        agg = getattr(sp, "agglomerate", None)
         out = {}
-        if int(getattr(sim, "n_bonds", 0) or 0):
+        if int(sim.n_bonds):
             b = sim.bonds
             area = np.where(np.asarray(b.model) == "contact", np.pi * b.radius ** 2, 1.0)
             out = {"bond_i": np.asarray(b.i, np.int64), "bond_j": np.asarray(b.j, np.int64),
@@ -436,18 +441,16 @@ class RunWriter(Operation):
             "quat": np.array(["w", "x", "y", "z"], dtype=object),
             "radius": np.asarray(sp.radius, dtype=np.float64).reshape(n),
             "material_of": np.asarray(sp.material, dtype=np.int32).reshape(n),
-            "body_of": (np.full(n, -1, np.int64) if body is None
-                        else np.asarray(body, dtype=np.int64).reshape(n)),
-            "agglomerate_of": (np.full(n, -1, np.int64) if agg is None
-                               else np.asarray(agg, dtype=np.int64).reshape(n)),
+            "body_of": np.asarray(sp.body, dtype=np.int64).reshape(n),
+            "agglomerate_of": np.asarray(sp.agglomerate, dtype=np.int64).reshape(n),
             "wall_name": np.array([str(sim.scene.walls[k].name) for k in range(w)],
                                   dtype=object),
-            **(sim.body_static_data() if hasattr(sim, "body_static_data") else {}),
+            **sim.body_static_data(),
         }
 
     @staticmethod
     def _run_info(sim):
-        info = sim.run_info() if hasattr(sim, "run_info") else {}
+        info = sim.run_info()
         out = {}
         for key, value in dict(info).items():
             if value is None:
@@ -507,8 +510,7 @@ class RunWriter(Operation):
             ds["angular_velocity"][k] = np.asarray(sp.angular_velocity, np.float64)
         if ds["orientation"].shape[1]:
             ds["orientation"][k] = np.asarray(sim.bodies.orientation, np.float64)
-            if hasattr(sim.bodies, "position"):      # simulations without it leave NaN
-                ds["body_position"][k] = np.asarray(sim.bodies.position, np.float64)
+            ds["body_position"][k] = np.asarray(sim.bodies.position, np.float64)
         if ds["bond_intact"].shape[1]:
             ds["bond_intact"][k] = np.asarray(sim.bonds.intact).astype(np.int8)
         if ds["wall_position"].shape[1]:
@@ -536,13 +538,16 @@ class RunWriter(Operation):
         if s == self.last_frame_step and self.contacts:
             count = self._frame_contacts
         else:
-            count = getattr(sim, "n_contacts", None)
-            count = len(sim.contacts()["i"]) if count is None else int(count)
+            count = int(sim.n_contacts)
         ds["history/contact_count"][j] = count
         ds["history/broken_bonds"][j] = self.events_written
-        load = getattr(sim, "load", None)      # set by a loading operation (e.g. a servo) [N]
-        if load is not None:
-            ds["history/load"][j] = float(load)
+        # values the operations supply (e.g. a servo's target load [N]); the rest stay NaN
+        for name, value in sim.history_values().items():
+            key = "history/" + name
+            if key not in ds or ds[key].ndim != 1 or name in ("time", "step"):
+                raise ValueError(f"an operation provides {name!r}, which is not a scalar "
+                                 "history variable of the run file")
+            ds[key][j] = float(value)
         if ds["history/wall_force"].shape[1]:
             ds["history/wall_force"][j] = np.asarray(sim.wall_forces(), np.float64)
             ds["history/wall_displacement"][j] = np.asarray(sim.wall_displacements(),

@@ -15,9 +15,38 @@ from ballast_core cimport *
 
 cnp.import_array()
 
+# The enum values, record widths and limits of ballast_core.h, the one source of them: the
+# Python side (ballast.assemble, ballast.bonds, the checkpoint layout) reads them from here.
 VERSION = BC_VERSION
+#: contact laws (bc_params.law), by the scene's name of the law
+LAW_LINEAR = BC_LAW_LINEAR
+LAW_HERTZ = BC_LAW_HERTZ
+CONTACT_LAWS = {"linear": BC_LAW_LINEAR, "hertz": BC_LAW_HERTZ}
+#: wall kinds (bc_wall.type)
+WALL_PLANE = BC_WALL_PLANE
+WALL_MESH = BC_WALL_MESH
+WALL_KINDS = {"plane": BC_WALL_PLANE, "mesh": BC_WALL_MESH}
+#: wall motions (bc_wall.motion), by the scene file's motion type, and their parameter count
+MOTION_FIXED = BC_MOTION_FIXED
+MOTION_VELOCITY = BC_MOTION_VELOCITY
+MOTION_SINUSOID = BC_MOTION_SINUSOID
+MOTIONS = {"fixed": BC_MOTION_FIXED, "velocity": BC_MOTION_VELOCITY,
+           "sinusoid": BC_MOTION_SINUSOID}
+MOTION_NPAR = BC_MOTION_NPAR
+#: bond models (bc_bonds.model), by name; parameters and restart state per bond
+BOND_PARALLEL = BC_BOND_PARALLEL
+BOND_CONTACT = BC_BOND_CONTACT
+BOND_COHESIVE = BC_BOND_COHESIVE
+BOND_MODELS = {"parallel": BC_BOND_PARALLEL, "contact": BC_BOND_CONTACT,
+               "cohesive": BC_BOND_COHESIVE}
 BOND_NPAR = BC_BOND_NPAR
 BOND_NSTATE = BC_BOND_NSTATE
+#: most wall contacts one sphere can hold (Simulation's wall_slots)
+MAX_WALL_SLOTS = BC_MAX_WALL_SLOTS
+#: doubles of contact history per sphere pair or wall slot (checkpoint pair/wall_history)
+HISTORY_NVAL = BC_HISTORY_NVAL
+#: doubles of one bc_pair record (the pair tables' row; ballast.timestep.PAIR_FIELDS names them)
+PAIR_NVAL = sizeof(bc_pair) // sizeof(double)
 
 WALL_FIELDS = ("type", "mat", "motion", "mparam", "k_const", "k_per_radius", "point", "normal",
                "tri_start", "tri_count")
@@ -80,8 +109,8 @@ cdef class Core:
         ntri = len(tri_wall)
         keep["tri"] = _arr(tri, np.float64, (ntri, 9), "tri")
         keep["tri_wall"] = _arr(tri_wall, np.int32, (ntri,), "tri_wall")
-        keep["pp"] = _arr(pp, np.float64, (nmat * nmat, 8), "pp")
-        keep["pw"] = _arr(pw, np.float64, (nmat * nmat, 8), "pw")
+        keep["pp"] = _arr(pp, np.float64, (nmat * nmat, PAIR_NVAL), "pp")
+        keep["pw"] = _arr(pw, np.float64, (nmat * nmat, PAIR_NVAL), "pw")
         self._keep = keep
 
         cdef double[:, ::1] x = keep["x"], v = keep["v"], w = keep["w"]
@@ -124,7 +153,9 @@ cdef class Core:
             cw[k].type = wd["type"]
             cw[k].mat = wd["mat"]
             cw[k].motion = wd["motion"]
-            for q in range(7):
+            if len(wd["mparam"]) != BC_MOTION_NPAR:
+                raise ValueError(f"wall {k}: mparam: expected {BC_MOTION_NPAR} numbers")
+            for q in range(BC_MOTION_NPAR):
                 cw[k].mparam[q] = wd["mparam"][q]
             cw[k].k_const = wd["k_const"]
             cw[k].k_per_radius = wd["k_per_radius"]
@@ -244,9 +275,20 @@ cdef class Core:
 
     def set_wall_motion(self, int32_t wall, int32_t motion, mparam):
         cdef double[::1] m = np.ascontiguousarray(mparam, dtype=np.float64)
-        if m.shape[0] != 7:
-            raise ValueError("mparam: expected 7 numbers")
+        if m.shape[0] != BC_MOTION_NPAR:
+            raise ValueError(f"mparam: expected {BC_MOTION_NPAR} numbers")
         self._check(bc_set_wall_motion(self.sys, wall, motion, &m[0]))
+
+    def wall_motions(self):
+        """(W, 1 + MOTION_NPAR) float64: each wall's motion kind (MOTION_*) and parameters
+        now, as `set_wall_motion` takes them."""
+        out = np.zeros((self.nwalls, 1 + BC_MOTION_NPAR))
+        cdef double[:, ::1] o = out
+        cdef int32_t kind
+        for k in range(self.nwalls):
+            bc_get_wall_motion(self.sys, k, &kind, &o[k, 1])
+            o[k, 0] = kind
+        return out
 
     def wall_offsets(self):
         out = np.zeros((self.nwalls, 3))
@@ -301,11 +343,11 @@ cdef class Core:
             nw = bc_count_wall_history(self.sys)
         pi = np.zeros(np_, np.int64)
         pj = np.zeros(np_, np.int64)
-        ph = np.zeros((np_, 6))
+        ph = np.zeros((np_, BC_HISTORY_NVAL))
         ws = np.zeros(nw, np.int64)
         ww = np.zeros(nw, np.int32)
         wk = np.zeros(nw, np.int64)
-        wh = np.zeros((nw, 6))
+        wh = np.zeros((nw, BC_HISTORY_NVAL))
         cdef int64_t[::1] a = pi, b = pj, c = ws, e = wk
         cdef int32_t[::1] d = ww
         cdef double[:, ::1] h1 = ph, h2 = wh
@@ -322,16 +364,17 @@ cdef class Core:
         pi = _arr(h["pair_i"], np.int64, (len(h["pair_i"]),), "pair_i")
         np_ = len(pi)
         pj = _arr(h["pair_j"], np.int64, (np_,), "pair_j")
-        ph = _arr(h["pair_history"], np.float64, (np_, 6), "pair_history")
+        ph = _arr(h["pair_history"], np.float64, (np_, BC_HISTORY_NVAL), "pair_history")
         ws = _arr(h["wall_sphere"], np.int64, (len(h["wall_sphere"]),), "wall_sphere")
         nw = len(ws)
         ww = _arr(h["wall_index"], np.int32, (nw,), "wall_index")
         wk = _arr(h["wall_key"], np.int64, (nw,), "wall_key")
-        wh = _arr(h["wall_history"], np.float64, (nw, 6), "wall_history")
+        wh = _arr(h["wall_history"], np.float64, (nw, BC_HISTORY_NVAL), "wall_history")
         # one spare element keeps the pointers valid for empty arrays
-        pi_ = np.append(pi, 0); pj_ = np.append(pj, 0); ph_ = np.vstack([ph, np.zeros((1, 6))])
+        pi_ = np.append(pi, 0); pj_ = np.append(pj, 0)
+        ph_ = np.vstack([ph, np.zeros((1, BC_HISTORY_NVAL))])
         ws_ = np.append(ws, 0); ww_ = np.append(ww, 0).astype(np.int32)
-        wk_ = np.append(wk, 0); wh_ = np.vstack([wh, np.zeros((1, 6))])
+        wk_ = np.append(wk, 0); wh_ = np.vstack([wh, np.zeros((1, BC_HISTORY_NVAL))])
         cdef int64_t[::1] a = pi_, b = pj_, c = ws_, e = wk_
         cdef int32_t[::1] d = ww_
         cdef double[:, ::1] h1 = ph_, h2 = wh_

@@ -41,6 +41,12 @@ enum { BC_LAW_LINEAR = 0, BC_LAW_HERTZ = 1 };
 enum { BC_WALL_PLANE = 0, BC_WALL_MESH = 1 };
 enum { BC_MOTION_FIXED = 0, BC_MOTION_VELOCITY = 1, BC_MOTION_SINUSOID = 2 };
 
+/* Limits and record widths (ballast._core exports them; Python never retypes them) */
+#define BC_MAX_WALL_SLOTS 16  /* largest bc_params.nslot: wall contacts one sphere can hold */
+#define BC_MOTION_NPAR 7      /* parameters of a wall motion (bc_wall.mparam) */
+#define BC_HISTORY_NVAL 6     /* contact history per sphere pair or wall slot: tangential
+                                 spring [m] (3), rolling spring torque [N m] (3) */
+
 /* Interaction properties of a pair of materials (precomputed by the caller). */
 typedef struct {
     double zeta;   /* normal damping ratio, zeta = -ln e / sqrt(pi^2 + ln^2 e) [-] */
@@ -73,7 +79,7 @@ typedef struct {
     int32_t mat;           /* material index */
     int32_t motion;        /* BC_MOTION_* */
     int32_t pad;
-    double mparam[7];      /* velocity: v[3], offset at t=0 [3]; sinusoid: A[3], omega [rad/s], phase [rad] */
+    double mparam[BC_MOTION_NPAR]; /* velocity: v[3], offset at t=0 [3]; sinusoid: A[3], omega [rad/s], phase [rad] */
     double k_const;        /* body stiffness [N/m] if > 0 ...                     */
     double k_per_radius;   /* ... else k = k_per_radius * R of the touching sphere */
     double point[3];       /* plane: a point [m] */
@@ -94,7 +100,7 @@ typedef struct {
     int32_t check_every;   /* steps between energy checks */
     int32_t isearch;       /* max steps between neighbour builds, 0 = no limit */
     int32_t nthreads;      /* OpenMP threads, 0 = runtime default */
-    int32_t nslot;         /* wall contacts a sphere can hold */
+    int32_t nslot;         /* wall contacts a sphere can hold, 1..BC_MAX_WALL_SLOTS */
     double local_damping;  /* Cundall non-viscous damping coefficient alpha in [0, 1) */
 } bc_params;
 
@@ -165,6 +171,8 @@ void bc_request_build(bc_system *sys);          /* after the caller moved sphere
 bc_status bc_set_local_damping(bc_system *sys, double alpha);
 bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam);
 void bc_wall_offset(const bc_system *sys, int32_t wall, double *off);
+/* The motion a wall has now (the scene's, or the last bc_set_wall_motion): for checkpoints */
+void bc_get_wall_motion(const bc_system *sys, int32_t wall, int32_t *motion, double *mparam);
 
 /* Contacts now in force: sphere pairs in (i, j) order, then wall contacts by sphere. */
 int64_t bc_count_contacts(const bc_system *sys);

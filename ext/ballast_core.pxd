@@ -3,6 +3,18 @@ from libc.stdint cimport int8_t, int32_t, int64_t, uint8_t
 
 cdef extern from "ballast_core.h" nogil:
     int BC_VERSION
+    int BC_LAW_LINEAR
+    int BC_LAW_HERTZ
+    int BC_WALL_PLANE
+    int BC_WALL_MESH
+    int BC_MOTION_FIXED
+    int BC_MOTION_VELOCITY
+    int BC_MOTION_SINUSOID
+    # constants Cython must know at compile time (array sizes)
+    enum:
+        BC_MAX_WALL_SLOTS
+        BC_MOTION_NPAR
+        BC_HISTORY_NVAL
 
     ctypedef enum bc_status:
         BC_OK
@@ -36,7 +48,7 @@ cdef extern from "ballast_core.h" nogil:
         int32_t mat
         int32_t motion
         int32_t pad
-        double mparam[7]
+        double mparam[BC_MOTION_NPAR]
         double k_const
         double k_per_radius
         double point[3]
@@ -113,6 +125,7 @@ cdef extern from "ballast_core.h" nogil:
     bc_status bc_set_local_damping(bc_system *sys, double alpha)
     bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam)
     void bc_wall_offset(const bc_system *sys, int32_t wall, double *off)
+    void bc_get_wall_motion(const bc_system *sys, int32_t wall, int32_t *motion, double *mparam)
     int64_t bc_count_contacts(const bc_system *sys)
     void bc_export_contacts(const bc_system *sys, int64_t *ci, int64_t *cj, double *point,
                             double *fn, double *ft)

@@ -425,10 +425,10 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
     /* match the new contacts with the old slots: same wall and feature first, then any old
      * contact of the same wall (a sphere rolling from one triangle onto the next keeps its
      * springs) */
-    double oh[16 * SH];
-    int32_t ow[16];
-    int64_t okey[16];
-    int used[16] = {0};
+    double oh[BC_MAX_WALL_SLOTS * SH];
+    int32_t ow[BC_MAX_WALL_SLOTS];
+    int64_t okey[BC_MAX_WALL_SLOTS];
+    int used[BC_MAX_WALL_SLOTS] = {0};
     /* slots are filled from the front, so the used ones are a prefix */
     int no = 0;
     while (no < nslot && sw[no] >= 0) no++;

@@ -64,7 +64,7 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
                     int64_t step) {
     *out = NULL;
     if (!(p->dt > 0.0) || !(p->skin > 0.0) || p->nmat < 1 || s->n < 0 || nwalls < 0 ||
-        ntri < 0 || p->nslot < 1 || p->nslot > 16 || s->n > INT32_MAX ||
+        ntri < 0 || p->nslot < 1 || p->nslot > BC_MAX_WALL_SLOTS || s->n > INT32_MAX ||
         !(p->local_damping >= 0.0 && p->local_damping < 1.0))
         return BC_ERR_ARG;
     bc_system *sys = calloc(1, sizeof(bc_system));
@@ -285,15 +285,21 @@ bc_status bc_set_local_damping(bc_system *sys, double alpha) {
 }
 
 bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam) {
-    if (wall < 0 || wall >= sys->nwalls || motion < 0 || motion > 2) return BC_ERR_ARG;
+    if (wall < 0 || wall >= sys->nwalls || motion < BC_MOTION_FIXED || motion > BC_MOTION_SINUSOID)
+        return BC_ERR_ARG;
     sys->walls[wall].motion = motion;
-    memcpy(sys->walls[wall].mparam, mparam, 7 * sizeof(double));
+    memcpy(sys->walls[wall].mparam, mparam, BC_MOTION_NPAR * sizeof(double));
     move_walls(sys, sys->time);
     return BC_OK;
 }
 
 void bc_wall_offset(const bc_system *sys, int32_t wall, double *off) {
     memcpy(off, sys->wall_off + 3 * wall, 3 * sizeof(double));
+}
+
+void bc_get_wall_motion(const bc_system *sys, int32_t wall, int32_t *motion, double *mparam) {
+    *motion = sys->walls[wall].motion;
+    memcpy(mparam, sys->walls[wall].mparam, BC_MOTION_NPAR * sizeof(double));
 }
 
 int64_t bc_count_contacts(const bc_system *sys) {

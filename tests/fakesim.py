@@ -22,7 +22,8 @@ WALL_NAMES = ("floor", "lid", "left", "right", "front", "back")
 
 class FakeSpheres:
     """The ``sim.spheres`` view: position, velocity, angular_velocity (N, 3); radius, material;
-    body (rigid body of each sphere, -1 free) and agglomerate (-1 none) when the sim has them."""
+    body (rigid body of each sphere, -1 free) and agglomerate (-1 none), all -1 unless
+    given."""
 
     def __init__(self, position, velocity, angular_velocity, radius, material, body=None,
                  agglomerate=None):
@@ -31,10 +32,9 @@ class FakeSpheres:
         self.angular_velocity = angular_velocity
         self.radius = radius
         self.material = material
-        if body is not None:
-            self.body = body
-        if agglomerate is not None:
-            self.agglomerate = agglomerate
+        n = len(radius)
+        self.body = np.full(n, -1, np.int64) if body is None else body
+        self.agglomerate = np.full(n, -1, np.int64) if agglomerate is None else agglomerate
 
 
 class _View:
@@ -142,7 +142,9 @@ class FakeSim:
         else:
             q = self._rng(6).normal(size=(self.n_bodies, 4))
             q /= np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1e-300)
-        return _View(orientation=q.reshape(self.n_bodies, 4))
+        # centroids are not scripted: NaN, the run file's fill value
+        return _View(orientation=q.reshape(self.n_bodies, 4),
+                     position=np.full((self.n_bodies, 3), np.nan))
 
     @bodies.setter
     def bodies(self, value):
@@ -172,6 +174,10 @@ class FakeSim:
     def contacts(self):
         return self.contacts_at(self.step)
 
+    @property
+    def n_contacts(self):
+        return len(self.contacts()["i"])
+
     def energies(self):
         v = self.spheres.velocity
         return {"kinetic": 0.5 * float(np.sum(v * v)), "elastic": float(self.step) * 1e-3}
@@ -191,6 +197,22 @@ class FakeSim:
     def run_info(self):
         return {"version": ballast.__version__, "threads": 1, "contact_law": "linear",
                 "core": "fake"}
+
+    def template_data(self):
+        """No clump templates (the run file's templates group stays empty)."""
+        return {}
+
+    def body_static_data(self):
+        """No per-body table (template_of, body_mass, body_inertia stay at their fill)."""
+        return {}
+
+    def history_values(self):
+        """What the operations supply to the history group, as `Simulation.history_values`."""
+        out = {}
+        for op in self.operations:
+            if op.provides:
+                out.update(op.history_values(self))
+        return out
 
     # ---- expected values at any step (used by the tests)
     def time_at(self, step):

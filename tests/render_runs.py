@@ -16,6 +16,7 @@ from fakesim import FakeSim, FakeSpheres
 class _Bodies:
     def __init__(self, q):
         self.orientation = q
+        self.position = np.full((len(q), 3), np.nan)      # not scripted: the fill value
 
 
 class _Bonds:

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..operations import Operation, Periodic
+from ..operations import Operation, Periodic, RunRecord, pack_floats, unpack_floats
 
 
 # ---------------------------------------------------------------------------- load programs
@@ -188,9 +188,16 @@ class ForceServo(Operation):
     cn : float
         Normal dashpot [N s/m] of one sphere-sleeper contact.
 
-    Statistics: ``errors`` holds the relative tracking error ``(F_z - L)/amplitude`` at every
-    update after ``t0``.
+    Statistics: `tracking` gives the target and the measured force at every update after
+    ``t0``.
+
+    Run file and restarts: it provides the history variable ``load`` (the target L at its
+    last update [N]); its `key` is ``force_servo:<wall>``, and `state` holds its settings,
+    the program (``to_dict``), the seat time t0, the seating average and the statistics, so
+    `from_state` rebuilds it exactly and a restarted run goes on mid-cycle bitwise.
     """
+
+    provides = frozenset({"load"})
 
     def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
                  layers=1.0, cn=0.0, amplitude=None):
@@ -208,6 +215,44 @@ class ForceServo(Operation):
         self.trigger = Periodic(self.every)
         self.amplitude = amplitude
         self.times, self.targets, self.forces = [], [], []
+        self.load = None           # target at the last update [N]
+        self._favg = 0.0
+
+    @property
+    def key(self):
+        return f"force_servo:{self.wall}"
+
+    def history_values(self, sim):
+        return {} if self.load is None else {"load": self.load}
+
+    def state(self):
+        return {"wall": self.wall, "program": self.program.to_dict(), "kn": self.kn,
+                "t0": self.t0, "every": self.every, "alpha": self.alpha, "v_max": self.v_max,
+                "layers": self.layers, "cn": self.cn, "amplitude": self.amplitude,
+                "favg": self._favg, "load": self.load,
+                "times": pack_floats(self.times), "targets": pack_floats(self.targets),
+                "forces": pack_floats(self.forces)}
+
+    def restore(self, state):
+        mine = self.state()
+        for k in ("wall", "program", "kn", "every", "alpha", "v_max", "layers", "cn"):
+            if state[k] != mine[k]:
+                raise InputError(f"the checkpoint's servo has {k} = {state[k]!r}, this one "
+                                 f"{mine[k]!r}", None, None, k)
+        self.t0 = state["t0"]
+        self._favg = state["favg"]
+        self.load = state["load"]
+        self.times, self.targets, self.forces = (
+            unpack_floats(state[k]).tolist() for k in ("times", "targets", "forces"))
+
+    @classmethod
+    def from_state(cls, state):
+        """The servo whose `state` this is, in that state."""
+        servo = cls(state["wall"], load_from_dict(state["program"]), kn=state["kn"],
+                    every=state["every"], alpha=state["alpha"], v_max=state["v_max"],
+                    layers=state["layers"], cn=state["cn"], amplitude=state["amplitude"])
+        servo.restore(state)
+        return servo
 
     def target(self, t):
         if self.t0 is None:          # seating: hold the program's starting load
@@ -218,6 +263,10 @@ class ForceServo(Operation):
         self._k = sim.scene.wall_index(self.wall)
         self._favg = 0.0
         self.act(sim)
+
+    def resume(self, sim):
+        # restored: the wall already moves as this servo last set it (checkpoint wall_motion)
+        self._k = sim.scene.wall_index(self.wall)
 
     def act(self, sim):
         t = sim.time
@@ -233,7 +282,7 @@ class ForceServo(Operation):
         v = -(self.alpha * e + ff) / (k * tu + cd)
         v = max(-self.v_max, min(self.v_max, v))
         sim.set_wall_velocity(self._k, (0.0, 0.0, v))
-        sim.load = L
+        self.load = L
         if self.t0 is None:
             # seated once the force, averaged over about 5 ms (single stones rattle), has
             # reached 0.9 L(0)
@@ -264,7 +313,12 @@ def sleeper_mesh(lo, hi):
 
 @dataclass
 class CyclicBox:
-    """A built cyclic box test: the `ballast.Simulation`, its servo and the geometry."""
+    """A built cyclic box test: the `ballast.Simulation`, its servo and the geometry.
+
+    `run` writes the test to a run file; `restart` rebuilds the test from a run file's
+    checkpoint (the servo and the test's progress included), and its `run` continues it to a
+    new run file, bitwise as if the first run had gone on.
+    """
 
     sim: object
     servo: ForceServo
@@ -275,6 +329,10 @@ class CyclicBox:
     cycles: int
     info: dict = field(default_factory=dict)
     max_seating_time: float = 2.0
+    record: RunRecord | None = None
+
+    #: checkpoint key of the test's description and progress (a `RunRecord`)
+    RECORD_KEY = "cyclic_box"
 
     @property
     def period(self):
@@ -282,31 +340,73 @@ class CyclicBox:
 
     def run(self, path, samples_per_cycle=40, frames_per_cycle=2, progress=None):
         """Seat the sleeper, run ``cycles`` load cycles, writing the run file ``path``; then store
-        the test description (`info`) in the file's root attribute ``cyclic_test`` (JSON)."""
+        the test description (`info`) in the file's root attribute ``cyclic_test`` (JSON).
+
+        A restarted box (`restart`) goes on from its checkpoint with the sampling it had
+        (``samples_per_cycle`` and ``frames_per_cycle`` are then not used)."""
         import ballast
         sim = self.sim
-        spc = int(round(self.period / sim.dt))
-        # samples on servo updates, so the recorded load is the target at that very step
-        q = self.servo.every
-        hist = max(spc // samples_per_cycle // q, 1) * q
-        w = sim.add(ballast.RunWriter(path, every=max(spc // frames_per_cycle // hist, 1) * hist,
-                                      history_every=hist))
+        if self.record is None:
+            spc = int(round(self.period / sim.dt))
+            # samples on servo updates, so the recorded load is the target at that very step
+            q = self.servo.every
+            hist = max(spc // samples_per_cycle // q, 1) * q
+            self.record = sim.add(RunRecord(self.RECORD_KEY, dict(
+                info=self.info, sleeper_area=self.sleeper_area, bed_depth=self.bed_depth,
+                sleeper_bottom=self.sleeper_bottom, cycles=self.cycles,
+                max_seating_time=self.max_seating_time, history_every=hist,
+                frame_every=max(spc // frames_per_cycle // hist, 1) * hist,
+                # seating runs in chunks of whole samples from start_step; end_step is set
+                # once seated
+                chunk=max(int(0.1 * spc) // hist, 1) * hist, start_step=int(sim.step),
+                end_step=None)))
+        rec = self.record.data
+        hist, chunk, start = rec["history_every"], rec["chunk"], rec["start_step"]
+        w = sim.add(ballast.RunWriter(path, every=rec["frame_every"], history_every=hist))
         try:
-            chunk = max(int(0.1 * spc) // hist, 1) * hist     # steps, whole samples
-            while self.servo.t0 is None:
-                if sim.time > self.max_seating_time:
-                    raise InputError(f"the sleeper did not seat on the bed within "
-                                     f"{self.max_seating_time:g} s of simulated time", None,
-                                     None, "seating")
-                sim.run(steps=chunk, progress=False)
+            while rec["end_step"] is None:
+                # the test's decisions fall on chunk ends, as in an uninterrupted run
+                left = chunk - (sim.step - start) % chunk
+                if left == chunk:
+                    if self.servo.t0 is not None:
+                        end = self.servo.t0 + self.cycles * self.period
+                        rec["end_step"] = int(sim.step + int(math.ceil(
+                            (end - sim.time) / sim.dt / hist)) * hist)
+                        break
+                    if sim.time > self.max_seating_time:
+                        raise InputError(f"the sleeper did not seat on the bed within "
+                                         f"{self.max_seating_time:g} s of simulated time",
+                                         None, None, "seating")
+                sim.run(steps=left, progress=False)
             self.info["t0"] = self.servo.t0
-            end = self.servo.t0 + self.cycles * self.period
-            sim.run(steps=int(math.ceil((end - sim.time) / sim.dt / hist)) * hist,
-                    progress=progress)
+            sim.run(steps=rec["end_step"] - sim.step, progress=progress)
         finally:
             w.close()
         write_test_info(path, self.info)
         return path
+
+    @classmethod
+    def restart(cls, path, **kwargs):
+        """The test of run file ``path`` at its latest checkpoint, ready to `run` on (to a new
+        run file). Keyword arguments go to `ballast.Simulation.restart` (e.g. threads)."""
+        import ballast
+        sim = ballast.Simulation.restart(path, **kwargs)
+        rest = sim.restored_operations
+        if cls.RECORD_KEY not in rest:
+            raise InputError(f"run file '{path}': its checkpoint holds no cyclic box test "
+                             "(operation state 'cyclic_box')", str(path), None, "operations")
+        rec = rest[cls.RECORD_KEY]
+        servo_key = f"force_servo:{rec['info']['sleeper_wall']}"
+        if servo_key not in rest:
+            raise InputError(f"run file '{path}': its checkpoint holds no servo state "
+                             f"'{servo_key}'", str(path), None, "operations")
+        # the operations again in their first order (servo, record), each restored when added
+        servo = sim.add(ForceServo.from_state(rest[servo_key]))
+        record = sim.add(RunRecord(cls.RECORD_KEY))
+        d = record.data
+        return cls(sim, servo, servo.program, d["sleeper_area"], d["bed_depth"],
+                   d["sleeper_bottom"], int(d["cycles"]), dict(d["info"]),
+                   d["max_seating_time"], record)
 
 
 def write_test_info(path, info):
