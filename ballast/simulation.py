@@ -384,6 +384,18 @@ class Simulation:
             self._core.import_history(_restart["history"])
             for k, row in enumerate(_restart.get("wall_motion", ())):
                 self._core.set_wall_motion(k, int(row[0]), row[1:])
+            # the contacts in force (contacts(), wall forces, elastic energy of the first frame
+            # and sample) are evaluated once at the restored state, without advancing any
+            # spring; the forces the next step starts from are then the checkpoint's again
+            self._guard(self._core.init_forces)
+            for k in ("f", "t"):
+                st[k][...] = _restart[k]
+            if self._bodies is not None:
+                for k in BODY_STATE:
+                    self._bodies[k][...] = _restart["body_" + k]
+            if self._bonds is not None:
+                self._bonds["state"][...] = _restart["bond_state"]
+                self._bonds["intact"][...] = np.asarray(_restart["bond_intact"]).astype(np.uint8)
             self.restored_operations = dict(_restart.get("operations", {}))
         self.spheres = SphereView(self)
         self.bodies = BodyView(self)
