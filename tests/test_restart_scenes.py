@@ -104,3 +104,59 @@ def test_cyclic_box_restart_mid_cycle_is_bitwise(tmp_path):
     # the test's metrics from the continuation's file: its cycles end where the full run's do
     with h5py.File(tmp_path / "cont.h5") as f:
         assert "cyclic_test" in f.attrs
+
+
+class _Grab(ballast.Operation):
+    """Keeps the simulation it is added to (the scene functions build their own)."""
+
+    def attach(self, sim):
+        self.sim = sim
+
+
+def test_crushing_restart_mid_loading_is_bitwise(tmp_path):
+    """A small crushing test (8 stones of about 10 bonded spheres, soft linear contacts) stopped
+    half-way through the loading, where bonds have broken before the stop and break after it;
+    the continuation's history, break events and strains are the uninterrupted run's."""
+    from ballast.scenes import crushing as cr
+    from ballast.scenes.regions import Cylinder
+    mat = dict(density=2650.0, normal_stiffness=1e5, restitution=0.4, friction=0.5)
+    wall = dict(density=7800.0, normal_stiffness=1e5, restitution=0.4, friction=0.4)
+    sp = generate(Cylinder((0, 0), 0.03, 0.0, 0.3), mat, wall, bed_depth=0.03, cc=0.4,
+                  pattern=1, seed=1,
+                  legacy={"IPATTERN": 1, "D": 0.02, "DMAX/D": 1.25, "DMIN/D": 0.75})
+    kw = dict(seat_stress=2e3, strain_rate=10.0, seed=1, spheres_per_stone=10, records=25,
+              dt_factor=0.4, bond=dict(bond_modulus=1e7, tensile_strength=1e5,
+                                       shear_strength=1e5))
+    grab = _Grab()
+    cr.run(sp, mat, wall, str(tmp_path / "full.h5"), operations=[grab], **kw)
+    full = grab.sim
+    seat = full.operations[0]
+    assert seat.seated and full.step == seat.end_step
+    seat_step = int(round(seat.info["seat_time"] / full.dt))
+    stop = (seat_step + seat.end_step) // 2 + 1
+
+    with pytest.raises(_Stop):
+        cr.run(sp, mat, wall, str(tmp_path / "part.h5"), operations=[_stop_at(stop)], **kw)
+    assert read_checkpoint(tmp_path / "part.h5")["scalars"]["step"] == stop
+    cr.restart(tmp_path / "part.h5", str(tmp_path / "cont.h5"), threads=1)
+
+    names = HISTORY + ("broken_bonds",)
+    with h5py.File(tmp_path / "full.h5") as f, h5py.File(tmp_path / "part.h5") as g, \
+            h5py.File(tmp_path / "cont.h5") as h:
+        hf, hp, hc = ({k: x["history/" + k][()] for k in names} for x in (f, g, h))
+        ev_f = {k: f["events/" + k][()] for k in ("step", "bond", "mode", "time")}
+        ev_c = {k: h["events/" + k][()] for k in ("step", "bond", "mode", "time")}
+        n_before = int(np.count_nonzero(ev_f["step"] <= stop))
+        assert len(g["events/bond"]) == n_before
+    # bonds break before and after the stop, so both halves carry bond state
+    assert 0 < n_before < len(ev_f["bond"]), (n_before, len(ev_f["bond"]))
+    for k in ev_c:
+        assert np.array_equal(ev_c[k], ev_f[k][n_before:]), k
+    a, b = _rows_after(hc, stop), _rows_after(hf, stop)
+    _assert_rows_equal(a, b)
+    # broken_bonds counts the breaks written to its own file
+    assert np.array_equal(a["broken_bonds"] + n_before, b["broken_bonds"])
+    mc, mf = (cr.crushing_metrics(tmp_path / f"{n}.h5") for n in ("cont", "full"))
+    sel = hf["step"] > stop
+    assert np.array_equal(mc["strain"][1:], mf["strain"][sel])
+    assert np.array_equal(mc["stress"][1:], mf["stress"][sel])

@@ -38,6 +38,7 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from ..operations import Operation, Periodic
 
 
 def agglomerate_layout(d, sub_radius, rng, jitter=0.05):
@@ -260,38 +261,129 @@ def level(specimen, material, wall_material, stress=3e3, friction=0.0, speed=0.0
     return out
 
 
-def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, **kw):
+class PlatenSeat(Operation):
+    """Drives the crushing test's stages from the platen's load: seating, then loading.
+
+    Every ``chunk`` steps (from ``start_step``) while seating: the platen is seated once the
+    axial stress (its force over ``area`` [m^2]) has been at least ``seat_stress`` [Pa] on
+    three checks in a row; that position is zero strain, and the loading then runs to
+    ``final_strain`` of the seated height at ``speed`` [m/s] (``end_step``). InputError
+    once the platen has gone down more than ``max_travel`` [m] unseated. ``info`` (the
+    test's description, seat added) and the stage are its `state` (key ``crushing_platen``),
+    so `restart` goes on bitwise from a run file's checkpoint.
+    """
+
+    key = "crushing_platen"
+
+    def __init__(self, wall, area, seat_stress, chunk, max_travel, final_strain, speed, info,
+                 frame_every, start_step=0):
+        self.wall, self.area, self.seat_stress = str(wall), float(area), float(seat_stress)
+        self.chunk, self.max_travel = int(chunk), float(max_travel)
+        self.final_strain, self.speed = float(final_strain), float(speed)
+        self.info, self.frame_every = dict(info), int(frame_every)
+        self.start_step = int(start_step)
+        self.held, self.end_step = 0, None
+        self.trigger = Periodic(self.chunk, self.start_step)
+
+    @property
+    def seated(self):
+        return self.end_step is not None
+
+    def attach(self, sim):
+        self._k = sim.scene.wall_index(self.wall)
+
+    def act(self, sim):
+        if self.seated:
+            return
+        k = self._k
+        self.held = self.held + 1 if sim.wall_forces()[k][2] / self.area >= self.seat_stress \
+            else 0
+        if self.held >= 3:
+            seat = -float(sim.wall_displacements()[k][2])
+            self.info.update(seat_time=float(sim.time), seat_displacement=seat,
+                             height=self.info["height"] - seat, seat_stress=self.seat_stress)
+            self.end_step = int(sim.step) + int(math.ceil(
+                self.final_strain * self.info["height"] / self.speed / sim.dt))
+        elif -sim.wall_displacements()[k][2] > self.max_travel:
+            raise InputError("the platen found no resistance over half the specimen", None,
+                             None, "seat_stress")
+
+    def state(self):
+        return {"wall": self.wall, "area": self.area, "seat_stress": self.seat_stress,
+                "chunk": self.chunk, "max_travel": self.max_travel,
+                "final_strain": self.final_strain, "speed": self.speed, "info": self.info,
+                "frame_every": self.frame_every, "start_step": self.start_step,
+                "held": self.held, "end_step": self.end_step}
+
+    def restore(self, state):
+        self.held, self.end_step = int(state["held"]), state["end_step"]
+        self.info = dict(state["info"])
+
+    @classmethod
+    def from_state(cls, state):
+        """The driver whose `state` this is, in that state."""
+        op = cls(state["wall"], state["area"], state["seat_stress"], state["chunk"],
+                 state["max_travel"], state["final_strain"], state["speed"], state["info"],
+                 state["frame_every"], state["start_step"])
+        op.restore(state)
+        return op
+
+
+def run(specimen, material, wall_material, path, records=200, seat_stress=50e3, operations=(),
+        **kw):
     """Build and run the crushing test to the run file ``path``; returns it.
 
     The platen first descends until the axial stress stays at ``seat_stress`` [Pa] or more
     over three history samples (50 kPa: it rests on the stones, not on the one that sticks out
     highest, and not on the impact spike of its first touch); that position is zero
-    strain, and it then goes on to ``final_strain`` of the seated height. The history is
-    sampled ``records`` times over the loading; ``crushing_test`` (JSON) stores the seat
-    (time, displacement, height)."""
+    strain, and it then goes on to ``final_strain`` of the seated height (`PlatenSeat`). The
+    history is sampled ``records`` times over the loading; ``crushing_test`` (JSON) stores
+    the seat (time, displacement, height). ``operations``: more operations for the run
+    (e.g. a `ballast.Callback`), added after the test's own. A stopped run goes on with
+    `restart`."""
+    sim, speed, steps, info = build(specimen, material, wall_material, **kw)
+    hist = max(steps // records, 1)
+    # seated once the stress stays above seat_stress for 3 samples (0.04 % strain apart
+    # at records = 200): the first touch of a stone gives an impact spike of
+    # v sqrt(k m), about 180 N = 60 kPa for a 20 mm stone at 0.12 m/s, not a seat
+    seat = sim.add(PlatenSeat("platen", info["area"], seat_stress, hist, 0.5 * info["height"],
+                              info["final_strain"], speed, info, max(steps // 20, 1),
+                              start_step=sim.step))
+    for op in operations:
+        sim.add(op)
+    return _drive(sim, seat, path, kw.get("progress", False))
+
+
+def restart(path, new_path, progress=False, **kwargs):
+    """Continue the crushing test of run file ``path`` from its latest checkpoint, writing
+    the rest to ``new_path`` (returned), bitwise as if the first run had gone on. Keyword
+    arguments go to `ballast.Simulation.restart` (e.g. threads)."""
+    import ballast
+    sim = ballast.Simulation.restart(path, **kwargs)
+    state = sim.restored_operations.get(PlatenSeat.key)
+    if state is None:
+        raise InputError(f"run file '{path}': its checkpoint holds no crushing test "
+                         f"(operation state '{PlatenSeat.key}')", str(path), None,
+                         "operations")
+    seat = sim.add(PlatenSeat.from_state(state))
+    return _drive(sim, seat, new_path, progress)
+
+
+def _drive(sim, seat, path, progress):
     import json
     import h5py
     import ballast
-    sim, speed, steps, info = build(specimen, material, wall_material, **kw)
-    k = sim.scene.wall_index("platen")
-    w = sim.add(ballast.RunWriter(path, every=max(steps // 20, 1),
-                                  history_every=max(steps // records, 1)))
+    w = sim.add(ballast.RunWriter(path, every=seat.frame_every, history_every=seat.chunk))
     try:
-        # seated once the stress stays above seat_stress for 3 samples (0.04 % strain apart
-        # at records = 200): the first touch of a stone gives an impact spike of
-        # v sqrt(k m), about 180 N = 60 kPa for a 20 mm stone at 0.12 m/s, not a seat
-        _press(sim, k, info["area"], seat_stress, max(steps // records, 1),
-               0.5 * info["height"], "the platen found no resistance over half the specimen",
-               "seat_stress")
-        seat = -float(sim.wall_displacements()[k][2])
-        info.update(seat_time=float(sim.time), seat_displacement=seat,
-                    height=info["height"] - seat, seat_stress=seat_stress)
-        sim.run(steps=int(math.ceil(info["final_strain"] * info["height"] / speed / sim.dt)),
-                progress=kw.get("progress", False))
+        while not seat.seated:
+            # to the next check (run calls end where an uninterrupted run's did)
+            sim.run(steps=seat.chunk - (sim.step - seat.start_step) % seat.chunk,
+                    progress=False)
+        sim.run(steps=seat.end_step - sim.step, progress=progress)
     finally:
         w.close()
     with h5py.File(path, "a") as f:
-        f.attrs["crushing_test"] = json.dumps(info)
+        f.attrs["crushing_test"] = json.dumps(seat.info)
     return path
 
 
