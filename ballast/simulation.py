@@ -29,6 +29,7 @@ from .bonds import MODEL_NAMES
 from .operations import Operation
 from .timestep import time_step
 
+
 class SphereView:
     """Live views of the sphere state: position [m], velocity [m/s], angular_velocity [rad/s],
     force [N], torque [N m], external_force [N] (writable, added every step), radius [m],
@@ -425,6 +426,7 @@ class Simulation:
 
     @property
     def n_bonds(self):
+        """Number of bonds (intact or broken)."""
         return len(self.scene.bonds)
 
     @property
