@@ -36,6 +36,15 @@ def _motion_code(name):
     return _core.MOTIONS[name]
 
 
+def _motion_params(*values):
+    """A motion's parameters in the core's record (`ballast._core.MOTION_NPAR` numbers, the
+    rest zero)."""
+    from . import _core
+    p = np.zeros(_core.MOTION_NPAR)
+    p[:len(values)] = values
+    return p
+
+
 # ----------------------------------------------------------------------------------- motions
 @dataclass(frozen=True)
 class Fixed:
@@ -46,7 +55,7 @@ class Fixed:
         return _motion_code("fixed")
 
     def params(self):
-        return np.zeros(7)
+        return _motion_params()
 
     def to_dict(self):
         return {"type": "fixed"}
@@ -66,7 +75,7 @@ class ConstantVelocity:
         object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity"))
 
     def params(self):
-        return np.array([*self.velocity, 0.0, 0.0, 0.0, 0.0])
+        return _motion_params(*self.velocity)       # offset at t = 0: zero
 
     def to_dict(self):
         return {"type": "velocity", "velocity": list(self.velocity)}
@@ -94,7 +103,7 @@ class Sinusoid:
         object.__setattr__(self, "phase", _finite(self.phase, "motion.phase"))
 
     def params(self):
-        return np.array([*self.amplitude, 2 * math.pi * self.frequency, self.phase, 0.0, 0.0])
+        return _motion_params(*self.amplitude, 2 * math.pi * self.frequency, self.phase)
 
     def to_dict(self):
         return {"type": "sinusoid", "amplitude": list(self.amplitude),

@@ -287,7 +287,8 @@ class Simulation:
         Reference speed [m/s] for the Hertz stiffness in the dt rule and for the energy check;
         default max(1 m/s, twice the largest initial speed, wall speeds).
     wall_slots : int
-        Wall contacts one sphere can hold at once (legacy ``MAXNB_W``).
+        Wall contacts one sphere can hold at once (legacy ``MAXNB_W``), 1 to
+        ``ballast._core.MAX_WALL_SLOTS`` (16).
     progress : bool or None
         Show a progress bar (steps/s, time left); None shows it when stderr is a terminal.
     """
