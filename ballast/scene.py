@@ -25,10 +25,27 @@ import numpy as np
 from .errors import InputError
 from .materials import Material, _finite
 
+#: contact law names; their codes are the core's (`ballast._core.CONTACT_LAWS`)
 CONTACT_LAWS = ("linear", "hertz")
 #: gravity of a scene that names none [m/s^2] (standard gravity, rounded as the legacy files give
 #: it), -z being down
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
+
+
+def _motion_code(name):
+    """The core's code of a motion type (`ballast._core.MOTIONS`); imported when asked, so
+    scenes are made and checked without the compiled core."""
+    from . import _core
+    return _core.MOTIONS[name]
+
+
+def _motion_params(*values):
+    """A motion's parameters in the core's record (`ballast._core.MOTION_NPAR` numbers, the
+    rest zero)."""
+    from . import _core
+    p = np.zeros(_core.MOTION_NPAR)
+    p[:len(values)] = values
+    return p
 
 
 # ----------------------------------------------------------------------------------- motions
@@ -36,10 +53,12 @@ STANDARD_GRAVITY = (0.0, 0.0, -9.81)
 class Fixed:
     """A wall that does not move."""
 
-    kind = 0
+    @property
+    def kind(self):
+        return _motion_code("fixed")
 
     def params(self):
-        return np.zeros(7)
+        return _motion_params()
 
     def to_dict(self):
         return {"type": "fixed"}
@@ -50,13 +69,16 @@ class ConstantVelocity:
     """Translation at a constant velocity [m/s]: ``x(t) = x0 + v t``."""
 
     velocity: tuple
-    kind = 1
+
+    @property
+    def kind(self):
+        return _motion_code("velocity")
 
     def __post_init__(self):
         object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity"))
 
     def params(self):
-        return np.array([*self.velocity, 0.0, 0.0, 0.0, 0.0])
+        return _motion_params(*self.velocity)       # offset at t = 0: zero
 
     def to_dict(self):
         return {"type": "velocity", "velocity": list(self.velocity)}
@@ -72,7 +94,10 @@ class Sinusoid:
     amplitude: tuple
     frequency: float
     phase: float = 0.0
-    kind = 2
+
+    @property
+    def kind(self):
+        return _motion_code("sinusoid")
 
     def __post_init__(self):
         object.__setattr__(self, "amplitude", _vec3(self.amplitude, "motion.amplitude"))
@@ -81,7 +106,7 @@ class Sinusoid:
         object.__setattr__(self, "phase", _finite(self.phase, "motion.phase"))
 
     def params(self):
-        return np.array([*self.amplitude, 2 * math.pi * self.frequency, self.phase, 0.0, 0.0])
+        return _motion_params(*self.amplitude, 2 * math.pi * self.frequency, self.phase)
 
     def to_dict(self):
         return {"type": "sinusoid", "amplitude": list(self.amplitude),
