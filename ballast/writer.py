@@ -367,7 +367,7 @@ class RunWriter(Operation):
             first_len = {k: len(np.asarray(state[k])) for k in self._layout if k in state}
         rf.define_checkpoint(nc, self._layout, first_len)
         # ---- root attributes (the schema's, then the simulation's run_info)
-        from . import __version__
+        from ._version import __version__
         attrs = {"schema": rf.SCHEMA, "schema_version": rf.SCHEMA_VERSION,
                  "version": __version__, "scene": sim.scene.to_toml(), "seed": int(sim.seed),
                  "units": "SI", "dt": float(sim.dt), "start_step": int(sim.step),
