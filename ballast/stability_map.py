@@ -234,7 +234,10 @@ class Configuration:
         return _hertz_velocity(d, _mass(), R, _estar(True))
 
     def _start(self, dt, kick, seed):
-        st = {k: np.array(v, copy=True) for k, v in self.state.items() if k != "scalars"}
+        # the stored state's arrays; its JSON records (operations, settings) are not restored
+        # here: each trial starts a fresh simulation of the same scene
+        st = {k: np.array(v, copy=True) for k, v in self.state.items()
+              if k not in ("scalars", "operations", "settings")}
         rng = np.random.default_rng(seed)
         kv = rng.normal(size=st["x"].shape)
         kv *= kick / np.linalg.norm(kv, axis=1, keepdims=True)

@@ -14,6 +14,7 @@ import pytest
 
 import ballast
 from ballast.runfile import read_checkpoint
+from analysis.crushing import crushing_metrics
 from ballast.scenes import cyclic_box as cb
 from ballast.scenes.regions import Box
 from ballast.scenes.specimen import generate
@@ -156,7 +157,7 @@ def test_crushing_restart_mid_loading_is_bitwise(tmp_path):
     _assert_rows_equal(a, b)
     # broken_bonds counts the breaks written to its own file
     assert np.array_equal(a["broken_bonds"] + n_before, b["broken_bonds"])
-    mc, mf = (cr.crushing_metrics(tmp_path / f"{n}.h5") for n in ("cont", "full"))
+    mc, mf = (crushing_metrics(tmp_path / f"{n}.h5") for n in ("cont", "full"))
     sel = hf["step"] > stop
     assert np.array_equal(mc["strain"][1:], mf["strain"][sel])
     assert np.array_equal(mc["stress"][1:], mf["stress"][sel])
