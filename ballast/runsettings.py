@@ -154,6 +154,10 @@ def load_scene(path, structure=None, seed=None, progress=False, log=None):
     if path.lower().endswith(".toml"):
         scene = Scene.from_toml(path)
     else:
+        from .inputs.legacy_study import is_legacy_study
+        if is_legacy_study(path):
+            raise InputError("this parameter file describes a loading test (TEST = ...): run "
+                             "it with `ballast study`", path, None, "TEST")
         scene = Scene.from_legacy(path, structure)
     from .scenes.legacy_specimen import generate_legacy_specimen, wants_generation
     if wants_generation(scene):

@@ -225,3 +225,12 @@ def test_implicit_fouling():
     with pytest.raises(InputError) as e:
         read_legacy_study_string(sand + "SAND_ROLLING = F\n", "s.txt")
     assert e.value.field == "SAND_ROLLING" and "FOULING = implicit" in e.value.reason
+
+
+def test_ballast_run_on_a_loading_test_points_to_ballast_study():
+    # a parameter file with TEST describes a study, not a scene: `ballast run` would build a
+    # plain bed and ignore the test, so it refuses and names the key
+    from ballast.runsettings import load_scene
+    with pytest.raises(InputError) as exc:
+        load_scene(EXAMPLES / "legacy" / "cyclic_box.txt")
+    assert exc.value.field == "TEST" and "ballast study" in str(exc.value)

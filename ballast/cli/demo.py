@@ -104,7 +104,8 @@ def register(subparsers):
     d.add_argument("--cycles", type=int, help="load cycles (default 10)")
     d.add_argument("-q", "--quiet", action="store_true")
     d.set_defaults(func=cmd_demo)
-    s = subparsers.add_parser("study", help="run an engineering study file (examples/*.toml)")
+    s = subparsers.add_parser("study", help="run an engineering study file (examples/*.toml), or a "
+                               "parameter file with TEST (examples/legacy/*.txt)")
     s.add_argument("file")
     s.add_argument("-o", "--output", help="run file (default: [study] output)")
     s.add_argument("-q", "--quiet", action="store_true")
