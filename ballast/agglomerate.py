@@ -407,7 +407,7 @@ def add_agglomerate(scene, stone, center, material, orientation=(1, 0, 0, 0),
     shear strengths of each bond are drawn independently (seeded by ``seed``) about the given
     means.
     """
-    from .bonds import legacy_bond_settings
+    from .bonds import contact_bond_from_stress, legacy_bond_settings
     leg = legacy_bond_settings(getattr(scene, "legacy", {}) or {})
     model = model or leg.get("model", "parallel")
     if bond_modulus is None and normal_stiffness is None:
@@ -434,16 +434,15 @@ def add_agglomerate(scene, stone, center, material, orientation=(1, 0, 0, 0),
     ss = scatter(ss_mean, nb, rng, dist, spread)
     if model == "contact" and "strength_stress" in leg and tensile_strength is None:
         # the legacy strength is a stress: a contact bond's strength is that over pi Rb^2
-        rb = radius_multiplier * np.minimum(stone.radii[stone.pairs[:, 0]],
-                                            stone.radii[stone.pairs[:, 1]])
-        st, ss = st * math.pi * rb ** 2, ss * math.pi * rb ** 2
+        ri, rj = stone.radii[stone.pairs[:, 0]], stone.radii[stone.pairs[:, 1]]
+        st = contact_bond_from_stress(st, ri, rj, radius_multiplier)[0]
+        ss = contact_bond_from_stress(ss, ri, rj, radius_multiplier)[0]
     kn_c = normal_stiffness
     for k, (a, b) in enumerate(stone.pairs):
         kn_k = kn_c
         if model == "contact" and kn_c is None and bond_modulus is not None:
-            ra, rb_ = stone.radii[a], stone.radii[b]
-            rbk = radius_multiplier * min(ra, rb_)
-            kn_k = bond_modulus * math.pi * rbk ** 2 / (ra + rb_)
+            kn_k = contact_bond_from_stress(1.0, stone.radii[a], stone.radii[b],
+                                            radius_multiplier, bond_modulus)[1]
         scene.add_bond(int(idx[a]), int(idx[b]), model=model,
                        radius_multiplier=radius_multiplier, normal_stiffness=kn_k,
                        shear_stiffness=shear_stiffness, tensile_strength=float(st[k]),

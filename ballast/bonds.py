@@ -188,6 +188,22 @@ def scatter(mean, n, rng, distribution=None, spread=0.0):
                      None, None, "strength_scatter")
 
 
+def contact_bond_from_stress(stress, ri, rj, radius_multiplier=1.0, bond_modulus=None):
+    """A contact bond given in the terms of a parallel one (a strength [Pa], a bond modulus
+    [Pa]), as the legacy keys give it: the strength force ``stress * pi Rb^2`` [N] and the
+    normal stiffness ``bond_modulus * pi Rb^2 / (Ri + Rj)`` [N/m] (None without a modulus),
+    ``Rb = radius_multiplier * min(Ri, Rj)`` [m]. Element-wise on arrays.
+
+    >>> f, kn = contact_bond_from_stress(1e6, 0.01, 0.01, bond_modulus=1e9)
+    >>> round(f, 3), round(kn, 1)
+    (314.159, 15707963.3)
+    """
+    rb = radius_multiplier * np.minimum(ri, rj)
+    force = stress * math.pi * rb ** 2
+    kn = None if bond_modulus is None else bond_modulus * math.pi * rb ** 2 / (ri + rj)
+    return force, kn
+
+
 def legacy_bond_settings(legacy):
     """Bond defaults from the legacy keys ``BOND_MODEL``, ``BSTRENGTH``, ``RPBN``.
 

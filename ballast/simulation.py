@@ -613,8 +613,18 @@ class Simulation:
                           "nan": ""}[exc.kind]
                 raise StabilityError(exc.kind, exc.step, exc.particle, safe, detail) from None
             if exc.kind == "wall_slots":
-                raise BallastError(f"sphere {exc.particle} touches {int(exc.value)} wall features "
-                                   f"at step {exc.step}, more than wall_slots allows") from None
+                msg = (f"sphere {exc.particle} touches {int(exc.value)} wall features at step "
+                       f"{exc.step}, more than wall_slots allows")
+                leg = getattr(self.scene, "legacy", None) or {}
+                if "MAXNB_W" in leg:
+                    # the slots came from a parameter file: name its key (a sphere in a
+                    # corner of the box touches the floor and two sides)
+                    raise InputError(f"{msg} (MAXNB_W = {leg['MAXNB_W']}; a sphere in a "
+                                     "corner of the structure touches 3 walls, and more "
+                                     "triangles where they meet)", self.scene.legacy_file,
+                                     (getattr(self.scene, "legacy_lines", None) or {}).get(
+                                         "MAXNB_W"), "MAXNB_W") from None
+                raise BallastError(msg) from None
             raise
 
     # ------------------------------------------------------------------ state queries

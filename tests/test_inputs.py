@@ -506,9 +506,12 @@ def test_legacy_mapping_lands_where_stated():
     assert scene.run_settings == {"steps": 200000, "frames": 100, "icont": 2, "isearch": 20,
                                   "wall_slots": 10}
     assert scene.legacy == dict(read_legacy_parameters(EXAMPLES / "parameters.txt"))
-    assert scene.unused_keys == [k for k in LEGACY_KEYS if k in UNUSED_KEYS]
-    # bond keys: docs/bonds.md; generation keys: ballast.scenes.legacy_specimen
-    assert set(scene.unused_keys) == {"mxnb"}
+    # a bed of spheres (no BLOCKS key) has no bonds: the bond keys change nothing in its run
+    # (they stay the defaults of agglomerates added in Python, docs/bonds.md); generation
+    # keys: ballast.scenes.legacy_specimen
+    assert scene.unused_keys == [k for k in LEGACY_KEYS
+                                 if k in UNUSED_KEYS + ("BOND_MODEL", "RPBN", "BSTRENGTH")]
+    assert set(scene.unused_keys) == {"mxnb", "BOND_MODEL", "RPBN", "BSTRENGTH"}
     (mesh,) = scene.walls
     assert isinstance(mesh, Mesh) and mesh.name == "structure" and mesh.material == 1
     assert mesh.triangles.shape == (10, 3) and scene.n_spheres == 0

@@ -21,7 +21,8 @@ L, H = 0.16, 0.08
 
 
 def small_params(**changes):
-    """The example file with the values of ``changes`` (KEY: text) replaced (None: removed)."""
+    """The example file with the values of ``changes`` (KEY: text) replaced (None: removed);
+    keys it does not hold are added at its end."""
     out = []
     for line in PARAMS.splitlines():
         key = line.split("=")[0].strip()
@@ -31,7 +32,7 @@ def small_params(**changes):
                 continue
             line = f"{key} = {new}"
         out.append(line)
-    assert not changes, changes
+    out += [f"{k} = {v}" for k, v in changes.items() if v is not None]
     return "\n".join(out) + "\n"
 
 
@@ -61,7 +62,7 @@ def generated(tmp_path_factory):
     from ballast.scenes.legacy_specimen import generate_legacy_specimen
     tmp = tmp_path_factory.mktemp("legacy")
     scene = make_scene(tmp)
-    sp = generate_legacy_specimen(scene, seed=3)
+    sp = generate_legacy_specimen(scene, output_dir=tmp / "out", seed=3)
     return tmp, scene, sp
 
 
@@ -94,24 +95,110 @@ def test_key_blocks_fill_the_structure_box(generated):
     assert 0.36 < sp.porosity < 0.50
 
 
-def test_restart_true_reads_the_same_specimen(generated, tmp_path):
-    from ballast.scenes.legacy_specimen import generate_legacy_specimen
-    tmp, _, sp = generated
-    scene = make_scene(tmp, restart=".true.")      # the same file name: the same cache
-    again = generate_legacy_specimen(scene, seed=3)
-    assert np.array_equal(np.asarray(again.centers), np.asarray(sp.centers))
-    assert np.array_equal(np.asarray(again.radii), np.asarray(sp.radii))
+def generated_blocks(tmp):
+    """The block file the fixture's generation left in its output folder."""
+    (f,) = (tmp / "out").glob("p-*.blocks")
+    return f
 
 
-def test_origin_shifts_the_particles(generated):
-    # XO YO ZO: the generated particles are placed in the file's coordinates (the same cached
-    # specimen, moved by the origin: exact up to one rounding of the addition)
+def test_cache_goes_to_the_output_folder_named_per_input(generated):
+    # never beside the inputs: the output folder holds <stem>-<sha256 of the file>[:12]
+    import hashlib
+    tmp, _, _ = generated
+    h = hashlib.sha256((tmp / "p.txt").read_bytes()).hexdigest()[:12]
+    assert sorted(f.name for f in (tmp / "out").iterdir()) == [f"p-{h}.blocks",
+                                                               f"p-{h}.specimen.npz"]
+    assert not list(tmp.glob("*.npz"))
+    # the example's two layouts hold equal keys but are two files: two caches
+    from ballast.scenes.legacy_specimen import input_stem
+    a = scene_from_legacy(EXAMPLES / "parameters.txt")
+    b = scene_from_legacy(EXAMPLES / "parameters.nml")
+    assert input_stem(a) != input_stem(b)
+    assert input_stem(a).startswith("parameters-") and input_stem(b).startswith("parameters-")
+
+
+def test_restart_true_reads_the_users_block_file(generated, tmp_path):
+    # restart = .true. reads <stem>.blocks beside the parameter file: the generated bed's block
+    # file (17 digits) gives back the very spheres, bit for bit
     from ballast.scenes.legacy_specimen import generate_legacy_specimen
     tmp, _, sp = generated
-    scene = make_scene(tmp, restart=".true.", **{"XO YO ZO": "1.0 2.0 -0.5"})
-    generate_legacy_specimen(scene, seed=3)
+    (tmp_path / "p.blocks").write_text(generated_blocks(tmp).read_text())
+    scene = make_scene(tmp_path, restart=".true.")
+    again = generate_legacy_specimen(scene, output_dir=tmp_path / "out")
+    assert np.array_equal(np.asarray(scene.spheres["center"]), np.asarray(sp.centers))
+    assert np.array_equal(np.asarray(scene.spheres["radius"]), np.asarray(sp.radii))
+    assert again.n == sp.n and not (tmp_path / "out").exists()      # nothing generated
+    # the packing keys are then unused, and said so
+    assert {"pattern", "cc", "NGROWTH", "GROWTH"} <= set(scene.unused_keys)
+
+
+def test_origin_moves_the_structure_and_the_blocks_alike(generated, tmp_path):
+    # XO YO ZO: the origin of the structure file's and the block file's coordinates; both move
+    # by it (exact up to one rounding of the addition), so the bed stays inside its box
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    tmp, base, sp = generated
+    (tmp_path / "p.blocks").write_text(generated_blocks(tmp).read_text())
+    scene = make_scene(tmp_path, restart=".true.", **{"XO YO ZO": "1.0 2.0 -0.5"})
+    generate_legacy_specimen(scene)
+    shift = [1.0, 2.0, -0.5]
     got = np.asarray(scene.spheres["center"])
-    assert np.allclose(got - np.asarray(sp.centers), [1.0, 2.0, -0.5], rtol=0, atol=1e-12)
+    assert np.allclose(got - np.asarray(sp.centers), shift, rtol=0, atol=1e-12)
+    assert np.allclose(scene.walls[0].vertices - base.walls[0].vertices, shift, rtol=0,
+                       atol=1e-12)
+    import ballast
+    sim = ballast.Simulation(scene, seed=3)       # no sphere starts inside a wall
+    sim.run(steps=20)
+
+
+def block_scene(tmp_path, blocks_text, **changes):
+    (tmp_path / "p.blocks").write_text(blocks_text)
+    return make_scene(tmp_path, restart=".true.", **changes)
+
+
+@pytest.mark.parametrize("text, changes, line, field, words", [
+    ("blocks sphere 1\n0.08 0.08 0.02 0.01\n", {"BLOCKS": "clump"}, 1, "kind",
+     "BLOCKS = clump"),
+    ("blocks sphere 2\n0.08 0.08 0.02 0.01\n# edge\n0.005 0.08 0.02 0.01\n", {}, 4, "sphere",
+     "outside the structure's box"),
+    ("blocks sphere 2\n0.08 0.08 0.02 0.01\n0.09 0.08 0.02 0.01\n", {}, 3, "sphere",
+     "overlap"),
+    ("blocks bonded 3\n0.05 0.05 0.02 0.01 1\n0.07 0.05 0.02 0.01 1\n0.12 0.05 0.02 0.01 1\n",
+     {"BLOCKS": "bonded"}, 4, "block", "not bonded"),
+    ("blocks clump 2\n0.05 0.05 0.02 0.01 1\n0.12 0.05 0.02 0.01\n", {"BLOCKS": "clump"}, 3,
+     "sphere", "expected 5 values"),
+    ("blocks clump 2\n0.05 0.05 0.02 0.01 1\n0.12 0.05 0.02 0.01 3\n", {"BLOCKS": "clump"}, 1,
+     "block", "block 2 has no sphere"),
+    ("blocks sphere 3\n0.05 0.05 0.02 0.01\n", {}, 1, "N", "declares 3 spheres"),
+    ("0.05 0.05 0.02 0.01\n", {}, 1, "header", "blocks KIND N"),
+])
+def test_block_file_that_does_not_match_is_refused(tmp_path, text, changes, line, field, words):
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    scene = block_scene(tmp_path, text, **changes)
+    with pytest.raises(InputError) as e:
+        generate_legacy_specimen(scene)
+    assert (Path(e.value.file).name, e.value.line, e.value.field) == ("p.blocks", line, field)
+    assert words in e.value.reason
+
+
+def test_restart_without_a_block_file_says_where_it_looked(tmp_path):
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    scene = make_scene(tmp_path, restart=".true.")
+    with pytest.raises(InputError, match="p.blocks") as e:
+        generate_legacy_specimen(scene)
+    assert e.value.field == "restart" and e.value.line == 5
+
+
+def test_gravity_away_from_the_floor_warns_and_cannot_pour(tmp_path):
+    # gz > 0 points away from the floor (the structure's lowest face; line 36 of the small
+    # file, which has no NFILL): a warning naming the key
+    # at scene building; the generation, which pours the bed onto that floor, refuses it
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    with pytest.warns(UserWarning, match="gz"):
+        scene = make_scene(tmp_path, gz="9.81")
+    assert scene.gravity == (0.0, 0.0, 9.81)
+    with pytest.raises(InputError, match="gz < 0") as e:
+        generate_legacy_specimen(scene, output_dir=tmp_path / "out")
+    assert e.value.field == "gz" and e.value.line == 36
 
 
 def test_maxnb_w_sets_the_wall_slots(tmp_path):
@@ -132,17 +219,35 @@ def test_generation_needs_the_structure_file(tmp_path):
         generate_legacy_specimen(scene)
 
 
-def test_ballast_run_generates_then_runs(generated):
-    # the CLI path: restart = .true. reuses the cached specimen, then a short run is written
+def test_ballast_run_reads_the_blocks_then_runs(generated, tmp_path):
+    # the CLI path: restart = .true. reads the block file, then a short run is written
     tmp, _, sp = generated
-    make_scene(tmp, restart=".true.")       # p.txt as the fixture made it, with restart = true
-    out = tmp / "run.h5"
-    r = subprocess.run([sys.executable, "-m", "ballast.cli", "run", str(tmp / "p.txt"), "--structure",
-                        str(tmp / "box.dat"), "--steps", "20", "--seed", "3", "-o", str(out),
-                        "-q"],
-                       capture_output=True, text=True, env=dict(os.environ))
+    (tmp_path / "p.blocks").write_text(generated_blocks(tmp).read_text())
+    make_scene(tmp_path, restart=".true.")
+    out = tmp_path / "run.h5"
+    r = subprocess.run([sys.executable, "-m", "ballast.cli", "run", str(tmp_path / "p.txt"),
+                        "--structure", str(tmp_path / "box.dat"), "--steps", "20", "--seed",
+                        "3", "-o", str(out), "-q"],
+                       capture_output=True, text=True, cwd=tmp_path,
+                       env=dict(os.environ, PYTHONPATH=str(EXAMPLES.parents[1])))
     assert r.returncode == 0, r.stderr
     assert "generating the key blocks" in r.stderr
     import h5py
     with h5py.File(out, "r") as f:
         assert f["radius"].shape[0] == sp.n
+
+
+def test_maxnb_w_too_small_is_an_input_error_naming_the_key(generated, tmp_path):
+    # MAXNB_W = 1: a sphere touching the floor and a side needs two wall slots; the run stops
+    # with the key named, no traceback
+    tmp, _, _ = generated
+    (tmp_path / "p.blocks").write_text(generated_blocks(tmp).read_text())
+    make_scene(tmp_path, restart=".true.", MAXNB_W="1")
+    r = subprocess.run([sys.executable, "-m", "ballast.cli", "run", str(tmp_path / "p.txt"),
+                        "--structure", str(tmp_path / "box.dat"), "--steps", "20", "-o",
+                        str(tmp_path / "run.h5"), "-q"],
+                       capture_output=True, text=True, cwd=tmp_path,
+                       env=dict(os.environ, PYTHONPATH=str(EXAMPLES.parents[1])))
+    assert r.returncode != 0
+    assert "field 'MAXNB_W'" in r.stderr and "line 30" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr

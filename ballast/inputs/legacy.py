@@ -24,7 +24,7 @@ from ._common import parse_integer, parse_real, read_text, strip_comment
 
 __all__ = ["LegacyParameters", "read_legacy_parameters", "read_legacy_parameters_string",
            "scene_from_legacy", "LEGACY_KEYS", "UNUSED_KEYS", "GENERATION_KEYS",
-           "check_legacy_value", "canonical_key"]
+           "check_legacy_value", "canonical_key", "unused_legacy_keys", "origin", "EXTENSION_KEYS", "BLOCK_TYPES"]
 
 # canonical name -> (kind, bounds); kinds: logical, int, real, bond (the letter P or C)
 _SPEC = {
@@ -62,7 +62,16 @@ _SPEC = {
     "RPBN": ("real", dict(lo=0.0)),
     "BSTRENGTH": ("real", dict(lo=0.0)),
     "TContact": ("int", dict(choices=(1, 2))),
+    # extension keys (not in the manual): what the key blocks are and where restart reads them
+    "BLOCKS": ("choice", dict(choices=("sphere", "clump", "bonded"))),
+    "NSPB": ("int", dict(lo=2)),
+    "BLOCKFILE": ("string", {}),
 }
+#: the kinds of key block (manual Figure 5.4: (a) inlaid = clumped, (b) bonded; spheres as the
+#: plain case); ``inlaid`` is read as ``clump``
+BLOCK_TYPES = ("sphere", "clump", "bonded")
+_CHOICE_ALIASES = {"BLOCKS": {"inlaid": "clump", "clumped": "clump", "spheres": "sphere",
+                              "agglomerate": "bonded"}}
 _WHY = {  # what a bound means, for the messages
     "skin": "skin is the neighbour-grid cell size in particle diameters, so it must exceed 1",
     "TContact": "1 selects the linear spring-dashpot law, 2 Hertz-Mindlin",
@@ -71,18 +80,29 @@ _WHY = {  # what a bound means, for the messages
     "eps_Wall": "a restitution coefficient lies in (0, 1]",
 }
 
-#: every key of the parameter file, canonical spelling, in the manual's order
-LEGACY_KEYS = tuple(_SPEC)
+#: keys this program adds to the manual's (docs/legacy-inputs.md): ``BLOCKS`` (sphere, clump or
+#: bonded key blocks), ``NSPB`` (member spheres per block), ``BLOCKFILE`` (the block file that
+#: ``restart = .true.`` reads)
+EXTENSION_KEYS = ("BLOCKS", "NSPB", "BLOCKFILE")
+#: every key of the manual's parameter file, canonical spelling, in the manual's order
+LEGACY_KEYS = tuple(k for k in _SPEC if k not in EXTENSION_KEYS)
 #: keys kept in ``scene.legacy`` whose physics is not used by the solver (``mxnb``: the contact
-#: lists grow as needed). BOND_MODEL, RPBN and BSTRENGTH set the bond defaults of the
-#: agglomerates added to the scene (ballast.bonds.legacy_bond_settings, docs/bonds.md);
-#: MAXNB_W sets the wall-contact slots per sphere.
+#: lists grow as needed). BOND_MODEL, RPBN and BSTRENGTH make the bonds of ``BLOCKS = bonded``
+#: and set the bond defaults of the agglomerates added to the scene in Python
+#: (ballast.bonds.legacy_bond_settings, docs/bonds.md); for a bed of spheres or clumps they
+#: are listed in ``scene.unused_keys`` too (`unused_legacy_keys`). MAXNB_W sets the
+#: wall-contact slots per sphere.
 UNUSED_KEYS = ("mxnb",)
+#: the keys that make bonds: unused unless ``BLOCKS = bonded``
+BOND_KEYS = ("BOND_MODEL", "RPBN", "BSTRENGTH")
 #: keys that say how the key blocks are made: `ballast run` generates them from these when the
 #: scene has no particles (ballast.scenes.legacy_specimen); a TOML scene lists its particles,
 #: so there they are kept but not used
 GENERATION_KEYS = ("restart", "pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D",
-                   "cc", "D", "XO", "YO", "ZO", "GROWTH")
+                   "cc", "D", "XO", "YO", "ZO", "GROWTH", "BLOCKS", "NSPB", "BLOCKFILE")
+#: generation keys that a block file read by ``restart = .true.`` makes unused
+PACKING_KEYS = ("pattern", "NFILL", "NGROWTH", "IPATTERN", "DMAX/D", "DMIN/D", "cc", "GROWTH",
+                "NSPB")
 #: the most wall contacts of one sphere the core holds (ext/: nslot <= 16)
 MAX_WALL_SLOTS = 16
 #: keys the mapping onto a Scene cannot do without
@@ -90,7 +110,13 @@ REQUIRED_KEYS = ("dens", "YoungM", "rns", "rzs", "amu", "eps", "nu_Wall", "eps_W
                  "TContact")
 
 _ALIASES = {k.lower(): k for k in _SPEC}
-_ALIASES.update({"dmax_d": "DMAX/D", "dmin_d": "DMIN/D", "isearh": "isearch"})
+# the manual's spellings and glosses (docs/legacy-inputs.md, "Spellings"): "Reflection
+# Coefficient" glosses the restitution coefficient (回弹系数), the word the manual uses for eps
+_ALIASES.update({"dmax_d": "DMAX/D", "dmin_d": "DMIN/D", "isearh": "isearch",
+                 "reflection_coefficient": "eps", "reflectioncoefficient": "eps",
+                 "block_file": "BLOCKFILE"})
+# a gloss of two words, and the full-width comma of the manual's "XO，YO，ZO"
+_GLOSS = re.compile(r"\breflection\s+coefficient\b", re.IGNORECASE)
 
 _TRUE = {".true.", ".t.", "t", "true"}
 _FALSE = {".false.", ".f.", "f", "false"}
@@ -127,6 +153,12 @@ def _convert_token(key, token, file, line):
     kind = _SPEC[key][0]
     quoted = len(token) >= 2 and token[0] in "'\"" and token[-1] == token[0]
     bare = token[1:-1].strip() if quoted else token
+    if kind == "string":
+        if not bare:
+            raise InputError("expected a file name, got an empty string", file, line, key)
+        return bare
+    if kind == "choice":
+        return _choice(key, bare, file, line)
     if kind == "bond":
         letter = bare.upper()
         if letter not in ("P", "C"):
@@ -149,10 +181,23 @@ def _convert_token(key, token, file, line):
     return _check_bounds(key, parse_real(bare, file, line, key), file, line)
 
 
+def _choice(key, word, file, line):
+    low = str(word).strip().lower()
+    low = _CHOICE_ALIASES.get(key, {}).get(low, low)
+    choices = _SPEC[key][1]["choices"]
+    if low not in choices:
+        raise InputError(f"expected one of {', '.join(choices)}, got {word!r}", file, line, key)
+    return low
+
+
 def check_legacy_value(key, value, file=None, line=None):
     """Validate a Python value for a legacy key (used for the ``[legacy]`` table of a scene
     file); ``key`` must be canonical. Returns the value (reals as float)."""
     kind = _SPEC[key][0]
+    if kind in ("string", "choice"):
+        if not isinstance(value, str) or not value.strip():
+            raise InputError(f"expected a string, got {value!r}", file, line, key)
+        return value.strip() if kind == "string" else _choice(key, value, file, line)
     if kind == "logical":
         if not isinstance(value, bool):
             raise InputError(f"expected true or false, got {value!r}", file, line, key)
@@ -232,12 +277,13 @@ def _read_lines(text, source):
         content = strip_comment(raw, "!#").strip()
         if not content:
             continue
+        content = content.replace("\uff0c", ",")
         eq = strip_comment(content, "=")
         if len(eq) == len(content):
             word = content.split()[0]
             raise InputError(f"expected 'KEY = value', found no '=' in {content!r}", source, no,
                              word)
-        names = eq.replace(",", " ").split()
+        names = _GLOSS.sub("Reflection_Coefficient", eq).replace(",", " ").split()
         values = _split_values(content[len(eq) + 1:])
         if not names:
             raise InputError("expected a key before '='", source, no, None)
@@ -397,15 +443,40 @@ _WALL = dict(_BALLAST, friction="nu_Wall", restitution="eps_Wall")
 _SCENE = {"gravity": "gz", "skin": "skin", "contact_law": "TContact"}
 
 
+def unused_legacy_keys(p):
+    """The keys of ``p`` (a parameter dict) that change nothing in a run of its scene: ``mxnb``
+    always; the bond keys unless ``BLOCKS = bonded``; ``NSPB`` for spheres; ``BLOCKFILE``
+    unless ``restart = .true.``; the packing keys when ``restart = .true.`` reads the blocks
+    from a file (docs/legacy-inputs.md, the key table)."""
+    blocks = p.get("BLOCKS", "sphere")
+    out = set(UNUSED_KEYS)
+    if blocks != "bonded":
+        out.update(BOND_KEYS)
+    if blocks == "sphere":
+        out.add("NSPB")
+    if p.get("restart", False):
+        out.update(PACKING_KEYS)
+    else:
+        out.add("BLOCKFILE")
+    return [k for k in p if k in out]
+
+
+def origin(p):
+    """The origin ``(XO, YO, ZO)`` [m] of a parameter dict (absent keys: 0)."""
+    return tuple(float(p.get(k, 0.0)) for k in ("XO", "YO", "ZO"))
+
+
 def scene_from_legacy(parameter_file, structure_file=None):
     """Build a `Scene` from a BallastDEM 1.0 parameter file and optional structure file.
 
     ``parameter_file`` is a path or a `LegacyParameters`. The mapping (docs/legacy-inputs.md):
-    materials ``"ballast"`` and ``"wall"``, gravity ``(0, 0, gz)``, the contact law from
-    ``TContact``, the Verlet skin ``(skin - 1) D``, and ``run_settings`` steps, frames, icont
-    and isearch. Every value is also kept in ``scene.legacy``; the keys whose physics is not
-    used yet are listed in ``scene.unused_keys``. The structure file becomes the mesh wall
-    ``"structure"`` of material ``"wall"``.
+    materials ``"ballast"`` and ``"wall"``, gravity ``(0, 0, gz)`` (a warning when it points
+    away from the floor, gz > 0), the contact law from ``TContact``, the Verlet skin
+    ``(skin - 1) D``, and ``run_settings`` steps, frames, icont and isearch. Every value is
+    also kept in ``scene.legacy`` (their lines in ``scene.legacy_lines``); the keys that change
+    nothing are listed in ``scene.unused_keys`` (`unused_legacy_keys`). The structure file
+    becomes the mesh wall ``"structure"`` of material ``"wall"``, its nodes moved by the origin
+    ``XO YO ZO`` (the coordinates of the structure and block files are relative to it).
     """
     p = (parameter_file if isinstance(parameter_file, LegacyParameters)
          else read_legacy_parameters(parameter_file))
@@ -426,6 +497,12 @@ def scene_from_legacy(parameter_file, structure_file=None):
             raise InputError("skin is given in particle diameters: the key D is needed to turn "
                              "it into a length", f, p.lines["skin"], "skin")
         skin = (p["skin"] - 1.0) * p["D"]
+    if p["gz"] > 0:
+        import warnings
+        warnings.warn(str(InputError(
+            f"gz = {p['gz']:g} points gravity up, away from the floor (z is up: the bed "
+            "lies on the lowest face of the structure); the particles will rise (the usual "
+            "value is -9.81)", f, p.lines.get("gz"), "gz")), UserWarning, stacklevel=2)
     try:
         scene = Scene(gravity=(0.0, 0.0, p["gz"]),
                       contact_law={1: "linear", 2: "hertz"}[p["TContact"]], skin=skin)
@@ -450,10 +527,16 @@ def scene_from_legacy(parameter_file, structure_file=None):
         scene.run_settings["wall_slots"] = p["MAXNB_W"]
     scene.legacy = dict(p)
     scene.legacy_file = f
-    scene.unused_keys = [k for k in p if k in UNUSED_KEYS]
+    scene.legacy_lines = dict(p.lines)
+    scene.unused_keys = unused_legacy_keys(p)
 
     if structure_file is not None:
+        import numpy as np
+
         from .structure import read_structure
         v, t = read_structure(os.fspath(structure_file))
+        o = origin(p)
+        if any(o):
+            v = np.asarray(v, float) + np.asarray(o)
         scene.add_mesh(v, t, material="wall", name="structure")
     return scene

@@ -21,7 +21,7 @@ from ..materials import Material
 from ..scene import CONTACT_LAWS, Scene, motion_from_dict, validate_mesh
 from ._common import parse_real, read_text, strip_comment
 from .legacy import (GENERATION_KEYS, LEGACY_KEYS, UNUSED_KEYS, canonical_key,
-                     check_legacy_value)
+                     check_legacy_value, unused_legacy_keys, EXTENSION_KEYS)
 from .meshfile import read_mesh_file
 from .structure import read_structure
 from .toml_locator import LocatedErrors, TomlLocator
@@ -269,7 +269,10 @@ class _Reader(LocatedErrors):
         # generation keys: `ballast run` generates the key blocks when the scene has no
         # particles (ballast.scenes.legacy_specimen), as for a parameter file; a scene that
         # lists its particles does not use them
-        unused = UNUSED_KEYS + (GENERATION_KEYS if scene.n_spheres else ())
+        # (the bond keys then set the defaults of its agglomerates); one without particles is
+        # generated as a parameter file is, with the same unused keys
+        unused = (set(UNUSED_KEYS + GENERATION_KEYS) if scene.n_spheres or scene.n_clumps
+                  else set(unused_legacy_keys(scene.legacy)))
         scene.unused_keys = [k for k in scene.legacy if k in unused]
         return scene
 
@@ -641,7 +644,7 @@ class _Reader(LocatedErrors):
             canon = canonical_key(key)
             if canon is None:
                 self.fail(f"unknown legacy key {key!r} (allowed: "
-                          f"{', '.join(LEGACY_KEYS)})", p, key)
+                          f"{', '.join(LEGACY_KEYS + EXTENSION_KEYS)})", p, key)
             if canon in seen:
                 self.fail(f"legacy key {canon!r} is given twice (as {seen[canon]!r} and "
                           f"{key!r})", p, key)

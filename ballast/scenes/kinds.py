@@ -293,8 +293,11 @@ class AgglomerateKind:
     (``radius_multiplier``, ``bond_modulus`` [Pa], ``kn_over_ks``), plus ``tensile_strength``
     and ``shear_strength`` [Pa] (default: ``ballast.crushing.stone_bond_strength(d)``, the
     calibrated mean of a stone of size d) and ``strength_scatter`` (default
-    ``("weibull", ballast.crushing.M_BOND)``). Without ``bond_modulus`` the bonds take the
-    spheres' Young's modulus.
+    ``("weibull", ballast.crushing.M_BOND)``) and ``model``: ``"parallel"`` (default) or
+    ``"contact"`` (strengths and bond modulus over the disc pi Rb^2,
+    `ballast.bonds.contact_bond_from_stress`, as `ballast.agglomerate.add_agglomerate` makes a
+    legacy contact bond). Without ``bond_modulus`` parallel bonds take the spheres' Young's
+    modulus and contact bonds the pair's contact stiffness.
     """
 
     name = "agglomerate"
@@ -315,9 +318,10 @@ class AgglomerateKind:
         if bad:
             raise InputError(f"unknown bond keys {bad} (expected {', '.join(self.BOND_KEYS)})",
                              None, None, "bond")
-        if bond.get("model", "parallel") != "parallel":
-            raise InputError("agglomerate specimens use parallel bonds", None, None, "model")
-        bond.pop("model", None)
+        model = bond.pop("model", "parallel")
+        if model not in ("parallel", "contact"):
+            raise InputError(f"expected bond model 'parallel' or 'contact' for an agglomerate "
+                             f"specimen, got {model!r}", None, None, "model")
         if "strength_scatter" in bond and bond["strength_scatter"] is not None:
             bond["strength_scatter"] = tuple(bond["strength_scatter"])
         self.spheres_per_stone = n
@@ -325,11 +329,14 @@ class AgglomerateKind:
         self.fraction = float(fraction)
         self.gap_tolerance = float(gap_tolerance)
         self.bond = bond
+        self.model = model
         self.meta = {"type": "agglomerate", "spheres_per_stone": n,
                      "rmin_ratio": self.rmin_ratio, "fraction": self.fraction,
                      "gap_tolerance": self.gap_tolerance,
                      "bond": {k: (list(v) if isinstance(v, tuple) else v)
                               for k, v in bond.items()}}
+        if model != "parallel":     # parallel-bond specimens keep their cache keys
+            self.meta["bond"]["model"] = model
 
     def to_meta(self):
         return dict(self.meta)
@@ -399,6 +406,23 @@ class AgglomerateKind:
         kw = {k: v for k, v in self.bond.items() if k in ("radius_multiplier", "bond_modulus",
                                                           "kn_over_ks")}
         live = np.flatnonzero(state["intact"])
+        if self.model == "contact":
+            # strengths [Pa] and bond modulus over pi Rb^2, as add_agglomerate turns the
+            # legacy BSTRENGTH and RPBN into a contact bond
+            from ..bonds import contact_bond_from_stress
+            p = state["pairs"][live]
+            ri, rj = state["r"][p[:, 0]], state["r"][p[:, 1]]
+            lam = kw.get("radius_multiplier", 1.0)
+            ft, kn = contact_bond_from_stress(state["st"][live], ri, rj, lam,
+                                              kw.get("bond_modulus"))
+            fs = contact_bond_from_stress(state["ss"][live], ri, rj, lam)[0]
+            for k, (i, j) in enumerate(p):
+                scene.add_bond(int(start + i), int(start + j), model="contact",
+                               radius_multiplier=lam,
+                               normal_stiffness=None if kn is None else float(kn[k]),
+                               kn_over_ks=kw.get("kn_over_ks"),
+                               tensile_strength=float(ft[k]), shear_strength=float(fs[k]))
+            return live
         for b in live:
             i, j = state["pairs"][b]
             scene.add_bond(int(start + i), int(start + j), model="parallel",

@@ -279,7 +279,7 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
              legacy=None, bed_depth=0.3, porosity_estimate=0.40, cc=0.25, pattern=0,
              growth=1.0, ngrowth=0, growth_stages=10, nfill=None, settle=None,
              local_damping=0.3, seed=1, kind=None, cache=None, restart=False,
-             contact_law="linear", dt_factor=0.2, progress=False):
+             contact_law="linear", dt_factor=0.2, progress=False, gravity=-9.81):
     """Generate (or reload) a packed specimen; returns a `Specimen`.
 
     Parameters
@@ -318,6 +318,9 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
         the same inputs is read instead of generating.
     dt_factor : float
         Time step as a fraction of the stability limit (0.2: about 11 steps per contact).
+    gravity : float
+        The vertical gravitational acceleration [m/s^2] of the deposition (legacy ``gz``);
+        negative: the bed is poured down onto the region's floor.
     """
     from .kinds import kind_from_dict
     kind = kind_from_dict(kind)
@@ -325,6 +328,11 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     growth = float(growth)
     if not (growth >= 1.0):
         raise InputError(f"expected GROWTH >= 1, got {growth!r}", None, None, "GROWTH")
+    gravity = float(gravity)
+    if not (gravity < 0) or not math.isfinite(gravity):
+        raise InputError(f"gravity = {gravity:g} m/s^2 does not point down to the floor: the "
+                         "particles are poured onto the region's floor, which needs a negative "
+                         "(downward) gravity", None, None, "gz")
     meta = dict(region=repr(region), material=material, wall_material=wall_material,
                 gradation=gradation if isinstance(gradation, str) else gradation.name,
                 scale=scale, legacy=legacy, bed_depth=bed_depth,
@@ -334,6 +342,8 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
                 dt_factor=dt_factor)
     if not sphere:          # sphere specimens keep their cache keys
         meta["kind"] = kind.to_meta()
+    if gravity != -9.81:    # as do those made under the standard gravity
+        meta["gravity"] = gravity
     meta["key"] = _key(meta)
     if restart and cache and os.path.exists(cache):
         sp = Specimen.load(cache, region)
@@ -369,14 +379,14 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     if not sphere:
         meta["cc_solid"] = float(cc * np.sum(kind.volumes(st)) / np.sum(math.pi / 6 * bd ** 3))
     wall_material = wall_material or material
-    probe = build_scene(region, material, wall_material, contact_law)
+    probe = build_scene(region, material, wall_material, contact_law, gravity)
     if sphere:
         probe.add_spheres(x[:1], [0.5 * float(d.min())], "ballast")
         probe.add_spheres(x[:1] + [0, 0, 0.1], [0.5 * float(d.min())], "ballast")
     else:
         kind.add(probe, st, "ballast")
     dt = stable_dt(None, probe, dt_factor)
-    g_eff = 9.81 * (1 - local_damping)
+    g_eff = -gravity * (1 - local_damping)
     if settle is None:
         settle = int(3 * math.sqrt(2 * float(np.median(d)) / g_eff) / dt)
     if nfill is None:
@@ -387,16 +397,16 @@ def generate(region, material, wall_material=None, gradation="tbt2140_special", 
     for s in range(stages):
         kind.grow(st, growth ** (1.0 / stages))
         _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
-                   local_damping, int(ngrowth) // stages, seed, progress)
+                   local_damping, int(ngrowth) // stages, seed, progress, gravity)
     kind.full_size(st)
     _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
-               local_damping, int(nfill), seed, progress)
+               local_damping, int(nfill), seed, progress, gravity)
     z0 = float(lo[2])
     st = kind.select(st, kind.centroids(st)[:, 2] <= z0 + bed_depth)
     if settle:
         kind.rest(st)
         _run_stage(wall_region, kind, st, material, wall_material, contact_law, dt_factor,
-                   local_damping, int(settle), seed, progress)
+                   local_damping, int(settle), seed, progress, gravity)
     x, r = kind.solid_spheres(st)
     sp = Specimen(x, r, region, float(bed_depth), 0.0, meta)
     if not sphere:
@@ -432,10 +442,11 @@ def _mean_volume(g, scale, rng):
     return float(np.mean(math.pi / 6 * d ** 3))
 
 
-def build_scene(region, material, wall_material, contact_law="linear"):
-    """An empty scene with the two materials (``ballast``, ``wall``) and the region's walls."""
+def build_scene(region, material, wall_material, contact_law="linear", gravity=-9.81):
+    """An empty scene with the two materials (``ballast``, ``wall``), the region's walls and
+    vertical ``gravity`` [m/s^2]."""
     import ballast
-    sc = ballast.Scene(gravity=(0, 0, -9.81), contact_law=contact_law)
+    sc = ballast.Scene(gravity=(0, 0, gravity), contact_law=contact_law)
     sc.add_material("ballast", **material)
     sc.add_material("wall", **wall_material)
     region.add_walls(sc, "wall")
@@ -450,10 +461,10 @@ def stable_dt(sim_cls, scene, dt_factor):
 
 
 def _run_stage(region, kind, state, material, wall_material, law, dt_factor, damping, steps,
-               seed, progress):
+               seed, progress, gravity=-9.81):
     """Rebuild the scene from ``state``, run ``steps`` and read the state back."""
     import ballast
-    sc = build_scene(region, material, wall_material, law)
+    sc = build_scene(region, material, wall_material, law, gravity)
     handle = kind.add(sc, state, "ballast")
     sim = ballast.Simulation(sc, seed=seed, dt=stable_dt(ballast.Simulation, sc, dt_factor),
                              local_damping=damping, progress=progress)
