@@ -733,3 +733,19 @@ def test_the_documented_example_parses():
     assert scene.spheres["fixed"].tolist() == [False, False, True, False]
     assert scene.run_settings["steps"] == 100000 and scene.legacy["DMAX/D"] == 1.25
     assert scene.unused_keys == ["NFILL", "DMAX/D"]   # BOND_MODEL sets bond defaults
+
+
+def test_legacy_manual_glosses_and_extension_keys():
+    # the manual's "Reflection Coefficient" glosses the restitution coefficient (eps); its
+    # "XO，YO，ZO" uses full-width commas; BLOCKS takes the kinds of Figure 5.4 ("inlaid": clump)
+    p = read_legacy_parameters_string("Reflection Coefficient = 0.4\nXO，YO，ZO = 1 2 3\n"
+                                      "BLOCKS = inlaid\nNSPB = 4\nBLOCKFILE = 'my bed.blocks'\n")
+    assert dict(p) == {"eps": 0.4, "XO": 1.0, "YO": 2.0, "ZO": 3.0, "BLOCKS": "clump",
+                       "NSPB": 4, "BLOCKFILE": "my bed.blocks"}
+    err = error_of(read_legacy_parameters_string, "eps = 0.5\nreflection coefficient = 0.4\n",
+                   "p.txt")
+    assert where(err) == ("p.txt", 2, "eps") and "twice" in err.reason
+    err = error_of(read_legacy_parameters_string, "BLOCKS = cubes\n", "p.txt")
+    assert where(err) == ("p.txt", 1, "BLOCKS") and "sphere, clump, bonded" in err.reason
+    q = read_legacy_parameters_string("&p Reflection_Coefficient = 0.3, BLOCKS = 'bonded' /")
+    assert dict(q) == {"eps": 0.3, "BLOCKS": "bonded"}

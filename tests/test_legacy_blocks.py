@@ -1,0 +1,105 @@
+"""Clumped and bonded key blocks of a parameter file (``BLOCKS``), and their bonds.
+
+The bond tests read a block file of one stone of two touching spheres (R = 10 mm) with
+``restart = .true.``; the legacy bond keys then make its bond as `add_agglomerate` does:
+parallel (``BOND_MODEL = P``): stiffness per area ``Ebar / (Ri + Rj)``, ``Ebar = BSTRENGTH /
+RPBN``, strengths ``BSTRENGTH`` [Pa]; contact (``C``): the same over ``pi Rb^2``. Either way the
+bond breaks in tension when the normal strain ``dn / (Ri + Rj)`` reaches ``RPBN``.
+"""
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from ballast.inputs import scene_from_legacy
+from test_legacy_specimen import EXAMPLES, box_file, small_params
+
+R = 0.01
+BSTRENGTH, RPBN = 5.0e6, 1.0e-3
+PAIR = f"blocks bonded 2\n0.08 0.08 0.03 {R} 1\n{0.08 + 2 * R!r} 0.08 0.03 {R} 1\n"
+
+
+def pair_scene(tmp_path, model):
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(restart=".true.", BLOCKS="bonded", BOND_MODEL=model,
+                                gz="-9.81"))
+    (tmp_path / "p.blocks").write_text(PAIR)
+    scene = scene_from_legacy(str(par), str(box_file(tmp_path / "box.dat")))
+    generate_legacy_specimen(scene)
+    return scene
+
+
+@pytest.mark.parametrize("model", ["P", "C"])
+def test_bond_keys_make_the_bonds_and_the_run_file_holds_them(tmp_path, model):
+    scene = pair_scene(tmp_path, model)
+    b = scene.bonds.arrays(scene)
+    ebar = BSTRENGTH / RPBN
+    area = math.pi * R ** 2
+    assert b["model"].tolist() == [{"P": 0, "C": 1}[model]]
+    kn, st = b["par"][0, 1], b["par"][0, 3]
+    if model == "P":    # per area [Pa/m] and stress [Pa]
+        assert kn == pytest.approx(ebar / (2 * R), rel=1e-12)
+        assert st == pytest.approx(BSTRENGTH, rel=1e-12)
+    else:               # [N/m] and [N]: over the disc pi Rb^2
+        assert kn == pytest.approx(ebar * area / (2 * R), rel=1e-12)
+        assert st == pytest.approx(BSTRENGTH * area, rel=1e-12)
+    assert not {"BOND_MODEL", "RPBN", "BSTRENGTH"} & set(scene.unused_keys)
+    out = tmp_path / "run.h5"
+    r = subprocess.run([sys.executable, "-m", "ballast.cli", "run", str(tmp_path / "p.txt"),
+                        "--structure", str(tmp_path / "box.dat"), "--steps", "4", "-o",
+                        str(out), "-q"], capture_output=True, text=True, cwd=tmp_path,
+                       env=dict(os.environ, PYTHONPATH=str(EXAMPLES.parents[1])))
+    assert r.returncode == 0, r.stderr
+    import h5py
+    with h5py.File(out, "r") as f:
+        assert int(f["bond_model"][0]) == {"P": 0, "C": 1}[model]
+        # the run file gives both models' strengths as stresses (contact: force over pi Rb^2)
+        assert float(f["bond_tensile_strength"][0]) == pytest.approx(BSTRENGTH, rel=1e-12)
+        assert float(f["bond_radius"][0]) == pytest.approx(R, rel=1e-12)
+
+
+@pytest.mark.parametrize("model", ["P", "C"])
+def test_bond_breaks_at_the_strain_rpbn(tmp_path, model):
+    # pulled apart along its axis at a constant speed, the bond holds until dn = RPBN (Ri + Rj)
+    # = 20 um and breaks on the step that passes it (tolerance: one step's travel, v dt)
+    import ballast
+    from bondpair import run_until_break
+    from ballast.timestep import time_step
+    scene = pair_scene(tmp_path, model)
+    dt = time_step(scene).dt            # of the free pair: held spheres have no time step
+    scene.spheres["fixed"][:] = True
+    scene.gravity = (0.0, 0.0, 0.0)
+    sim = ballast.Simulation(scene, seed=1, dt=dt)
+    dn_break = RPBN * 2 * R
+    v = dn_break / (200 * sim.dt)
+    _, steps = run_until_break(sim, lambda k: (np.array([[0, 0, 0], [v, 0, 0]]), np.zeros((2, 3))),
+                               1000)
+    assert abs(steps * v * sim.dt - dn_break) <= 1.0001 * v * sim.dt
+
+
+def test_clumped_blocks_from_the_parameter_file(tmp_path):
+    # BLOCKS = clump, NSPB = 4: rigid clumps of 4 spheres poured into the box, each whole
+    # (members = 4 x clumps), every member inside the box (10 % of a radius of press)
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    L, H = 0.1, 0.05
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(D="0.03", YoungM="1.0e7", NFILL=None, NGROWTH="400", cc="0.2",
+                                pattern="0", BLOCKS="clump", NSPB="4"))
+    scene = scene_from_legacy(str(par), str(box_file(tmp_path / "box.dat", L=L, H=H)))
+    sp = generate_legacy_specimen(scene, output_dir=tmp_path / "out", seed=3)
+    assert scene.n_clumps == sp.n_particles > 5 and sp.n == 4 * scene.n_clumps
+    x, r = np.asarray(sp.centers), np.asarray(sp.radii)
+    assert np.all(x[:, :2] - 0.9 * r[:, None] >= -1e-9)
+    assert np.all(x[:, :2] + 0.9 * r[:, None] <= L + 1e-9)
+    assert np.all(x[:, 2] - 0.9 * r >= -1e-9)
+    assert {"BOND_MODEL", "RPBN", "BSTRENGTH"} <= set(scene.unused_keys)
+    # its block file reads back as the same clumps (members within 1e-12 m)
+    from ballast.inputs.blocks import read_blocks
+    (f,) = (tmp_path / "out").glob("p-*.blocks")
+    b = read_blocks(f)
+    assert b.kind == "clump" and b.n_blocks == scene.n_clumps
+    assert np.array_equal(b.centers, x) and np.array_equal(np.bincount(b.block), [4] * b.n_blocks)
