@@ -59,8 +59,8 @@ _SPEC = {
     "eps_Wall": ("real", dict(lo=0.0, lo_open=True, hi=1.0)),
     "gz": ("real", {}),
     "ARF": ("real", dict(lo=0.0)),
-    "RPBN": ("real", dict(lo=0.0)),
-    "BSTRENGTH": ("real", dict(lo=0.0)),
+    "RPBN": ("real", dict(lo=0.0, lo_open=True)),
+    "BSTRENGTH": ("real", dict(lo=0.0, lo_open=True)),
     "TContact": ("int", dict(choices=(1, 2))),
     # extension keys (not in the manual): what the key blocks are and where restart reads them
     "BLOCKS": ("choice", dict(choices=("sphere", "clump", "bonded"))),

@@ -65,10 +65,15 @@ def wants_generation(scene):
         bool(p.get("restart", False)) or ("D" in p and "IPATTERN" in p))
 
 
-def _material(scene, name):
+def material_kwargs(scene, name):
+    """The keyword arguments of `Scene.add_material` (without the name) of material ``name``
+    (``ballast`` or ``wall`` of a legacy scene), as `generate` takes them."""
     d = scene.materials[scene.material_index(name)].to_dict()
     d.pop("name", None)
     return d
+
+
+_material = material_kwargs
 
 
 def _line(scene, key):
