@@ -195,7 +195,7 @@ def contact_bond_from_stress(stress, ri, rj, radius_multiplier=1.0, bond_modulus
     ``Rb = radius_multiplier * min(Ri, Rj)`` [m]. Element-wise on arrays.
 
     >>> f, kn = contact_bond_from_stress(1e6, 0.01, 0.01, bond_modulus=1e9)
-    >>> round(f, 3), round(kn, 1)
+    >>> round(float(f), 3), round(float(kn), 1)
     (314.159, 15707963.3)
     """
     rb = radius_multiplier * np.minimum(ri, rj)
