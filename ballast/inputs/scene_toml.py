@@ -267,10 +267,9 @@ class _Reader(LocatedErrors):
         scene.run_settings = self.run(data.get("run", {}))
         scene.legacy = self.legacy(data.get("legacy", {}))
         # generation keys: `ballast run` generates the key blocks when the scene has no
-        # particles (ballast.scenes.legacy_specimen), as for a parameter file; a scene that
-        # lists its particles does not use them
-        # (the bond keys then set the defaults of its agglomerates); one without particles is
-        # generated as a parameter file is, with the same unused keys
+        # particles (ballast.scenes.legacy_specimen), as for a parameter file, with the same
+        # unused keys; a scene that lists its particles does not use them (its bond keys then
+        # set the defaults of its agglomerates)
         unused = (set(UNUSED_KEYS + GENERATION_KEYS) if scene.n_spheres or scene.n_clumps
                   else set(unused_legacy_keys(scene.legacy)))
         scene.unused_keys = [k for k in scene.legacy if k in unused]
