@@ -251,3 +251,21 @@ def test_maxnb_w_too_small_is_an_input_error_naming_the_key(generated, tmp_path)
     assert r.returncode != 0
     assert "field 'MAXNB_W'" in r.stderr and "line 30" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("key, value, words", [
+    ("cc", "0.7", "0 < cc <= 0.6"),
+    ("pattern", "2", "not defined"),
+    ("GROWTH", "0.9", "GROWTH >= 1"),
+    ("IPATTERN", "7", "not defined"),
+    ("D", "0.5", "does not fit"),
+])
+def test_generation_errors_name_the_key_and_its_line(tmp_path, key, value, words):
+    # the errors raised inside the generation point at the parameter file's key, not at an
+    # argument of the Python function (all are raised before any simulation step)
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    scene = make_scene(tmp_path, **{key: value})
+    with pytest.raises(InputError) as e:
+        generate_legacy_specimen(scene, output_dir=tmp_path / "out")
+    assert (Path(e.value.file).name, e.value.field) == ("p.txt", key)
+    assert e.value.line == scene.legacy_lines[key] and words in e.value.reason
