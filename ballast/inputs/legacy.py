@@ -10,8 +10,9 @@ Two layouts are read (the manual, sec. 5.1; DESIGN.md sec. 3):
 Keys are case-insensitive; ``!`` and ``#`` start a comment; logicals are ``.true.``/``.false.``,
 ``T``/``F``, ``true``/``false``; reals may use Fortran exponents (``1.0d-3``). ``DMAX/D`` may be
 spelled ``DMAX_D`` (the only spelling a namelist allows), likewise ``DMIN/D``; ``isearh`` (the
-manual's spelling) is read as ``isearch``. The key table and how each key maps onto a `Scene`
-are in docs/legacy-inputs.md.
+manual's spelling) is read as ``isearch`` and the manual's gloss "Reflection Coefficient" as
+``eps``. Extension keys (`EXTENSION_KEYS`): ``BLOCKS`` (sphere, clump or bonded key blocks),
+``NSPB``, ``BLOCKFILE``. The key table and what each key does are in docs/legacy-inputs.md.
 """
 from __future__ import annotations
 
