@@ -134,3 +134,26 @@ def test_bonded_blocks_from_the_parameter_file_contact_model(tmp_path):
     # the members of a bond belong to one stone
     own = np.asarray(sp.particles["owner"])
     assert np.array_equal(own[i], own[j])
+
+
+def test_clump_block_file_reads_back_as_the_same_clumps(tmp_path):
+    # a clump block file of two 2-sphere blocks: each block one rigid clump whose members sit
+    # where the file puts them (1e-12 m: the centroid's round trip), moved by the origin
+    import ballast
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    x = np.array([[0.05, 0.05, 0.012], [0.065, 0.05, 0.012], [0.11, 0.1, 0.012],
+                  [0.11, 0.115, 0.02]])
+    r = np.array([0.01, 0.008, 0.01, 0.01])
+    (tmp_path / "mine.blocks").write_text(
+        "# two clumps\nblocks clump 4\n"
+        + "".join(f"{a:.17g} {b:.17g} {c:.17g} {d:.17g} {k}\n"
+                  for (a, b, c), d, k in zip(x, r, [1, 1, 2, 2])))
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(restart=".true.", BLOCKS="clump", BLOCKFILE="mine.blocks",
+                                **{"XO YO ZO": "0.5 0 0"}))
+    scene = scene_from_legacy(str(par), str(box_file(tmp_path / "box.dat")))
+    generate_legacy_specimen(scene)
+    assert scene.n_clumps == 2 and scene.n_spheres == 0
+    sim = ballast.Simulation(scene, seed=1)
+    got = np.asarray(sim.spheres.position)
+    np.testing.assert_allclose(got, x + [0.5, 0, 0], rtol=0, atol=1e-12)
