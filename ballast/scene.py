@@ -220,8 +220,9 @@ class Scene:
         self.run_settings: dict = {}
         #: legacy parameter-file keys kept as given, and those whose physics is not used yet
         self.legacy: dict = {}
-        #: the parameter file the scene was read from (None otherwise)
+        #: the parameter file the scene was read from (None otherwise), and the line of each key
         self.legacy_file = None
+        self.legacy_lines: dict = {}
         self.unused_keys: list[str] = []
         from .bonds import BondTable
         #: bonds in the order added (docs/bonds.md)
