@@ -157,3 +157,31 @@ def test_clump_block_file_reads_back_as_the_same_clumps(tmp_path):
     sim = ballast.Simulation(scene, seed=1)
     got = np.asarray(sim.spheres.position)
     np.testing.assert_allclose(got, x + [0.5, 0, 0], rtol=0, atol=1e-12)
+
+
+def test_sand_bed_from_the_parameter_files_clean_bed(tmp_path):
+    # the third bed of Figure 5.4 as docs/legacy-inputs.md makes it: the clean bed generated
+    # from the parameter file, sand rained in (coarse: d50/4, a short vibration, to keep the
+    # test short). The placed sand mass is solved from VCI = 25 %, so VCI is met to one sand
+    # sphere: 1/n_sand relative
+    import ballast
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen, material_kwargs
+    from ballast.scenes.sand import rain_sand
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(D="0.03", YoungM="1.0e7", NFILL=None, NGROWTH="400", cc="0.2",
+                                pattern="0"))
+    box = box_file(tmp_path / "box.dat", L=0.1, H=0.05)
+    scene = scene_from_legacy(str(par), str(box))
+    sp = generate_legacy_specimen(scene, output_dir=tmp_path / "out", seed=3)
+    sp.region = sp.region.base
+    sand = dict(material_kwargs(scene, "ballast"), density=2650.0)
+    res = rain_sand(sp, material_kwargs(scene, "ballast"), material_kwargs(scene, "wall"), sand,
+                    target_vci=25.0, size_ratio=4.0, vibrate_time=0.02)
+    assert res["n_sand"] > 50
+    assert res["vci"] == pytest.approx(25.0, rel=1.0 / res["n_sand"])
+    bed = ballast.Scene.from_legacy(str(par), str(box))
+    bed.add_material("sand", **sand)
+    res["specimen"].add_to(bed, "ballast")
+    mats = np.asarray(bed.spheres["material"])
+    assert np.count_nonzero(mats == bed.material_index("sand")) == res["n_sand"]
+    assert np.count_nonzero(mats == bed.material_index("ballast")) == sp.n
