@@ -105,17 +105,19 @@ def test_clumped_blocks_from_the_parameter_file(tmp_path):
     assert np.array_equal(b.centers, x) and np.array_equal(np.bincount(b.block), [4] * b.n_blocks)
 
 
-def test_bonded_blocks_from_the_parameter_file_contact_model(tmp_path):
-    # BLOCKS = bonded, NSPB = 4, BOND_MODEL = C: stones of 4 spheres poured into a small box
-    # (soft, YoungM 1e7 Pa, RPBN 0.05, so that the generation takes seconds); every bond is a
-    # contact bond made from the keys as add_agglomerate makes it: kn = Ebar pi Rb^2 / (Ri + Rj)
-    # [N/m], strength BSTRENGTH pi Rb^2 [N], Rb = min(Ri, Rj) (rel 1e-12: one rounding);
-    # a 5 MPa bond outlasts the pouring, so every stone is whole
+@pytest.mark.parametrize("model", ["P", "C"])
+def test_bonded_blocks_from_the_parameter_file(tmp_path, model):
+    # BLOCKS = bonded, NSPB = 4: stones of 4 spheres poured into a small box (soft, YoungM 1e7
+    # Pa, RPBN 0.05, so that the generation takes seconds); every bond is made from the keys as
+    # add_agglomerate makes it, Ebar = BSTRENGTH / RPBN, Rb = min(Ri, Rj): parallel kn =
+    # Ebar / (Ri + Rj) [Pa/m], strengths BSTRENGTH [Pa]; contact kn = Ebar pi Rb^2 / (Ri + Rj)
+    # [N/m], strengths BSTRENGTH pi Rb^2 [N] (rel 1e-12: a rounding or two); a 5 MPa bond
+    # outlasts the pouring, so every stone is whole
     from ballast.scenes.legacy_specimen import generate_legacy_specimen
     rpbn = 0.05
     par = tmp_path / "p.txt"
     par.write_text(small_params(D="0.03", YoungM="1.0e7", NFILL=None, NGROWTH="400", cc="0.2",
-                                pattern="0", RPBN=str(rpbn), BOND_MODEL="C", BLOCKS="bonded",
+                                pattern="0", RPBN=str(rpbn), BOND_MODEL=model, BLOCKS="bonded",
                                 NSPB="4"))
     scene = scene_from_legacy(str(par), str(box_file(tmp_path / "box.dat", L=0.08, H=0.04)))
     sp = generate_legacy_specimen(scene, output_dir=tmp_path / "out", seed=3)
@@ -124,13 +126,13 @@ def test_bonded_blocks_from_the_parameter_file_contact_model(tmp_path):
     b = scene.bonds.arrays(scene)
     r = np.asarray(scene.spheres["radius"])
     i, j = b["ij"][:, 0], b["ij"][:, 1]
-    rb = np.minimum(r[i], r[j])
+    area = math.pi * np.minimum(r[i], r[j]) ** 2 if model == "C" else 1.0
     assert len(i) == len(sp.particles["pairs"]) > sp.n_particles
-    assert np.all(b["model"] == 1)
-    np.testing.assert_allclose(b["par"][:, 1], BSTRENGTH / rpbn * math.pi * rb ** 2 / (r[i] + r[j]),
+    assert np.all(b["model"] == {"P": 0, "C": 1}[model])
+    np.testing.assert_allclose(b["par"][:, 1], BSTRENGTH / rpbn * area / (r[i] + r[j]),
                                rtol=1e-12)
-    np.testing.assert_allclose(b["par"][:, 3], BSTRENGTH * math.pi * rb ** 2, rtol=1e-12)
-    np.testing.assert_allclose(b["par"][:, 4], BSTRENGTH * math.pi * rb ** 2, rtol=1e-12)
+    np.testing.assert_allclose(b["par"][:, 3], BSTRENGTH * area, rtol=1e-12)
+    np.testing.assert_allclose(b["par"][:, 4], BSTRENGTH * area, rtol=1e-12)
     # the members of a bond belong to one stone
     own = np.asarray(sp.particles["owner"])
     assert np.array_equal(own[i], own[j])
