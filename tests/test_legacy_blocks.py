@@ -187,3 +187,26 @@ def test_sand_bed_from_the_parameter_files_clean_bed(tmp_path):
     mats = np.asarray(bed.spheres["material"])
     assert np.count_nonzero(mats == bed.material_index("sand")) == res["n_sand"]
     assert np.count_nonzero(mats == bed.material_index("ballast")) == sp.n
+
+
+def test_generation_with_an_origin_fills_the_moved_box(tmp_path):
+    # XO YO ZO = 1 2 -0.5: the structure moves by the origin and the bed is generated in the
+    # moved box, every sphere inside it (a press of at most 10 % of a radius), and a run starts
+    # without a sphere in a wall (the stability check of step 0 would stop it)
+    import ballast
+    from ballast.scenes.legacy_specimen import generate_legacy_specimen
+    L, H = 0.1, 0.05
+    o = np.array([1.0, 2.0, -0.5])
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(D="0.03", YoungM="1.0e7", NFILL=None, NGROWTH="400", cc="0.2",
+                                pattern="0", **{"XO YO ZO": "1.0 2.0 -0.5"}))
+    scene = scene_from_legacy(str(par), str(box_file(tmp_path / "box.dat", L=L, H=H)))
+    sp = generate_legacy_specimen(scene, output_dir=tmp_path / "out", seed=3)
+    np.testing.assert_allclose(scene.walls[0].vertices.min(axis=0), o, rtol=0, atol=1e-12)
+    x = np.asarray(scene.spheres["center"]) - o
+    r = np.asarray(scene.spheres["radius"])
+    assert sp.n > 5
+    assert np.all(x[:, :2] >= 0.9 * r[:, None] - 1e-9)
+    assert np.all(x[:, :2] <= L - 0.9 * r[:, None] + 1e-9)
+    assert np.all(x[:, 2] >= 0.9 * r - 1e-9) and np.all(x[:, 2] <= H + 1e-9)
+    ballast.Simulation(scene, seed=3).run(steps=20)
