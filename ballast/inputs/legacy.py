@@ -25,7 +25,8 @@ from ._common import parse_integer, parse_real, read_text, strip_comment
 
 __all__ = ["LegacyParameters", "read_legacy_parameters", "read_legacy_parameters_string",
            "scene_from_legacy", "LEGACY_KEYS", "UNUSED_KEYS", "GENERATION_KEYS",
-           "check_legacy_value", "canonical_key", "unused_legacy_keys", "origin", "EXTENSION_KEYS", "BLOCK_TYPES"]
+           "check_legacy_value", "canonical_key", "unused_legacy_keys", "origin",
+           "EXTENSION_KEYS", "BLOCK_TYPES"]
 
 # canonical name -> (kind, bounds); kinds: logical, int, real, bond (the letter P or C)
 _SPEC = {

@@ -73,8 +73,6 @@ def material_kwargs(scene, name):
     return d
 
 
-_material = material_kwargs
-
 
 def _line(scene, key):
     return (getattr(scene, "legacy_lines", None) or {}).get(key)
@@ -196,8 +194,9 @@ def _generate(scene, region, output_dir, cache, bed_depth, seed, progress):
         cache = stem + ".specimen.npz"
     kw = generate_kwargs_from_legacy(p)
     kw.pop("restart", None)
-    sp = generate(region, _material(scene, "ballast"), _material(scene, "wall"), bed_depth=depth,
-                  seed=seed, cache=cache, restart=True, contact_law=scene.contact_law,
+    sp = generate(region, material_kwargs(scene, "ballast"), material_kwargs(scene, "wall"),
+                  bed_depth=depth, seed=seed, cache=cache, restart=True,
+                  contact_law=scene.contact_law,
                   progress=progress, kind=block_kind(scene), gravity=gz, **kw)
     sp.add_to(scene, "ballast")
     write_blocks(os.path.splitext(os.fspath(cache))[0].removesuffix(".specimen") + ".blocks",
