@@ -506,9 +506,12 @@ def test_legacy_mapping_lands_where_stated():
     assert scene.run_settings == {"steps": 200000, "frames": 100, "icont": 2, "isearch": 20,
                                   "wall_slots": 10}
     assert scene.legacy == dict(read_legacy_parameters(EXAMPLES / "parameters.txt"))
-    assert scene.unused_keys == [k for k in LEGACY_KEYS if k in UNUSED_KEYS]
-    # bond keys: docs/bonds.md; generation keys: ballast.scenes.legacy_specimen
-    assert set(scene.unused_keys) == {"mxnb"}
+    # a bed of spheres (no BLOCKS key) has no bonds: the bond keys change nothing in its run
+    # (they stay the defaults of agglomerates added in Python, docs/bonds.md); generation
+    # keys: ballast.scenes.legacy_specimen
+    assert scene.unused_keys == [k for k in LEGACY_KEYS
+                                 if k in UNUSED_KEYS + ("BOND_MODEL", "RPBN", "BSTRENGTH")]
+    assert set(scene.unused_keys) == {"mxnb", "BOND_MODEL", "RPBN", "BSTRENGTH"}
     (mesh,) = scene.walls
     assert isinstance(mesh, Mesh) and mesh.name == "structure" and mesh.material == 1
     assert mesh.triangles.shape == (10, 3) and scene.n_spheres == 0
@@ -730,3 +733,19 @@ def test_the_documented_example_parses():
     assert scene.spheres["fixed"].tolist() == [False, False, True, False]
     assert scene.run_settings["steps"] == 100000 and scene.legacy["DMAX/D"] == 1.25
     assert scene.unused_keys == ["NFILL", "DMAX/D"]   # BOND_MODEL sets bond defaults
+
+
+def test_legacy_manual_glosses_and_extension_keys():
+    # the manual's "Reflection Coefficient" glosses the restitution coefficient (eps); its
+    # "XO，YO，ZO" uses full-width commas; BLOCKS takes the kinds of Figure 5.4 ("inlaid": clump)
+    p = read_legacy_parameters_string("Reflection Coefficient = 0.4\nXO，YO，ZO = 1 2 3\n"
+                                      "BLOCKS = inlaid\nNSPB = 4\nBLOCKFILE = 'my bed.blocks'\n")
+    assert dict(p) == {"eps": 0.4, "XO": 1.0, "YO": 2.0, "ZO": 3.0, "BLOCKS": "clump",
+                       "NSPB": 4, "BLOCKFILE": "my bed.blocks"}
+    err = error_of(read_legacy_parameters_string, "eps = 0.5\nreflection coefficient = 0.4\n",
+                   "p.txt")
+    assert where(err) == ("p.txt", 2, "eps") and "twice" in err.reason
+    err = error_of(read_legacy_parameters_string, "BLOCKS = cubes\n", "p.txt")
+    assert where(err) == ("p.txt", 1, "BLOCKS") and "sphere, clump, bonded" in err.reason
+    q = read_legacy_parameters_string("&p Reflection_Coefficient = 0.3, BLOCKS = 'bonded' /")
+    assert dict(q) == {"eps": 0.3, "BLOCKS": "bonded"}
