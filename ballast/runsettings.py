@@ -140,13 +140,14 @@ def writer_kwargs(run_settings, total_steps, overrides=None):
     return kw
 
 
-def load_scene(path, structure=None, seed=None, progress=False, log=None):
+def load_scene(path, structure=None, seed=None, progress=False, log=None, output_dir=None):
     """The scene that running ``path`` runs: a scene TOML file, or a BallastDEM 1.0 parameter
     file (with its ``structure`` triangle file) whose key blocks are generated (or, with
-    ``restart = .true.``, reloaded from their cache) as `generate_legacy_specimen` does.
+    ``restart = .true.``, read from the user's block file) as `generate_legacy_specimen` does.
 
     ``seed``: the generation's seed (default the ``[run]`` seed, else 1); ``log``: a callable
-    given one line of text per stage (None: quiet)."""
+    given one line of text per stage (None: quiet); ``output_dir``: the folder of the generated
+    specimen's cache (default the current folder; never the inputs' folder)."""
     from .scene import Scene
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -165,9 +166,13 @@ def load_scene(path, structure=None, seed=None, progress=False, log=None):
         if seed is None:
             seed = scene.run_settings.get("seed", 1)
         if log:
-            log("generating the key blocks of the parameter file (restart = "
-                f"{bool(scene.legacy.get('restart', False))})")
-        sp = generate_legacy_specimen(scene, seed=seed, progress=progress)
+            if scene.legacy.get("restart", False):
+                from .scenes.legacy_specimen import block_file
+                log(f"reading the key blocks from {block_file(scene)} (restart = .true.)")
+            else:
+                log("generating the key blocks of the parameter file")
+        sp = generate_legacy_specimen(scene, seed=seed, progress=progress,
+                                      output_dir=output_dir)
         if log:
             log(f"{sp.n} particles, bed porosity {sp.porosity:.3f}")
     return scene

@@ -104,7 +104,13 @@ def test_accessor_and_errors(sleeper):
 
 # ------------------------------------------------------------- a run with a cyclic_test
 INFO = dict(t0=0.2, frequency=5.0, cycles=10, sleeper_area=0.04, bed_depth=0.25,
-            sand_on_top=0.5e-3, sleeper_wall="sleeper")
+            sand_on_top=0.5e-3, sleeper_wall="sleeper",
+            # the rest of the schema's keys (ballast.runfile.TEST_ATTRIBUTES), unused here
+            program={"type": "sinusoid", "mean": 3000.0, "amplitude": 2500.0,
+                     "frequency": 5.0},
+            sleeper_width=0.2, sleeper_length=0.2, kn=1e6,
+            servo={"every": 5, "alpha": 1.0, "v_max": 0.1, "layers": 1.0, "cn": 0.0},
+            porosity=0.4, n_spheres=100, dt=1e-5)
 
 
 @pytest.fixture(scope="module")
@@ -162,7 +168,7 @@ def test_incomplete_last_cycle_is_flagged(tmp_path):
 def test_demo_prints_the_accessors_numbers(seated, capsys):
     """`ballast demo` prints per cycle the settlement [mm] and modulus [MPa] of
     ``run.ballast.cycles()``, to the digits printed (3 and 2 decimals), on the same file."""
-    from ballast.demo import print_cycles
+    from ballast.cli.demo import print_cycles
     sl, path = seated
     print_cycles(path)
     out = capsys.readouterr().out.splitlines()

@@ -231,7 +231,7 @@ def test_ballast_run_reads_the_blocks_then_runs(generated, tmp_path):
                        capture_output=True, text=True, cwd=tmp_path,
                        env=dict(os.environ, PYTHONPATH=str(EXAMPLES.parents[1])))
     assert r.returncode == 0, r.stderr
-    assert "generating the key blocks" in r.stderr
+    assert "reading the key blocks from" in r.stderr
     import h5py
     with h5py.File(out, "r") as f:
         assert f["radius"].shape[0] == sp.n

@@ -162,13 +162,15 @@ def _check_lines(capsys, argv):
     return n, dt, out
 
 
-def test_check_on_a_legacy_file_checks_the_generated_key_blocks(tmp_path, capsys):
+def test_check_on_a_legacy_file_checks_the_generated_key_blocks(tmp_path, capsys, monkeypatch):
     # the parameter file lists no particles: check generates them as `ballast run` does and
-    # reports the sphere count and dt of the run (check prints dt to 6 digits)
+    # reports the sphere count and dt of the run (check prints dt to 6 digits); both keep the
+    # generated specimen in their output folder (check: the current one), so the run reuses it
     import h5py
     from test_legacy_specimen import BASE, box_file, small_params
+    monkeypatch.chdir(tmp_path)
     par = tmp_path / "p.txt"
-    par.write_text(small_params(**dict(BASE, restart=".true.")))
+    par.write_text(small_params(**BASE))
     box = box_file(tmp_path / "box.dat")
     n, dt, _ = _check_lines(capsys, ["check", str(par), "--structure", str(box),
                                      "--probe-steps", "5"])

@@ -44,8 +44,10 @@ def cmd_run(args):
         length = run_length({}, steps=args.steps, time=args.time)
         out = args.output or (os.path.splitext(args.restart)[0] + "-continued.h5")
     else:
+        # a generated specimen's cache goes beside the run file, never beside the inputs
+        cache_dir = os.path.dirname(os.path.abspath(args.output)) if args.output else None
         scene = load_scene(args.scene, args.structure, seed=args.seed, progress=not args.quiet,
-                           log=_log)
+                           log=_log, output_dir=cache_dir)
         rs = scene.run_settings
         length = run_length(rs, steps=args.steps, time=args.time, source=args.scene)
         kw = simulation_kwargs(rs, overrides={"seed": args.seed, "dt": args.dt,
@@ -54,7 +56,8 @@ def cmd_run(args):
         sim = ballast.Simulation(scene, progress=not args.quiet, **kw)
         out = args.output
     if scene.unused_keys:
-        print(f"ballast: legacy keys kept but not used yet: {', '.join(scene.unused_keys)}",
+        print(f"ballast: legacy keys that change nothing in this run: "
+              f"{', '.join(scene.unused_keys)}",
               file=sys.stderr)
     total = length.total_steps(sim.dt)
     wkw = writer_kwargs(rs, total, overrides={
