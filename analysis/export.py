@@ -24,31 +24,15 @@ from .io import as_run, contacts_dataframe, frames, n_frames, _frame_index
 def to_parquet(run, path, frames_=None):
     """Write the contacts of the given frames (default all) to a Parquet file, one row group
     per frame (one frame in memory at a time); columns as `analysis.contacts_dataframe`,
-    with the units in the schema metadata. Returns the number of rows written."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    with the units (JSON) in the schema metadata. Returns the number of rows written."""
     tree = as_run(run)
     ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
                                                          np.atleast_1d(frames_)]
     units = {"time": "s", "px": "m", "py": "m", "pz": "m", **{k: "N" for k in (
         "fnx", "fny", "fnz", "ftx", "fty", "ftz", "fn", "ft")}}
-    writer, rows = None, 0
-    try:
-        for k in list(ks) or [None]:
-            df = contacts_dataframe(tree, [k]) if k is not None else contacts_dataframe(tree, [])
-            table = pa.Table.from_pandas(df, preserve_index=False)
-            meta = dict(table.schema.metadata or {})
-            meta[b"units"] = repr(units).encode()
-            meta[b"source"] = str(tree.attrs.get("source", "")).encode()
-            table = table.replace_schema_metadata(meta)
-            if writer is None:
-                writer = pq.ParquetWriter(os.fspath(path), table.schema)
-            writer.write_table(table)
-            rows += len(df)
-    finally:
-        if writer is not None:
-            writer.close()
-    return rows
+    dfs = (contacts_dataframe(tree, [] if k is None else [k]) for k in list(ks) or [None])
+    return _write_parquet(path, dfs, {"units": units,
+                                      "source": str(tree.attrs.get("source", ""))})
 
 
 #: units of the columns of `spheres_dataframe`
@@ -91,21 +75,28 @@ def spheres_to_parquet(run, path, frames_=None, displacement_from=0):
     """Write `spheres_dataframe` to a Parquet file, one row group per frame (one frame in
     memory at a time), units and the displacement's reference frame in the schema metadata.
     Returns the number of rows written."""
-    import pyarrow as pa
-    import pyarrow.parquet as pq
     tree = as_run(run)
     ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
                                                          np.atleast_1d(frames_)]
     ref = _frame_index(tree, displacement_from)
+    dfs = (spheres_dataframe(tree, [] if k is None else [k], ref) for k in list(ks) or [None])
+    return _write_parquet(path, dfs, {"units": SPHERE_UNITS, "displacement_from": ref,
+                                      "source": str(tree.attrs.get("source", ""))})
+
+
+def _write_parquet(path, dataframes, metadata):
+    """Write DataFrames to one Parquet file, one row group each (one in memory at a time),
+    with ``metadata`` as JSON text under its keys in the schema metadata (``units``: column
+    -> unit). Returns the number of rows written."""
+    import json
+    import pyarrow as pa
+    import pyarrow.parquet as pq
     writer, rows = None, 0
     try:
-        for k in list(ks) or [None]:
-            df = spheres_dataframe(tree, [] if k is None else [k], ref)
+        for df in dataframes:
             table = pa.Table.from_pandas(df, preserve_index=False)
             meta = dict(table.schema.metadata or {})
-            meta[b"units"] = repr(SPHERE_UNITS).encode()
-            meta[b"displacement_from"] = str(ref).encode()
-            meta[b"source"] = str(tree.attrs.get("source", "")).encode()
+            meta.update({k.encode(): json.dumps(v).encode() for k, v in metadata.items()})
             table = table.replace_schema_metadata(meta)
             if writer is None:
                 writer = pq.ParquetWriter(os.fspath(path), table.schema)

@@ -119,6 +119,10 @@ def test_parquet_and_vtu(fake, tmp_path):
     back = pd.read_parquet(tmp_path / "c.parquet")
     assert len(back) == n == sum(sim.n_contacts_at(s) for s in (0, 10, 20, 30, 35))
     pd.testing.assert_frame_equal(back, analysis.contacts_dataframe(p), check_dtype=False)
+    import json
+    import pyarrow.parquet as pq
+    meta = pq.read_schema(tmp_path / "c.parquet").metadata     # units as JSON, per column
+    assert json.loads(meta[b"units"])["fn"] == "N"
     files = analysis.export.to_vtu(p, tmp_path / "vtu" / "run", frames_=[0, -1])
     assert [os.path.basename(f) for f in files] == ["run_0000.vtu", "run_0004.vtu", "run.pvd"]
     m = meshio.read(files[1])

@@ -8,6 +8,7 @@ Displacements are differences of the stored positions, so they are compared exac
 the same subtraction is done, and to the chosen translation within float64 rounding of the
 stored coordinates (1e-15 m) otherwise.
 """
+import json
 import os
 import types
 
@@ -134,7 +135,8 @@ def test_exports_carry_the_displacement(run, tmp_path):
     pd.testing.assert_frame_equal(df, spheres_dataframe(run, displacement_from=1))
     import pyarrow.parquet as pq
     meta = pq.read_schema(tmp_path / "s.parquet").metadata
-    assert meta[b"displacement_from"] == b"1" and b"'displacement': 'm'" in meta[b"units"]
+    assert json.loads(meta[b"displacement_from"]) == 1
+    assert json.loads(meta[b"units"])["displacement"] == "m"
     with pytest.raises(IndexError):
         frame_mesh(run, 0, displacement_from=N_FRAMES)
 
