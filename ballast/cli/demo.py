@@ -12,7 +12,7 @@ import os
 
 
 #: what each extra of the demo needs, for the message when it cannot be imported
-_NEEDS = {"report": "matplotlib (pip install matplotlib)",
+_NEEDS = {"reporting": "matplotlib (pip install matplotlib)",
           "render": "pyvista with VTK and imageio-ffmpeg (pip install pyvista imageio-ffmpeg)"}
 
 
@@ -29,28 +29,24 @@ def _function(name, inner):
     return obj if callable(obj) else ImportError(f"analysis.{name} has no {inner}")
 
 
+#: the demo's extras: (what, module, function, file suffix, keyword arguments)
+_EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
+           ("animation", "render", "animate", ".mp4", {"progress": False}))
+
+
 def _extras(run, outdir, stem):
     made = []
-    report = _function("reporting", "report")
-    if isinstance(report, ImportError):
-        print(f"ballast demo: no report written: it needs {_NEEDS['report']} ({report})")
-    else:
-        pdf = os.path.join(outdir, f"{stem}-report.pdf")
+    for what, module, name, suffix, kw in _EXTRAS:
+        make = _function(module, name)
+        if isinstance(make, ImportError):
+            print(f"ballast demo: no {what} written: it needs {_NEEDS[module]} ({make})")
+            continue
+        out = os.path.join(outdir, stem + suffix)
         try:
-            report(run, pdf)
-            made.append(pdf)
-        except Exception as exc:          # the run file stands; say why there is no report
-            print(f"ballast demo: no report: {type(exc).__name__}: {exc}")
-    render = _function("render", "animate")
-    if isinstance(render, ImportError):
-        print(f"ballast demo: no animation written: it needs {_NEEDS['render']} ({render})")
-    else:
-        mp4 = os.path.join(outdir, f"{stem}.mp4")
-        try:
-            render(run, mp4, progress=False)
-            made.append(mp4)
-        except Exception as exc:          # e.g. no off-screen rendering on this machine
-            print(f"ballast demo: no animation: {type(exc).__name__}: {exc}")
+            make(run, out, **kw)
+            made.append(out)
+        except Exception as exc:   # the run file stands (e.g. no off-screen rendering here)
+            print(f"ballast demo: no {what}: {type(exc).__name__}: {exc}")
     return made
 
 
