@@ -259,6 +259,10 @@ class WallsView:
         return (WallView(self._sim, k) for k in range(len(self)))
 
 
+#: lever-arm conventions (ext/ballast_core.h BC_ARM_*)
+LEVER_ARMS = {"contact": 0, "rigid": 1}
+
+
 class Simulation:
     """A running DEM simulation of a `Scene`.
 
@@ -292,11 +296,16 @@ class Simulation:
         Wall contacts one sphere can hold at once (legacy ``MAXNB_W``).
     progress : bool or None
         Show a progress bar (steps/s, time left); None shows it when stderr is a terminal.
+    lever_arm : str
+        Lever arm of the tangential force and of the contact-point velocity: ``"contact"``
+        (default: from the centre to the contact point, ``R - delta/2`` for sphere pairs,
+        ``R - delta`` for walls) or ``"rigid"`` (the radius ``R``, the rigid-sphere answer;
+        docs/core.md, "Lever arms").
     """
 
     def __init__(self, scene, seed=1, dt=None, local_damping=0.0, threads=None, force_dt=False,
                  icont=1, isearch=None, skin=None, max_overlap=0.3, impact_velocity=None,
-                 wall_slots=8, progress=None, _restart=None):
+                 wall_slots=8, progress=None, lever_arm="contact", _restart=None):
         self.scene = scene
         self.seed = int(seed)
         self.progress = progress
@@ -304,6 +313,10 @@ class Simulation:
         if not (0.0 <= float(local_damping) < 1.0):
             raise InputError(f"expected 0 <= local_damping < 1, got {local_damping!r}", None,
                              None, "local_damping")
+        if lever_arm not in LEVER_ARMS:
+            raise InputError(f"expected lever_arm in {sorted(LEVER_ARMS)}, got {lever_arm!r}",
+                             None, None, "lever_arm")
+        self.lever_arm = lever_arm
         if not (0.0 < float(max_overlap) < 1.0):
             raise InputError(f"expected 0 < max_overlap < 1, got {max_overlap!r}", None, None,
                              "max_overlap")
@@ -414,7 +427,7 @@ class Simulation:
                       law=_LAWS[scene.contact_law], nmat=nm, max_overlap=float(max_overlap),
                       energy_floor=energy_floor, energy_factor=1e3, check_every=100,
                       isearch=int(isearch or 0), nthreads=self.threads, nslot=int(wall_slots),
-                      local_damping=float(local_damping))
+                      local_damping=float(local_damping), lever_arm=LEVER_ARMS[lever_arm])
         self.max_overlap = float(max_overlap)
         self.local_damping = float(local_damping)
         self._wall_ref = []
@@ -693,7 +706,8 @@ class Simulation:
                 self.scene.contact_law, "dt_rule": self.timestep.dt,
                 "dt_limit": self.timestep.dt_crit, "dt_governing": self.timestep.governing,
                 "skin": self.skin, "icont": self.icont, "max_overlap": self.max_overlap,
-                "local_damping": self.local_damping, "impact_velocity": self.impact_velocity}
+                "local_damping": self.local_damping, "impact_velocity": self.impact_velocity,
+                "lever_arm": self.lever_arm}
 
     # ------------------------------------------------------------------ checkpoints
     CHECKPOINT_LAYOUT = {

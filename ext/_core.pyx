@@ -117,6 +117,7 @@ cdef class Core:
         par.nthreads = p["nthreads"]
         par.nslot = p["nslot"]
         par.local_damping = p.get("local_damping", 0.0)
+        par.lever_arm = p.get("lever_arm", 0)
 
         cdef bytes wbuf = b"\0" * (sizeof(bc_wall) * max(nw, 1))
         cw = <bc_wall *> <char *> wbuf

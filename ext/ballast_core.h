@@ -40,6 +40,9 @@ typedef enum {
 enum { BC_LAW_LINEAR = 0, BC_LAW_HERTZ = 1 };
 enum { BC_WALL_PLANE = 0, BC_WALL_MESH = 1 };
 enum { BC_MOTION_FIXED = 0, BC_MOTION_VELOCITY = 1, BC_MOTION_SINUSOID = 2 };
+/* lever arm of the tangential force: CONTACT, from the centre to the contact point (R - delta/2
+ * for sphere pairs, R - delta for walls: the point on the wall surface); RIGID, the radius R */
+enum { BC_ARM_CONTACT = 0, BC_ARM_RIGID = 1 };
 
 /* Interaction properties of a pair of materials (precomputed by the caller). */
 typedef struct {
@@ -96,6 +99,7 @@ typedef struct {
     int32_t nthreads;      /* OpenMP threads, 0 = runtime default */
     int32_t nslot;         /* wall contacts a sphere can hold */
     double local_damping;  /* Cundall non-viscous damping coefficient alpha in [0, 1) */
+    int32_t lever_arm;     /* BC_ARM_* */
 } bc_params;
 
 /* Bonds (bonds.c), arrays owned by the caller. i, j: sphere indices of each bond. */

@@ -58,6 +58,7 @@ cdef extern from "ballast_core.h" nogil:
         int32_t nthreads
         int32_t nslot
         double local_damping
+        int32_t lever_arm
 
     int BC_BOND_PARALLEL
     int BC_BOND_CONTACT

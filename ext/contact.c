@@ -33,11 +33,116 @@ static inline void rotate_into_plane(double *h, const double *n) {
     for (int d = 0; d < 3; d++) h[d] = (h[d] - hn * n[d]) * s;
 }
 
+/* Velocity Verlet with the dashpot at the half-step velocity integrates m x'' = -K x - C x' as
+ * the leapfrog map x' = x + dt u, u' = u - (a x' + b u) (a = K dt^2/m, b = C dt/m), whose
+ * eigenvalues l1, l2 have l1 l2 = 1 - b, l1 + l2 = 2 - a - b. Choosing a and b so that they
+ * are those of the continuous oscillator of frequency w/dt and damping ratio z over one step,
+ * exp(-z w) (cos, sin)(w sqrt(1 - z^2)) (cosh for z > 1), makes the sampled motion that of the
+ * requested oscillator: same restitution, same duration (to rounding; docs/core.md). Returns
+ * the factors on K and on C = 2 z sqrt(m K): a/w^2 and b/(2 z w). Unchanged for z = 0 up to
+ * the w^2/12 of the undamped frequency. w = omega dt is about 0.06 at the rule's dt; above
+ * 0.5 (near the stability limit) the factors of 0.5 are used. */
+static void discrete_factors(double z, double w, double *fk, double *fc) {
+    *fk = 1.0;
+    *fc = 1.0;
+    if (!(w > 0.0)) return;
+    if (w > 0.5) w = 0.5;
+    const double r = exp(-z * w);
+    const double q = 1.0 - z * z;
+    const double cs = q >= 0.0 ? cos(w * sqrt(q)) : cosh(w * sqrt(-q));
+    const double b = 1.0 - r * r;
+    const double a = 2.0 - b - 2.0 * r * cs;
+    *fk = a / (w * w);
+    if (z > 0.0) *fc = b / (2.0 * z * w);
+}
+
+/* Linear law: the normal and tangential springs [N/m] and dashpots [N s/m] of a contact of
+ * effective mass M [kg] and normal stiffness kn [N/m] at step dt [s], each mode matched to its
+ * continuous oscillator (discrete_factors). The tangential mode of solid spheres has the
+ * effective mass M/3.5 (1/m_t = 1/M + R_i^2/I_i + R_j^2/I_j), stiffness rns kn and ratio
+ * rzs zeta sqrt(3.5/rns). out: Kn, Cn, Ks, Cs. */
+static void linear_springs(const bc_pair *pr, double M, double kn, double dt, double *out) {
+    const double sk = sqrt(M * kn);
+    const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
+    double fk, fc;
+    discrete_factors(pr->zeta, w, &fk, &fc);
+    out[0] = kn * fk;
+    out[1] = 2.0 * pr->zeta * sk * fc;
+    const double ks = pr->rns * kn, cs0 = pr->rzs * 2.0 * pr->zeta * sk;
+    out[2] = ks;
+    out[3] = cs0;
+    if (ks > 0.0) {
+        const double zt = cs0 / (2.0 * sqrt(ks * M / 3.5));
+        discrete_factors(zt, w * sqrt(3.5 * pr->rns), &fk, &fc);
+        out[2] = ks * fk;
+        out[3] = cs0 * fc;
+    }
+}
+
+/* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
+static double clamp_integral(double A, double B, double S, double a, double b) {
+    const double t1 = (S - A) / B, t0 = -A / B;   /* the line meets S, then 0 */
+    double r = 0.0;
+    const double u = b < t1 ? b : t1;
+    if (u > a) r += S * (u - a);
+    const double lo = a > t1 ? a : t1, hi = b < t0 ? b : t0;
+    if (hi > lo) r += A * (hi - lo) + 0.5 * B * (hi * hi - lo * lo);
+    return r;
+}
+
+/* Fraction of the step [0, dt] during which a new contact overlapped: delta/(vn dt) while the
+ * overlap grew at vn [m/s] through the whole step; 0 (no onset treatment) for an overlap
+ * older than the step (set up overlapping, or not approaching). */
+static inline double onset_fraction(double delta, double vn, double dt) {
+    return (vn > 0.0 && delta <= vn * dt) ? delta / (vn * dt) : 0.0;
+}
+
+/* The force on i [N] that completes a linear contact which ended during this step (delta <= 0
+ * now, vn < 0; vrel the contact-point velocity of i relative to j, n from i to j; xs the
+ * tangential spring of the last sample). That sample, at the previous step end (tau = 0, in
+ * steps), stood for the leapfrog slot up to tau = 1/2, as the smooth continuation of the
+ * force; the overlap lasted until tau = g = 1 - delta/(vn dt). Missing (this step adds it: the
+ * delay of an O(dt) impulse, second order): the integral over [0, g] of the force the
+ * contact had less the integral over [0, 1/2] of the continuation. Normal: fn falls along the
+ * line from its sample to Cn vn at tau = g, so Cn vn (g - 1/2) - Kn vn dt (g - 1/2)^2/2.
+ * Tangential, along the last force -Ks xs - Cs vt: min(its size S, the cap mu max(fn, 0) on
+ * that line) against the continuation S (stick) or the cap line (sliding). */
+static void exit_forces(const bc_pair *pr, double kn, double cn, double ks, double cs,
+                        const double *xs,
+                        const double *n, const double *vrel, double delta, double dt,
+                        double *fi) {
+    fi[0] = fi[1] = fi[2] = 0.0;
+    const double vn = dot3(vrel, n);
+    if (!(vn < 0.0)) return;
+    double g = 1.0 - delta / (vn * dt);
+    if (g < 0.0) g = 0.0;
+    if (g > 1.0) g = 1.0;
+    const double h = g - 0.5;
+    const double fe = cn * vn * h - kn * vn * dt * 0.5 * h * h;
+    for (int q = 0; q < 3; q++) fi[q] = -fe * n[q];
+    if (!(pr->mu > 0.0) || !(g > 0.0)) return;
+    const double fl = kn * (delta - vn * dt) + cn * vn;   /* fn of the last sample */
+    const double A = pr->mu * fl, B = pr->mu * (cn * vn - fl) / g;
+    if (!(B < 0.0)) return;
+    double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]}, st[3];
+    for (int q = 0; q < 3; q++) st[q] = -ks * xs[q] - cs * vt[q];
+    const double S = sqrt(dot3(st, st));
+    if (!(S > 0.0)) return;
+    double add;
+    if (S >= (A > 0.0 ? A : 0.0))   /* sliding: the force followed the cap */
+        add = clamp_integral(A, B, HUGE_VAL, 0.0, g) - clamp_integral(A, B, HUGE_VAL, 0.0, 0.5);
+    else
+        add = clamp_integral(A, B, S, 0.0, g) - 0.5 * S;
+    for (int q = 0; q < 3; q++) fi[q] += add * st[q] / S;
+}
+
 typedef struct {
     double M;      /* effective mass [kg] */
     double kn;     /* linear normal stiffness [N/m] */
     double rstar;  /* effective radius [m] */
-    double cn;     /* linear normal damping [N s/m] (0: compute) */
+    double cn;     /* linear normal damping [N s/m] */
+    double cs;     /* linear tangential damping [N s/m] */
+    double ks;     /* linear tangential stiffness [N/m] (kn, cn, ks, cs: linear_springs) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -51,16 +156,24 @@ typedef struct {
 static inline __attribute__((always_inline)) void
 contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, const double *n,
               double delta, const double *vrel, const double *wrel, double *h, int upd,
-              double *fn_out, double *ft, double *mr, const int kind) {
+              double on, double *fn_out, double *ft, double *mr, const int kind) {
     const double dt = sys->p.dt;
     double vn = dot3(vrel, n);
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
+    /* onset (on > 0: the contact is new and began a fraction on of this step before its end):
+     * the springs start from the displacement of that fraction, and the linear dashpots carry
+     * the impulse of the part of the force's leapfrog slot [t - dt/2, t + dt/2] plus the part
+     * of the previous slot during which the spheres overlapped: weight on + 1/2 (docs/core.md) */
+    double ws = 1.0, wd = 1.0, ramp = 0.0;
+    if (on > 0.0) ws = on;
     double fn, ks, cs, kn_tan;
     if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
-        double cn = c->cn > 0.0 ? c->cn : 2.0 * pr->zeta * sqrt(c->M * c->kn);
-        fn = c->kn * delta + cn * vn;
-        ks = pr->rns * c->kn;
-        cs = pr->rzs * cn;
+        /* and the linear springs, whose force ramps up from zero at the onset, the slot
+         * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
+        if (on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
+        fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
+        ks = c->ks;
+        cs = wd * c->cs;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -74,20 +187,42 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
     }
     double *xs = h;
     if (pr->mu > 0.0) {
+        /* the cap mu max(fn, 0) of a damped contact collapses where fn turns tensile while
+         * the spheres still overlap: in the step whose slot holds that moment the friction is
+         * the slot mean of min(|Ft|, mu max(fn, 0)) along fn's line (rate Kn vn - Cn fn/M of a
+         * lone contact), so its impulse does not hinge on where in the step fn crosses zero
+         * (where the contact ends within a step after it, exit_forces completes it instead) */
+        double cb = 0.0;
+        if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
+            const double b = dt * (c->kn * vn - wd * c->cn * fn / c->M);
+            if (b < 0.0 && fabs(fn) < -0.5 * b && delta + vn * dt * (-fn / b) > -vn * dt)
+                cb = pr->mu * b;
+        }
+        const double sdt = ws * dt;
+        double x0[3] = {xs[0], xs[1], xs[2]};
         if (upd) {
             rotate_into_plane(xs, n);
-            xs[0] += vt[0] * dt;
-            xs[1] += vt[1] * dt;
-            xs[2] += vt[2] * dt;
+            x0[0] = xs[0]; x0[1] = xs[1]; x0[2] = xs[2];
+            xs[0] += vt[0] * sdt;
+            xs[1] += vt[1] * sdt;
+            xs[2] += vt[2] * sdt;
         }
-        for (int d = 0; d < 3; d++) ft[d] = -ks * xs[d] - cs * vt[d];
+        for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + ramp * vt[d]) - cs * vt[d];
         double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
         double f2 = dot3(ft, ft);
+        if (cb < 0.0) cap = clamp_integral(pr->mu * fn, cb, sqrt(f2), -0.5, 0.5);
         if (f2 > cap * cap) {
             double s = cap / sqrt(f2);
             for (int d = 0; d < 3; d++) ft[d] *= s;
-            if (upd && ks > 0.0)
-                for (int d = 0; d < 3; d++) xs[d] = -ft[d] / ks;
+            /* slip: the spring-dashpot element (in series with the slider) carries the cap and
+             * stretches by D over the step, -Ks (x0 + D) - Cs D/dt = Ft (backward Euler of
+             * Ks xs + Cs dxs/dt = -Ft): the dashpot acts on the element's rate, not on the
+             * sliding speed, so the state at re-stick does not depend on the step
+             * (docs/core.md; Cs = 0 gives the classic reset xs = -Ft/Ks) */
+            if (upd && ks > 0.0) {
+                const double den = ks + cs / sdt;
+                for (int d = 0; d < 3; d++) xs[d] = x0[d] - (ft[d] + ks * x0[d]) / den;
+            }
         }
     } else {
         ft[0] = ft[1] = ft[2] = 0.0;
@@ -100,7 +235,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
         double wr[3] = {wrel[0] - wn * n[0], wrel[1] - wn * n[1], wrel[2] - wn * n[2]};
         if (upd) {
             rotate_into_plane(ms, n);
-            for (int d = 0; d < 3; d++) ms[d] -= kr * wr[d] * dt;
+            for (int d = 0; d < 3; d++) ms[d] -= kr * wr[d] * (ws * dt);
         }
         double mmax = pr->mur * c->rr * (fn > 0.0 ? fn : 0.0);
         double m2 = dot3(ms, ms);
@@ -111,7 +246,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
                 mr[d] = upd ? ms[d] : ms[d] * s;
             }
         } else {
-            double cr = pr->etar * 2.0 * sqrt(c->ir * kr);
+            double cr = wd * pr->etar * 2.0 * sqrt(c->ir * kr);
             for (int d = 0; d < 3; d++) mr[d] = ms[d] - cr * wr[d];
         }
     }
@@ -120,8 +255,8 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
 
 static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_in *c,
                         const double *n, double delta, const double *vrel, const double *wrel,
-                        double *h, int upd, double *fn_out, double *ft, double *mr) {
-    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, fn_out, ft, mr, LAW_ANY);
+                        double *h, int upd, double on, double *fn_out, double *ft, double *mr) {
+    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, on, fn_out, ft, mr, LAW_ANY);
 }
 
 /* The elastic energy stored in one contact of the state contact_law left: normal spring,
@@ -131,7 +266,7 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     double e, ks, kn_tan;
     if (sys->p.law == BC_LAW_LINEAR) {
         e = 0.5 * c->kn * delta * delta;
-        ks = pr->rns * c->kn;
+        ks = c->ks;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -148,7 +283,7 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     return e;
 }
 
-/* The contact constants of a sphere pair from its stored record (M, Kn, Cn, R*); the rolling
+/* The contact constants of a sphere pair from its stored record (M, Kn, Cn, R*, Cs); the rolling
  * radius is R*, the rolling inertia is set by the caller where rolling friction acts. */
 static inline contact_in pair_in(const double *pk) {
     contact_in c;
@@ -156,6 +291,8 @@ static inline contact_in pair_in(const double *pk) {
     c.kn = pk[1];
     c.cn = pk[2];
     c.rstar = pk[3];
+    c.cs = pk[4];
+    c.ks = pk[5];
     c.rr = c.rstar;
     c.ir = 0.0;
     return c;
@@ -175,9 +312,13 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     double kn = 2.0 * ki * kj / (ki + kj);
     const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
     out[0] = M;
-    out[1] = kn;
-    out[2] = 2.0 * pr->zeta * sqrt(M * kn);
+    double sp[4];
+    linear_springs(pr, M, kn, sys->p.dt, sp);
+    out[1] = sp[0];
+    out[2] = sp[1];
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
+    out[4] = sp[3];
+    out[5] = sp[2];
 }
 
 static void record_error(bc_system *sys, int code, int64_t particle, double value, int *err) {
@@ -189,6 +330,28 @@ static void record_error(bc_system *sys, int code, int64_t particle, double valu
             sys->err_value = value;
         }
     }
+}
+
+/* The force on i and the torques on i and j [N, N m] that complete the linear contact of
+ * spheres i, j (positions, velocities, spins, radii) that ended during this step
+ * (exit_forces); the lever arms are the radii (the overlap is gone). */
+static __attribute__((noinline)) void pair_exit(const bc_system *sys, const bc_pair *pr,
+                                                const double *pk, const double *xi,
+                                                const double *vi, const double *wi, double ri,
+                                                const double *xj, const double *vj,
+                                                const double *wj, double rj, const double *xs,
+                                                double *fi, double *ti, double *tj) {
+    double d[3] = {xj[0] - xi[0], xj[1] - xi[1], xj[2] - xi[2]};
+    double dist = sqrt(dot3(d, d));
+    double n[3] = {d[0] / dist, d[1] / dist, d[2] / dist};
+    double a[3], b[3], vrel[3];
+    cross3(wi, n, a);
+    cross3(wj, n, b);
+    for (int q = 0; q < 3; q++) vrel[q] = vi[q] - vj[q] + ri * a[q] + rj * b[q];
+    exit_forces(pr, pk[1], pk[2], pk[5], pk[4], xs, n, vrel, ri + rj - dist, sys->p.dt, fi);
+    double nxf[3];
+    cross3(n, fi, nxf);
+    for (int q = 0; q < 3; q++) { ti[q] = ri * nxf[q]; tj[q] = rj * nxf[q]; }
 }
 
 /* Sphere-sphere pairs of sphere i's list; the force and torque on i are summed (in the list's
@@ -236,7 +399,26 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
         double rs = ri + rj;
         if (d2 >= rs * rs || d2 == 0.0) {
             if (pact[k]) {
-                pact[k] = 0;
+                /* a contact that ended in this step: the linear dashpot's missing part, along
+                 * n (no torque), summed like a contact force; pact 2 lets the gather take it */
+                if (upd && pact[k] == 1 && d2 > 0.0 && (kind == LAW_LINEAR_NR ||
+                                                       sys->p.law == BC_LAW_LINEAR)) {
+                    double fi[3], ti[3], tj[3];
+                    pair_exit(sys, prow + mat[j], pkon + pks * k, xi, vi, wi, ri, x + 3 * j,
+                              v + 3 * j, w + 3 * j, rj, ph + hs * k, fi, ti, tj);
+                    for (int q = 0; q < 3; q++) { Fl[q] += fi[q]; Tl[q] += ti[q]; }
+                    if (!rev || keep_pf) {
+                        double *o = pf + PF * k;
+                        for (int q = 0; q < 3; q++) { o[q] = fi[q]; o[3 + q] = tj[q]; }
+                    }
+                    if (rev) {
+                        double *r = rev + 6 * j;
+                        for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
+                    }
+                    pact[k] = 2;
+                } else {
+                    pact[k] = 0;
+                }
                 if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
             }
             continue;
@@ -247,7 +429,8 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
         double delta = rs - dist;
         double rmin = ri < rj ? ri : rj;
         if (delta > max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
-        double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
+        const int rigid = kind == LAW_ANY && sys->p.lever_arm == BC_ARM_RIGID;
+        double ai = rigid ? ri : ri - 0.5 * delta, aj = rigid ? rj : rj - 0.5 * delta;
         const double *wj = w + 3 * j;
         double wxn_i[3], wxn_j[3];
         cross3(wi, n, wxn_i);
@@ -264,7 +447,10 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             c.ir = 1.0 / (iri + irj);
         }
         double fn, ft[3], mr[3];
-        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, &fn, ft, mr, kind);
+        const double on = (upd && pact[k] != 1) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
+                                                : 0.0;
+        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, &fn, ft, mr,
+                      kind);
         double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         for (int q = 0; q < 3; q++) {
@@ -289,7 +475,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
 /* Sphere-sphere pairs of sphere i's list (see pair_forces_k). */
 static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
                         double *F, double *T) {
-    if (sys->p.law == BC_LAW_LINEAR && sys->hs == 3)
+    if (sys->p.law == BC_LAW_LINEAR && sys->hs == 3 && sys->p.lever_arm == BC_ARM_CONTACT)
         pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, LAW_LINEAR_NR);
     else
         pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, LAW_ANY);
@@ -301,7 +487,7 @@ double bc__pair_energy(const bc_system *sys) {
     double e = 0.0;
     for (int64_t i = 0; i < s->n && sys->nb_start; i++)
         for (int64_t k = sys->nb_start[i]; k < sys->nb_start[i + 1]; k++) {
-            if (!sys->pact[k]) continue;
+            if (sys->pact[k] != 1) continue;
             const int64_t j = sys->nb_j[k];
             double d[3] = {s->x[3 * j] - s->x[3 * i], s->x[3 * j + 1] - s->x[3 * i + 1],
                            s->x[3 * j + 2] - s->x[3 * i + 2]};
@@ -323,6 +509,49 @@ typedef struct {
 } wcand;
 
 #define MAXCAND 64
+
+/* A contact of sphere i with wall wi (feature key: the triangle of a mesh) held at the last
+ * step and not found in this one: if it ended during the step, the force and torque that
+ * complete it (exit_forces) are added to F, T. (They are not in the wall's force record: the
+ * slot is gone; a force of order Cn vn/2 for one step.) */
+static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i, int32_t wi,
+                                                int64_t key, const double *xs, double *F,
+                                                double *T) {
+    const bc_spheres *s = &sys->s;
+    const bc_wall *wl = sys->walls + wi;
+    const double *off = sys->wall_off + 3 * wi;
+    const double *xi = s->x + 3 * i;
+    const double ri = s->radius[i];
+    double n[3], dist;
+    if (wl->type == BC_WALL_PLANE) {
+        double rel[3] = {xi[0] - wl->point[0] - off[0], xi[1] - wl->point[1] - off[1],
+                         xi[2] - wl->point[2] - off[2]};
+        dist = dot3(rel, wl->normal);
+        for (int q = 0; q < 3; q++) n[q] = -wl->normal[q];
+    } else {
+        if (key < 0 || key >= sys->ntri) return;
+        double v[9], q3[3];
+        for (int q = 0; q < 9; q++) v[q] = sys->tri[9 * key + q] + off[q % 3];
+        bc__closest_on_triangle(xi, v, v + 3, v + 6, q3);
+        double dv[3] = {xi[0] - q3[0], xi[1] - q3[1], xi[2] - q3[2]};
+        dist = sqrt(dot3(dv, dv));
+        if (!(dist > 0.0)) return;
+        for (int q = 0; q < 3; q++) n[q] = -dv[q] / dist;
+    }
+    const double delta = ri - dist;
+    if (delta > 0.0) return;   /* still overlapping: dropped for another reason */
+    const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * sys->p.nmat + wl->mat;
+    double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
+    double sp[4];
+    linear_springs(pr, s->mass[i], 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw), sys->p.dt, sp);
+    const double *vw = sys->wall_vel + 3 * wi;
+    double wxn[3], vrel[3], fi[3], nxf[3];
+    cross3(s->w + 3 * i, n, wxn);
+    for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ri * wxn[q] - vw[q];
+    exit_forces(pr, sp[0], sp[1], sp[2], sp[3], xs, n, vrel, delta, sys->p.dt, fi);
+    cross3(n, fi, nxf);
+    for (int q = 0; q < 3; q++) { F[q] += fi[q]; T[q] += ri * nxf[q]; }
+}
 
 /* Wall contacts of sphere i; adds their force and torque to F, T. */
 static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err) {
@@ -452,6 +681,9 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
             if (!used[b] && ow[b] == C->wall) { src[a] = b; used[b] = 1; break; }
     }
     const int32_t nmat = sys->p.nmat;
+    if (upd && sys->p.law == BC_LAW_LINEAR)
+        for (int b = 0; b < no; b++)
+            if (!used[b]) wall_exit(sys, i, ow[b], okey[b], oh + SH * b, F, T);
     for (int a = 0; a < nk; a++) {
         const wcand *C = cand + keep[a];
         const bc_wall *wl = sys->walls + C->wall;
@@ -460,7 +692,7 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         double n[3] = {-C->nrm[0], -C->nrm[1], -C->nrm[2]};
         double delta = ri - C->dist;
         if (delta > sys->p.max_overlap * ri) record_error(sys, BC_ERR_OVERLAP, i, delta / ri, err);
-        double ai = C->dist > 0.0 ? C->dist : 0.0;
+        double ai = sys->p.lever_arm == BC_ARM_RIGID ? ri : (C->dist > 0.0 ? C->dist : 0.0);
         double wxn[3];
         cross3(s->w + 3 * i, n, wxn);
         const double *vw = sys->wall_vel + 3 * C->wall;
@@ -472,11 +704,21 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
-        c.cn = 0.0;
+        c.cn = c.cs = c.ks = 0.0;
+        if (sys->p.law == BC_LAW_LINEAR) {
+            double sp[4];
+            linear_springs(pr, c.M, c.kn, sys->p.dt, sp);
+            c.kn = sp[0];
+            c.cn = sp[1];
+            c.ks = sp[2];
+            c.cs = sp[3];
+        }
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];
-        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, &fn, ft, mr);
+        const double on = (upd && src[a] < 0) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
+                                              : 0.0;
+        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, &fn, ft, mr);
         double nxf[3];
         cross3(n, ft, nxf);
         double *o = sf + SF * a;

@@ -65,7 +65,8 @@ bc_status bc_create(bc_system **out, const bc_params *p, const bc_spheres *s, in
     *out = NULL;
     if (!(p->dt > 0.0) || !(p->skin > 0.0) || p->nmat < 1 || s->n < 0 || nwalls < 0 ||
         ntri < 0 || p->nslot < 1 || p->nslot > 16 || s->n > INT32_MAX ||
-        !(p->local_damping >= 0.0 && p->local_damping < 1.0))
+        !(p->local_damping >= 0.0 && p->local_damping < 1.0) ||
+        (p->lever_arm != BC_ARM_CONTACT && p->lever_arm != BC_ARM_RIGID))
         return BC_ERR_ARG;
     bc_system *sys = calloc(1, sizeof(bc_system));
     if (!sys) return BC_ERR_NOMEM;
@@ -273,6 +274,7 @@ int64_t bc_nbuilds(const bc_system *sys) { return sys->nbuilds; }
 bc_status bc_set_dt(bc_system *sys, double dt) {
     if (!(dt > 0.0) || !isfinite(dt)) return BC_ERR_ARG;
     sys->p.dt = dt;
+    sys->need_build = 1;   /* the pair constants depend on dt (contact.c linear_springs) */
     return BC_OK;
 }
 
@@ -298,7 +300,7 @@ void bc_wall_offset(const bc_system *sys, int32_t wall, double *off) {
 
 int64_t bc_count_contacts(const bc_system *sys) {
     int64_t c = 0;
-    for (int64_t k = 0; k < sys->npairs; k++) c += sys->pact[k];
+    for (int64_t k = 0; k < sys->npairs; k++) c += sys->pact[k] == 1;
     const int64_t ns = sys->s.n * sys->p.nslot;
     for (int64_t k = 0; k < ns; k++) c += sys->sw[k] >= 0;
     return c;
@@ -311,7 +313,7 @@ void bc_export_contacts(const bc_system *sys, int64_t *ci, int64_t *cj, double *
     for (int64_t i = 0; i < s->n; i++) {
         for (int64_t k = sys->nb_start ? sys->nb_start[i] : 0;
              sys->nb_start && k < sys->nb_start[i + 1]; k++) {
-            if (!sys->pact[k]) continue;
+            if (sys->pact[k] != 1) continue;
             const int64_t j = sys->nb_j[k];
             double d[3] = {s->x[3 * j] - s->x[3 * i], s->x[3 * j + 1] - s->x[3 * i + 1],
                            s->x[3 * j + 2] - s->x[3 * i + 2]};
@@ -369,7 +371,7 @@ void bc_energies(const bc_system *sys, double *kinetic, double *elastic) {
 
 int64_t bc_count_pair_history(const bc_system *sys) {
     int64_t c = 0;
-    for (int64_t k = 0; k < sys->npairs; k++) c += sys->pact[k];
+    for (int64_t k = 0; k < sys->npairs; k++) c += sys->pact[k] == 1;
     return c;
 }
 
@@ -378,7 +380,7 @@ void bc_export_pair_history(const bc_system *sys, int64_t *pi, int64_t *pj, doub
     for (int64_t i = 0; i < sys->s.n; i++)
         for (int64_t k = sys->nb_start ? sys->nb_start[i] : 0;
              sys->nb_start && k < sys->nb_start[i + 1]; k++) {
-            if (!sys->pact[k]) continue;
+            if (sys->pact[k] != 1) continue;
             pi[c] = i;
             pj[c] = sys->nb_j[k];
             memset(h + PH * c, 0, sizeof(double) * PH);

@@ -18,7 +18,8 @@
                   stride of the history of checkpoints (sys->hs is the stride in memory: 3 when no
                   pair has rolling friction, since then mr stays zero) */
 #define PF 6   /* result: force on i [3], torque on j [3] (energies are recomputed on demand) */
-#define PK 4   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m] */
+#define PK 6   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m], Cs [N s/m],
+                  Ks [N/m] (linear law: each mode matched to the step, contact.c linear_springs) */
 
 /* Per wall slot stored data. */
 #define SH 6   /* history as PH */
@@ -87,7 +88,8 @@ struct bc_system {
                                (bc_export_contacts reads it) */
     double *pk;             /* npairs x PK, or one record (pks == 0: all spheres alike) */
     int64_t pks;            /* stride of pk: PK or 0 */
-    uint8_t *pact;          /* 1 if the pair is in contact */
+    uint8_t *pact;          /* 1 if the pair is in contact; 2 if its contact ended in the last
+                               step (pf holds the dashpot completion of contact.c pair_exit) */
     int64_t *inc_start;     /* n+1: for sphere s, the pairs (i, s) with i < s, by increasing i */
     int64_t *inc;           /* npairs: pair indices */
     double *acc;            /* n x 6: several threads: force and torque of each sphere's own

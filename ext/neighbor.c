@@ -266,9 +266,7 @@ bc_status bc__build(bc_system *sys) {
                     if (oa) {
                         na[b] = oa[a];
                     } else {
-                        uint8_t any = 0;
-                        for (int q = 0; q < PH; q++) any |= oh[PH * a + q] != 0.0;
-                        na[b] = any;
+                        na[b] = 1;   /* exported only while in contact */
                     }
                     a++;
                     b++;

@@ -72,6 +72,9 @@ def collision(e, wall=False, phase=0.37, dt_factor=1.0, k=1e5, r=0.01, rho=2600.
             hist.append((sim.time, delta, en["kinetic"] + en["elastic"],
                          sim.contacts()["normal_force"].copy()))
         if seen and delta <= 0 and _separating(sim, wall):
+            # the step the contact ended in adds the rest of its dashpot (ext/contact.c
+            # exit_forces), whose second half kick comes with the next step
+            sim.run(steps=1)
             break
     # peak overlap: parabola through the largest sample and its neighbours (removes the
     # sampling error of step ends, up to (w dt/2)^2/2)

@@ -25,29 +25,30 @@ def test_normal_impact_matches_closed_form(e, wall):
     # the rule: dt = T_bc/50 exactly (frictionless, the normal mode governs)
     assert out["dt"] == pytest.approx(ref["T"] / 50, rel=1e-12)
     # restitution: VV is symplectic at e = 1 (error ~ dt^2, verification.md 2.1 gives 2e-5);
-    # with a dashpot the jump at first touch makes it first order: |de| <= 0.02 at T/50
-    tol = 2e-5 if e == 1.0 else 0.02
+    # with a dashpot the onset and end of the contact inside a step are integrated and each
+    # mode of the leapfrog map is matched to its oscillator (ext/contact.c linear_springs), so
+    # the requested e is met to 0.5 % (measured 0.19 % at e = 0.1, docs/accuracy.md (d); it was
+    # first order, 0.02 at T/50, before)
+    tol = 2e-5 if e == 1.0 else 5e-3 * e
     assert abs(out["e"] - e) <= tol
     # contact duration counted in whole steps lies in [T - dt, T], i.e. [0.98, 1.00] T_bc
     t_contact = out["steps"] * out["dt"]
     assert 0.98 * ref["T"] - 1e-15 <= t_contact <= ref["T"] * (1 + 1e-9)
-    # peak overlap (interpolated between step ends): 0.5 % from the integration at T/50, plus,
-    # with a dashpot, the impulse Cn v0 dt of the first contact step whatever part of it the
-    # contact lasted, a relative momentum error of at most 2 zeta w_n dt (first order; measured
-    # over 9 landing phases: 2.2 % at e = 0.5, 7.9 % at e = 0.1, under this bound)
-    tol = 5e-3 + 2 * ref["zeta"] * ref["wn"] * out["dt"]
-    assert out["dmax"] == pytest.approx(ref["dmax"], rel=tol)
+    # peak overlap (interpolated between step ends): 0.5 % from the integration at T/50 and
+    # the parabola through the samples (the first step's dashpot is weighted by the part of it
+    # the contact lasted, so the old first-order bound 2 zeta w_n dt is no longer needed)
+    assert out["dmax"] == pytest.approx(ref["dmax"], rel=5e-3)
 
 
-def test_restitution_error_halves_with_dt():
-    # first-order convergence (verification.md 2.1: e = 0.5, 7.5e-3 at T/50, 3.6e-3 at T/100);
-    # averaged over landing phases so a single lucky phase cannot decide
+def test_restitution_met_at_every_dt_and_phase():
+    # the restitution error was first order in dt (the dashpot's jump at first touch, 7.5e-3
+    # at T/50 for e = 0.5); now the requested e holds to 0.5 % at T/25, T/50 and T/100 and at
+    # every landing phase (e = 0.5: measured below 0.1 %)
     phases = np.linspace(0.05, 0.95, 7)
-    err = []
-    for f in (1.0, 0.5):
-        err.append(np.mean([abs(collision(0.5, phase=p, dt_factor=f)["e"] - 0.5) for p in phases]))
-    ratio = err[0] / err[1]
-    assert 1.6 <= ratio <= 2.5, (err, ratio)
+    for f in (2.0, 1.0, 0.5):
+        for p in phases:
+            out = collision(0.5, phase=p, dt_factor=f)
+            assert abs(out["e"] - 0.5) <= 2.5e-3, (f, p, out["e"])
 
 
 def test_elastic_energy_stays_in_verlet_band():

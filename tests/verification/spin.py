@@ -50,6 +50,7 @@ def spin_impact(law, e, mu, r1, rho1, v_n, spin, youngs=None, poisson=0.3, k=Non
         c = sim.n_contacts
         seen = seen or c > 0
         if seen and c == 0:
+            sim.run(steps=1)   # the second half kick of the force that completes the contact
             break
     v, w = sim.spheres.velocity.copy(), sim.spheres.angular_velocity.copy()
     out = dict(v1=v[0], w1=w[0], dt=dt, sim=sim)
