@@ -33,50 +33,39 @@ static inline void rotate_into_plane(double *h, const double *n) {
     for (int d = 0; d < 3; d++) h[d] = (h[d] - hn * n[d]) * s;
 }
 
-/* Velocity Verlet with the dashpot at the half-step velocity integrates m x'' = -K x - C x' as
- * the leapfrog map x' = x + dt u, u' = u - (a x' + b u) (a = K dt^2/m, b = C dt/m), whose
- * eigenvalues l1, l2 have l1 l2 = 1 - b, l1 + l2 = 2 - a - b. Choosing a and b so that they
- * are those of the continuous oscillator of frequency w/dt and damping ratio z over one step,
- * exp(-z w) (cos, sin)(w sqrt(1 - z^2)) (cosh for z > 1), makes the sampled motion that of the
- * requested oscillator: same restitution, same duration (to rounding; docs/core.md). Returns
- * the factors on K and on C = 2 z sqrt(m K): a/w^2 and b/(2 z w). Unchanged for z = 0 up to
- * the w^2/12 of the undamped frequency. w = omega dt is about 0.06 at the rule's dt; above
- * 0.5 (near the stability limit) the factors of 0.5 are used. */
-static void discrete_factors(double z, double w, double *fk, double *fc) {
-    *fk = 1.0;
-    *fc = 1.0;
-    if (!(w > 0.0)) return;
-    if (w > 0.5) w = 0.5;
-    const double r = exp(-z * w);
-    const double q = 1.0 - z * z;
-    const double cs = q >= 0.0 ? cos(w * sqrt(q)) : cosh(w * sqrt(-q));
-    const double b = 1.0 - r * r;
-    const double a = 2.0 - b - 2.0 * r * cs;
-    *fk = a / (w * w);
-    if (z > 0.0) *fc = b / (2.0 * z * w);
+/* The factor on a dashpot C = 2 z sqrt(m K) so that velocity Verlet, whose dashpot sees the
+ * velocity of the half step before (dt/2 late), damps the oscillator of frequency w/dt like the
+ * continuous one of ratio z: the leapfrog map x' = x + dt u, u' = u - (a x' + b u) (a = w^2,
+ * b = 2 c w) has eigenvalues l1, l2 of effective ratio -(ln l1 + ln l2)/(2 sqrt(ln l1 ln l2)),
+ * c sqrt(1 + c w) to first order; c = z/sqrt(1 + z w) exp(y(z w, w)) with the fitted y below
+ * solves it to 4e-4 (relative) for z <= 3, w <= 0.3 (docs/core.md). The springs are left as
+ * they are (static overlaps stay F/Kn), so the lag's extra stiffness, (c w) relative, stays:
+ * the contact lasts that much less. w = omega dt is about 0.06-0.08 at the rule's dt; above 0.5
+ * (8 x the rule's step, towards the stability limit w = 2 of docs/stability.md) and for
+ * z = 0 the factor is 1. */
+static double damping_factor(double z, double w) {
+    if (!(z > 0.0) || !(w > 0.0) || w > 0.5) return 1.0;
+    if (w > 0.3) w = 0.3;
+    const double x = z * w, w2 = w * w;
+    const double y = x * x * (-0.40256332 + 0.02473577 * x) + w2 * (0.04082994 + 0.01845208 * x);
+    return exp(y) / sqrt(1.0 + x);
 }
 
 /* Linear law: the normal and tangential springs [N/m] and dashpots [N s/m] of a contact of
- * effective mass M [kg] and normal stiffness kn [N/m] at step dt [s], each mode matched to its
- * continuous oscillator (discrete_factors). The tangential mode of solid spheres has the
+ * effective mass M [kg] and normal stiffness kn [N/m] at step dt [s] (the springs as given,
+ * the dashpots with damping_factor). The tangential mode of solid spheres has the
  * effective mass M/3.5 (1/m_t = 1/M + R_i^2/I_i + R_j^2/I_j), stiffness rns kn and ratio
  * rzs zeta sqrt(3.5/rns). out: Kn, Cn, Ks, Cs. */
 static void linear_springs(const bc_pair *pr, double M, double kn, double dt, double *out) {
     const double sk = sqrt(M * kn);
     const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
-    double fk, fc;
-    discrete_factors(pr->zeta, w, &fk, &fc);
-    out[0] = kn * fk;
-    out[1] = 2.0 * pr->zeta * sk * fc;
+    out[0] = kn;
+    out[1] = 2.0 * pr->zeta * sk * damping_factor(pr->zeta, w);
     const double ks = pr->rns * kn, cs0 = pr->rzs * 2.0 * pr->zeta * sk;
     out[2] = ks;
     out[3] = cs0;
-    if (ks > 0.0) {
-        const double zt = cs0 / (2.0 * sqrt(ks * M / 3.5));
-        discrete_factors(zt, w * sqrt(3.5 * pr->rns), &fk, &fc);
-        out[2] = ks * fk;
-        out[3] = cs0 * fc;
-    }
+    if (ks > 0.0 && cs0 > 0.0)
+        out[3] = cs0 * damping_factor(cs0 / (2.0 * sqrt(ks * M / 3.5)), w * sqrt(3.5 * pr->rns));
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -141,8 +130,7 @@ typedef struct {
     double kn;     /* linear normal stiffness [N/m] */
     double rstar;  /* effective radius [m] */
     double cn;     /* linear normal damping [N s/m] */
-    double cs;     /* linear tangential damping [N s/m] */
-    double ks;     /* linear tangential stiffness [N/m] (kn, cn, ks, cs: linear_springs) */
+    double cs;     /* linear tangential damping [N s/m] (cn, cs: linear_springs) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -172,7 +160,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
         if (on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
         fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
-        ks = c->ks;
+        ks = pr->rns * c->kn;
         cs = wd * c->cs;
         kn_tan = c->kn;
     } else {
@@ -266,7 +254,7 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     double e, ks, kn_tan;
     if (sys->p.law == BC_LAW_LINEAR) {
         e = 0.5 * c->kn * delta * delta;
-        ks = c->ks;
+        ks = pr->rns * c->kn;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -292,7 +280,6 @@ static inline contact_in pair_in(const double *pk) {
     c.cn = pk[2];
     c.rstar = pk[3];
     c.cs = pk[4];
-    c.ks = pk[5];
     c.rr = c.rstar;
     c.ir = 0.0;
     return c;
@@ -318,7 +305,6 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     out[2] = sp[1];
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
     out[4] = sp[3];
-    out[5] = sp[2];
 }
 
 static void record_error(bc_system *sys, int code, int64_t particle, double value, int *err) {
@@ -348,7 +334,8 @@ static __attribute__((noinline)) void pair_exit(const bc_system *sys, const bc_p
     cross3(wi, n, a);
     cross3(wj, n, b);
     for (int q = 0; q < 3; q++) vrel[q] = vi[q] - vj[q] + ri * a[q] + rj * b[q];
-    exit_forces(pr, pk[1], pk[2], pk[5], pk[4], xs, n, vrel, ri + rj - dist, sys->p.dt, fi);
+    exit_forces(pr, pk[1], pk[2], pr->rns * pk[1], pk[4], xs, n, vrel, ri + rj - dist,
+                sys->p.dt, fi);
     double nxf[3];
     cross3(n, fi, nxf);
     for (int q = 0; q < 3; q++) { ti[q] = ri * nxf[q]; tj[q] = rj * nxf[q]; }
@@ -704,13 +691,11 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
-        c.cn = c.cs = c.ks = 0.0;
+        c.cn = c.cs = 0.0;
         if (sys->p.law == BC_LAW_LINEAR) {
             double sp[4];
             linear_springs(pr, c.M, c.kn, sys->p.dt, sp);
-            c.kn = sp[0];
             c.cn = sp[1];
-            c.ks = sp[2];
             c.cs = sp[3];
         }
         c.rr = ri;

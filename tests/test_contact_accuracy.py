@@ -22,7 +22,7 @@ def test_restitution_as_requested_at_rule_dt(wall):
     # linear law: the requested e in 0.1-0.95 is realised within 0.5 % at every landing phase
     # (the onset and end of the contact inside a step are integrated, ext/contact.c, and the
     # dashpot is corrected for the half-step lag of velocity Verlet, discrete_ratio). Measured
-    # (benchmarks/contact_accuracy.py): at most 0.23 % (e = 0.1); before this change -13 % to
+    # (benchmarks/contact_accuracy.py): at most 0.2 % (e = 0.1); before this change -13 % to
     # -4 % at e = 0.1 and -7 % to -0.8 % at e = 0.2, depending on the phase
     for e in (0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 0.95):
         out = impacts(e=e, phases=PHASES, wall=wall)
@@ -44,7 +44,7 @@ def test_tangential_restitution_independent_of_landing_phase(case):
     # (contact-point velocity ratio) may vary by 1e-3 at most (measured 1e-4 to 7e-4 here).
     # Before the onset, end and cap-collapse treatment (ext/contact.c) these cases spread over
     # 0.01-0.05. Not yet so at 1-5 degrees with e >= 0.98 and mu >= 0.3, where the contact
-    # slips only in its last step: up to 0.028 (docs/accuracy.md (d))
+    # slips only in its last step: up to 0.031 (docs/accuracy.md (d))
     rns, e, mu, angle = case
     out = impacts(e=e, mu=mu, rns=rns, angles=(angle,), phases=PHASES)
     assert np.ptp(out["et"][0]) <= 1e-3, out["et"][0]
