@@ -217,11 +217,45 @@ def chart(rows, path):
     fig.savefig(path, dpi=110)
 
 
+def fit_damping():
+    """The fit of ext/contact.c damping_factor: for velocity Verlet with the dashpot at the
+    half-step velocity, the leapfrog map x' = x + y, y' = y - a x' - b y (a = w^2, b = 2 c w,
+    y = dt u) has eigenvalues l1, l2 whose effective damping ratio is
+    -(ln l1 + ln l2)/(2 sqrt(ln l1 ln l2)); the nominal ratio c giving the effective ratio z is
+    solved for (brentq) on z in (0, 3], w in (0, 0.3] and ln(c sqrt(1 + z w)/z) fitted by
+    y = A x^2 + B w^2 + C x w^2 + D x^3 (x = z w). Prints A, B, C, D and the largest error."""
+    from scipy.optimize import brentq
+
+    def zeff(a, b):
+        lam = np.roots([1.0, -(2.0 - a - b), 1.0 - b]).astype(complex)
+        lg = np.log(lam)
+        return -lg.sum().real / (2.0 * np.sqrt((lg[0] * lg[1]).real))
+
+    rows, ys = [], []
+    for z in np.linspace(0.02, 3.0, 40):
+        for w in np.linspace(0.005, 0.3, 30):
+            try:
+                c = brentq(lambda c: zeff(w * w, 2 * c * w) - z, 1e-9 * z, z)
+            except ValueError:      # beyond the map's stability
+                continue
+            x = z * w
+            rows.append([x * x, w * w, x * w * w, x ** 3])
+            ys.append(math.log(c * math.sqrt(1 + x) / z))
+    A, y = np.array(rows), np.array(ys)
+    p = np.linalg.lstsq(A, y, rcond=None)[0]
+    print("A, B, C, D =", p, "largest relative error", np.abs(y - A @ p).max())
+    return p
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", default="restitution,oblique,phase")
+    ap.add_argument("--fit", action="store_true", help="refit ext/contact.c damping_factor")
     ap.add_argument("--out", default=os.path.join(DOCS, "accuracy_contact.json"))
     args = ap.parse_args()
+    if args.fit:
+        fit_damping()
+        return None
     t0 = time.process_time()
     res = {}
     if os.path.exists(args.out):

@@ -3,15 +3,19 @@
  * Convention: for a contact of sphere i with body j (a sphere or a wall), n is the unit vector
  * from i's centre towards j, delta >= 0 the overlap, and vrel the velocity of i's contact point
  * relative to j's; vn = vrel.n > 0 while the overlap grows. The normal force on i is -fn n with
- *   linear:  fn = Kn delta + Cn vn,      Kn = 2 kA kB/(kA+kB), Cn = 2 zeta sqrt(M Kn)
+ *   linear:  fn = Kn delta + Cn vn, Kn = 2 kA kB/(kA+kB), Cn = 2 zeta sqrt(M Kn) damping_factor
  *   Hertz:   fn = 4/3 E* sqrt(R*) delta^3/2 + 2 sqrt(5/6) zeta sqrt(Sn M) vn, Sn = 2 E* sqrt(R* delta)
  * The normal force is not clamped at zero, so a binary collision lasts until the overlap is back
  * to zero and yields exactly the restitution that zeta was derived from; the Coulomb cap uses
  * max(fn, 0). The tangential spring xs (history) is rotated into the current tangent plane
  * (length kept), incremented by vt dt; trial force Ft = -Ks xs - Cs vt (linear: Ks = rns Kn,
  * Cs = rzs Cn; Hertz: Ks = 8 G* sqrt(R* delta), Cs = 2 sqrt(5/6) zeta sqrt(Ks M)). If
- * |Ft| > mu max(fn, 0) the force is scaled to the cap and the spring reset to xs = -Ft/Ks, so
- * the dashpot carries nothing while sliding. Rolling friction is the elastic-plastic
+ * |Ft| > mu max(fn, 0) the force is scaled to the cap and the spring-dashpot element, in series
+ * with the slider, stretches so that it carries the cap (backward Euler; no dashpot: the reset
+ * xs = -Ft/Ks). Linear law, issue 15 (docs/core.md): a contact that begins or ends inside a step
+ * is integrated over the part of the step it lasted (onset_fraction, exit_forces), the
+ * friction cap where fn turns tensile is the slot mean, and the dashpots are corrected for the
+ * half-step lag of velocity Verlet (damping_factor). Rolling friction is the elastic-plastic
  * spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt with kr = 2.25 Kn mur^2 Rr^2, capped at
  * mur Rr max(fn, 0); below the cap a dashpot -etar 2 sqrt(Ir kr) wr acts.
  */
@@ -38,7 +42,8 @@ static inline void rotate_into_plane(double *h, const double *n) {
  * continuous one of ratio z: the leapfrog map x' = x + dt u, u' = u - (a x' + b u) (a = w^2,
  * b = 2 c w) has eigenvalues l1, l2 of effective ratio -(ln l1 + ln l2)/(2 sqrt(ln l1 ln l2)),
  * c sqrt(1 + c w) to first order; c = z/sqrt(1 + z w) exp(y(z w, w)) with the fitted y below
- * solves it to 4e-4 (relative) for z <= 3, w <= 0.3 (docs/core.md). The springs are left as
+ * solves it to 4e-4 (relative) for z <= 3, w <= 0.3 (benchmarks/contact_accuracy.py --fit;
+ * docs/core.md). The springs are left as
  * they are (static overlaps stay F/Kn), so the lag's extra stiffness, (c w) relative, stays:
  * the contact lasts that much less. w = omega dt is about 0.06-0.08 at the rule's dt; above 0.5
  * (8 x the rule's step, towards the stability limit w = 2 of docs/stability.md) and for
@@ -48,24 +53,23 @@ static double damping_factor(double z, double w) {
     if (w > 0.3) w = 0.3;
     const double x = z * w, w2 = w * w;
     const double y = x * x * (-0.40256332 + 0.02473577 * x) + w2 * (0.04082994 + 0.01845208 * x);
-    return exp(y) / sqrt(1.0 + x);
+    /* exp(y) by its series: |y| < 0.04 where the fit holds, error below 1e-5 */
+    return (1.0 + y * (1.0 + 0.5 * y)) / sqrt(1.0 + x);
 }
 
-/* Linear law: the normal and tangential springs [N/m] and dashpots [N s/m] of a contact of
- * effective mass M [kg] and normal stiffness kn [N/m] at step dt [s] (the springs as given,
- * the dashpots with damping_factor). The tangential mode of solid spheres has the
- * effective mass M/3.5 (1/m_t = 1/M + R_i^2/I_i + R_j^2/I_j), stiffness rns kn and ratio
- * rzs zeta sqrt(3.5/rns). out: Kn, Cn, Ks, Cs. */
-static void linear_springs(const bc_pair *pr, double M, double kn, double dt, double *out) {
+/* Linear law: the normal and tangential dashpots cn, cs [N s/m] of a contact of effective mass
+ * M [kg] and normal stiffness kn [N/m] at step dt [s], each with its damping_factor. The
+ * tangential mode of solid spheres has the effective mass M/3.5 (1/m_t = 1/M + R_i^2/I_i +
+ * R_j^2/I_j), stiffness rns kn and ratio rzs zeta sqrt(3.5/rns). */
+static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
+                            double *cs) {
     const double sk = sqrt(M * kn);
     const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
-    out[0] = kn;
-    out[1] = 2.0 * pr->zeta * sk * damping_factor(pr->zeta, w);
+    *cn = 2.0 * pr->zeta * sk * damping_factor(pr->zeta, w);
     const double ks = pr->rns * kn, cs0 = pr->rzs * 2.0 * pr->zeta * sk;
-    out[2] = ks;
-    out[3] = cs0;
+    *cs = cs0;
     if (ks > 0.0 && cs0 > 0.0)
-        out[3] = cs0 * damping_factor(cs0 / (2.0 * sqrt(ks * M / 3.5)), w * sqrt(3.5 * pr->rns));
+        *cs = cs0 * damping_factor(cs0 / (2.0 * sqrt(ks * M / 3.5)), w * sqrt(3.5 * pr->rns));
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -130,7 +134,7 @@ typedef struct {
     double kn;     /* linear normal stiffness [N/m] */
     double rstar;  /* effective radius [m] */
     double cn;     /* linear normal damping [N s/m] */
-    double cs;     /* linear tangential damping [N s/m] (cn, cs: linear_springs) */
+    double cs;     /* linear tangential damping [N s/m] (cn, cs: linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -299,12 +303,9 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     double kn = 2.0 * ki * kj / (ki + kj);
     const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
     out[0] = M;
-    double sp[4];
-    linear_springs(pr, M, kn, sys->p.dt, sp);
-    out[1] = sp[0];
-    out[2] = sp[1];
+    out[1] = kn;
+    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 4);
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
-    out[4] = sp[3];
 }
 
 static void record_error(bc_system *sys, int code, int64_t particle, double value, int *err) {
@@ -529,13 +530,14 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
     if (delta > 0.0) return;   /* still overlapping: dropped for another reason */
     const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * sys->p.nmat + wl->mat;
     double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
-    double sp[4];
-    linear_springs(pr, s->mass[i], 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw), sys->p.dt, sp);
+    const double kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
+    double cn, cs;
+    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &cs);
     const double *vw = sys->wall_vel + 3 * wi;
     double wxn[3], vrel[3], fi[3], nxf[3];
     cross3(s->w + 3 * i, n, wxn);
     for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ri * wxn[q] - vw[q];
-    exit_forces(pr, sp[0], sp[1], sp[2], sp[3], xs, n, vrel, delta, sys->p.dt, fi);
+    exit_forces(pr, kn, cn, pr->rns * kn, cs, xs, n, vrel, delta, sys->p.dt, fi);
     cross3(n, fi, nxf);
     for (int q = 0; q < 3; q++) { F[q] += fi[q]; T[q] += ri * nxf[q]; }
 }
@@ -692,12 +694,7 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
         c.cn = c.cs = 0.0;
-        if (sys->p.law == BC_LAW_LINEAR) {
-            double sp[4];
-            linear_springs(pr, c.M, c.kn, sys->p.dt, sp);
-            c.cn = sp[1];
-            c.cs = sp[3];
-        }
+        if (sys->p.law == BC_LAW_LINEAR) linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.cs);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];

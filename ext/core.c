@@ -274,7 +274,7 @@ int64_t bc_nbuilds(const bc_system *sys) { return sys->nbuilds; }
 bc_status bc_set_dt(bc_system *sys, double dt) {
     if (!(dt > 0.0) || !isfinite(dt)) return BC_ERR_ARG;
     sys->p.dt = dt;
-    sys->need_build = 1;   /* the pair constants depend on dt (contact.c linear_springs) */
+    sys->need_build = 1;   /* the pair constants depend on dt (contact.c linear_dashpots) */
     return BC_OK;
 }
 

@@ -19,7 +19,7 @@
                   pair has rolling friction, since then mr stays zero) */
 #define PF 6   /* result: force on i [3], torque on j [3] (energies are recomputed on demand) */
 #define PK 5   /* constants of a pair, set at build: M [kg], Kn [N/m], Cn [N s/m], R* [m], Cs [N s/m]
-                  (the dashpots depend on dt: contact.c linear_springs) */
+                  (the dashpots depend on dt: contact.c linear_dashpots) */
 
 /* Per wall slot stored data. */
 #define SH 6   /* history as PH */

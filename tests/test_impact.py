@@ -25,10 +25,10 @@ def test_normal_impact_matches_closed_form(e, wall):
     # the rule: dt = T_bc/50 exactly (frictionless, the normal mode governs)
     assert out["dt"] == pytest.approx(ref["T"] / 50, rel=1e-12)
     # restitution: VV is symplectic at e = 1 (error ~ dt^2, verification.md 2.1 gives 2e-5);
-    # with a dashpot the onset and end of the contact inside a step are integrated and each
-    # mode of the leapfrog map is matched to its oscillator (ext/contact.c linear_springs), so
-    # the requested e is met to 0.5 % (measured 0.19 % at e = 0.1, docs/accuracy.md (d); it was
-    # first order, 0.02 at T/50, before)
+    # with a dashpot the onset and end of the contact inside a step are integrated and the
+    # dashpot is corrected for its half-step lag (ext/contact.c damping_factor), so the
+    # requested e is met to 0.5 % (measured 0.2 % at e = 0.1, docs/accuracy.md (d); it was first
+    # order, 0.02 at T/50, before)
     tol = 2e-5 if e == 1.0 else 5e-3 * e
     assert abs(out["e"] - e) <= tol
     # contact duration counted in whole steps lies in [T - dt, T], i.e. [0.98, 1.00] T_bc
