@@ -224,7 +224,7 @@ def energy_floor(x, radius, total_mass, gravity, impact_velocity):
 
 
 def core_params(scene, dt, skin, max_overlap, energy_floor, isearch, threads, wall_slots,
-                local_damping):
+                local_damping, lever_arm="contact"):
     """The core's parameter record (bc_params) as the wrapper takes it."""
     slots = int(wall_slots)
     if not 1 <= slots <= _core.MAX_WALL_SLOTS:
@@ -234,4 +234,4 @@ def core_params(scene, dt, skin, max_overlap, energy_floor, isearch, threads, wa
                 law=_core.CONTACT_LAWS[scene.contact_law], nmat=len(scene.materials),
                 max_overlap=float(max_overlap), energy_floor=energy_floor, energy_factor=1e3,
                 check_every=100, isearch=int(isearch or 0), nthreads=threads, nslot=slots,
-                local_damping=float(local_damping))
+                local_damping=float(local_damping), lever_arm=_core.LEVER_ARMS[lever_arm])

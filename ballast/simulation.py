@@ -291,11 +291,16 @@ class Simulation:
         ``ballast._core.MAX_WALL_SLOTS`` (16).
     progress : bool or None
         Show a progress bar (steps/s, time left); None shows it when stderr is a terminal.
+    lever_arm : str
+        Lever arm of the tangential force and of the contact-point velocity: ``"contact"``
+        (default: from the centre to the contact point, ``R - delta/2`` for sphere pairs,
+        ``R - delta`` for walls) or ``"rigid"`` (the radius ``R``, the rigid-sphere answer;
+        docs/core.md, "Lever arms").
     """
 
     def __init__(self, scene, seed=1, dt=None, local_damping=0.0, threads=None, force_dt=False,
                  icont=1, isearch=None, skin=None, max_overlap=0.3, impact_velocity=None,
-                 wall_slots=8, progress=None, _restart=None):
+                 wall_slots=8, progress=None, lever_arm="contact", _restart=None):
         self.scene = scene
         self.seed = int(seed)
         self.progress = progress
@@ -303,6 +308,10 @@ class Simulation:
         if not (0.0 <= float(local_damping) < 1.0):
             raise InputError(f"expected 0 <= local_damping < 1, got {local_damping!r}", None,
                              None, "local_damping")
+        if lever_arm not in _core.LEVER_ARMS:
+            raise InputError(f"expected lever_arm in {sorted(_core.LEVER_ARMS)}, got "
+                             f"{lever_arm!r}", None, None, "lever_arm")
+        self.lever_arm = lever_arm
         if not (0.0 < float(max_overlap) < 1.0):
             raise InputError(f"expected 0 < max_overlap < 1, got {max_overlap!r}", None, None,
                              "max_overlap")
@@ -357,7 +366,8 @@ class Simulation:
         self.isearch = int(isearch or 0)
         self.wall_slots = int(wall_slots)
         params = assemble.core_params(scene, dt, self.skin, max_overlap, floor, self.isearch,
-                                      self.threads, self.wall_slots, local_damping)
+                                      self.threads, self.wall_slots, local_damping,
+                                      self.lever_arm)
         self.max_overlap = float(max_overlap)
         self.local_damping = float(local_damping)
         self._wall_ref = wa.reference
@@ -693,7 +703,8 @@ class Simulation:
                 self.scene.contact_law, "dt_rule": self.timestep.dt,
                 "dt_limit": self.timestep.dt_crit, "dt_governing": self.timestep.governing,
                 "skin": self.skin, "icont": self.icont, "max_overlap": self.max_overlap,
-                "local_damping": self.local_damping, "impact_velocity": self.impact_velocity}
+                "local_damping": self.local_damping, "impact_velocity": self.impact_velocity,
+                "lever_arm": self.lever_arm}
 
     # ------------------------------------------------------------------ checkpoints
     CHECKPOINT_LAYOUT = {
@@ -715,7 +726,7 @@ class Simulation:
 
     #: Simulation arguments a restart takes from the checkpoint unless given
     RESTART_SETTINGS = ("local_damping", "max_overlap", "isearch", "skin", "wall_slots",
-                        "impact_velocity", "icont")
+                        "impact_velocity", "icont", "lever_arm")
 
     BODY_UNITS = {"x": "m", "v": "m/s", "q": "1", "w": "rad/s", "f": "N", "t": "N m",
                   "fext": "N", "text": "N m", "tbody": "N m"}

@@ -22,6 +22,10 @@ VERSION = BC_VERSION
 LAW_LINEAR = BC_LAW_LINEAR
 LAW_HERTZ = BC_LAW_HERTZ
 CONTACT_LAWS = {"linear": BC_LAW_LINEAR, "hertz": BC_LAW_HERTZ}
+#: lever-arm conventions of the tangential force (bc_params.lever_arm), by name
+ARM_CONTACT = BC_ARM_CONTACT
+ARM_RIGID = BC_ARM_RIGID
+LEVER_ARMS = {"contact": BC_ARM_CONTACT, "rigid": BC_ARM_RIGID}
 #: wall kinds (bc_wall.type)
 WALL_PLANE = BC_WALL_PLANE
 WALL_MESH = BC_WALL_MESH
@@ -146,6 +150,7 @@ cdef class Core:
         par.nthreads = p["nthreads"]
         par.nslot = p["nslot"]
         par.local_damping = p.get("local_damping", 0.0)
+        par.lever_arm = p.get("lever_arm", BC_ARM_CONTACT)
 
         cdef bytes wbuf = b"\0" * (sizeof(bc_wall) * max(nw, 1))
         cw = <bc_wall *> <char *> wbuf

@@ -10,6 +10,8 @@ cdef extern from "ballast_core.h" nogil:
     int BC_MOTION_FIXED
     int BC_MOTION_VELOCITY
     int BC_MOTION_SINUSOID
+    int BC_ARM_CONTACT
+    int BC_ARM_RIGID
     # constants Cython must know at compile time (array sizes)
     enum:
         BC_MAX_WALL_SLOTS
@@ -70,6 +72,7 @@ cdef extern from "ballast_core.h" nogil:
         int32_t nthreads
         int32_t nslot
         double local_damping
+        int32_t lever_arm
 
     int BC_BOND_PARALLEL
     int BC_BOND_CONTACT
