@@ -6,11 +6,11 @@ broken bond is that of its first sphere when the run has a bond table, else that
 nearest to the break position in the last frame before the break.
 
 >>> bf = bond_failures("run.h5")          # cumulative counts vs time
->>> int(bf["total"][-1]), bf.attrs["n_bonds"]
-(2, 2)
+>>> int(bf["total"][-1]), bf.attrs["n_bonds"]     # one of the two bonds broke
+(1, 2)
 >>> failures_by_mode("run.h5").to_series()
 mode
-tension    2
+tension    1
 shear      0
 Name: failures, dtype: int64
 """

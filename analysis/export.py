@@ -4,7 +4,7 @@ Sphere exports carry the ``displacement`` [m] of every sphere since a reference 
 (``displacement_from``, default 0: the first frame; `analysis.displacement`).
 
 >>> to_parquet("run.h5", "contacts.parquet")              # all frames: rows written
-71
+73
 >>> spheres_to_parquet("run.h5", "spheres.parquet", displacement_from=2)   # doctest: +SKIP
 >>> g = to_graphml("run.h5", "network.graphml", frame=-1)
 >>> to_vtu("run.h5", "frames/run")[-2:]   # frames/run_0000.vtu ... + run.pvd

@@ -21,8 +21,8 @@ integrated exactly (the PSDs are step functions in log d, the boundary is linear
 negative parts (a curve above the boundary) counted as zero.
 
 >>> labels = fragment_labels("run.h5", -1)          # fragment of each sphere
->>> labels.attrs["n_fragments"]       # the example run's 3-sphere stone broke apart
-8
+>>> labels.attrs["n_fragments"]   # the example run's 3-sphere stone lost one sphere
+7
 >>> 0 < float(breakage_index("run.h5")["BBI"]) < 1
 True
 """

@@ -3,13 +3,15 @@ failures, the gathered Dataset and its agreement with theory and with single run
 
 The scene: one sphere (R = 10 mm) dropped from 10 mm above a floor (h0 = 1 cm of free fall),
 with the linear law (k = 1e6 N/m). Its rebound apex is e^2 h0 above the contact height for
-restitution e, whatever the gravity g (v_out = e sqrt(2 g h0), apex v_out^2 / 2g). Tolerance
-1 % on e^2 h0, from what was measured: at dt = T_bc/100 (icont = 2) the restitution of one
-collision is within 0.3 % of e for e in [0.5, 0.9] whatever the phase of the contact within a
-step (0.6 % on the height; at icont = 1 it is 1.4 % at e = 0.5, hence icont = 2 here); with
-frames every 800 steps (about 1.5 ms) some frame is within 0.77 ms of the apex, at most
-(g/2)(0.77 ms)^2 ~ 3e-6 m below it: 0.12 % of the smallest apex (2.5 mm) at g = 9.81 m/s^2,
-0.24 % at 2 g. Measured: at most 0.4 %.
+restitution e, whatever the gravity g (v_out = e sqrt(2 g h0), apex v_out^2 / 2g), less what
+gravity takes during the contact (about 0.3 ms, where gravity acts besides the contact force).
+Tolerance 1.5 % on e^2 h0, from what was measured: the contact law meets e within 0.2 % at any
+landing phase (docs/accuracy.md (d)), and the apex converges in dt: at e = 0.5 it is 0.9939
+e^2 h0 at g and 0.9914 at 2 g both at icont = 2 (used here) and at icont = 20, i.e. gravity
+during the contact lowers it by 0.6 % and 0.9 %; with frames every 800 steps (about 1.5 ms)
+some frame is within 0.77 ms of the apex, at most (g/2)(0.77 ms)^2 ~ 3e-6 m below it: 0.12 %
+of the smallest apex (2.5 mm) at g = 9.81 m/s^2, 0.24 % at 2 g. So at most 1.1 % below;
+measured 1.02 %.
 """
 import copy
 import os
@@ -250,7 +252,7 @@ def test_small_sweep_completes_and_matches_theory(grid):
     assert (ds["status"] == "ok").all()
     e = ds["restitution"]
     ratio = ds["rebound"] / (e ** 2 * H0)
-    assert float(abs(ratio - 1).max()) < 0.01, ratio.values
+    assert float(abs(ratio - 1).max()) < 0.015, ratio.values
     # the apex does not depend on gravity (both sides scale with g); same tolerance
     assert float(abs(ds["rebound"].sel(g=-19.62) / ds["rebound"].sel(g=-9.81) - 1).max()) < 0.01
     # a time series output: one value per frame, padded with NaN where a run has fewer frames
