@@ -59,7 +59,26 @@ _SUBMODULES = ("accessor", "backend", "breakage", "crushing", "displacement", "e
                "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
                "stats")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")
-__all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report"]
+__all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report", "__version__"]
+
+
+def _version():
+    # the installed distribution's version; a source tree that was never installed has none
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("ballastdem")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+#: the version of the ``ballastdem`` distribution this package belongs to
+__version__ = _version()
+
+
+def __dir__():
+    # the lazily loaded names (submodules, open_run, report) are listed before first use,
+    # so dir() and tab completion show them
+    return sorted(set(globals()) | set(__all__))
 
 
 def __getattr__(name):

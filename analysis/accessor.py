@@ -14,72 +14,390 @@ the analysis functions without the first argument:
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
 import xarray as xr
 
 from . import breakage, crushing, forcechains, fragments, packing, settlement, stats
 from .io import contacts_dataframe, frame_contacts
 
+if TYPE_CHECKING:
+    import networkx as nx
+    import pandas as pd
+
 
 class _RunAccessor:
-    def __init__(self, obj):
+    """The analysis functions of `analysis` on the run behind this object (``self._obj``:
+    a DataTree of `analysis.open_run` or a Dataset opened from a run file)."""
+
+    #: the public methods, for ``dir()`` and tab completion
+    _METHODS = ("contacts", "contacts_dataframe", "settlement", "cycles", "final_settlement",
+                "settlement_fit", "crushing_metrics", "peak_stress", "axial_strain",
+                "volumetric_strain", "porosity", "coordination_number", "bond_failures",
+                "fragment_labels", "fragments", "breakage_index", "force_network",
+                "chain_edges", "summary")
+
+    def __init__(self, obj: xr.Dataset | xr.DataTree) -> None:
         self._obj = obj
 
-    def contacts(self, frame):
-        """The contacts of a frame as a Dataset along ``contact``."""
+    def __dir__(self) -> list[str]:
+        return sorted(set(object.__dir__(self)) | set(self._METHODS))
+
+    def contacts(self, frame: int) -> xr.Dataset:
+        """The contacts of one frame (`analysis.io.frame_contacts`).
+
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+
+        Returns
+        -------
+        xarray.Dataset
+            Along ``contact``: ``i``, ``j`` (sphere, or wall ``-(j + 1)``), ``point`` [m],
+            ``normal_force`` and ``tangential_force`` [N] on sphere ``i``, ``bonded``.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.contacts(-1).sizes["xyz"]
+        3
+        """
         return frame_contacts(self._obj, frame)
 
-    def contacts_dataframe(self, frames=None):
+    def contacts_dataframe(self, frames: int | Sequence[int] | None = None) -> pd.DataFrame:
+        """Contacts of the given frames (default all) as a `pandas.DataFrame`, one row per
+        contact (`analysis.io.contacts_dataframe`): positions [m], forces [N].
+
+        Parameters
+        ----------
+        frames : int or sequence of int, optional
+            Frame indices; None: every frame.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> df = analysis.open_run("run.h5").ballast.contacts_dataframe(-1)
+        >>> list(df.columns[:5])
+        ['frame', 'time', 'step', 'i', 'j']
+        """
         return contacts_dataframe(self._obj, frames)
 
-    def settlement(self, wall=None, axis="z"):
+    def settlement(self, wall: str | int | None = None, axis: str = "z") -> xr.DataArray:
+        """Settlement [m] of a wall vs time, one value per history sample
+        (`analysis.settlement.settlement`).
+
+        Parameters
+        ----------
+        wall : str or int, optional
+            Wall name or index; default `analysis.settlement.default_wall`.
+        axis : {"x", "y", "z"}
+            The settlement is the displacement along ``-axis``.
+
+        Returns
+        -------
+        xarray.DataArray
+            Along ``sample`` with ``time`` [s]; zero at the end of seating (attr ``zero``).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.settlement("floor").attrs["units"]
+        'm'
+        """
         return settlement.settlement(self._obj, wall, axis)
 
-    def cycles(self, **kw):
-        return settlement.cycles(self._obj, **kw)
+    def cycles(self, wall: str | int | None = None, axis: str = "z",
+               frequency: float | None = None, start: float | None = None,
+               area: float | None = None, depth: float | None = None) -> xr.Dataset:
+        """Per-cycle settlement and elasticity of a cyclically loaded wall
+        (`analysis.settlement.cycles`).
 
-    def final_settlement(self, measure="permanent", **kw):
-        return settlement.final_settlement(self._obj, measure, **kw)
+        Parameters
+        ----------
+        wall : str or int, optional
+            The loaded wall; default from the run's ``cyclic_test``.
+        axis : {"x", "y", "z"}
+            Loading axis.
+        frequency : float, optional
+            Load frequency [Hz]; default from the test, the scene or the load.
+        start : float, optional
+            Start of the first cycle window [s]; default the end of seating t0.
+        area : float, optional
+            Loaded area [m^2] for the modulus; default the wall's footprint.
+        depth : float, optional
+            Bed depth [m] for the modulus; default the bed height at the first frame.
 
-    def crushing_metrics(self):
+        Returns
+        -------
+        xarray.Dataset
+            Along ``cycle`` (coordinate N = 1, 2, ...): ``permanent``, ``resilient`` [m],
+            ``stiffness`` [N/m], ``modulus`` [Pa], ``complete``, ...
+
+        Examples
+        --------
+        >>> c = run.ballast.cycles(wall="sleeper")      # a cyclic run  # doctest: +SKIP
+        >>> c["permanent"].sel(cycle=10)                                  # doctest: +SKIP
+        """
+        return settlement.cycles(self._obj, wall, axis, frequency, start, area, depth)
+
+    def final_settlement(self, measure: str = "permanent", wall: str | int | None = None,
+                         axis: str = "z", frequency: float | None = None,
+                         start: float | None = None) -> xr.DataArray:
+        """The settlement [m] after the last complete cycle
+        (`analysis.settlement.final_settlement`).
+
+        Parameters
+        ----------
+        measure : {"permanent", "settlement_total", "settlement_stones"}
+            Which settlement (see `cycles`).
+        wall, axis, frequency, start
+            As in `cycles` (frequency [Hz], start [s]).
+
+        Examples
+        --------
+        >>> float(run.ballast.final_settlement())          # [m]  # doctest: +SKIP
+        """
+        return settlement.final_settlement(self._obj, measure, wall=wall, axis=axis,
+                                           frequency=frequency, start=start)
+
+    def settlement_fit(self, wall: str | int | None = None, n_min: int = 1) -> xr.Dataset:
+        """Least-squares fit ``S = a + b ln N`` of the permanent settlement per cycle
+        (`analysis.settlement.settlement_fit`): ``a`` [m], ``b`` [m], ``n`` [1].
+
+        Parameters
+        ----------
+        wall : str or int, optional
+            The loaded wall (see `cycles`).
+        n_min : int
+            First cycle N fitted.
+
+        Examples
+        --------
+        >>> float(run.ballast.settlement_fit("sleeper")["b"])    # [m]  # doctest: +SKIP
+        """
+        return settlement.settlement_fit(settlement.cycles(self._obj, wall), n_min)
+
+    def crushing_metrics(self) -> xr.Dataset:
+        """Axial strain [1], stress [Pa] and broken bonds [1] per history sample of a platen
+        crushing run (`analysis.crushing.crushing_metrics`).
+
+        Examples
+        --------
+        >>> run.ballast.crushing_metrics()["stress"].max()     # a crushing run  # doctest: +SKIP
+        """
         return crushing.crushing_metrics(self._obj)
 
-    def peak_stress(self):
+    def peak_stress(self) -> xr.DataArray:
+        """The largest axial stress [Pa] of a platen crushing run, with its strain [1] in the
+        attribute ``strain`` (`analysis.crushing.peak_stress`).
+
+        Examples
+        --------
+        >>> float(run.ballast.peak_stress())     # a crushing run  # doctest: +SKIP
+        """
         return crushing.peak_stress(self._obj)
 
-    def settlement_fit(self, **kw):
-        return settlement.settlement_fit(settlement.cycles(self._obj, **kw))
+    def axial_strain(self, axis: str = "z", top: float | None = None,
+                     bottom: float | None = None, reference: int = 0) -> xr.DataArray:
+        """Axial strain [1] per frame, compression positive (`analysis.packing.axial_strain`).
 
-    def axial_strain(self, **kw):
-        return packing.axial_strain(self._obj, **kw)
+        Parameters
+        ----------
+        axis : {"x", "y", "z"}
+            Axis of the height.
+        top, bottom : float, optional
+            Fixed top and bottom [m] of the specimen; default the sphere extents.
+        reference : int
+            Frame of zero strain.
 
-    def volumetric_strain(self, **kw):
-        return packing.volumetric_strain(self._obj, **kw)
+        Examples
+        --------
+        >>> import analysis
+        >>> abs(float(analysis.open_run("run.h5").ballast.axial_strain()[0]))
+        0.0
+        """
+        return packing.axial_strain(self._obj, axis, top, bottom, reference)
 
-    def porosity(self, box=None, spacing=None):
+    def volumetric_strain(self, reference: int = 0) -> xr.DataArray:
+        """Volumetric strain [1] per frame, compression positive
+        (`analysis.packing.volumetric_strain`).
+
+        Parameters
+        ----------
+        reference : int
+            Frame of zero strain.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> abs(float(analysis.open_run("run.h5").ballast.volumetric_strain()[0]))
+        0.0
+        """
+        return packing.volumetric_strain(self._obj, reference)
+
+    def porosity(self, box: Sequence[Sequence[float]] | None = None,
+                 spacing: float | None = None) -> xr.DataArray:
+        """Porosity [1] per frame in a box (`analysis.packing.porosity`).
+
+        Parameters
+        ----------
+        box : ((xmin, ymin, zmin), (xmax, ymax, zmax)), optional
+            The box [m]; default the sphere extents at each frame.
+        spacing : float, optional
+            Grid spacing [m] of the union volume.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.porosity().attrs["units"]
+        '1'
+        """
         return packing.porosity(self._obj, box, spacing)
 
-    def coordination_number(self, walls=False):
+    def coordination_number(self, walls: bool = False) -> xr.DataArray:
+        """Mean coordination number Z [1] per frame
+        (`analysis.packing.coordination_number`).
+
+        Parameters
+        ----------
+        walls : bool
+            Count the contacts with walls too.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.coordination_number().dims
+        ('frame',)
+        """
         return packing.coordination_number(self._obj, walls)
 
-    def bond_failures(self):
-        return breakage.bond_failures(self._obj)
+    def bond_failures(self, times: Sequence[float] | None = None) -> xr.Dataset:
+        """Cumulative broken bonds [1] vs time (`analysis.breakage.bond_failures`):
+        ``total``, ``tension``, ``shear`` and ``fraction``.
 
-    def fragment_labels(self, frame=-1):
+        Parameters
+        ----------
+        times : sequence of float, optional
+            Where to count [s]; default the history sample times.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> bf = analysis.open_run("run.h5").ballast.bond_failures()
+        >>> int(bf["total"][0]), bf.attrs["n_bonds"]        # none broken before the drop
+        (0, 2)
+        """
+        return breakage.bond_failures(self._obj, times)
+
+    def fragment_labels(self, frame: int = -1) -> xr.DataArray:
+        """Fragment label (0..F-1) of each sphere at a frame
+        (`analysis.fragments.fragment_labels`).
+
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.fragment_labels(0).values.tolist()
+        [0, 1, 2, 3, 4, 5, 5, 5]
+        """
         return fragments.fragment_labels(self._obj, frame)
 
-    def fragments(self, frame=-1):
+    def fragments(self, frame: int = -1) -> xr.Dataset:
+        """Table of the fragments at a frame (`analysis.fragments.fragments`):
+        ``n_spheres`` [1], ``volume`` [m^3], ``mass`` [kg], ``size`` [m], ...
+
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5").ballast.fragments(0).sizes["fragment"]  # 5 + stone
+        6
+        """
         return fragments.fragments(self._obj, frame)
 
-    def breakage_index(self, initial=0, final=-1):
+    def breakage_index(self, initial: int = 0, final: int = -1) -> xr.Dataset:
+        """Ballast breakage index BBI [1] between two frames
+        (`analysis.fragments.breakage_index`).
+
+        Parameters
+        ----------
+        initial, final : int
+            The two frames.
+
+        Examples
+        --------
+        >>> run.ballast.breakage_index()["BBI"]          # a crushing run  # doctest: +SKIP
+        """
         return fragments.breakage_index(self._obj, initial, final)
 
-    def force_network(self, frame=-1):
+    def force_network(self, frame: int = -1) -> nx.Graph:
+        """The force network of a frame as a `networkx.Graph`, contact forces [N] on the
+        edges (`analysis.forcechains.force_network`).
+
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> g = analysis.open_run("run.h5").ballast.force_network(-1)
+        >>> g.number_of_nodes() >= 8
+        True
+        """
         return forcechains.force_network(self._obj, frame)
 
-    def chain_edges(self, frame=-1, **kw):
-        return forcechains.chain_edges(self._obj, frame, **kw)
+    def chain_edges(self, frame: int = -1, angle: float = 45.0,
+                    min_length: int = 3) -> xr.Dataset:
+        """The links of the force chains of a frame (`analysis.forcechains.chain_edges`):
+        ``i``, ``j``, ``force`` [N], ``chain``.
 
-    def summary(self, field, frame=-1):
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+        angle : float
+            Largest angle [deg] between successive links of a chain.
+        min_length : int
+            Fewest spheres in a chain.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> sorted(analysis.open_run("run.h5").ballast.chain_edges(-1).data_vars)
+        ['chain', 'force', 'i', 'j']
+        """
+        return forcechains.chain_edges(self._obj, frame, angle, min_length)
+
+    def summary(self, field: str, frame: int = -1) -> pd.DataFrame:
+        """Statistics table of one field at one frame (`analysis.stats.field_statistics`),
+        in the field's units.
+
+        Parameters
+        ----------
+        field : str
+            A frame variable (``"velocity"``, ``"radius"``, ...) or ``"fn"`` (contact normal
+            force [N]).
+        frame : int
+            Frame index (negative counts from the end).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> int(analysis.open_run("run.h5").ballast.summary("radius").loc["radius", "count"])
+        8
+        """
         return stats.field_statistics(self._obj, field, frame)
 
 
@@ -97,16 +415,43 @@ class DataTreeAccessor(_RunAccessor):
 class DataArrayAccessor:
     """``da.ballast``: units and statistics of one field."""
 
-    def __init__(self, obj):
+    _METHODS = ("units", "summary", "magnitude")
+
+    def __init__(self, obj: xr.DataArray) -> None:
         self._obj = obj
 
+    def __dir__(self) -> list[str]:
+        return sorted(set(object.__dir__(self)) | set(self._METHODS))
+
     @property
-    def units(self):
-        """The ``units`` attribute ("" if none)."""
+    def units(self) -> str:
+        """The ``units`` attribute ("" if none).
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5")["velocity"].ballast.units
+        'm/s'
+        """
         return self._obj.attrs.get("units", "")
 
-    def summary(self, frame=None):
-        """Statistics table (pandas) of the field, at one frame if it has a frame dim."""
+    def summary(self, frame: int | None = None) -> pd.DataFrame:
+        """Statistics table (`pandas.DataFrame`, in the field's units) of the field, at one
+        frame if it has a ``frame`` dimension; a vector field (``xyz``) gets a row per
+        component and one for its magnitude.
+
+        Parameters
+        ----------
+        frame : int, optional
+            Frame index (negative counts from the end); None: all frames together.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> t = analysis.open_run("run.h5")["velocity"].ballast.summary(frame=-1)
+        >>> t.loc["|velocity|", "units"]
+        'm/s'
+        """
         da = self._obj
         if frame is not None and "frame" in da.dims:
             da = da.isel(frame=frame)
@@ -114,8 +459,15 @@ class DataArrayAccessor:
         vals = da.transpose(..., "xyz").values.reshape(-1, 3) if vec else da.values
         return stats.summary_table(vals, name=da.name or "value", units=self.units)
 
-    def magnitude(self):
-        """Euclidean norm over ``xyz``, keeping the units."""
+    def magnitude(self) -> xr.DataArray:
+        """Euclidean norm over ``xyz``, in the field's units.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> analysis.open_run("run.h5")["velocity"].ballast.magnitude().dims
+        ('frame', 'sphere')
+        """
         da = self._obj
         out = (da ** 2).sum("xyz") ** 0.5
         out.attrs = {"units": self.units, "long_name": f"|{da.name}|"}

@@ -19,7 +19,12 @@ import os
 import re
 import tomllib
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:    # xarray loads on first open, so `ballast` starts without it
+    import xarray as xr
 
 # CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
 # describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
@@ -71,13 +76,22 @@ def release(path):
             pass
 
 
-def open_group(path, group=None, complete=True, _limits_=None):
+def open_group(path: str | os.PathLike, group: str | None = None, complete: bool = True,
+               _limits_: dict | None = None, _index_time_: bool = True) -> xr.Dataset:
     """One group of a run file as a lazy `xarray.Dataset` (SWMR read).
 
     ``group``: None or "/" (frames), "contacts", "history" or "events". With ``complete``
     only finished frames (samples, events) are kept (`ballast.runfile.complete_counts`);
     without, every entry that all variables along its dimension already have. Each call sees
     the file as it is now: reopen to follow a run being written.
+
+    Coordinates: ``xyz`` (``"x", "y", "z"``), ``wall`` (the wall names), and ``time`` [s] as
+    an indexed coordinate along ``frame`` (root) or ``sample`` (history), ``step`` beside it:
+    the dimensions keep their names, so ``ds.isel(frame=-1)`` and
+    ``ds.sel(time=0.1, method="nearest")`` both work.
+
+    >>> h = open_group("run.h5", "history")                           # doctest: +SKIP
+    >>> h.wall_force.sel(wall="sleeper", xyz="z").sel(time=0.1, method="nearest")  # doctest: +SKIP
     """
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
@@ -85,18 +99,65 @@ def open_group(path, group=None, complete=True, _limits_=None):
         release(path)
     lim = read_counts(path, complete) if _limits_ is None else _limits_
     grp = None if group in (None, "/") else str(group).strip("/")
-    ds = _open_xr(path, grp, lim)
+    ds = _label(_open_xr(path, grp, lim), path, _index_time_)
     ds.encoding["source"] = path
     return ds
 
 
-def open_run(path, complete=True):
+#: the labels of the ``xyz`` dimension (components of every vector variable)
+XYZ = ("x", "y", "z")
+
+
+def _root_wall_names(path: str) -> list[str] | None:
+    """The ``wall_name`` variable of the file's root (a handful of strings), or None."""
+    import h5py
+    try:
+        with h5py.File(path, "r", **READ_KWARGS) as f:
+            if "wall_name" not in f:
+                return None
+            return [_str(w) for w in f["wall_name"][()]]
+    except (OSError, KeyError):
+        return None
+
+
+def _label(ds: xr.Dataset, path: str, index_time: bool = True) -> xr.Dataset:
+    """Name the dimensions that have names or values (the xarray-native view of the file).
+
+    * ``xyz``: coordinate ``["x", "y", "z"]`` in every group that has the dimension;
+    * ``wall``: coordinate of the wall names (root variable ``wall_name``, kept as is), so
+      ``ds.wall_force.sel(wall="sleeper")`` works in the root and in ``history``;
+    * ``time`` [s]: an *indexed* coordinate along ``frame`` (root) and ``sample``
+      (``history``), with ``step`` a plain coordinate beside it. The dimensions keep their
+      names ``frame`` and ``sample`` (so ``.isel(frame=k)`` and ``sizes["sample"]`` work as
+      before) and ``.sel(time=t, method="nearest")`` selects by time.
+
+    Only ``time`` and ``wall_name`` are read for this (a few numbers per frame or sample).
+    """
+    if "xyz" in ds.dims and "xyz" not in ds.coords:
+        ds = ds.assign_coords(xyz=("xyz", list(XYZ)))
+    if "wall" in ds.dims and "wall" not in ds.coords:
+        names = ([_str(w) for w in ds["wall_name"].values] if "wall_name" in ds.variables
+                 else _root_wall_names(path))
+        if names is not None and len(names) == ds.sizes["wall"]:
+            ds = ds.assign_coords(wall=("wall", names, {"long_name": "wall name"}))
+    for dim in ("frame", "sample") if index_time else ():
+        if ("time" in ds.coords and ds["time"].dims == (dim,) and "time" not in ds.indexes):
+            ds = ds.set_xindex("time")
+    return ds
+
+
+def open_run(path: str | os.PathLike, complete: bool = True) -> xr.DataTree:
     """The run as an `xarray.DataTree`: root = frames, children ``contacts``, ``history``,
     ``events``; lazy (no frame data is read until used) and safe on a file being written or
     left by a crashed writer.
 
-    Root dims ``frame, sphere, body, bond, wall, xyz, quat`` with ``time`` and ``step`` as
-    coordinates along ``frame``. The root attributes are the file's, plus ``source`` (the
+    Root dims ``frame, sphere, body, bond, wall, xyz, quat`` with ``time`` [s] and ``step``
+    as coordinates along ``frame``; coordinates ``wall`` (names) and ``xyz`` (inherited by
+    the children). In ``history`` ``time`` is the index along ``sample``
+    (``run["history"].sel(time=t, method="nearest")``); in the root it is a plain
+    coordinate, because a DataTree's children inherit the root's indexes and one index
+    ``time`` cannot run along ``frame`` in the root and along ``sample`` in ``history``. The
+    frames alone by time: ``frames(run).sel(time=t, method="nearest")`` or `open_group`. The root attributes are the file's, plus ``source`` (the
     path), which lets every function here reopen the file if it needs another group.
 
     >>> run = open_run("run.h5")                                   # doctest: +SKIP
@@ -108,7 +169,7 @@ def open_run(path, complete=True):
     release(path)
     # one count for every group, so the frames of the root and of contacts agree
     lim = read_counts(path, complete)
-    parts = {"/": open_group(path, None, complete, lim)}
+    parts = {"/": open_group(path, None, complete, lim, _index_time_=False)}
     for g in GROUPS:
         parts[g] = open_group(path, g, complete, lim)
     tree = xr.DataTree.from_dict(parts)
@@ -145,9 +206,10 @@ def as_run(run):
     return open_run(src)
 
 
-def frames(run):
-    """The root (frames) Dataset of a run."""
-    return as_run(run).to_dataset(inherit=False)
+def frames(run) -> xr.Dataset:
+    """The root (frames) Dataset of a run, with ``time`` [s] as index along ``frame``."""
+    ds = as_run(run).to_dataset(inherit=False)
+    return ds.set_xindex("time") if "time" in ds.coords and "time" not in ds.indexes else ds
 
 
 def group(run, name):

@@ -311,7 +311,13 @@ def test_reader_agrees_with_h5netcdf(fake):
                               driver_kwds={"swmr": True, "libver": "latest"})
         ours = run.to_dataset(inherit=False) if grp is None else run[grp].to_dataset(
             inherit=False)
-        assert set(ours.variables) == set(ref.variables), grp
+        # the labels analysis adds (analysis.io._label): xyz components and wall names
+        added = set(ours.variables) - set(ref.variables)
+        assert set(ref.variables) <= set(ours.variables) and added <= {"wall", "xyz"}, grp
+        if "xyz" in added:
+            assert ours["xyz"].values.tolist() == ["x", "y", "z"]
+        if "wall" in added:
+            assert ours["wall"].values.tolist() == run["wall_name"].values.astype(str).tolist()
         for name, v in ref.variables.items():
             assert ours[name].dims == v.dims, (grp, name)
             assert ours[name].attrs.get("units") == v.attrs.get("units"), (grp, name)
@@ -320,5 +326,5 @@ def test_reader_agrees_with_h5netcdf(fake):
                 assert a.astype(str).tolist() == b.astype(str).tolist()
             else:
                 np.testing.assert_array_equal(a, b)
-        assert set(ours.coords) == set(ref.coords), grp
+        assert set(ours.coords) - added == set(ref.coords), grp
         ref.close()
