@@ -75,7 +75,11 @@ class BallastBackend(BackendEntrypoint):
         if drop:
             tree = tree.map_over_datasets(lambda d: d.drop_vars(drop, errors="ignore"))
         if group not in (None, "", "/"):
-            tree = tree[str(group).strip("/")]
+            node = tree[str(group).strip("/")]
+            if not isinstance(node, xr.DataTree):
+                raise KeyError(f"run file '{filename_or_obj}' has no group {group!r} "
+                               f"(groups: {', '.join(GROUPS)})")
+            tree = node
         return tree
 
     def open_groups_as_dict(self, filename_or_obj: Any, *,  # type: ignore[override]
@@ -86,7 +90,7 @@ class BallastBackend(BackendEntrypoint):
         tree = self.open_datatree(filename_or_obj, drop_variables=drop_variables,
                                   complete=complete)
         return {"/": tree.to_dataset(inherit=False),
-                **{f"/{g}": tree[g].to_dataset(inherit=False) for g in GROUPS}}
+                **{f"/{g}": tree.children[g].to_dataset(inherit=False) for g in GROUPS}}
 
     def guess_can_open(self, filename_or_obj: Any) -> bool:
         """True for a BallastDEM run file whatever its name: an HDF5 file whose root attribute

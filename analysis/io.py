@@ -24,7 +24,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:    # xarray loads on first open, so `ballast` starts without it
+    from typing import Any, TypeAlias
+
+    import pandas as pd
     import xarray as xr
+
+    #: what every analysis function takes as ``run``: a run-file path, the DataTree of
+    #: `open_run`, or a Dataset/DataArray opened from a run file
+    Run: TypeAlias = "str | os.PathLike[str] | xr.DataTree | xr.Dataset | xr.DataArray"
 
 # CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
 # describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
@@ -48,7 +55,7 @@ def _open_xr(path, group, limits):
                            f"{exc}") from None
 
 
-def release(path):
+def release(path: str | os.PathLike) -> None:
     """Close this process's cached HDF5 handles of a run file.
 
     HDF5 shares one handle (and its metadata cache) among all opens of a file in a process,
@@ -178,7 +185,7 @@ def open_run(path: str | os.PathLike, complete: bool = True) -> xr.DataTree:
     return tree
 
 
-def source_of(obj):
+def source_of(obj: Run) -> str | None:
     """The run-file path behind a DataTree, Dataset or DataArray from this package, or None."""
     import xarray as xr
     if isinstance(obj, (str, os.PathLike)):
@@ -191,7 +198,7 @@ def source_of(obj):
     return getattr(obj, "attrs", {}).get("source")
 
 
-def as_run(run):
+def as_run(run: Run) -> xr.DataTree:
     """A DataTree for a path, a DataTree (returned as is), or a Dataset/DataArray opened from
     a run file (its file is opened again as a whole run)."""
     import xarray as xr
@@ -206,18 +213,18 @@ def as_run(run):
     return open_run(src)
 
 
-def frames(run) -> xr.Dataset:
+def frames(run: Run) -> xr.Dataset:
     """The root (frames) Dataset of a run, with ``time`` [s] as index along ``frame``."""
     ds = as_run(run).to_dataset(inherit=False)
     return ds.set_xindex("time") if "time" in ds.coords and "time" not in ds.indexes else ds
 
 
-def group(run, name):
+def group(run: Run, name: str) -> xr.Dataset:
     """One child group (``contacts``, ``history``, ``events``) of a run as a Dataset."""
-    return as_run(run)[name].to_dataset(inherit=False)
+    return as_run(run).children[name].to_dataset(inherit=False)
 
 
-def n_frames(run):
+def n_frames(run: Run) -> int:
     return as_run(run).sizes["frame"] if "frame" in as_run(run).dims else 0
 
 
@@ -231,13 +238,13 @@ def _frame_index(run, frame):
     return k
 
 
-def frame_contacts(run, frame):
+def frame_contacts(run: Run, frame: int) -> xr.Dataset:
     """The contacts of one frame as a Dataset along ``contact`` (``i``, ``j``, ``point``,
     ``normal_force``, ``tangential_force``, ``bonded``), with the frame's ``time`` [s] and
     ``step`` as attributes. ``j < 0`` is wall ``-(j + 1)``. ``frame`` may be negative."""
     tree = as_run(run)
     k = _frame_index(tree, frame)
-    c = tree["contacts"].to_dataset(inherit=False)
+    c = tree.children["contacts"].to_dataset(inherit=False)
     s = int(c["frame_start"][k])
     m = int(c["frame_count"][k])
     out = c.drop_dims("frame").isel(contact=slice(s, s + m)).load()
@@ -248,7 +255,7 @@ def frame_contacts(run, frame):
     return out
 
 
-def contacts_dataframe(run, frames=None):
+def contacts_dataframe(run: Run, frames: Any = None) -> pd.DataFrame:
     """Contacts of the given frames (default all) as a `pandas.DataFrame`, one row per contact:
     ``frame, time [s], step, i, j, px, py, pz [m], fnx.. [N], ftx.. [N], fn [N] (normal force
     magnitude), ft [N], bonded, wall`` (wall index or -1)."""
@@ -308,7 +315,7 @@ def _parse_scene(text, spheres):
     return tomllib.loads(text)
 
 
-def scene(run, spheres=False):
+def scene(run: Run, spheres: bool = False) -> dict:
     """The scene stored in the run (root attribute ``scene``) as a dict (parsed TOML); the
     ``[[spheres]]`` tables are left out unless ``spheres=True`` (the file's ``radius``,
     ``material_of`` and frames hold the same data)."""
@@ -322,7 +329,7 @@ def scene(run, spheres=False):
 
 
 
-def stored_test(run, name=CYCLIC_TEST):
+def stored_test(run: Run, name: str = CYCLIC_TEST) -> dict | None:
     """The test description a scene stored in the run file's root attribute ``name`` (JSON:
     ``cyclic_test`` of the cyclic box, ``crushing_test`` of the crushing test) as a dict, or
     None when the run has no such attribute."""
@@ -337,12 +344,14 @@ def stored_test(run, name=CYCLIC_TEST):
                            f"valid JSON: {exc}") from None
 
 
-def wall_names(run):
+def wall_names(run: Run) -> list[str]:
     tree = as_run(run)
-    return [_str(w) for w in tree["wall_name"].values] if "wall_name" in tree else []
+    if "wall_name" not in tree:
+        return []
+    return [_str(w) for w in tree.dataset["wall_name"].values]
 
 
-def wall_index(run, wall):
+def wall_index(run: Run, wall: str | int) -> int:
     """Index of a wall given by name or index; a clear error naming the walls otherwise."""
     names = wall_names(run)
     if isinstance(wall, (int, np.integer)):
@@ -354,7 +363,7 @@ def wall_index(run, wall):
     return names.index(wall)
 
 
-def material_densities(run):
+def material_densities(run: Run) -> np.ndarray | None:
     """Density [kg/m^3] of each material index (order of the scene's materials), or None."""
     mats = scene(run).get("materials", {})
     if not mats:

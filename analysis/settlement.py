@@ -50,8 +50,15 @@ beyond its ``cycles`` count is listed. Then, per cycle,
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 import xarray as xr
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from .io import Run
 
 from .io import CYCLIC_TEST, as_run, frames, group, scene, stored_test, wall_index, wall_names
 
@@ -66,7 +73,7 @@ def _axis(axis):
     return int(axis)
 
 
-def default_wall(run):
+def default_wall(run: Run) -> str:
     """The wall a settlement refers to when none is named: the ``cyclic_test``'s sleeper
     wall, else 'sleeper' if there is one, else the first moving wall of the scene, else the
     last wall."""
@@ -101,7 +108,7 @@ def _cyclic_test(tree, wall):
     return info if info.get("sleeper_wall", wall) == wall else {}
 
 
-def settlement(run, wall=None, axis="z"):
+def settlement(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.DataArray:
     """Settlement [m] of a wall vs time: its displacement along ``-axis`` (positive down for
     "z"), one value per history sample, with ``time`` [s] as coordinate; zero at the end of
     seating where the run's ``cyclic_test`` gives it (t0), else at the first sample (attrs
@@ -130,7 +137,7 @@ def settlement(run, wall=None, axis="z"):
     return out
 
 
-def load(run, wall=None, axis="z"):
+def load(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.DataArray:
     """Load [N] on the bed vs time: the history ``load`` where a loading operation recorded
     it (finite values), else the force of the spheres on the wall along ``+axis``."""
     tree = as_run(run)
@@ -162,8 +169,9 @@ def _scene_frequency(run, wall):
     return None
 
 
-def estimate_frequency(t, f):
-    """Frequency [Hz] of a periodic load from its upward crossings of the mean load."""
+def estimate_frequency(t: ArrayLike, f: ArrayLike) -> float | None:
+    """Frequency [Hz] of a periodic load from its upward crossings of the mean load; None
+    with fewer than two crossings."""
     t, f = np.asarray(t, float), np.asarray(f, float)
     if len(t) < 4 or np.ptp(f) == 0:
         return None
@@ -188,7 +196,9 @@ def _recorded_load(tree):
     return L if L.size and np.all(np.isfinite(L)) else None
 
 
-def cycles(run, wall=None, axis="z", frequency=None, start=None, area=None, depth=None):
+def cycles(run: Run, wall: str | int | None = None, axis: str = "z",
+           frequency: float | None = None, start: float | None = None,
+           area: float | None = None, depth: float | None = None) -> xr.Dataset:
     """Per-cycle settlement and elasticity of a cyclically loaded wall, as a Dataset along
     ``cycle`` (N = 1, 2, ...; coordinate) with variables (units in attrs; definitions in the
     module text):
@@ -320,7 +330,7 @@ def cycles(run, wall=None, axis="z", frequency=None, start=None, area=None, dept
     return ds
 
 
-def final_settlement(run, measure="permanent", **kw):
+def final_settlement(run: Run, measure: str = "permanent", **kw: Any) -> xr.DataArray:
     """The settlement [m] after the last complete cycle (`cycles` arguments); ``measure``
     one of ``permanent`` (from t0), ``settlement_total`` (from first contact),
     ``settlement_stones``. NaN when no cycle is complete. A sweep output
@@ -332,7 +342,7 @@ def final_settlement(run, measure="permanent", **kw):
                                     f"complete cycle", "zero": c.attrs["zero"]})
 
 
-def cycle_lines(c):
+def cycle_lines(c: xr.Dataset) -> list[str]:
     """The per-cycle table of a `cycles` Dataset as text lines, as the demo prints it and the
     report shows it: a line of definitions, then per cycle the permanent settlement [mm] and
     the resilient modulus [MPa] (an incomplete cycle marked so)."""
@@ -348,7 +358,7 @@ def cycle_lines(c):
     return lines
 
 
-def settlement_fit(c, n_min=1):
+def settlement_fit(c: xr.Dataset | Run, n_min: int = 1) -> xr.Dataset:
     """Least-squares fit ``S = a + b ln N`` of the permanent settlement per cycle.
 
     ``c``: the Dataset of `cycles` (or a run, from which `cycles` is computed with its
@@ -379,18 +389,18 @@ def settlement_fit(c, n_min=1):
                       attrs={"model": "S = a + b ln N"})
 
 
-def settlement_per_cycle(run, **kw):
+def settlement_per_cycle(run: Run, **kw: Any) -> xr.DataArray:
     """The permanent settlement [m] vs load cycle N (a DataArray; `cycles` arguments)."""
     return cycles(run, **kw)["permanent"]
 
 
-def resilient_modulus(run, **kw):
+def resilient_modulus(run: Run, **kw: Any) -> xr.DataArray:
     """The resilient (effective) modulus [Pa] per load cycle (`cycles` arguments)."""
     return cycles(run, **kw)["modulus"]
 
 
 # ------------------------------------------------------------------------ geometry helpers
-def footprint_area(run, wall, axis="z"):
+def footprint_area(run: Run, wall: str | int, axis: str = "z") -> float | None:
     """Area [m^2] of a mesh wall projected on the plane normal to ``axis`` (for a closed mesh
     half the total, i.e. the footprint); None for a plane or an unknown wall."""
     a = _axis(axis)
@@ -408,7 +418,7 @@ def footprint_area(run, wall, axis="z"):
     return None
 
 
-def bed_depth(run, axis="z", frame=0):
+def bed_depth(run: Run, axis: str = "z", frame: int = 0) -> float | None:
     """Height [m] of the sphere bed along ``axis`` at a frame: max(x + r) - min(x - r)."""
     ds = frames(run)
     if ds.sizes.get("frame", 0) == 0 or ds.sizes.get("sphere", 0) == 0:

@@ -1,0 +1,138 @@
+"""The xarray-native view of run files (issue 18 part 1): named coordinates (wall names,
+``xyz``, ``time`` as index along ``frame`` and ``sample``, ``cycle``), the ``ballast`` engine's
+`open_datatree` (lazy), `guess_can_open` by the schema attribute, the accessor's signatures
+and completion, `analysis.__version__` and ``dir(analysis)``.
+
+The cyclic sleeper record (tests/analysis_runs.py `Sleeper`) stores the force on the sleeper
+as F(t) = F0 + F1 (1 - cos 2 pi f t) / 2 exactly (float64 as given), so values picked by
+name and by time are compared with F at the picked time to 1e-12 relative (round-off of the
+cosine only).
+"""
+import importlib.metadata
+import inspect
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+import xarray as xr
+
+import analysis
+from analysis.accessor import DataArrayAccessor, DatasetAccessor
+from analysis.backend import BallastBackend
+from analysis_runs import Sleeper
+
+
+@pytest.fixture(scope="module")
+def sleeper(tmp_path_factory):
+    rec = Sleeper()
+    return rec, rec.make(tmp_path_factory.mktemp("xr") / "run.h5", cycles=3)
+
+
+def test_walls_by_name_and_xyz(sleeper):
+    rec, p = sleeper
+    ds = analysis.open_group(p)
+    assert ds["wall"].values.tolist() == ["floor", "sleeper"]
+    f = ds.wall_force.sel(wall="sleeper", xyz="z")
+    np.testing.assert_allclose(f.values, rec.F(ds["time"].values), rtol=1e-12)
+    np.testing.assert_array_equal(f.values, ds.wall_force.isel(wall=1, xyz=2).values)
+    run = analysis.open_run(p)
+    np.testing.assert_array_equal(run["wall_force"].sel(wall="sleeper").values,
+                                  ds.wall_force.isel(wall=1).values)
+    for name in ("history", "contacts", "events"):
+        g = analysis.open_group(p, name)      # each group alone has its xyz labels
+        assert g["xyz"].values.tolist() == ["x", "y", "z"], name
+    h = analysis.open_group(p, "history")
+    assert h["wall"].values.tolist() == ["floor", "sleeper"]     # from the root's wall_name
+
+
+def test_time_is_the_index_of_samples_and_frames(sleeper):
+    rec, p = sleeper
+    run = analysis.open_run(p)
+    h = run["history"].to_dataset()
+    # samples every 50 steps of 1e-4 s: t = 0.1012 s is nearest the sample at 0.1 s (step 1000)
+    s = h.sel(time=0.1012, method="nearest")
+    assert int(s["step"]) == 1000
+    assert float(s.wall_force.sel(wall="sleeper", xyz="z")) == pytest.approx(rec.F(0.1),
+                                                                             rel=1e-12)
+    da = run["history"]["wall_force"].sel(time=0.1012, method="nearest")
+    assert int(da["step"]) == 1000
+    assert h.sizes["sample"] == 121 and "sample" in h.dims         # dims keep their names
+    fr = analysis.io.frames(run)
+    assert int(fr.sel(time=0.6)["step"]) == 6000
+    assert int(fr.isel(frame=-1)["step"]) == 6000                  # positional still works
+    ds = xr.open_dataset(p, engine=BallastBackend)
+    assert "time" in ds.indexes and int(ds.sel(time=0.6, method="nearest")["step"]) == 6000
+
+
+def test_cycles_along_cycle(sleeper):
+    rec, p = sleeper
+    c = analysis.settlement.cycles(p, wall="sleeper")
+    assert "cycle" in c.indexes and c["cycle"].values.tolist() == [1, 2, 3]
+    # selection by cycle number: the permanent settlement after cycle N is D(N/f) = a + b ln N
+    # (Sleeper; the valley of cycle N is a sample), as test_analysis_settlement checks for
+    # all N; rtol 1e-9 as there
+    assert float(c["permanent"].sel(cycle=2)) == pytest.approx(rec.a + rec.b * np.log(2),
+                                                               rel=1e-9)
+
+
+def test_open_datatree_engine_is_lazy(sleeper):
+    rec, p = sleeper
+    tree = xr.open_datatree(p, engine=BallastBackend)
+    assert set(tree.children) == {"contacts", "history", "events"}
+    for node, name in ((tree, "position"), (tree["history"], "wall_force"),
+                       (tree["contacts"], "normal_force"), (tree["events"], "position")):
+        v = node[name].variable
+        assert not v._in_memory and not isinstance(v._data, np.ndarray), name
+    ref = analysis.open_run(p)
+    np.testing.assert_array_equal(tree["history"]["wall_force"].values,
+                                  ref["history"]["wall_force"].values)
+    groups = xr.open_groups(p, engine=BallastBackend)
+    assert list(groups) == ["/", "/contacts", "/history", "/events"]
+    sub = xr.open_datatree(p, engine=BallastBackend, group="history")
+    assert sub.sizes["sample"] == 121
+
+
+def test_guess_can_open_reads_the_schema(sleeper, tmp_path):
+    _, p = sleeper
+    b = BallastBackend()
+    plain = tmp_path / "run.h5"
+    with h5py.File(plain, "w") as f:
+        f["x"] = 1
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f.attrs["schema"] = "somebody-else"
+    dat = tmp_path / "x.dat"
+    shutil.copy(p, dat)
+    text = tmp_path / "notes.h5"
+    text.write_text("not hdf5")
+    assert b.guess_can_open(dat) and b.guess_can_open(str(p))
+    assert not b.guess_can_open(plain) and not b.guess_can_open(other)
+    assert not b.guess_can_open(text) and not b.guess_can_open(tmp_path / "none.h5")
+
+
+def test_accessor_signatures_docs_and_completion(sleeper):
+    _, p = sleeper
+    sig = inspect.signature(DatasetAccessor.cycles)
+    assert list(sig.parameters) == ["self", "wall", "axis", "frequency", "start", "area",
+                                    "depth"]
+    for cls in (DatasetAccessor, DataArrayAccessor):
+        for name in cls._METHODS:
+            member = getattr(cls, name)
+            params = inspect.signature(member.fget if isinstance(member, property)
+                                       else member).parameters.values()
+            assert not any(q.kind is q.VAR_KEYWORD for q in params), name
+            doc = inspect.getdoc(member) or ""
+            assert "Examples" in doc and ">>>" in doc, f"{cls.__name__}.{name}"
+    ds = analysis.open_group(p)
+    assert {"cycles", "settlement", "contacts"} <= set(dir(ds.ballast))
+    assert {"magnitude", "summary", "units"} <= set(dir(ds["velocity"].ballast))
+
+
+def test_version_and_dir():
+    try:
+        expected = importlib.metadata.version("ballastdem")
+    except importlib.metadata.PackageNotFoundError:
+        expected = "0+unknown"
+    assert analysis.__version__ == expected
+    assert {"open_run", "report", "settlement", "backend", "io"} <= set(dir(analysis))
