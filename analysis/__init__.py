@@ -6,8 +6,10 @@ process, a run still being written (SWMR) and a run left by a crashed writer.
 
 Opening (`analysis.io`)
     `open_run(path)` -> `xarray.DataTree` (root: frames; ``contacts``, ``history``,
-    ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` (backend in
-    `analysis.backend`); the ``.ballast`` accessor on Dataset, DataArray and DataTree
+    ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` and
+    ``xr.open_datatree(path, engine="ballast")`` (backend in `analysis.backend`);
+    coordinates ``wall`` (names), ``xyz``, and ``time`` [s] indexed along ``frame`` and
+    ``sample`` (`analysis.io.open_group` says where); the ``.ballast`` accessor on Dataset, DataArray and DataTree
     (`analysis.accessor`); `frame_contacts(run, k)`, `contacts_dataframe(run, frames)`.
 Computations (xarray objects with ``units`` attributes)
     `analysis.settlement`: settlement vs time (zero at the end of seating), `cycles`
