@@ -6,8 +6,10 @@ process, a run still being written (SWMR) and a run left by a crashed writer.
 
 Opening (`analysis.io`)
     `open_run(path)` -> `xarray.DataTree` (root: frames; ``contacts``, ``history``,
-    ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` (backend in
-    `analysis.backend`); the ``.ballast`` accessor on Dataset, DataArray and DataTree
+    ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` and
+    ``xr.open_datatree(path, engine="ballast")`` (backend in `analysis.backend`);
+    coordinates ``wall`` (names), ``xyz``, and ``time`` [s] indexed along ``frame`` and
+    ``sample`` (`analysis.io.open_group` says where); the ``.ballast`` accessor on Dataset, DataArray and DataTree
     (`analysis.accessor`); `frame_contacts(run, k)`, `contacts_dataframe(run, frames)`.
 Computations (xarray objects with ``units`` attributes)
     `analysis.settlement`: settlement vs time (zero at the end of seating), `cycles`
@@ -59,7 +61,26 @@ _SUBMODULES = ("accessor", "backend", "breakage", "crushing", "displacement", "e
                "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
                "stats")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")
-__all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report"]
+__all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report", "__version__"]
+
+
+def _version():
+    # the installed distribution's version; a source tree that was never installed has none
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("ballastdem")
+    except PackageNotFoundError:
+        return "0+unknown"
+
+
+#: the version of the ``ballastdem`` distribution this package belongs to
+__version__ = _version()
+
+
+def __dir__():
+    # the lazily loaded names (submodules, open_run, report) are listed before first use,
+    # so dir() and tab completion show them
+    return sorted(set(globals()) | set(__all__))
 
 
 def __getattr__(name):

@@ -19,7 +19,19 @@ import os
 import re
 import tomllib
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:    # xarray loads on first open, so `ballast` starts without it
+    from typing import Any, TypeAlias
+
+    import pandas as pd
+    import xarray as xr
+
+    #: what every analysis function takes as ``run``: a run-file path, the DataTree of
+    #: `open_run`, or a Dataset/DataArray opened from a run file
+    Run: TypeAlias = "str | os.PathLike[str] | xr.DataTree | xr.Dataset | xr.DataArray"
 
 # CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
 # describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
@@ -43,7 +55,7 @@ def _open_xr(path, group, limits):
                            f"{exc}") from None
 
 
-def release(path):
+def release(path: str | os.PathLike) -> None:
     """Close this process's cached HDF5 handles of a run file.
 
     HDF5 shares one handle (and its metadata cache) among all opens of a file in a process,
@@ -71,13 +83,22 @@ def release(path):
             pass
 
 
-def open_group(path, group=None, complete=True, _limits_=None):
+def open_group(path: str | os.PathLike, group: str | None = None, complete: bool = True,
+               _limits_: dict | None = None, _index_time_: bool = True) -> xr.Dataset:
     """One group of a run file as a lazy `xarray.Dataset` (SWMR read).
 
     ``group``: None or "/" (frames), "contacts", "history" or "events". With ``complete``
     only finished frames (samples, events) are kept (`ballast.runfile.complete_counts`);
     without, every entry that all variables along its dimension already have. Each call sees
     the file as it is now: reopen to follow a run being written.
+
+    Coordinates: ``xyz`` (``"x", "y", "z"``), ``wall`` (the wall names), and ``time`` [s] as
+    an indexed coordinate along ``frame`` (root) or ``sample`` (history), ``step`` beside it:
+    the dimensions keep their names, so ``ds.isel(frame=-1)`` and
+    ``ds.sel(time=0.1, method="nearest")`` both work.
+
+    >>> h = open_group("run.h5", "history")                           # doctest: +SKIP
+    >>> h.wall_force.sel(wall="sleeper", xyz="z").sel(time=0.1, method="nearest")  # doctest: +SKIP
     """
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
     path = os.fspath(path)
@@ -85,18 +106,65 @@ def open_group(path, group=None, complete=True, _limits_=None):
         release(path)
     lim = read_counts(path, complete) if _limits_ is None else _limits_
     grp = None if group in (None, "/") else str(group).strip("/")
-    ds = _open_xr(path, grp, lim)
+    ds = _label(_open_xr(path, grp, lim), path, _index_time_)
     ds.encoding["source"] = path
     return ds
 
 
-def open_run(path, complete=True):
+#: the labels of the ``xyz`` dimension (components of every vector variable)
+XYZ = ("x", "y", "z")
+
+
+def _root_wall_names(path: str) -> list[str] | None:
+    """The ``wall_name`` variable of the file's root (a handful of strings), or None."""
+    import h5py
+    try:
+        with h5py.File(path, "r", **READ_KWARGS) as f:
+            if "wall_name" not in f:
+                return None
+            return [_str(w) for w in f["wall_name"][()]]
+    except (OSError, KeyError):
+        return None
+
+
+def _label(ds: xr.Dataset, path: str, index_time: bool = True) -> xr.Dataset:
+    """Name the dimensions that have names or values (the xarray-native view of the file).
+
+    * ``xyz``: coordinate ``["x", "y", "z"]`` in every group that has the dimension;
+    * ``wall``: coordinate of the wall names (root variable ``wall_name``, kept as is), so
+      ``ds.wall_force.sel(wall="sleeper")`` works in the root and in ``history``;
+    * ``time`` [s]: an *indexed* coordinate along ``frame`` (root) and ``sample``
+      (``history``), with ``step`` a plain coordinate beside it. The dimensions keep their
+      names ``frame`` and ``sample`` (so ``.isel(frame=k)`` and ``sizes["sample"]`` work as
+      before) and ``.sel(time=t, method="nearest")`` selects by time.
+
+    Only ``time`` and ``wall_name`` are read for this (a few numbers per frame or sample).
+    """
+    if "xyz" in ds.dims and "xyz" not in ds.coords:
+        ds = ds.assign_coords(xyz=("xyz", list(XYZ)))
+    if "wall" in ds.dims and "wall" not in ds.coords:
+        names = ([_str(w) for w in ds["wall_name"].values] if "wall_name" in ds.variables
+                 else _root_wall_names(path))
+        if names is not None and len(names) == ds.sizes["wall"]:
+            ds = ds.assign_coords(wall=("wall", names, {"long_name": "wall name"}))
+    for dim in ("frame", "sample") if index_time else ():
+        if ("time" in ds.coords and ds["time"].dims == (dim,) and "time" not in ds.indexes):
+            ds = ds.set_xindex("time")
+    return ds
+
+
+def open_run(path: str | os.PathLike, complete: bool = True) -> xr.DataTree:
     """The run as an `xarray.DataTree`: root = frames, children ``contacts``, ``history``,
     ``events``; lazy (no frame data is read until used) and safe on a file being written or
     left by a crashed writer.
 
-    Root dims ``frame, sphere, body, bond, wall, xyz, quat`` with ``time`` and ``step`` as
-    coordinates along ``frame``. The root attributes are the file's, plus ``source`` (the
+    Root dims ``frame, sphere, body, bond, wall, xyz, quat`` with ``time`` [s] and ``step``
+    as coordinates along ``frame``; coordinates ``wall`` (names) and ``xyz`` (inherited by
+    the children). In ``history`` ``time`` is the index along ``sample``
+    (``run["history"].sel(time=t, method="nearest")``); in the root it is a plain
+    coordinate, because a DataTree's children inherit the root's indexes and one index
+    ``time`` cannot run along ``frame`` in the root and along ``sample`` in ``history``. The
+    frames alone by time: ``frames(run).sel(time=t, method="nearest")`` or `open_group`. The root attributes are the file's, plus ``source`` (the
     path), which lets every function here reopen the file if it needs another group.
 
     >>> run = open_run("run.h5")                                   # doctest: +SKIP
@@ -108,7 +176,7 @@ def open_run(path, complete=True):
     release(path)
     # one count for every group, so the frames of the root and of contacts agree
     lim = read_counts(path, complete)
-    parts = {"/": open_group(path, None, complete, lim)}
+    parts = {"/": open_group(path, None, complete, lim, _index_time_=False)}
     for g in GROUPS:
         parts[g] = open_group(path, g, complete, lim)
     tree = xr.DataTree.from_dict(parts)
@@ -117,7 +185,7 @@ def open_run(path, complete=True):
     return tree
 
 
-def source_of(obj):
+def source_of(obj: Run) -> str | None:
     """The run-file path behind a DataTree, Dataset or DataArray from this package, or None."""
     import xarray as xr
     if isinstance(obj, (str, os.PathLike)):
@@ -130,7 +198,7 @@ def source_of(obj):
     return getattr(obj, "attrs", {}).get("source")
 
 
-def as_run(run):
+def as_run(run: Run) -> xr.DataTree:
     """A DataTree for a path, a DataTree (returned as is), or a Dataset/DataArray opened from
     a run file (its file is opened again as a whole run)."""
     import xarray as xr
@@ -145,17 +213,18 @@ def as_run(run):
     return open_run(src)
 
 
-def frames(run):
-    """The root (frames) Dataset of a run."""
-    return as_run(run).to_dataset(inherit=False)
+def frames(run: Run) -> xr.Dataset:
+    """The root (frames) Dataset of a run, with ``time`` [s] as index along ``frame``."""
+    ds = as_run(run).to_dataset(inherit=False)
+    return ds.set_xindex("time") if "time" in ds.coords and "time" not in ds.indexes else ds
 
 
-def group(run, name):
+def group(run: Run, name: str) -> xr.Dataset:
     """One child group (``contacts``, ``history``, ``events``) of a run as a Dataset."""
-    return as_run(run)[name].to_dataset(inherit=False)
+    return as_run(run).children[name].to_dataset(inherit=False)
 
 
-def n_frames(run):
+def n_frames(run: Run) -> int:
     return as_run(run).sizes["frame"] if "frame" in as_run(run).dims else 0
 
 
@@ -169,13 +238,13 @@ def _frame_index(run, frame):
     return k
 
 
-def frame_contacts(run, frame):
+def frame_contacts(run: Run, frame: int) -> xr.Dataset:
     """The contacts of one frame as a Dataset along ``contact`` (``i``, ``j``, ``point``,
     ``normal_force``, ``tangential_force``, ``bonded``), with the frame's ``time`` [s] and
     ``step`` as attributes. ``j < 0`` is wall ``-(j + 1)``. ``frame`` may be negative."""
     tree = as_run(run)
     k = _frame_index(tree, frame)
-    c = tree["contacts"].to_dataset(inherit=False)
+    c = tree.children["contacts"].to_dataset(inherit=False)
     s = int(c["frame_start"][k])
     m = int(c["frame_count"][k])
     out = c.drop_dims("frame").isel(contact=slice(s, s + m)).load()
@@ -186,7 +255,7 @@ def frame_contacts(run, frame):
     return out
 
 
-def contacts_dataframe(run, frames=None):
+def contacts_dataframe(run: Run, frames: Any = None) -> pd.DataFrame:
     """Contacts of the given frames (default all) as a `pandas.DataFrame`, one row per contact:
     ``frame, time [s], step, i, j, px, py, pz [m], fnx.. [N], ftx.. [N], fn [N] (normal force
     magnitude), ft [N], bonded, wall`` (wall index or -1)."""
@@ -246,7 +315,7 @@ def _parse_scene(text, spheres):
     return tomllib.loads(text)
 
 
-def scene(run, spheres=False):
+def scene(run: Run, spheres: bool = False) -> dict:
     """The scene stored in the run (root attribute ``scene``) as a dict (parsed TOML); the
     ``[[spheres]]`` tables are left out unless ``spheres=True`` (the file's ``radius``,
     ``material_of`` and frames hold the same data)."""
@@ -260,7 +329,7 @@ def scene(run, spheres=False):
 
 
 
-def stored_test(run, name=CYCLIC_TEST):
+def stored_test(run: Run, name: str = CYCLIC_TEST) -> dict | None:
     """The test description a scene stored in the run file's root attribute ``name`` (JSON:
     ``cyclic_test`` of the cyclic box, ``crushing_test`` of the crushing test) as a dict, or
     None when the run has no such attribute."""
@@ -275,12 +344,14 @@ def stored_test(run, name=CYCLIC_TEST):
                            f"valid JSON: {exc}") from None
 
 
-def wall_names(run):
+def wall_names(run: Run) -> list[str]:
     tree = as_run(run)
-    return [_str(w) for w in tree["wall_name"].values] if "wall_name" in tree else []
+    if "wall_name" not in tree:
+        return []
+    return [_str(w) for w in tree.dataset["wall_name"].values]
 
 
-def wall_index(run, wall):
+def wall_index(run: Run, wall: str | int) -> int:
     """Index of a wall given by name or index; a clear error naming the walls otherwise."""
     names = wall_names(run)
     if isinstance(wall, (int, np.integer)):
@@ -292,7 +363,7 @@ def wall_index(run, wall):
     return names.index(wall)
 
 
-def material_densities(run):
+def material_densities(run: Run) -> np.ndarray | None:
     """Density [kg/m^3] of each material index (order of the scene's materials), or None."""
     mats = scene(run).get("materials", {})
     if not mats:
