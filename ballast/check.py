@@ -234,11 +234,10 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
     threads : int or None
         OpenMP threads of the timing run (None: the ``[run]`` table's, else the default).
     """
-    import ballast
-    from .runsettings import run_length, simulation_kwargs
+    from .runsettings import build_simulation, run_length, simulation_kwargs
     _check_outputs(outputs)
     rs = scene.run_settings
-    sim = ballast.Simulation(scene, progress=False, **simulation_kwargs(
+    sim = build_simulation(scene, progress=False, **simulation_kwargs(
         rs, overrides={"threads": threads, "force_dt": True}))
     length = run_length(rs, required=False)
     steps = None if length.steps is None and length.time is None else length.total_steps(sim.dt)

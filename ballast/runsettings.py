@@ -11,7 +11,9 @@ into arguments here, so a key means the same in each of them:
 * `writer_kwargs`: ``RunWriter(**kw)`` arguments (path from ``output``; ``every`` from
   ``output_every`` or ``frames``; history_every, write_contacts, checkpoint_every);
 * `load_scene`: the scene a scene file or a legacy parameter file runs (a parameter file's key
-  blocks generated, as ``ballast run`` does).
+  blocks generated, as ``ballast run`` does);
+* `build_simulation`: ``Simulation(scene, **kw)``, whose input errors name the parameter
+  file's key and line when the scene came from one.
 
 Values given as ``overrides`` (the command line) win over the table; keys absent from both keep
 the defaults of `Simulation` and `RunWriter` (they are not repeated here), except where a caller
@@ -176,3 +178,27 @@ def load_scene(path, structure=None, seed=None, progress=False, log=None, output
         if log:
             log(f"{sp.n} particles, bed porosity {sp.porosity:.3f}")
     return scene
+
+
+#: `Simulation` arguments and scene fields, and the parameter-file key each comes from
+#: (ballast/inputs/legacy.py; docs/legacy-inputs.md, "Keys")
+LEGACY_FIELDS = {"youngs_modulus": "YoungM", "density": "dens", "restitution": "eps",
+                 "friction": "amu", "rolling_friction": "ARF", "stiffness_ratio": "rns",
+                 "damping_ratio": "rzs", "materials": "dens", "skin": "skin",
+                 "wall_slots": "MAXNB_W", "icont": "icont", "isearch": "isearch",
+                 "contact_law": "TContact"}
+
+
+def build_simulation(scene, **kwargs):
+    """``Simulation(scene, **kwargs)``; for a scene read from a BallastDEM 1.0 parameter file an
+    `InputError` about a value that came from the file names the file, the key and its line
+    (e.g. ``youngs_modulus`` -> ``YoungM``), so a legacy user sees the key they wrote."""
+    from .simulation import Simulation
+    try:
+        return Simulation(scene, **kwargs)
+    except InputError as exc:
+        file = getattr(scene, "legacy_file", None)
+        key = LEGACY_FIELDS.get(str(exc.field))
+        if file is None or exc.file is not None or key is None:
+            raise
+        raise InputError(exc.reason, file, scene.legacy_lines.get(key), key) from None

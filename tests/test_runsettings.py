@@ -264,3 +264,28 @@ def test_study_run_table_is_checked_with_its_line(tmp_path):
     p.write_text(TINY_STUDY.replace("wall_slots = 6", "output_every = 6"))
     with pytest.raises(ballast.InputError, match="unknown key 'output_every'"):
         read_study(p)
+
+
+def test_simulation_input_errors_of_a_parameter_file_name_its_key(tmp_path):
+    # a value that reaches Simulation from a parameter file is refused under the file's own
+    # key and line (here: the Hertz-Mindlin law without a Young's modulus, as if the file had
+    # given TContact = 2 and a stiffness only)
+    from test_legacy_specimen import BASE, small_params
+    from ballast.runsettings import build_simulation
+    par = tmp_path / "p.txt"
+    par.write_text(small_params(**BASE))
+    scene = ballast.Scene.from_legacy(str(par))
+    scene.add_sphere((0.05, 0.05, 0.05), 0.01, "ballast")
+    import dataclasses
+    scene.contact_law = "hertz"
+    for k, m in enumerate(scene.materials):
+        scene.materials[k] = dataclasses.replace(m, youngs_modulus=None, normal_stiffness=1e6)
+    with pytest.raises(ballast.InputError) as exc:
+        build_simulation(scene, progress=False)
+    assert (exc.value.file, exc.value.field) == (str(par), "YoungM")
+    assert exc.value.line == scene.legacy_lines["YoungM"]
+    # a scene from a TOML file keeps the Python argument's name
+    scene.legacy_file = None
+    with pytest.raises(ballast.InputError) as exc:
+        build_simulation(scene, progress=False)
+    assert exc.value.field == "youngs_modulus"

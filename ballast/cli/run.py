@@ -23,7 +23,8 @@ def _log(line):
 def cmd_run(args):
     import ballast
     from ..errors import BallastError
-    from ..runsettings import load_scene, run_length, simulation_kwargs, writer_kwargs
+    from ..runsettings import (build_simulation, load_scene, run_length, simulation_kwargs,
+                               writer_kwargs)
 
     if not args.scene and not args.restart:
         print("ballast run: needs a SCENE (or --restart RUN.h5)", file=sys.stderr)
@@ -53,7 +54,7 @@ def cmd_run(args):
         kw = simulation_kwargs(rs, overrides={"seed": args.seed, "dt": args.dt,
                                               "force_dt": args.force_dt or None,
                                               "threads": args.threads})
-        sim = ballast.Simulation(scene, progress=not args.quiet, **kw)
+        sim = build_simulation(scene, progress=not args.quiet, **kw)
         out = args.output
     if scene.unused_keys:
         print(f"ballast: legacy keys that change nothing in this run: "
