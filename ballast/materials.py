@@ -1,7 +1,7 @@
 """Materials and the pair properties derived from them.
 
-A material holds what one body brings to a contact. The contact law of a pair (DESIGN.md sec. 2,
-the manual's formulas) is built from the two materials:
+A material holds what one body brings to a contact. The contact law of a pair (docs/core.md "Contact law",
+the BallastDEM 1.0 manual's formulas) is built from the two materials:
 
 * per-body normal stiffness ``k`` [N/m]: ``normal_stiffness`` if given, else the PFC-style
   "deformability" value ``k = pi * E * R / 2`` of a sphere of radius ``R`` (for two equal spheres

@@ -1,4 +1,4 @@
-"""The time-step rule and the stability limit (DESIGN.md sec. 2; verification.md sec. 4).
+"""The time-step rule and the stability limit (docs/core.md "Time-step rule", docs/stability.md).
 
 For every kind of contact the scene can form (sphere-sphere between the materials present, and
 sphere-wall for every wall material), evaluated for the stiffest and lightest spheres of each

@@ -1,5 +1,5 @@
 """Off-screen pictures and animations of run files, with the display options of the
-BallastDEM 1.0 viewer (DESIGN.md sec. 6; manual part 3). Reads run files only.
+BallastDEM 1.0 viewer (docs/display.md; the BallastDEM 1.0 manual, part 3). Reads run files only.
 
 >>> from analysis.render import snapshot, animate, DisplayOptions, OPTIONS
 >>> snapshot("run.h5", "still.png", frame=-1, color_by="speed", camera="front")  # doctest: +SKIP

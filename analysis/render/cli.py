@@ -49,7 +49,7 @@ def _add_display_options(p, animation):
         o = sec.get(field)
         return f"{text} [option {o.number}, manual {o.manual}]" if o else text
 
-    g = p.add_argument_group("display options (BallastDEM 1.0 viewer, DESIGN.md sec. 6)")
+    g = p.add_argument_group("display options (BallastDEM 1.0 viewer, docs/display.md)")
     g.add_argument("--background", help=h("background", "background colour (default white)"))
     g.add_argument("--color-by", choices=COLOR_BY,
                    help=h("color_by", "colour spheres by speed (default), diameter, "
@@ -176,7 +176,7 @@ def register(subparsers):
     s.add_argument("-o", "--output", help="picture to write (.png, .jpg)")
     s.add_argument("--frame", type=int, default=None,
                    help="frame index, negative from the end (default -1, the last) "
-                        "[option 12, manual 1.5]")
+                        "[option 12, docs/display.md]")
     s.add_argument("--time", type=float, help="draw the frame nearest this time [s]")
     s.add_argument("--data-format", choices=("2d", "3d"),
                    help="describe the data the renderer reads and exit [option 14, manual 3.1]")

@@ -1,6 +1,6 @@
 """The display options of the BallastDEM 1.0 viewer, as one validated settings object.
 
-Every option of the original OpenGL viewer (DESIGN.md sec. 6; manual part 3) is a field of
+Every option of the original OpenGL viewer (docs/display.md; the BallastDEM 1.0 manual, part 3) is a field of
 `DisplayOptions`; `OPTIONS` maps the 15 numbered options to the manual section and to the
 fields that implement them. Colours are anything matplotlib understands (``"white"``,
 ``"#ffcc00"``, ``(1, 0.8, 0)``).

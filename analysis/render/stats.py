@@ -1,4 +1,4 @@
-"""Summary statistics of a frame for the statistics overlay (option 15, manual 1.5).
+"""Summary statistics of a frame for the statistics overlay (option 15 of docs/display.md).
 
 `frame_statistics` returns a plain dict (SI units; keys name the unit) and
 `format_statistics` the monospaced table drawn in the upper right corner.

@@ -9,7 +9,7 @@
     ballast snapshot / animate run.h5 -o ...                       pictures (analysis.render)
 
 This package is the only place where the solver (the rest of ``ballast``) and ``analysis``
-meet, and nothing else imports it (DESIGN.md sec. 1). Each subcommand lives in a module of its
+meet, and nothing else imports it (docs/architecture.md). Each subcommand lives in a module of its
 own (`run`, `check`, `sweep`, `demo`); the analysis subcommands are registered from
 ``analysis.cli`` and ``analysis.render.cli``, imported only when the command line asks for one
 of them or for the list of all, so ``ballast run`` loads neither xarray's analysis nor

@@ -1,7 +1,7 @@
 """Crushing test: breakable agglomerate ballast in a cylinder loaded by a platen.
 
 Each stone is a bonded agglomerate of `ballast.agglomerate` (spheres packed in a sphere of
-the stone's sieve size d, parallel bonds, DESIGN.md sec. 3). The preferred specimen is
+the stone's sieve size d, parallel bonds, docs/bonds.md). The preferred specimen is
 deposited as bonded stones (`ballast.scenes.specimen.generate` with
 `ballast.scenes.kinds.AgglomerateKind`), so the stones fill the cylinder as they settled;
 a specimen of spheres is still accepted (each sphere replaced by an agglomerate inside it,
