@@ -736,8 +736,8 @@ class Simulation:
         of each has the length of the array at that checkpoint."""
         out = {k: (np.dtype(v[0]),) + tuple(v[1:]) for k, v in self.CHECKPOINT_LAYOUT.items()}
         if self._bonds is not None:
-            out["bond_state"] = (np.dtype("f8"), (9,), "N, N m, 1: force and moment on j, "
-                                 "reference normal")
+            out["bond_state"] = (np.dtype("f8"), (_core.BOND_NSTATE,), "N, N m, 1: force and "
+                                 "moment on j, reference normal")
             out["bond_intact"] = (np.dtype("i1"), (), "1")
         if self.n_bodies:
             for k in BODY_STATE:
