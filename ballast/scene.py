@@ -316,16 +316,7 @@ class Scene:
                                         [angular_velocity], fixed)[0])
         mi = self.material_index(material)
         k = self._n
-        self._reserve(k + 1)
-        cols = self._cols
-        cols["center"][k] = c
-        cols["radius"][k] = r
-        cols["material"][k] = mi
-        cols["velocity"][k] = v
-        cols["angular_velocity"][k] = w
-        cols["fixed"][k] = fixed
-        self._n = k + 1
-        self._view = None
+        self._store(k, 1, c, r, mi, v, w, fixed)
         return k
 
     def add_spheres(self, centers, radii, material, velocities=None, angular_velocities=None,
@@ -358,18 +349,22 @@ class Scene:
             raise InputError(f"sphere {self.n_spheres + bad[0]}: radius must be a positive "
                              f"finite length [m], got {r[bad[0]]!r}", None, None, "radius")
         start = self._n
-        self._reserve(start + n)
-        sl = slice(start, start + n)
-        cols = self._cols
-        cols["center"][sl] = c
-        cols["radius"][sl] = r
-        cols["material"][sl] = mi
-        cols["velocity"][sl] = v
-        cols["angular_velocity"][sl] = w
-        cols["fixed"][sl] = fx
-        self._n = start + n
-        self._view = None
+        self._store(slice(start, start + n), n, c, r, mi, v, w, fx)
         return np.arange(start, start + n)
+
+    def _store(self, at, n, center, radius, material, velocity, angular_velocity, fixed):
+        """Write validated sphere values at row ``at`` (an index or a slice of ``n`` rows at
+        the end of the columns), growing them first."""
+        self._reserve(self._n + n)
+        cols = self._cols
+        cols["center"][at] = center
+        cols["radius"][at] = radius
+        cols["material"][at] = material
+        cols["velocity"][at] = velocity
+        cols["angular_velocity"][at] = angular_velocity
+        cols["fixed"][at] = fixed
+        self._n += n
+        self._view = None
 
     def _reserve(self, n):
         """Make room for ``n`` spheres, at least doubling the capacity when it grows."""
