@@ -342,6 +342,19 @@ static __attribute__((noinline)) void pair_exit(const bc_system *sys, const bc_p
     for (int q = 0; q < 3; q++) { ti[q] = ri * nxf[q]; tj[q] = rj * nxf[q]; }
 }
 
+/* What sphere j receives from pair k (force -fi, torque tj): added to j's reverse sum with one
+ * thread (rev != NULL), stored with the pair (o) for the gather otherwise or when keep_pf. */
+static inline __attribute__((always_inline)) void
+deliver_to_j(double *o, double *rev, int keep_pf, int64_t j, const double *fi,
+             const double *tj) {
+    if (!rev || keep_pf)
+        for (int q = 0; q < 3; q++) { o[q] = fi[q]; o[3 + q] = tj[q]; }
+    if (rev) {
+        double *r = rev + 6 * j;
+        for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
+    }
+}
+
 /* Sphere-sphere pairs of sphere i's list; the force and torque on i are summed (in the list's
  * order) into F, T. What j receives goes, with one thread (rev != NULL), straight into j's
  * reverse sum rev[j] (j > i is finished later in the same pass), and is stored with the pair
@@ -395,14 +408,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
                     pair_exit(sys, prow + mat[j], pkon + pks * k, xi, vi, wi, ri, x + 3 * j,
                               v + 3 * j, w + 3 * j, rj, ph + hs * k, fi, ti, tj);
                     for (int q = 0; q < 3; q++) { Fl[q] += fi[q]; Tl[q] += ti[q]; }
-                    if (!rev || keep_pf) {
-                        double *o = pf + PF * k;
-                        for (int q = 0; q < 3; q++) { o[q] = fi[q]; o[3 + q] = tj[q]; }
-                    }
-                    if (rev) {
-                        double *r = rev + 6 * j;
-                        for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
-                    }
+                    deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
                     pact[k] = 2;
                 } else {
                     pact[k] = 0;
@@ -447,14 +453,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             Fl[q] += fi[q];
             Tl[q] += ai * nxf[q] + mr[q];
         }
-        if (!rev || keep_pf) {
-            double *o = pf + PF * k;
-            for (int q = 0; q < 3; q++) { o[q] = fi[q]; o[3 + q] = tj[q]; }
-        }
-        if (rev) {
-            double *r = rev + 6 * j;
-            for (int q = 0; q < 3; q++) { r[q] -= fi[q]; r[3 + q] += tj[q]; }
-        }
+        deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
         pact[k] = 1;
     }
     for (int q = 0; q < 3; q++) { F[q] = Fl[q]; T[q] = Tl[q]; }
