@@ -190,3 +190,36 @@ def statistics_figure(run, frame=-1):
         a2.hist(np.linalg.norm(v, axis=1), bins=30)
     a2.set(xlabel="speed [m/s]", ylabel="spheres")
     return fig
+
+
+def crushing_figure(run):
+    """Axial stress [kPa, or MPa above 1 MPa] vs axial strain [%] of a platen crushing test
+    (`analysis.crushing.crushing_metrics`), the peak after the seat marked, and the bonds
+    broken so far vs strain."""
+    from . import crushing
+    m = crushing.crushing_metrics(run)
+    fig, (a1, a2) = _fig(2, (10, 4))
+    e, s = 100 * m["strain"].values, m["stress"].values
+    big = s.size and np.nanmax(np.abs(s)) >= 1e6
+    f, unit = (1e-6, "MPa") if big else (1e-3, "kPa")
+    a1.plot(e, f * s, lw=0.9)
+    try:
+        p = crushing.peak_stress(run)
+        a1.plot([100 * p.attrs["strain"]], [f * float(p)], "o", mfc="none", color="tab:red",
+                label=f"peak {f * float(p):.4g} {unit} at {100 * p.attrs['strain']:.3g} %")
+        a1.legend()
+    except ValueError:
+        pass
+    a1.axvline(0, color="0.6", lw=0.6, ls=":")
+    a1.set(xlabel="axial strain [%]", ylabel=f"axial stress [{unit}]")
+    a2.plot(e, m["broken_bonds"].values, lw=0.9, color="tab:orange")
+    a2.set(xlabel="axial strain [%]", ylabel="broken bonds")
+    if e.size and np.nanmax(e) > 0:
+        # the test is read from the seat on: the approach before it only squeezes the axis
+        lo = -0.1 * np.nanmax(e)
+        for ax in (a1, a2):
+            ax.set_xlim(lo, 1.02 * np.nanmax(e))
+        shown = f * s[e >= lo]
+        if shown.size and np.nanmax(shown) > 0:
+            a1.set_ylim(min(0.0, float(np.nanmin(shown))), 1.08 * float(np.nanmax(shown)))
+    return fig
