@@ -64,12 +64,16 @@ def test_force_chain_and_statistics_figures(runs):
 
 def test_report_pages_and_summary(runs, tmp_path):
     pages = analysis.report(runs["sleeper"], tmp_path / "s.pdf")
-    assert pages[:3] == ["Scene summary", "Settlement", "Resilient modulus"]
-    assert pdf_pages(tmp_path / "s.pdf") == len(pages)
+    assert pages[:4] == ["Cover", "Model: materials, particles, walls and loads", "Settlement",
+                         "Resilient modulus"]
+    assert pdf_pages(tmp_path / "s.pdf") == len(pages) and pages.skipped == []
     text = "\n".join(reporting.scene_summary(runs["sleeper"]))
-    assert "spheres: 16, radius 20 .. 20 mm" in text
-    assert "sleeper (mesh, steel): sinusoid" in text and "frequency 5.0" in text
-    assert "granite: density 2700" in text and "dt 0.0001 s" in text
+    # 12 cycles of 2000 steps of 1e-4 s; 16 spheres of r = 20 mm
+    assert "Particles: 16 spheres, 0 clumps, 0 bonds" in text
+    assert "Time step dt: 0.1 ms" in text and "Simulated time: 0 to 2.4 s" in text
+    sleeper = analysis.io.scene(runs["sleeper"])["walls"][1]
+    assert reporting.wall_motion(analysis.open_run(runs["sleeper"]), sleeper) == \
+        "prescribed sinusoid, amplitude 0.1 mm along +z, 5 Hz, phase 0°"
     pages = analysis.report(runs["stones"], tmp_path / "b.pdf")
     assert {"Bond failures", "Strain and breakage", "Particle size distribution"} <= set(pages)
     assert "could not be made" not in open(tmp_path / "b.pdf", "rb").read().decode("latin1")
@@ -79,7 +83,7 @@ def test_cli_report(runs, tmp_path, capsys):
     from ballast.cli import main
     out = tmp_path / "r.pdf"
     assert main(["report", str(runs["column"]), "-o", str(out)]) == 0
-    assert pdf_pages(out) >= 4 and "Force chains" in capsys.readouterr().err
+    assert pdf_pages(out) == 4 and "Force chains" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "none.h5"), "-o", str(out)]) == 1
     assert "does not exist" in capsys.readouterr().err
 
