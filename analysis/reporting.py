@@ -450,10 +450,13 @@ def _model_page(ctx):
                 unit, f = _VIEW_UNITS.get(key.units, (key.units, 1.0))
                 val = _g(float(v) * f)
             trows.append([key.meaning, val, unit])
-        blocks.append(TableBlock(["parameter", "value", "unit"], trows,
-                                 f"Test parameters ({name}, as the test stored them).",
-                                 wrap=(0, 1)))
-    return [Page("Model: materials, particles, walls and loads", blocks)]
+        test = [TableBlock(["parameter", "value", "unit"], trows,
+                           f"Test parameters ({name}, as the test stored them in the run "
+                           f"file; {spec.writer}).", wrap=(0, 1))]
+    else:
+        test = []
+    pages = [Page("Model: materials, particles and walls", blocks)]
+    return pages + ([Page("Test parameters", test)] if test else [])
 
 
 # ----------------------------------------------------------------------------- test pages
@@ -681,7 +684,7 @@ def _check_options(tree, frame, wall, cycle_kw):
 
 def _plan(tree, ctx, opt_errors, given):
     """The pages the run's content calls for, each with the option error that stops it."""
-    plan = [_Planned("Model: materials, particles, walls and loads", _model_page)]
+    plan = [_Planned("Model: materials, particles and walls", _model_page)]
     used = set()
     for spec in TEST_PAGES.values():
         if not spec.wanted(tree):

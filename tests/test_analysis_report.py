@@ -64,8 +64,8 @@ def test_force_chain_and_statistics_figures(runs):
 
 def test_report_pages_and_summary(runs, tmp_path):
     pages = analysis.report(runs["sleeper"], tmp_path / "s.pdf")
-    assert pages[:4] == ["Cover", "Model: materials, particles, walls and loads", "Settlement",
-                         "Resilient modulus"]
+    assert pages[:4] == ["Cover", "Model: materials, particles and walls",
+                         "Settlement", "Resilient modulus"]
     assert pdf_pages(tmp_path / "s.pdf") == len(pages) and pages.skipped == []
     text = "\n".join(reporting.scene_summary(runs["sleeper"]))
     # 12 cycles of 2000 steps of 1e-4 s; 16 spheres of r = 20 mm

@@ -120,8 +120,14 @@ def test_cover_identity(made, runs):
     assert created in text
 
 
+def page(made, name, *titles):
+    """The text of the pages of ``made[name]`` with these titles."""
+    rep, texts, _ = made[name]
+    return "\n".join(t for title, t in zip(rep, texts) if title in titles)
+
+
 def test_units_in_table_headers(made):
-    model = made["servo"][1][1]
+    model = page(made, "servo", "Model: materials, particles and walls")
     # materials of FakeSim: granite 2700 kg/m3, E = 1 GPa; steel 7800 kg/m3, E = 200 GPa
     assert re.search(r"density \[kg/m³\]\s+2700\s+7800", model)
     assert re.search(r"Young's modulus E \[MPa\]\s+1000\s+200000", model)
@@ -129,9 +135,15 @@ def test_units_in_table_headers(made):
     assert "[mm]" in model and "[kN]" in model and "threads" not in model
     assert "{" not in model                      # no raw JSON
     # the walls as they moved: the servoed sleeper with its target, the floor fixed
-    assert re.search(r"force-servoed: sinusoidal load, mean 11 kN,\s+amplitude 10 kN, 5 Hz",
-                     model)
-    cyc = "\n".join(made["servo"][1][2:4])
+    assert "force-servoed: sinusoidal load, mean 11 kN, amplitude 10 kN, 5 Hz" in \
+        " ".join(model.split())
+    test = page(made, "servo", "Test parameters")
+    # sleeper_area 0.05 m^2, bed_depth 0.3 m -> 300 mm, the program in kN
+    assert re.search(r"sleeper footprint, width x length\s+0\.05\s+m²", test)
+    assert re.search(r"bed depth under the sleeper[^\n]*\s+floor\s+300\s+mm", test)
+    assert "sinusoidal load, mean 11 kN, amplitude 10 kN, 5 Hz" in " ".join(test.split())
+    assert "{" not in test
+    cyc = page(made, "servo", "Settlement", "Resilient modulus")
     for head in ("a [mm]", "b [mm]", "settlement [mm]", "s_r [mm]", "dF [kN]",
                  "E_r [MPa]", "[kN/mm]"):
         assert head in cyc, head
@@ -140,7 +152,7 @@ def test_units_in_table_headers(made):
     assert re.search(r"S = a \+ b ln N\s+2\s+0\.5\s+1\s+\S+\s+11\n", cyc)
     assert re.search(r"\n11 [\d.]+ 3\.199 ", cyc)
     # the crushing page: peak K (6 - 2) mm / area = 800 kPa at strain 4 %
-    crush = made["crush"][1][2]
+    crush = page(made, "crush", "Crushing")
     assert re.search(r"peak axial stress\s+800\s+kPa", crush)
     assert re.search(r"strain at the peak\s+4\s+%", crush)
 
@@ -161,7 +173,7 @@ def test_pages_chosen_by_content(made):
     assert cyclic <= servo and "Crushing" not in servo and not breakage & servo
     assert "Crushing" in crush and not cyclic & crush and not breakage & crush
     assert not (cyclic | breakage | {"Crushing"}) & column
-    assert {"Cover", "Model: materials, particles, walls and loads", "Force chains",
+    assert {"Cover", "Model: materials, particles and walls", "Force chains",
             "Statistics"} <= column
     # the registry: one builder per test attribute of the schema
     from ballast.runfile import TEST_ATTRIBUTES
