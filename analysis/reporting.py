@@ -89,7 +89,8 @@ class FigureBlock:
 class TableBlock:
     """A table: ``columns`` (headers, units in brackets; a newline splits a header in two
     lines), ``rows`` (lists of strings), a caption above (numbered; None for none) and a
-    note under it. ``wrap``: the column (or columns) whose long texts are wrapped to fit the page."""
+    note under it. ``wrap``: the column (or columns) whose long texts are wrapped to fit the
+    page."""
 
     columns: list
     rows: list
@@ -266,7 +267,8 @@ def wall_motion(tree, wall):
     if kind == "velocity":
         text = f"prescribed velocity {_vector(m.get('velocity', (0, 0, 0)), 1e3, 'mm/s')}"
     elif kind == "sinusoid":
-        text = (f"prescribed sinusoid, amplitude {_vector(m.get('amplitude', (0, 0, 0)), 1e3, 'mm')}"
+        amp = _vector(m.get("amplitude", (0, 0, 0)), 1e3, "mm")
+        text = (f"prescribed sinusoid, amplitude {amp}"
                 f", {_g(m.get('frequency'))} Hz, phase {_g(np.degrees(m.get('phase', 0.0)))}°")
     elif kind == "fixed":
         text = "fixed"
@@ -461,6 +463,8 @@ def _model_page(ctx):
 
 # ----------------------------------------------------------------------------- test pages
 def _cyclic_applies(tree):
+    if not tree["history"].sizes.get("sample", 0):
+        return False           # settlement and cycles come from the history
     if stored_test(tree, CYCLIC_TEST) is not None:
         return True
     return any((w.get("motion") or {}).get("type") == "sinusoid"
@@ -682,6 +686,12 @@ def _check_options(tree, frame, wall, cycle_kw):
     return k, wall, errs
 
 
+def _flag(option):
+    """`` (--option)`` for the options ``ballast report`` has, else nothing."""
+    return f" (--{option.replace('_', '-')})" if option in (
+        "wall", "frame", "frequency", "start", "page_size") else ""
+
+
 def _plan(tree, ctx, opt_errors, given):
     """The pages the run's content calls for, each with the option error that stops it."""
     plan = [_Planned("Model: materials, particles and walls", _model_page)]
@@ -690,14 +700,12 @@ def _plan(tree, ctx, opt_errors, given):
         if not spec.wanted(tree):
             continue
         err = next((opt_errors[o] for o in spec.options if o in opt_errors), None)
-        if spec.name == CYCLIC_TEST and not ctx.samples:
-            err = ReportError("the run has no history samples, so no settlement", None)
         used |= set(spec.options)
         plan.append(_Planned(spec.name, spec.build, err))
     for opt in sorted(set(given) - used - {"frame"}):
         plan.append(_Planned("Settlement", None, ReportError(
-            f"{opt}={given[opt]!r} (--{opt}) is an option of the cyclic-test pages, and the run has no "
-            f"cyclic loading (no '{CYCLIC_TEST}' attribute, no wall in sinusoidal motion)",
+            f"{opt}={given[opt]!r}{_flag(opt)} is an option of the cyclic-test pages, and the run "
+            f"has no cyclic loading (no '{CYCLIC_TEST}' attribute, no wall in sinusoidal motion)",
             opt)))
     n = n_frames(tree)
     ferr = opt_errors.get("frame")

@@ -97,7 +97,8 @@ def test_page_numbers_and_numbered_captions(made):
         figs, tables = [], []
         for k, (title, text) in enumerate(zip(rep, texts), start=1):
             assert f"page {k} of {n}" in text, (name, k)
-            assert title in text.splitlines() or title == "Cover" and "BallastDEM run report" in text
+            assert title in text.splitlines() or (title == "Cover" and
+                                                  "BallastDEM run report" in text)
             found = [int(x) for x in re.findall(r"Figure (\d+)\. ", text)]
             if title in figure_pages and (title != "Statistics" or "f / <f>" in text):
                 assert len(found) == 1, (name, title)
