@@ -500,7 +500,8 @@ def cyclic_pages(ctx):
     done = c["complete"].values
     inc = int((~done).sum())
     inc_text = (f" {inc} of {len(done)} cycles are incomplete (the run ended inside the "
-                f"cycle's window): open red markers, not fitted." if inc else
+                f"cycle's window): marked INCOMPLETE in the table, drawn as open red markers "
+                f"where they have a value, not fitted." if inc else
                 f" All {len(done)} cycles are complete.")
     fig = figures.settlement_figure(tree, wall, **kw)
     fit = settlement.settlement_fit(c)
@@ -810,6 +811,11 @@ def _para_height(text, width, size=9.0):
 _NUMBER = re.compile(r"^[-+−]?[\d.,]+(e[-+]?\d+)?$|^—$")
 
 
+def _width(text):
+    """Width of a text [em / EM]: capitals run about a quarter wider than the mean."""
+    return len(text) + 0.25 * sum(c.isupper() for c in text)
+
+
 class _TableLayout:
     """Column widths [in], font size and the wrapped cells of a table on a page width."""
 
@@ -825,8 +831,8 @@ class _TableLayout:
         for size in sizes:
             em = self.EM * size / 72
             # bold headers run about 12 % wider than the body text
-            need = [max([1.12 * len(x) for x in heads[c]] + [len(r[c]) for r in t.rows]) * em
-                    + self.PAD for c in range(ncol)]
+            need = [max([1.12 * _width(x) for x in heads[c]] + [_width(r[c]) for r in t.rows])
+                    * em + self.PAD for c in range(ncol)]
             if sum(need) <= width:
                 break
             if wraps:

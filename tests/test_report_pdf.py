@@ -163,8 +163,9 @@ def test_incomplete_cycle_marked(made, runs):
     assert list(c["complete"].values) == [True] * 11 + [False]
     text = "\n".join(made["servo"][1])
     assert "1 of 12 cycles are incomplete" in text
-    assert len(re.findall(r"INCOMPLETE", text)) == 1
-    assert re.search(r"\n12 .*INCOMPLETE", text)
+    rows = [ln for ln in text.splitlines() if re.match(r"\d+ .*(yes|INCOMPLETE)$", ln)]
+    assert len(rows) == 12 and rows[-1].startswith("12 ") and rows[-1].endswith("INCOMPLETE")
+    assert all(r.endswith("yes") for r in rows[:-1])
 
 
 def test_pages_chosen_by_content(made):
