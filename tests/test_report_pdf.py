@@ -108,6 +108,12 @@ def test_page_numbers_and_numbered_captions(made):
             tables += [int(x) for x in re.findall(r"Table (\d+)\. ", text)]
         assert figs == list(range(1, len(figs) + 1)) and figs
         assert sorted(set(tables)) == list(range(1, max(tables) + 1))
+        # the cover's contents: each page number leads to the page of that title
+        contents = texts[0].split("Contents", 1)[1]
+        listed = re.findall(r"^(\d+) (\S.*)$", contents, re.M)
+        assert [t for _, t in listed] == [t for t in rep if not t.endswith("(continued)")]
+        for k, title in listed:
+            assert title in texts[int(k) - 1].splitlines() or title == "Cover"
 
 
 def test_cover_identity(made, runs):
