@@ -782,10 +782,12 @@ class _Sheet:
         W, H = self.size
         return self.fig.text(x / W, y / H, s, **kw)
 
-    def rule(self, y, lw=0.6):
+    def rule(self, y, lw=0.6, x1=None):
+        """A horizontal rule from the left margin to ``x1`` [in] (default the right one)."""
         from matplotlib.lines import Line2D
         W, H = self.size
-        self.fig.add_artist(Line2D([_MX / W, 1 - _MX / W], [y / H, y / H], lw=lw, color="k"))
+        x1 = W - _MX if x1 is None else x1
+        self.fig.add_artist(Line2D([_MX / W, x1 / W], [y / H, y / H], lw=lw, color="k"))
 
 
 def _chars(width_in, size):
@@ -865,7 +867,7 @@ def _draw_table(sheet, lay, rows, caption):
         _paragraph(sheet, caption, 9.0)
         sheet.y -= 0.04
     xs = np.concatenate([[_MX], _MX + np.cumsum(lay.widths)])
-    sheet.rule(sheet.y, 0.9)
+    sheet.rule(sheet.y, 0.9, xs[-1])
     top = sheet.y - 0.04
 
     def cell(c, y, lines, bold=False):
@@ -877,13 +879,13 @@ def _draw_table(sheet, lay, rows, caption):
     for c, h in enumerate(lay.heads):
         cell(c, top, h, True)
     sheet.y -= lay.head_h
-    sheet.rule(sheet.y, 0.5)
+    sheet.rule(sheet.y, 0.5, xs[-1])
     sheet.y -= 0.04
     for k in rows:
         for c, lines in enumerate(lay.cells[k]):
             cell(c, sheet.y, lines)
         sheet.y -= lay.row_h[k]
-    sheet.rule(sheet.y, 0.9)
+    sheet.rule(sheet.y, 0.9, xs[-1])
     sheet.y -= 0.06
 
 
