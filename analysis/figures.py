@@ -223,3 +223,31 @@ def crushing_figure(run):
         if shown.size and np.nanmax(shown) > 0:
             a1.set_ylim(min(0.0, float(np.nanmin(shown))), 1.08 * float(np.nanmax(shown)))
     return fig
+
+
+def triaxial_figure(run):
+    """Permanent axial and volumetric strain [%] and resilient modulus [MPa] per load cycle
+    of a cyclic triaxial test (`analysis.triaxial.cycles`; an incomplete cycle as an open
+    marker, labelled so)."""
+    from . import triaxial
+    c = triaxial.cycles(run)
+    fig, (a1, a2) = _fig(2, (10, 4))
+    N, done = c["cycle"].values, c["complete"].values
+    if not done.any():
+        _empty(a1, "no complete load cycles")
+        _empty(a2, "no complete load cycles")
+        return fig
+    ea = 100 * c["permanent_axial_strain"].values
+    ev = 100 * c["permanent_volumetric_strain"].values
+    a1.plot(N[done], ea[done], "o-", ms=3, label="axial")
+    if np.isfinite(ev[done]).any():
+        a1.plot(N[done], ev[done], "s--", ms=3, label="volumetric")
+    _incomplete(a1, N, ea, done)
+    a1.legend()
+    a1.set(xlabel="load cycle N", ylabel="permanent strain [%]",
+           title=f"zero at the {c.attrs['zero']}")
+    m = 1e-6 * c["resilient_modulus"].values
+    a2.plot(N[done], m[done], "o-", ms=3)
+    _incomplete(a2, N, m, done)
+    a2.set(xlabel="load cycle N", ylabel="resilient modulus M_r [MPa]")
+    return fig

@@ -15,7 +15,8 @@ settings. Then the pages the run's content calls for:
 * a test's pages, chosen by its root attribute (`TEST_PAGES`, keyed by the names of
   `ballast.runfile.TEST_ATTRIBUTES`): ``cyclic_test`` (or a wall in sinusoidal motion)
   gives "Settlement" and "Resilient modulus" with the per-cycle table (incomplete cycles
-  marked), ``crushing_test`` gives "Crushing";
+  marked), ``crushing_test`` gives "Crushing", ``triaxial_test`` (with `analysis.triaxial`)
+  gives "Triaxial test";
 * "Bond failures" and "Strain and breakage" when the run has bonds or bond-break events,
   "Particle size distribution" only when bonds broke;
 * "Force chains" when contacts were recorded, and "Statistics" (speeds, radii, contact
@@ -27,13 +28,13 @@ out of range, cyclic options for a run without cyclic loading, a figure that fai
 other pages are written and the returned `Report` lists what was skipped (and so does the
 cover).
 
-A new test adds its pages with `register_test_pages` (the triaxial test's page is added so,
-under the name of its attribute)::
+A new test adds its pages with `register_test_pages`, under the name of its attribute (as
+the three above are added)::
 
-    def triaxial_pages(ctx):                 # ctx: ReportContext
+    def shear_box_pages(ctx):                # ctx: ReportContext
         fig = my_figure(ctx.tree)
-        return [Page("Triaxial test", [FigureBlock(fig, "Deviator stress [kPa] ...")])]
-    register_test_pages("triaxial_test", triaxial_pages)
+        return [Page("Shear box", [FigureBlock(fig, "Shear stress [kPa] against ...")])]
+    register_test_pages("shear_box_test", shear_box_pages)
 
 >>> report("run.h5", "report.pdf", page_size="letter")          # doctest: +SKIP
 """
@@ -50,6 +51,11 @@ import numpy as np
 from . import breakage, figures, settlement, stats
 from .io import (CRUSHING_TEST, CYCLIC_TEST, as_run, n_frames, scene, source_of, stored_test,
                  wall_names, _str)
+
+try:
+    from ballast.runfile import TRIAXIAL_TEST
+except ImportError:          # a schema without the triaxial test: no run carries it
+    TRIAXIAL_TEST = "triaxial_test"
 
 #: page sizes [in] (width, height), portrait
 PAGE_SIZES = {"a4": (210 / 25.4, 297 / 25.4), "letter": (8.5, 11.0)}
@@ -228,6 +234,11 @@ def _program(p):
     if kind == "sinusoid":
         return (f"sinusoidal load, mean {_g(1e-3 * p.get('mean', np.nan))} kN, amplitude "
                 f"{_g(1e-3 * p.get('amplitude', np.nan))} kN, {_g(p.get('frequency'))} Hz")
+    if kind == "triaxial":
+        return (f"triaxial deviator q {_g(1e-3 * p.get('q_min', np.nan))} to "
+                f"{_g(1e-3 * p.get('q_max', np.nan))} kPa at {_g(p.get('frequency'))} Hz on "
+                f"σ3' = {_g(1e-3 * p.get('sigma3', np.nan))} kPa (platen force A0 (σ3' + q), "
+                f"A0 = {_g(p.get('area'))} m²)")
     if kind == "train":
         return (f"train load, peak {_g(1e-3 * p.get('peak', np.nan))} kN, base "
                 f"{_g(1e-3 * p.get('base', np.nan))} kN, speed {_g(p.get('speed'))} m/s, car "
@@ -261,6 +272,14 @@ def wall_motion(tree, wall):
             text += f", {int(cyc['cycles'])} cycles"
         if cyc.get("t0") is not None:
             text += f" from t0 = {_g(cyc['t0'])} s (after seating)"
+        return text
+    tri = stored_test(tree, TRIAXIAL_TEST) or {}
+    if tri.get("platen_wall") == name:
+        text = f"force-servoed: {_program(tri.get('program'))}"
+        if tri.get("cycles") is not None:
+            text += f", {int(tri['cycles'])} cycles"
+        if tri.get("t0") is not None:
+            text += f" from t0 = {_g(tri['t0'])} s"
         return text
     m = wall.get("motion", {"type": "fixed"}) or {"type": "fixed"}
     kind = m.get("type", "fixed")
@@ -564,10 +583,46 @@ def _crushing_pages(ctx):
         TableBlock(["result", "value", "unit"], rows, "Crushing test results.")])]
 
 
+def _triaxial_pages(ctx):
+    """"Triaxial test" of `ballast.scenes.triaxial` (`analysis.triaxial.cycles`): permanent
+    strains and resilient modulus per cycle, the per-cycle table."""
+    from . import triaxial
+    c = triaxial.cycles(ctx.tree)
+    done = c["complete"].values
+    inc = int((~done).sum())
+    rows = []
+    for k in range(c.sizes["cycle"]):
+        rows.append([str(int(c["cycle"].values[k])),
+                     _g(100 * c["permanent_axial_strain"].values[k]),
+                     _g(100 * c["permanent_volumetric_strain"].values[k]),
+                     _g(100 * c["resilient_axial_strain"].values[k]),
+                     _g(1e-3 * c["deviator_amplitude"].values[k]),
+                     _g(1e-6 * c["resilient_modulus"].values[k]),
+                     _g(100 * c["tracking_error"].values[k], 3),
+                     "yes" if done[k] else "INCOMPLETE"])
+    inc_text = (f" {inc} of {len(done)} cycles are incomplete: marked INCOMPLETE, drawn as "
+                f"open red markers where they have a value." if inc else
+                f" All {len(done)} cycles are complete.")
+    return [Page("Triaxial test", [
+        FigureBlock(figures.triaxial_figure(ctx.tree),
+                    f"Permanent axial and volumetric strain after each load cycle N (left; "
+                    f"compression positive, zero at the {c.attrs['zero']}) and resilient "
+                    f"modulus M_r = dq / eps_r (right), at σ3' = "
+                    f"{_g(1e-3 * c.attrs['confining_pressure'])} kPa and "
+                    f"{_g(c.attrs['frequency'])} Hz.{inc_text}", 3.6),
+        TableBlock(["cycle\nN", "permanent axial\nstrain [%]", "permanent vol.\nstrain [%]",
+                    "resilient axial\nstrain [%]", "deviator ampl.\ndq [kPa]",
+                    "resilient modulus\nM_r [MPa]", "tracking\nerror [%]", "complete"],
+                   rows, f"Load cycles of the triaxial test; H_c = {_g(1e3 * c.attrs['H_c'])} "
+                   f"mm, A0 = {_g(c.attrs['area'])} m².")])]
+
+
 register_test_pages(CYCLIC_TEST, cyclic_pages, applies=_cyclic_applies,
                     options=("wall", "frequency", "start"))
 register_test_pages(CRUSHING_TEST, _crushing_pages)
-# the triaxial test (attribute "triaxial_test") registers its page here the same way
+# the triaxial test's attribute (ballast.runfile.TRIAXIAL_TEST where the schema has it) and
+# its analysis, analysis.triaxial: the page is made only for runs that carry the attribute
+register_test_pages(TRIAXIAL_TEST, _triaxial_pages)
 
 
 # -------------------------------------------------------------------------- other pages
