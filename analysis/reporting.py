@@ -1039,8 +1039,12 @@ def _write(tree, pages, path, size, skipped):
         fig.text(_MX / W, 0.45 / H, f"BallastDEM run report: {src}", fontsize=7.5,
                  color="0.35")
         fig.text(1 - _MX / W, 0.45 / H, created, fontsize=7.5, color="0.35", ha="right")
-    with PdfPages(path, metadata={"Title": f"BallastDEM run report: {src}",
-                                  "Creator": "analysis.report"}) as pdf:
+    import matplotlib
+    # TrueType (Type 42) fonts: the text stays searchable and copyable, and publishers that
+    # refuse Type 3 fonts take the PDF
+    with matplotlib.rc_context({"pdf.fonttype": 42}), \
+            PdfPages(path, metadata={"Title": f"BallastDEM run report: {src}",
+                                     "Creator": "analysis.report"}) as pdf:
         for _, fig in sheets:
             pdf.savefig(fig)
     return [t for t, _ in sheets]
