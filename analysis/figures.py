@@ -174,7 +174,8 @@ def force_chain_figure(run, frame=-1, plane="xz", angle=45.0, min_length=3):
 
 
 def statistics_figure(run, frame=-1):
-    """Distribution of contact normal forces f/<f> (log scale) and of sphere speeds."""
+    """Distribution of contact normal forces f/<f> (log scale) and of sphere speeds (counts
+    on a log scale)."""
     fig, (a1, a2) = _fig(2, (10, 4))
     cs = stats.contact_force_statistics(run, frame)
     if int(cs["count"]):
@@ -187,8 +188,10 @@ def statistics_figure(run, frame=-1):
     tree = as_run(run)
     v = tree["velocity"].isel(frame=frame).values
     if v.size:
-        a2.hist(np.linalg.norm(v, axis=1), bins=30)
-    a2.set(xlabel="speed [m/s]", ylabel="spheres")
+        # counts on a log scale: a few fast spheres (a rattler, a stone breaking off) set the
+        # range and would leave the bulk in one bar of a linear plot
+        a2.hist(np.linalg.norm(v, axis=1), bins=30, log=True)
+    a2.set(xlabel="speed [m/s]", ylabel="spheres (log scale)")
     return fig
 
 

@@ -705,7 +705,8 @@ def _statistics_page(ctx):
     if rec:
         blocks.append(FigureBlock(figures.statistics_figure(tree, k),
                                   f"Distribution of the contact normal forces f/<f> (left, "
-                                  f"log scale) and of the sphere speeds (right) at frame {k} "
+                                  f"log scale) and of the sphere speeds (right, counts on a log "
+                                  f"scale) at frame {k} "
                                   f"(t = {_g(t)} s).", 3.6))
     return [Page("Statistics", blocks + [table])]
 
