@@ -216,7 +216,9 @@ def energy_floor(x, radius, total_mass, gravity, impact_velocity):
     (g times the bed's extent plus the reference speed squared)."""
     if len(radius):
         lo, hi = x.min(axis=0), x.max(axis=0)
-        extent = float(np.linalg.norm(hi - lo) + 2 * radius.max())
+        # an infinite extent is refused by the neighbour grid (BC_ERR_EXTENT) right after
+        with np.errstate(over="ignore", invalid="ignore"):
+            extent = float(np.linalg.norm(hi - lo) + 2 * radius.max())
     else:
         extent = 1.0
     g = float(np.linalg.norm(gravity))

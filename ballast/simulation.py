@@ -296,11 +296,16 @@ class Simulation:
         (default: from the centre to the contact point, ``R - delta/2`` for sphere pairs,
         ``R - delta`` for walls) or ``"rigid"`` (the radius ``R``, the rigid-sphere answer;
         docs/core.md, "Lever arms").
+    grid_levels : int
+        Most levels of the neighbour grid (docs/core.md, "Neighbour search"): 0 (default)
+        automatic, one per factor 2 in sphere size; 1 the one-level grid with the cell of the
+        largest sphere, for comparisons. Results do not depend on it (bitwise).
     """
 
     def __init__(self, scene, seed=1, dt=None, local_damping=0.0, threads=None, force_dt=False,
                  icont=1, isearch=None, skin=None, max_overlap=0.3, impact_velocity=None,
-                 wall_slots=8, progress=None, lever_arm="contact", _restart=None):
+                 wall_slots=8, progress=None, lever_arm="contact", grid_levels=0,
+                 _restart=None):
         self.scene = scene
         self.seed = int(seed)
         self.progress = progress
@@ -374,6 +379,11 @@ class Simulation:
         t0, step0 = (0.0, 0) if _restart is None else (_restart["time"], _restart["step"])
         self._core = _core.Core(st, wa.records, wa.tri, wa.tri_wall, pp, pw, params, float(t0),
                                 int(step0))
+        if not (isinstance(grid_levels, (int, np.integer)) and
+                0 <= grid_levels <= _core.GRID_MAX_LEVELS):
+            raise InputError(f"expected 0 <= grid_levels <= {_core.GRID_MAX_LEVELS} (an "
+                             f"integer), got {grid_levels!r}", None, None, "grid_levels")
+        self._core.set_grid_levels(int(grid_levels))
         self._off0 = np.array([assemble.motion_offset(w.motion, 0.0)
                                for w in scene.walls]).reshape(-1, 3)
         self._bonds = None
@@ -393,7 +403,7 @@ class Simulation:
         else:
             for k in ("x", "v", "w", "f", "t", "fext"):
                 st[k][...] = _restart[k]
-            self._core.import_history(_restart["history"])
+            self._guard(self._core.import_history, _restart["history"])
             for k, row in enumerate(_restart.get("wall_motion", ())):
                 self._core.set_wall_motion(k, int(row[0]), row[1:])
             # the contacts in force (contacts(), wall forces, elastic energy of the first frame
@@ -612,6 +622,13 @@ class Simulation:
                                      f"{self.max_overlap:g})",
                           "nan": ""}[exc.kind]
                 raise StabilityError(exc.kind, exc.step, exc.particle, safe, detail) from None
+            if exc.kind == "extent":
+                # the grid cannot be sized over such positions (neighbor.c check_extent)
+                raise InputError(f"sphere {exc.particle}: coordinate {exc.value!r} [m] at step "
+                                 f"{exc.step} is not finite or too far from the other "
+                                 "spheres for the neighbour grid (the spheres may span at "
+                                 "most 2**40 times the smallest sphere's diameter plus the "
+                                 "skin)", None, None, "center") from None
             if exc.kind == "wall_slots":
                 msg = (f"sphere {exc.particle} touches {int(exc.value)} wall features at step "
                        f"{exc.step}, more than wall_slots allows")

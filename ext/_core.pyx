@@ -49,6 +49,8 @@ BOND_NSTATE = BC_BOND_NSTATE
 MAX_WALL_SLOTS = BC_MAX_WALL_SLOTS
 #: doubles of contact history per sphere pair or wall slot (checkpoint pair/wall_history)
 HISTORY_NVAL = BC_HISTORY_NVAL
+#: most levels of the neighbour grid (Simulation's grid_levels)
+GRID_MAX_LEVELS = BC_GRID_MAX_LEVELS
 #: doubles of one bc_pair record (the pair tables' row; ballast.timestep.PAIR_FIELDS names them)
 PAIR_NVAL = sizeof(bc_pair) // sizeof(double)
 
@@ -56,7 +58,8 @@ WALL_FIELDS = ("type", "mat", "motion", "mparam", "k_const", "k_per_radius", "po
                "tri_start", "tri_count")
 
 _KINDS = {BC_ERR_NAN: "nan", BC_ERR_ENERGY: "energy", BC_ERR_OVERLAP: "overlap",
-          BC_ERR_NOMEM: "memory", BC_ERR_ARG: "argument", BC_ERR_WALL_SLOTS: "wall_slots"}
+          BC_ERR_NOMEM: "memory", BC_ERR_ARG: "argument", BC_ERR_WALL_SLOTS: "wall_slots",
+          BC_ERR_EXTENT: "extent"}
 
 
 class CoreError(RuntimeError):
@@ -274,6 +277,15 @@ cdef class Core:
 
     def request_build(self):
         bc_request_build(self.sys)
+
+    def set_grid_levels(self, int32_t levels):
+        """Most levels of the neighbour grid from the next build: 0 automatic, 1 one level."""
+        self._check(bc_set_grid_levels(self.sys, levels))
+
+    @property
+    def grid_levels(self):
+        """Non-empty levels of the neighbour grid at the last build."""
+        return bc_grid_levels(self.sys)
 
     def set_local_damping(self, double alpha):
         self._check(bc_set_local_damping(self.sys, alpha))

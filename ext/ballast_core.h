@@ -34,7 +34,10 @@ typedef enum {
     BC_ERR_OVERLAP = 3,    /* an overlap beyond max_overlap times the smaller radius */
     BC_ERR_NOMEM = 4,      /* an allocation failed */
     BC_ERR_ARG = 5,        /* an argument is out of range */
-    BC_ERR_WALL_SLOTS = 6  /* a sphere touches more wall features than it has slots for */
+    BC_ERR_WALL_SLOTS = 6, /* a sphere touches more wall features than it has slots for */
+    BC_ERR_EXTENT = 7      /* a position the neighbour grid cannot span: not finite, or the
+                              spheres spread over more than 2^40 cells of the smallest sphere's
+                              size (bc_error_info: the sphere and that coordinate) */
 } bc_status;
 
 enum { BC_LAW_LINEAR = 0, BC_LAW_HERTZ = 1 };
@@ -47,6 +50,7 @@ enum { BC_ARM_CONTACT = 0, BC_ARM_RIGID = 1 };
 /* Limits and record widths (ballast._core exports them; Python never retypes them) */
 #define BC_MAX_WALL_SLOTS 16  /* largest bc_params.nslot: wall contacts one sphere can hold */
 #define BC_MOTION_NPAR 7      /* parameters of a wall motion (bc_wall.mparam) */
+#define BC_GRID_MAX_LEVELS 16 /* most levels of the neighbour grid (cell sizes a factor 2 apart) */
 #define BC_HISTORY_NVAL 6     /* contact history per sphere pair or wall slot: tangential
                                  spring [m] (3), rolling spring torque [N m] (3) */
 
@@ -172,6 +176,11 @@ int64_t bc_step(const bc_system *sys);
 int64_t bc_nbuilds(const bc_system *sys);
 bc_status bc_set_dt(bc_system *sys, double dt);
 void bc_request_build(bc_system *sys);          /* after the caller moved spheres */
+/* Most levels of the neighbour grid (neighbor.c): 0 = automatic (up to BC_GRID_MAX_LEVELS,
+ * one per factor 2 in 2 r + skin), 1 = one level with the cell of the largest sphere (the grid
+ * of before; for comparisons). The pairs listed, hence the results, do not depend on it. */
+bc_status bc_set_grid_levels(bc_system *sys, int32_t levels);
+int32_t bc_grid_levels(const bc_system *sys);   /* non-empty levels of the last build */
 bc_status bc_set_local_damping(bc_system *sys, double alpha);
 bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam);
 void bc_wall_offset(const bc_system *sys, int32_t wall, double *off);

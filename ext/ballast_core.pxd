@@ -17,6 +17,7 @@ cdef extern from "ballast_core.h" nogil:
         BC_MAX_WALL_SLOTS
         BC_MOTION_NPAR
         BC_HISTORY_NVAL
+        BC_GRID_MAX_LEVELS
 
     ctypedef enum bc_status:
         BC_OK
@@ -26,6 +27,7 @@ cdef extern from "ballast_core.h" nogil:
         BC_ERR_NOMEM
         BC_ERR_ARG
         BC_ERR_WALL_SLOTS
+        BC_ERR_EXTENT
 
     ctypedef struct bc_pair:
         double zeta, mu, rns, rzs, mur, etar, estar, gstar
@@ -125,6 +127,8 @@ cdef extern from "ballast_core.h" nogil:
     int64_t bc_nbuilds(const bc_system *sys)
     bc_status bc_set_dt(bc_system *sys, double dt)
     void bc_request_build(bc_system *sys)
+    bc_status bc_set_grid_levels(bc_system *sys, int32_t levels)
+    int32_t bc_grid_levels(const bc_system *sys)
     bc_status bc_set_local_damping(bc_system *sys, double alpha)
     bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam)
     void bc_wall_offset(const bc_system *sys, int32_t wall, double *off)

@@ -280,6 +280,15 @@ bc_status bc_set_dt(bc_system *sys, double dt) {
 
 void bc_request_build(bc_system *sys) { sys->need_build = 1; }
 
+bc_status bc_set_grid_levels(bc_system *sys, int32_t levels) {
+    if (levels < 0 || levels > BC_GRID_MAX_LEVELS) return BC_ERR_ARG;
+    sys->grid_levels = levels;
+    sys->need_build = 1;
+    return BC_OK;
+}
+
+int32_t bc_grid_levels(const bc_system *sys) { return sys->nlevels; }
+
 bc_status bc_set_local_damping(bc_system *sys, double alpha) {
     if (!(alpha >= 0.0 && alpha < 1.0)) return BC_ERR_ARG;
     sys->p.local_damping = alpha;

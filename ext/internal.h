@@ -108,6 +108,8 @@ struct bc_system {
     int64_t *cell_start;
     int64_t *cell_items;
     int64_t ncell_cap;
+    int32_t grid_levels;    /* most levels, 0 automatic (bc_set_grid_levels) */
+    int32_t nlevels;        /* non-empty levels of the last build */
 
     /* wall slots: n x nslot */
     int32_t *sw;            /* wall index or -1 */

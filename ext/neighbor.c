@@ -1,10 +1,27 @@
-/* neighbor.c: cell grid + Verlet skin neighbour lists, mesh candidates, history carry-over.
+/* neighbor.c: multi-level cell grid + Verlet skin neighbour lists, mesh candidates, history
+ * carry-over.
  *
  * Pairs (i, j), i < j, whose gap is below the skin are listed per i in increasing j (a CSR
  * layout). Contact history is carried from the previous list to the new one by merging the two
- * sorted j lists of each i, so it survives every rebuild. The grid's cell is at least the
- * largest diameter plus the skin; a cap on the cell count keeps memory bounded for sparse
- * scenes.
+ * sorted j lists of each i, so it survives every rebuild.
+ *
+ * The grid is the hierarchical cell list of Ogarko & Luding (2012, "A fast multilevel algorithm
+ * for contact detection of arbitrarily polydisperse objects", Comput. Phys. Commun. 183, 931):
+ * each sphere goes to one level by the cell it needs, 2 r + skin: with H the largest such cell,
+ * level l holds the spheres with H/2^(l+1) < 2 r + skin <= H/2^l (at most GRID_MAX_LEVELS, the
+ * last taking all smaller ones), and level l's cell is 2 rmax_l + skin of its own largest sphere,
+ * over the bounding box of its own spheres. Sphere i looks in every level m at the cells that
+ * meet the box of half-width r_i + rmax_m + skin around it: 2 or 3 cells a direction in its own
+ * level and coarser ones, about (2 r_i/h_m)^3 in finer ones. Their cross-level search runs one
+ * way between two levels; here every sphere searches every level and keeps j > i, so each pair
+ * is listed under its lower index as before and no list needs a transpose. The pairs listed are
+ * those closer than the skin whatever the grid (a set, sorted by j), so the lists, and the
+ * results, do not depend on the levels: a monodisperse bed has one level, with the cell and the
+ * cells of the one-level grid of before (cell = largest diameter + skin), and
+ * bc_set_grid_levels(sys, 1) forces that one level for comparisons. A cap on the cell count of
+ * each level (about 2 n_l + 64) keeps memory bounded for sparse scenes; positions that are not
+ * finite, or that span more than GRID_MAX_SPAN cells of the finest level's size, are refused
+ * (BC_ERR_EXTENT) instead of sized.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -12,71 +29,192 @@
 
 #include "internal.h"
 
+/* widest span of the spheres, in cells of the smallest cell any sphere needs (2 r_min + skin):
+ * 2^40, e.g. 10^9 m for 1 mm spheres; beyond it a sphere has escaped, and a grid over such a box
+ * either holds everything in one cell or cannot be counted in int64 */
+#define GRID_MAX_SPAN 1099511627776.0
+
 typedef struct {
-    double lo[3], h;
-    int64_t nc[3], ncell;
+    double lo[3], hi[3], h, rmax;
+    int64_t nc[3], ncell, off, count;   /* off: the level's first cell in sys->cell_start */
+} level_t;
+
+typedef struct {
+    int nlev;        /* levels 0 .. nlev - 1 (some may be empty: count 0) */
+    double hmax;     /* the largest cell a sphere needs, 2 rmax + skin [m] */
+    level_t L[BC_GRID_MAX_LEVELS];
 } grid_t;
 
-static int64_t cell_coord(const grid_t *g, double x, int d) {
-    int64_t c = (int64_t)floor((x - g->lo[d]) / g->h);
-    if (c < 0) c = 0;
-    if (c >= g->nc[d]) c = g->nc[d] - 1;
-    return c;
+/* The level of a sphere that needs a cell of `need` [m]. */
+static inline int level_of(double hmax, int maxlev, double need) {
+    int l = 0;
+    double t = 0.5 * hmax;
+    while (l < maxlev - 1 && need <= t) { t *= 0.5; l++; }
+    return l;
+}
+
+static inline int64_t cell_coord(const level_t *g, double x, int d) {
+    double c = floor((x - g->lo[d]) / g->h);
+    if (!(c >= 0.0)) return 0;
+    if (c >= (double)g->nc[d]) return g->nc[d] - 1;
+    return (int64_t)c;
+}
+
+/* Cells of level g that meet [x - reach, x + reach] along d: *a .. *b; 0 if none. */
+static inline int cell_range(const level_t *g, double x, double reach, int d, int64_t *a,
+                             int64_t *b) {
+    double ca = floor((x - reach - g->lo[d]) / g->h), cb = floor((x + reach - g->lo[d]) / g->h);
+    if (cb < 0.0 || ca >= (double)g->nc[d]) return 0;
+    *a = ca < 0.0 ? 0 : (int64_t)ca;
+    *b = cb >= (double)g->nc[d] ? g->nc[d] - 1 : (int64_t)cb;
+    return 1;
+}
+
+/* The search reach, widened by a few ulps so that the cell range is never short of a pair
+ * exactly at the cut-off by rounding (the distance test decides; a wider range only costs) */
+static inline double widen(double reach) { return reach * (1.0 + 1e-12); }
+
+/* Refuse positions the grid cannot span: the first non-finite coordinate, else the sphere
+ * farthest from the mean position along the dimension whose span is too wide. */
+static bc_status check_extent(bc_system *sys, const double *lo, const double *hi, double hmin) {
+    const int64_t n = sys->s.n;
+    const double *x = sys->s.x;
+    for (int64_t i = 0; i < n; i++)
+        for (int d = 0; d < 3; d++)
+            if (!isfinite(x[3 * i + d])) {
+                sys->err_step = sys->step;
+                sys->err_particle = i;
+                sys->err_value = x[3 * i + d];
+                return BC_ERR_EXTENT;
+            }
+    for (int d = 0; d < 3; d++) {
+        if (hi[d] - lo[d] <= GRID_MAX_SPAN * hmin) continue;   /* false for an inf span too */
+        double mean = 0.0;
+        for (int64_t i = 0; i < n; i++) mean += x[3 * i + d] / (double)n;   /* no overflow */
+        int64_t arg = 0;
+        double far = -1.0;
+        for (int64_t i = 0; i < n; i++) {
+            double e = fabs(x[3 * i + d] - mean);
+            if (e > far) { far = e; arg = i; }
+        }
+        sys->err_step = sys->step;
+        sys->err_particle = arg;
+        sys->err_value = x[3 * arg + d];
+        return BC_ERR_EXTENT;
+    }
+    return BC_OK;
 }
 
 static bc_status make_grid(bc_system *sys, grid_t *g) {
     const int64_t n = sys->s.n;
     const double *x = sys->s.x;
+    const double *r = sys->s.radius;
+    const double skin = sys->p.skin;
     double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-    double rmax = 0.0;
+    double rmax = 0.0, rmin = INFINITY;
     for (int64_t i = 0; i < n; i++) {
         for (int d = 0; d < 3; d++) {
             if (x[3 * i + d] < lo[d]) lo[d] = x[3 * i + d];
             if (x[3 * i + d] > hi[d]) hi[d] = x[3 * i + d];
         }
-        if (sys->s.radius[i] > rmax) rmax = sys->s.radius[i];
+        if (r[i] > rmax) rmax = r[i];
+        if (r[i] < rmin) rmin = r[i];
     }
     if (n == 0) {
         for (int d = 0; d < 3; d++) { lo[d] = 0.0; hi[d] = 0.0; }
+        rmin = 0.0;
     }
-    double h = 2.0 * rmax + sys->p.skin;
-    if (!(h > 0.0)) h = 1.0;
-    /* cap the number of cells at about 2n + 64 by growing the cell */
-    double cap = 2.0 * (double)n + 64.0;
-    for (;;) {
-        double nc = 1.0;
-        for (int d = 0; d < 3; d++) nc *= floor((hi[d] - lo[d]) / h) + 1.0;
-        if (nc <= cap) break;
-        h *= 1.25;
+    double hmax = 2.0 * rmax + skin;
+    if (!(hmax > 0.0)) hmax = 1.0;
+    double hmin = 2.0 * rmin + skin;
+    if (!(hmin > 0.0)) hmin = hmax;
+    bc_status st = check_extent(sys, lo, hi, hmin);
+    if (st != BC_OK) return st;
+
+    const int maxlev = sys->grid_levels > 0 ? sys->grid_levels : BC_GRID_MAX_LEVELS;
+    memset(g, 0, sizeof(*g));
+    g->hmax = hmax;
+    for (int l = 0; l < BC_GRID_MAX_LEVELS; l++)
+        for (int d = 0; d < 3; d++) { g->L[l].lo[d] = INFINITY; g->L[l].hi[d] = -INFINITY; }
+    uint8_t *lev = malloc((size_t)(n > 0 ? n : 1));
+    if (!lev) return BC_ERR_NOMEM;
+    if (maxlev == 1) {
+        /* one level: the one-level grid of before, over the box of all spheres */
+        memset(lev, 0, (size_t)n);
+        level_t *L = &g->L[0];
+        L->count = n;
+        L->rmax = rmax;
+        for (int d = 0; d < 3; d++) { L->lo[d] = lo[d]; L->hi[d] = hi[d]; }
+    } else {
+        for (int64_t i = 0; i < n; i++) {
+            int l = level_of(hmax, maxlev, 2.0 * r[i] + skin);
+            lev[i] = (uint8_t)l;
+            level_t *L = &g->L[l];
+            L->count++;
+            if (r[i] > L->rmax) L->rmax = r[i];
+            for (int d = 0; d < 3; d++) {
+                if (x[3 * i + d] < L->lo[d]) L->lo[d] = x[3 * i + d];
+                if (x[3 * i + d] > L->hi[d]) L->hi[d] = x[3 * i + d];
+            }
+        }
     }
-    g->h = h;
-    g->ncell = 1;
-    for (int d = 0; d < 3; d++) {
-        g->lo[d] = lo[d];
-        g->nc[d] = (int64_t)floor((hi[d] - lo[d]) / h) + 1;
-        g->ncell *= g->nc[d];
+    if (n == 0) {
+        g->L[0].count = 0;
+        for (int d = 0; d < 3; d++) { g->L[0].lo[d] = 0.0; g->L[0].hi[d] = 0.0; }
     }
-    if (g->ncell + 1 > sys->ncell_cap) {
+    int64_t ncell = 0;
+    g->nlev = 0;
+    sys->nlevels = 0;
+    for (int l = 0; l < maxlev; l++) {
+        level_t *L = &g->L[l];
+        if (L->count == 0 && !(n == 0 && l == 0)) continue;
+        g->nlev = l + 1;
+        sys->nlevels++;
+        double h = 2.0 * L->rmax + skin;
+        if (!(h > 0.0)) h = 1.0;
+        /* cap the number of cells at about 2 n_l + 64 by growing the cell; the span check
+         * bounds the growth to log_1.25(GRID_MAX_SPAN), about 125 rounds */
+        double cap = 2.0 * (double)L->count + 64.0;
+        for (;;) {
+            double nc = 1.0;
+            for (int d = 0; d < 3; d++) nc *= floor((L->hi[d] - L->lo[d]) / h) + 1.0;
+            if (nc <= cap) break;
+            h *= 1.25;
+        }
+        L->h = h;
+        L->ncell = 1;
+        for (int d = 0; d < 3; d++) {
+            L->nc[d] = (int64_t)floor((L->hi[d] - L->lo[d]) / h) + 1;
+            L->ncell *= L->nc[d];
+        }
+        L->off = ncell;
+        ncell += L->ncell;
+    }
+    if (ncell + 1 > sys->ncell_cap) {
         free(sys->cell_start);
-        sys->cell_start = malloc(sizeof(int64_t) * (size_t)(g->ncell + 1));
-        if (!sys->cell_start) return BC_ERR_NOMEM;
-        sys->ncell_cap = g->ncell + 1;
+        sys->cell_start = malloc(sizeof(int64_t) * (size_t)(ncell + 1));
+        if (!sys->cell_start) { sys->ncell_cap = 0; free(lev); return BC_ERR_NOMEM; }
+        sys->ncell_cap = ncell + 1;
     }
-    /* counting sort of spheres into cells; stable, so each cell lists spheres by index */
+    /* counting sort of spheres into cells, level by level; stable, so each cell lists spheres
+     * by index */
     int64_t *cs = sys->cell_start;
-    memset(cs, 0, sizeof(int64_t) * (size_t)(g->ncell + 1));
+    memset(cs, 0, sizeof(int64_t) * (size_t)(ncell + 1));
     int64_t *cellof = malloc(sizeof(int64_t) * (size_t)(n > 0 ? n : 1));
-    if (!cellof) return BC_ERR_NOMEM;
+    if (!cellof) { free(lev); return BC_ERR_NOMEM; }
     for (int64_t i = 0; i < n; i++) {
-        int64_t c = (cell_coord(g, x[3 * i], 0) * g->nc[1] + cell_coord(g, x[3 * i + 1], 1))
-                        * g->nc[2] + cell_coord(g, x[3 * i + 2], 2);
+        const level_t *L = &g->L[lev[i]];
+        int64_t c = L->off + (cell_coord(L, x[3 * i], 0) * L->nc[1] +
+                              cell_coord(L, x[3 * i + 1], 1)) * L->nc[2] +
+                    cell_coord(L, x[3 * i + 2], 2);
         cellof[i] = c;
         cs[c + 1]++;
     }
-    for (int64_t c = 0; c < g->ncell; c++) cs[c + 1] += cs[c];
-    int64_t *fill = malloc(sizeof(int64_t) * (size_t)(g->ncell > 0 ? g->ncell : 1));
+    free(lev);
+    for (int64_t c = 0; c < ncell; c++) cs[c + 1] += cs[c];
+    int64_t *fill = malloc(sizeof(int64_t) * (size_t)(ncell > 0 ? ncell : 1));
     if (!fill) { free(cellof); return BC_ERR_NOMEM; }
-    memcpy(fill, cs, sizeof(int64_t) * (size_t)g->ncell);
+    memcpy(fill, cs, sizeof(int64_t) * (size_t)ncell);
     for (int64_t i = 0; i < n; i++) sys->cell_items[fill[cellof[i]]++] = i;
     free(fill);
     free(cellof);
@@ -89,20 +227,26 @@ static int64_t pairs_of(const bc_system *sys, const grid_t *g, int64_t i, int32_
     const double *r = sys->s.radius;
     const double skin = sys->p.skin;
     const int32_t *body = sys->b.body;
-    int64_t c[3];
-    for (int d = 0; d < 3; d++) c[d] = cell_coord(g, x[3 * i + d], d);
+    const int fixed_i = sys->s.inv_mass[i] == 0.0;
     int64_t m = 0;
-    for (int64_t a = c[0] - 1; a <= c[0] + 1; a++) {
-        if (a < 0 || a >= g->nc[0]) continue;
-        for (int64_t b = c[1] - 1; b <= c[1] + 1; b++) {
-            if (b < 0 || b >= g->nc[1]) continue;
-            for (int64_t e = c[2] - 1; e <= c[2] + 1; e++) {
-                if (e < 0 || e >= g->nc[2]) continue;
-                int64_t cell = (a * g->nc[1] + b) * g->nc[2] + e;
-                for (int64_t k = sys->cell_start[cell]; k < sys->cell_start[cell + 1]; k++) {
+    for (int l = 0; l < g->nlev; l++) {
+        const level_t *L = &g->L[l];
+        if (L->count == 0) continue;
+        const double reach = widen(r[i] + L->rmax + skin);
+        int64_t a0, a1, b0, b1, e0, e1;
+        if (!cell_range(L, x[3 * i], reach, 0, &a0, &a1) ||
+            !cell_range(L, x[3 * i + 1], reach, 1, &b0, &b1) ||
+            !cell_range(L, x[3 * i + 2], reach, 2, &e0, &e1))
+            continue;
+        for (int64_t a = a0; a <= a1; a++) {
+            for (int64_t b = b0; b <= b1; b++) {
+                const int64_t row = L->off + (a * L->nc[1] + b) * L->nc[2];
+                for (int64_t k = sys->cell_start[row + e0]; k < sys->cell_start[row + e1 + 1];
+                     k++) {
+                    /* cells e0 .. e1 of a row are contiguous in cell_items: one run */
                     int64_t j = sys->cell_items[k];
                     if (j <= i) continue;
-                    if (sys->s.inv_mass[i] == 0.0 && sys->s.inv_mass[j] == 0.0) continue;
+                    if (fixed_i && sys->s.inv_mass[j] == 0.0) continue;
                     if (body && body[i] >= 0 && body[i] == body[j]) continue;  /* one clump */
                     double dx = x[3 * j] - x[3 * i], dy = x[3 * j + 1] - x[3 * i + 1],
                            dz = x[3 * j + 2] - x[3 * i + 2];
@@ -136,9 +280,6 @@ static bc_status build_mesh_candidates(bc_system *sys, const grid_t *g) {
     sys->nmc = 0;
     memset(sys->mc_start, 0, sizeof(int64_t) * (size_t)(n + 1));
     if (sys->ntri == 0 || n == 0) return BC_OK;
-    double rmax = 0.0;
-    for (int64_t i = 0; i < n; i++) if (sys->s.radius[i] > rmax) rmax = sys->s.radius[i];
-    const double reach = rmax + sys->p.skin;
     int64_t cap = 0, cnt = 0;
     int64_t *pi = NULL;
     int32_t *pt = NULL;
@@ -146,43 +287,52 @@ static bc_status build_mesh_candidates(bc_system *sys, const grid_t *g) {
         const double *off = sys->wall_off + 3 * sys->tri_wall[t];
         double v[9];
         for (int k = 0; k < 9; k++) v[k] = sys->tri[9 * t + k] + off[k % 3];
-        int64_t lo[3], hi[3];
-        int skip = 0;
+        double mid[3], half[3];
         for (int d = 0; d < 3; d++) {
-            double mn = fmin(v[d], fmin(v[3 + d], v[6 + d])) - reach;
-            double mx = fmax(v[d], fmax(v[3 + d], v[6 + d])) + reach;
-            double top = g->lo[d] + g->h * (double)g->nc[d];
-            if (mx < g->lo[d] || mn > top) { skip = 1; break; }
-            lo[d] = cell_coord(g, mn, d);
-            hi[d] = cell_coord(g, mx, d);
+            double mn = fmin(v[d], fmin(v[3 + d], v[6 + d]));
+            double mx = fmax(v[d], fmax(v[3 + d], v[6 + d]));
+            mid[d] = 0.5 * (mn + mx);
+            half[d] = 0.5 * (mx - mn);
         }
-        if (skip) continue;
-        for (int64_t a = lo[0]; a <= hi[0]; a++)
-            for (int64_t b = lo[1]; b <= hi[1]; b++)
-                for (int64_t e = lo[2]; e <= hi[2]; e++) {
-                    int64_t cell = (a * g->nc[1] + b) * g->nc[2] + e;
-                    for (int64_t k = sys->cell_start[cell]; k < sys->cell_start[cell + 1]; k++) {
-                        int64_t i = sys->cell_items[k];
-                        if (point_triangle_dist(sys->s.x + 3 * i, v) >=
-                            sys->s.radius[i] + sys->p.skin)
-                            continue;
-                        if (cnt == cap) {
-                            cap = cap ? 2 * cap : 1024;
-                            int64_t *npi = realloc(pi, sizeof(int64_t) * (size_t)cap);
-                            int32_t *npt = realloc(pt, sizeof(int32_t) * (size_t)cap);
-                            if (!npi || !npt) {
-                                free(npi ? npi : pi);
-                                free(npt ? npt : pt);
-                                return BC_ERR_NOMEM;
+        /* each sphere is in one level, so (sphere, triangle) pairs come once, in increasing
+         * triangle order per sphere */
+        for (int l = 0; l < g->nlev; l++) {
+            const level_t *L = &g->L[l];
+            if (L->count == 0) continue;
+            const double reach = L->rmax + sys->p.skin;
+            int64_t lo[3], hi[3];
+            int skip = 0;
+            for (int d = 0; d < 3 && !skip; d++)
+                skip = !cell_range(L, mid[d], widen(half[d] + reach), d, lo + d, hi + d);
+            if (skip) continue;
+            for (int64_t a = lo[0]; a <= hi[0]; a++)
+                for (int64_t b = lo[1]; b <= hi[1]; b++)
+                    for (int64_t e = lo[2]; e <= hi[2]; e++) {
+                        int64_t cell = L->off + (a * L->nc[1] + b) * L->nc[2] + e;
+                        for (int64_t k = sys->cell_start[cell]; k < sys->cell_start[cell + 1];
+                             k++) {
+                            int64_t i = sys->cell_items[k];
+                            if (point_triangle_dist(sys->s.x + 3 * i, v) >=
+                                sys->s.radius[i] + sys->p.skin)
+                                continue;
+                            if (cnt == cap) {
+                                cap = cap ? 2 * cap : 1024;
+                                int64_t *npi = realloc(pi, sizeof(int64_t) * (size_t)cap);
+                                if (npi) pi = npi;
+                                int32_t *npt = realloc(pt, sizeof(int32_t) * (size_t)cap);
+                                if (npt) pt = npt;
+                                if (!npi || !npt) {
+                                    free(pi);
+                                    free(pt);
+                                    return BC_ERR_NOMEM;
+                                }
                             }
-                            pi = npi;
-                            pt = npt;
+                            pi[cnt] = i;
+                            pt[cnt] = (int32_t)t;
+                            cnt++;
                         }
-                        pi[cnt] = i;
-                        pt[cnt] = (int32_t)t;
-                        cnt++;
                     }
-                }
+        }
     }
     if (cnt > sys->cap_mc) {
         free(sys->mc_tri);
