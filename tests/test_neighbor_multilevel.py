@@ -6,8 +6,8 @@ tolerance), with a tight skin (the search box as small as it gets) and the defau
 number of grid levels is the one the rule gives (one per factor 2 in 2 r + skin); the
 multi-level and the one-level grid give bitwise the same run (the pairs listed are a set, so
 the grid must not change a bit) and so do 1 and 2 threads; positions the grid cannot span are
-refused quickly with an InputError naming the sphere; a rain of sand at size ratio 10 (beyond
-the old scene's reach in time) enters the bed and gives its VCI.
+refused quickly with an InputError naming the sphere. Sand rained at size ratio 10:
+tests/test_scenes_sand.py.
 """
 import math
 import subprocess
@@ -153,24 +153,3 @@ def test_far_outlier_is_named_and_sparse_scenes_run():
     sim = ballast.Simulation(scene([[0, 0, 0], [1e6, 0, 0]], 0.01), progress=False)
     sim.run(steps=10)
     assert sim.n_contacts == 0
-
-
-def test_sand_at_size_ratio_10_enters_the_bed():
-    """rain_sand at size ratio 10 (capped at 20 before, and a ratio of 4 took minutes): the
-    sand mass gives the VCI to within one sand sphere, and the sand works into the bed."""
-    from ballast.scenes import sand
-    from ballast.scenes.regions import Box
-    from ballast.scenes.specimen import generate
-    mat = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
-               rolling_friction=0.2)
-    wall = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
-    sm = dict(density=2650.0, normal_stiffness=1e5, restitution=0.4, friction=0.5)
-    bed = generate(Box((0, 0, 0), (0.25, 0.2, 0.5)), mat, wall, bed_depth=0.12, cc=0.3, seed=2)
-    out = sand.rain_sand(bed, mat, wall, sm, target_vci=2.0, size_ratio=10.0,
-                         vibrate_time=0.05, seed=2)
-    m_b = 2700 * 4 / 3 * math.pi * np.sum(bed.radii ** 3)
-    one = 2650 * math.pi / 6 * out["sand_diameter"] ** 3
-    dv = (1 + 0.7) / out["e_b"] * (2.7 / 2.65) * one / m_b * 100
-    assert abs(out["vci"] - 2.0) <= dv
-    assert out["sand_diameter"] == pytest.approx(bed.d50 / 10, rel=1e-12)
-    assert out["fraction_in_bed"] > 0.9

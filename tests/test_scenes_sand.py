@@ -44,6 +44,21 @@ def test_sand_reaches_vci_and_enters_the_bed(bed):
     assert fouled.d50 == pytest.approx(bed.d50, rel=0.05)   # d50 of the stones, not the sand
 
 
+def test_sand_at_size_ratio_10_enters_the_bed(bed):
+    """Size ratio 10 (the multi-level neighbour grid; a ratio of 4 took minutes with the
+    one-level grid sized by the stones): the sand mass gives the VCI to within one sand sphere,
+    the sand is d50/10 and works into the bed (as at ratio 4 above)."""
+    out = sand.rain_sand(bed, MAT, WALL, SAND, target_vci=2.0, size_ratio=10.0,
+                         vibrate_time=0.05, seed=2)
+    m_b = 2700 * 4 / 3 * math.pi * np.sum(bed.radii ** 3)
+    one = 2650 * math.pi / 6 * out["sand_diameter"] ** 3
+    dv = (1 + 0.7) / out["e_b"] * (2.7 / 2.65) * one / m_b * 100
+    assert abs(out["vci"] - 2.0) <= dv
+    assert out["sand_diameter"] == pytest.approx(bed.d50 / 10, rel=1e-12)
+    assert out["n_sand"] > 500
+    assert out["fraction_in_bed"] > 0.9
+
+
 def test_vci_zero_is_the_vibrated_clean_control(bed):
     """No sand is placed, the stones are vibrated as for a fouled bed (so settle at least as
     dense: the top stones do not rise on average), and the indices are those of clean ballast."""
@@ -63,7 +78,7 @@ def test_fines_passing_75um_enter_fi():
 
 
 @pytest.mark.parametrize("kw, match", [(dict(target_vci=-1.0), "VCI"),
-                                       (dict(size_ratio=25.0), "size ratio"),
+                                       (dict(size_ratio=60.0), "size ratio"),
                                        (dict(p0075=120.0), "p0075")])
 def test_bad_inputs_are_refused(bed, kw, match):
     with pytest.raises(Exception, match=match):

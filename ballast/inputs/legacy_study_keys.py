@@ -14,6 +14,7 @@ Kinds beyond the manual's (logical, int, real): ``word`` (one of a few words, an
 from __future__ import annotations
 
 from ..errors import InputError
+from ..scenes.sand import MAX_SIZE_RATIO
 from ._common import parse_real
 
 _POS = dict(lo=0.0, lo_open=True)
@@ -87,7 +88,7 @@ STUDY_KEYS = (
      "void contaminant index of each fouled bed (0: clean, same vibration)", "sand"),
     ("FOULING", "word", dict(words=("explicit", "implicit")), "", "explicit", "sand.fouling",
      "explicit: sand spheres rained in; implicit: no sand, friction lowered with VCI", "sand"),
-    ("SAND_SIZE_RATIO", "real", dict(lo=1.0, lo_open=True, hi=20.0), "", "8",
+    ("SAND_SIZE_RATIO", "real", dict(lo=1.0, lo_open=True, hi=MAX_SIZE_RATIO), "", "8",
      "sand.size_ratio", "d50 of the ballast / diameter of the (coarse-grained) sand", "sand"),
     ("E_F", "real", _POS, "", "0.7", "sand.e_f", "void ratio of the sand in the voids", "sand"),
     ("GS_F", "real", _POS, "", "2.65", "sand.gs_f", "specific gravity of the sand", "sand"),
@@ -130,8 +131,8 @@ STUDY_SPEC = {k[0]: (k[1], k[2]) for k in STUDY_KEYS}
 #: the kinds this module converts (the manual's kinds are converted by legacy.py)
 STUDY_KINDS = ("word", "name", "reals")
 STUDY_WHY = {"VCI": "VCI is a percentage of the void volume",
-             "SAND_SIZE_RATIO": "the sand is coarser than 1/20 of the ballast (coarse "
-                                "graining) and finer than the ballast",
+             "SAND_SIZE_RATIO": f"the sand is coarser than 1/{MAX_SIZE_RATIO:g} of the "
+                                "ballast (coarse graining) and finer than the ballast",
              "FINAL_STRAIN": "the crushing test goes to at least 8 % strain",
              "ALPHA": "a servo gain is a fraction"}
 

@@ -13,7 +13,7 @@ Indices (Rojas-Vivanco et al. 2025, *Transp. Geotech.* 55:101701, as tabulated i
 Explicit sand: real wind-blown sand (0.075-2 mm) against 40 mm ballast is a size ratio of 20 to
 500, beyond what a box of a few hundred stones can carry. The scene therefore uses
 *coarse-grained* sand: each DEM sand sphere of diameter ``d50_ballast / size_ratio`` (ratio
-<= 20, default 8) stands for many real grains; its mass is what counts in VCI, and FI is
+<= 50, default 8) stands for many real grains; its mass is what counts in VCI, and FI is
 computed for the real sand it represents (all passing 4.75 mm, ``p0075`` percent passing
 75 um). Implicit fouling (`implicit_friction`, `implicit_material`, ``vci_series(...,
 fouling="implicit")``) instead lowers the ballast friction (and rolling friction) with VCI,
@@ -40,6 +40,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..scene import STANDARD_GRAVITY
+
+#: largest stone/sand size ratio of `rain_sand` (see there)
+MAX_SIZE_RATIO = 50.0
 
 FI_CLASSES = ((1.0, "clean"), (10.0, "moderately clean"), (20.0, "moderately fouled"),
               (40.0, "fouled"), (math.inf, "highly fouled"))
@@ -146,9 +149,12 @@ def rain_sand(specimen, material, wall_material, sand_material, target_vci=25.0,
     import ballast
     from .regions import Box
     from .specimen import Specimen, place, stable_dt
-    if not (1 < size_ratio <= 20):
-        raise InputError(f"expected a size ratio in (1, 20], got {size_ratio!r}", None, None,
-                         "size_ratio")
+    # the multi-level neighbour grid keeps the search cost per contact that of a monodisperse
+    # bed at any ratio (tested against brute force up to 50: tests/test_neighbor_multilevel.py);
+    # what grows is the sand count, as size_ratio**3 at a given VCI, and the time step
+    if not (1 < size_ratio <= MAX_SIZE_RATIO):
+        raise InputError(f"expected a size ratio in (1, {MAX_SIZE_RATIO}], got {size_ratio!r}",
+                         None, None, "size_ratio")
     e_b, m_b, m_f = _fouling_target(specimen, material, target_vci, e_f, gs_f)
     if not (0 <= p0075 <= 100):
         raise InputError(f"expected p0075 in [0, 100] [%], got {p0075!r}", None, None, "p0075")
