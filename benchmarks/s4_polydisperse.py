@@ -25,7 +25,8 @@ same trajectory: the ratios compare equal work at equal moments of a shared, noi
 S1 (the dense monodisperse settle of benchmarks/s1_settle.py, its packing and law) at the same
 sphere count (50k; ``--small``: 10k) runs in the same interleaved loop, so "S4 / S1" is a ratio
 from one invocation too. The median block is reported; ``cpu/wall`` well below the thread count
-means the run lost its core to another tenant.
+means the run lost its core to another tenant; the per-CPU-second rate (CPU time of the
+process over the thread count) is the steadier figure there.
 
 LAMMPS (``lmp``) with ``neighbor ... multi`` would run beside it if installed; it is not on the
 development machine, so the script says so and skips it (the deck is not written: with no
@@ -202,12 +203,13 @@ def main(argv=None):
     builds = {k: [] for k in configs}
     for b in range(args.builds):
         for key, sim in configs.items():
-            w0 = time.perf_counter()
+            # CPU time: on a shared machine it counts this process's work only
+            w0 = time.process_time()
             sim.run(steps=1)
-            w1 = time.perf_counter()
+            w1 = time.process_time()
             sim._core.request_build()
             sim.run(steps=1)
-            builds[key].append((time.perf_counter() - w1) - (w1 - w0))
+            builds[key].append((time.process_time() - w1) - (w1 - w0))
     for b in range(args.blocks):
         for key, sim in configs.items():
             nb0 = sim.neighbour_builds
@@ -227,6 +229,8 @@ def main(argv=None):
         w = statistics.median(x["wall"] for x in bl)
         rows.append(dict(scene=key[0], grid=key[1], threads=key[2], n=sim.n_spheres,
                          wall=w, rate=sim.n_spheres * steps / w,
+                         cpu_rate=sim.n_spheres * steps * key[2] /
+                         statistics.median(x["cpu"] for x in bl),
                          cpu_wall=statistics.median(x["cpu"] / x["wall"] for x in bl),
                          builds=statistics.mean(x["builds"] for x in bl),
                          levels=sim._core.grid_levels, coord=coordination(sim),
@@ -238,9 +242,11 @@ def main(argv=None):
           f"identical: {same}")
     print("| scene | grid | threads | N | levels | wall/block | particle-steps/s | "
           "multi/one-level | S4/S1 | speed-up vs 1 thread | cpu/wall | builds/block | "
-          "coordination | one build | one-level/multi build |")
-    print("|" + "---|" * 15)
+          "coordination | one build (CPU) | one-level/multi build | particle-steps per thread "
+          "CPU-s | multi/one-level (CPU) |")
+    print("|" + "---|" * 17)
     bt = {(r["scene"], r["grid"], r["threads"]): r["build"] for r in rows}
+    crate = {(r["scene"], r["grid"], r["threads"]): r["cpu_rate"] for r in rows}
     for r in rows:
         k1 = (r["scene"], "one-level", r["threads"])
         s1 = ("S1", "multi-level", r["threads"])
@@ -250,11 +256,13 @@ def main(argv=None):
         vs1 = r["rate"] / rate[s1] if r["scene"] == "S4" and s1 in rate else None
         f = lambda v, fmt: "-" if v is None else fmt % v  # noqa: E731
         bl = bt[k1] / r["build"] if r["grid"] == "multi-level" and k1 in bt else None
+        mlc = crate[(r["scene"], "multi-level", r["threads"])] / crate[k1] \
+            if r["grid"] == "multi-level" and k1 in crate else None
         print(f"| {r['scene']} | {r['grid']} | {r['threads']} | {r['n']:,} | {r['levels']} | "
               f"{r['wall']:.3f} s | {r['rate']:.3g} | {f(ml, '%.2f')} | {f(vs1, '%.2f')} | "
               f"{f(r['rate'] / rate[t1], '%.2fx')} | {r['cpu_wall']:.2f} | "
               f"{r['builds']:.1f} | {r['coord']:.2f} | {r['build'] * 1e3:.1f} ms | "
-              f"{f(bl, '%.1f')} |")
+              f"{f(bl, '%.1f')} | {r['cpu_rate']:.3g} | {f(mlc, '%.2f')} |")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(argv=sys.argv, rows=rows, blocks={"/".join(map(str, k)): v
