@@ -105,7 +105,7 @@ struct bc_system {
     int need_build;
 
     /* grid */
-    int64_t *cell_start;
+    int64_t *cell_start;    /* the cells of every grid level, level after level (neighbor.c) */
     int64_t *cell_items;
     int64_t ncell_cap;
     int32_t grid_levels;    /* most levels, 0 automatic (bc_set_grid_levels) */
