@@ -12,6 +12,10 @@ spheres in all (``--small``: about 10,000). Contact law as in S1 (linear, kn = 1
 body, kt/kn = 2/7, mu = 0.5, e = 0.5, no rolling friction), dt from the rule, skin 10 % of the
 sand diameter. The lattice slumps into the voids during the run, so contacts open, close and
 the lists are rebuilt (builds per block are reported). Besides the blocks, the cost of one
+``--vibrate`` moves the floor as the sand scene's rain does
+(`rain_sand`'s default vibration, 1 mm at 30 Hz) during the timed blocks: the lists are then
+rebuilt as often as in that scene, and the blocks show what the grid costs there (use blocks of
+a few thousand steps: a build comes every few hundred). Besides the blocks, the cost of one
 neighbour build is timed on its own for each configuration (a step with a forced rebuild less
 a step without, median of ``--builds`` pairs): the grid's share, whatever the build frequency.
 
@@ -64,14 +68,25 @@ def material():
                 damping_ratio=0.0, rolling_friction=0.0, restitution=E_REST)
 
 
-def box_scene(L, skin):
+def rain_vibration():
+    """The floor vibration of the sand scene's rain (`ballast.scenes.sand.rain_sand`'s
+    default): (amplitude [m], frequency [Hz])."""
+    import inspect
+    from ballast.scenes.sand import rain_sand
+    return inspect.signature(rain_sand).parameters["vibration"].default
+
+
+def box_scene(L, skin, vibrate=False):
     import ballast
     sc = ballast.Scene(gravity=(0.0, 0.0, -G), contact_law="linear", skin=skin)
     sc.add_material("stone", **material())
+    amp, freq = rain_vibration()
     for name, p, nrm in (("floor", (0, 0, 0), (0, 0, 1)), ("x0", (0, 0, 0), (1, 0, 0)),
                          ("x1", (L, 0, 0), (-1, 0, 0)), ("y0", (0, 0, 0), (0, 1, 0)),
                          ("y1", (0, L, 0), (0, -1, 0))):
-        sc.add_plane(point=p, normal=nrm, material="stone", name=name)
+        motion = ballast.scene.Sinusoid((0, 0, amp), freq) if vibrate and name == "floor" \
+            else None
+        sc.add_plane(point=p, normal=nrm, material="stone", name=name, motion=motion)
     return sc
 
 
@@ -137,9 +152,9 @@ def s4_state(n_stones):
     return dict(x=x, r=r, L=L, n_stones=len(rs), n_sand=ns, porosity=n_b, ds=ds, d50=d50)
 
 
-def s4_sim(st, x, v, threads, levels):
+def s4_sim(st, x, v, threads, levels, vibrate=False):
     import ballast
-    sc = box_scene(st["L"], skin=0.1 * st["ds"])
+    sc = box_scene(st["L"], skin=0.1 * st["ds"], vibrate=vibrate)
     sc.add_spheres(x, st["r"], "stone", velocities=v)
     return ballast.Simulation(sc, threads=threads, grid_levels=levels, progress=False)
 
@@ -159,6 +174,8 @@ def main(argv=None):
     ap.add_argument("--builds", type=int, default=5, help="timed forced rebuilds")
     ap.add_argument("--no-one-level", action="store_true", help="skip the one-level grid")
     ap.add_argument("--no-s1", action="store_true", help="skip S1 at the same sphere count")
+    ap.add_argument("--vibrate", action="store_true",
+                    help="timed blocks with the floor vibrating as in the sand scene's rain")
     ap.add_argument("--json", metavar="OUT")
     args = ap.parse_args(argv)
     import ballast
@@ -189,9 +206,9 @@ def main(argv=None):
     del warm
     configs = {}
     for t in threads:
-        configs[("S4", "multi-level", t)] = s4_sim(st, x0, v0, t, 0)
+        configs[("S4", "multi-level", t)] = s4_sim(st, x0, v0, t, 0, args.vibrate)
         if not args.no_one_level:
-            configs[("S4", "one-level", t)] = s4_sim(st, x0, v0, t, 1)
+            configs[("S4", "one-level", t)] = s4_sim(st, x0, v0, t, 1, args.vibrate)
     s1n = 10000 if args.small else 50000
     if not args.no_s1:
         xp = load_packing(PEERS, s1n)
