@@ -5,22 +5,50 @@ the length of every unlimited dimension by scanning all variables, on every vari
 makes an open cost seconds under SWMR. This reader takes each variable's dimension names from
 its attached dimension scales and its shape from HDF5, and wraps the dataset in a lazily
 indexed array: opening reads metadata only, and indexing reads the selected hyperslab.
-The file handle lives in xarray's file cache (`CachingFileManager`), opened in SWMR read mode.
+The file handle lives in xarray's file cache (`xarray.backends.CachingFileManager`), opened in
+SWMR read mode; `release` closes this module's handles of one file.
+
+xarray's public API for lazily indexed backend arrays: `xarray.backends.BackendArray`
+(subclassed here) and, for the indexing itself, the three names that xarray's own guide for
+backend authors uses ("How to add a new backend", section "BackendArray subclassing",
+https://docs.xarray.dev/en/stable/internals/how-to-add-new-backend.html):
+``indexing.explicit_indexing_adapter``, ``indexing.IndexingSupport`` and
+``indexing.LazilyIndexedArray``, which that guide imports from ``xarray.core.indexing`` (there
+is no other public path to them). This module is the one place in the package that imports
+from ``xarray.core``, and it uses only those three names (tests/test_analysis_xarray.py checks
+both).
 """
 from __future__ import annotations
 
+import os
 import threading
+import weakref
 
 import numpy as np
 import xarray as xr
-from xarray.backends import BackendArray
-from xarray.backends.file_manager import CachingFileManager
+from xarray.backends import BackendArray, CachingFileManager
+# the backend guide's import (module docstring): the only one from xarray.core in the package
 from xarray.core import indexing
 
 _PURE_DIM = b"This is a netCDF dimension but not a netCDF variable"
 _HIDDEN = {"CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST", "_Netcdf4Dimid",
            "_Netcdf4Coordinates", "_nc3_strict", "_NCProperties"}
 _LOCK = threading.Lock()
+# the file managers this module opened, by real path: `release` closes them (a manager
+# reopens its file on the next read, so closing is safe for datasets still in use)
+_MANAGERS: dict[str, weakref.WeakSet] = {}
+
+
+def release(path) -> None:
+    """Close this process's handles of ``path`` opened here (they reopen on demand).
+
+    HDF5 shares one handle, and its metadata cache, among all opens of a file in a process,
+    so a new open while an old handle is alive would see the file as it was then.
+    """
+    with _LOCK:
+        managers = list(_MANAGERS.pop(os.path.realpath(path), ()))
+    for m in managers:
+        m.close()
 
 
 def _decode(v):
@@ -80,6 +108,8 @@ def open_dataset(path, group=None, read_kwargs=None, limits=None):
     """
     import h5py
     manager = CachingFileManager(h5py.File, path, mode="r", kwargs=dict(read_kwargs or {}))
+    with _LOCK:
+        _MANAGERS.setdefault(os.path.realpath(path), weakref.WeakSet()).add(manager)
     f = manager.acquire()
     g = f if group in (None, "/") else f[group]
     variables, coords = {}, set()

@@ -56,31 +56,16 @@ def _open_xr(path, group, limits):
 
 
 def release(path: str | os.PathLike) -> None:
-    """Close this process's cached HDF5 handles of a run file.
+    """Close this process's cached HDF5 handles of a run file (`analysis.h5view.release`).
 
     HDF5 shares one handle (and its metadata cache) among all opens of a file in a process,
-    so while an earlier open is alive a new one would see the file as it was then. xarray
-    keeps its files in an LRU cache and reopens an evicted file on demand, so closing them is
-    safe for trees still in use. `open_run` and `open_group` call this first, so each sees
-    the file as it is now.
+    so while an earlier open is alive a new one would see the file as it was then. The
+    handles are xarray file managers that reopen the file on the next read, so closing them
+    is safe for trees still in use. `open_run` and `open_group` call this first, so each
+    sees the file as it is now.
     """
-    try:
-        from xarray.backends.file_manager import FILE_CACHE
-    except ImportError:          # pragma: no cover - other xarray layouts
-        return
-    real = os.path.realpath(path)
-    for key in list(FILE_CACHE.keys()):
-        try:
-            args = key[1]
-            if not any(isinstance(a, str) and os.path.realpath(a) == real for a in args):
-                continue
-            f = FILE_CACHE.pop(key)
-        except (TypeError, IndexError, KeyError):
-            continue
-        try:
-            f.close()
-        except Exception:        # already closed
-            pass
+    from . import h5view
+    h5view.release(os.fspath(path))
 
 
 def open_group(path: str | os.PathLike, group: str | None = None, complete: bool = True,

@@ -10,6 +10,7 @@ cosine only).
 """
 import importlib.metadata
 import inspect
+import os
 import shutil
 
 import h5py
@@ -136,3 +137,57 @@ def test_version_and_dir():
         expected = "0+unknown"
     assert analysis.__version__ == expected
     assert {"open_run", "report", "settlement", "backend", "io"} <= set(dir(analysis))
+
+
+def _xarray_core_uses(path):
+    """(imported xarray.core modules, attributes used on them) of one source file."""
+    import ast
+    tree = ast.parse(open(path).read())
+    mods, aliases = [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("xarray.core"):
+            mods.append(node.module)
+            aliases |= {a.asname or a.name for a in node.names}
+        elif isinstance(node, ast.Import):
+            mods += [a.name for a in node.names if a.name.startswith("xarray.core")]
+    used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+            and isinstance(n.value, ast.Name) and n.value.id in aliases}
+    return mods, used
+
+
+def test_only_h5view_imports_xarray_core_and_only_the_backend_guide_names():
+    """xarray's public backend API (issue 18 part 1): nothing of ours imports xarray.core
+    but analysis/h5view.py, and that one only the three names of xarray's backend guide."""
+    import pathlib
+    root = pathlib.Path(__file__).resolve().parents[1]
+    found = {}
+    for pkg in ("analysis", "ballast"):
+        for f in (root / pkg).rglob("*.py"):
+            mods, used = _xarray_core_uses(f)
+            if mods or "xarray.core" in f.read_text():
+                found[f.relative_to(root).as_posix()] = (mods, used)
+    assert list(found) == ["analysis/h5view.py"], found
+    mods, used = found["analysis/h5view.py"]
+    assert mods == ["xarray.core"]
+    assert used == {"explicit_indexing_adapter", "IndexingSupport", "LazilyIndexedArray"}
+    src = (root / "analysis" / "io.py").read_text()
+    assert "FILE_CACHE" not in src and "file_manager" not in src
+
+
+def test_release_closes_the_handles_and_old_views_reopen(sleeper):
+    """`analysis.io.release` closes the handles this package opened on the file (its own
+    registry, not xarray's private cache); a Dataset opened before still reads, the same
+    numbers bitwise, by reopening."""
+    from analysis import h5view
+    rec, p = sleeper
+    ds = analysis.open_group(p, "history")
+    before = ds["wall_force"].values.copy()
+    managers = list(h5view._MANAGERS[os.path.realpath(p)])
+    assert managers
+    open_ids = [m.acquire().id.valid for m in managers]
+    assert all(open_ids)
+    files = [m.acquire() for m in managers]
+    analysis.io.release(p)
+    assert os.path.realpath(p) not in h5view._MANAGERS
+    assert not any(f.id.valid for f in files)            # closed
+    np.testing.assert_array_equal(ds["wall_force"].values, before)   # reopened on demand
