@@ -89,8 +89,9 @@ def _write_parquet(path, dataframes, metadata):
     with ``metadata`` as JSON text under its keys in the schema metadata (``units``: column
     -> unit). Returns the number of rows written."""
     import json
-    import pyarrow as pa
-    import pyarrow.parquet as pq
+    from ballast._extras import require
+    pa = require("export", "pyarrow")
+    pq = require("export", "pyarrow.parquet")
     writer, rows = None, 0
     try:
         for df in dataframes:

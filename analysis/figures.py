@@ -8,7 +8,11 @@ open behind your back; in a notebook the returned Figure displays itself).
 from __future__ import annotations
 
 import numpy as np
-from matplotlib.figure import Figure
+
+from ballast._extras import require
+
+require("report", "matplotlib")   # the message names the extra when it is missing
+from matplotlib.figure import Figure  # noqa: E402
 
 from . import breakage, forcechains, fragments, settlement, stats
 from .io import as_run

@@ -15,10 +15,14 @@ import os
 import textwrap
 
 import numpy as np
-from matplotlib.backends.backend_pdf import PdfPages
-from matplotlib.figure import Figure
 
-from . import breakage, figures, settlement, stats
+from ballast._extras import require
+
+require("report", "matplotlib")   # the message names the extra when it is missing
+from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from . import breakage, figures, settlement, stats  # noqa: E402
 from .io import as_run, scene, wall_names, n_frames, _str
 
 

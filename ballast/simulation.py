@@ -290,7 +290,9 @@ class Simulation:
         Wall contacts one sphere can hold at once (legacy ``MAXNB_W``), 1 to
         ``ballast._core.MAX_WALL_SLOTS`` (16).
     progress : bool or None
-        Show a progress bar (steps/s, time left); None shows it when stderr is a terminal.
+        Show a progress bar (steps/s, time left) when stderr is a terminal; elsewhere True
+        writes a plain line at the start and end of each run or phase, None nothing
+        (`ballast._progress`).
     lever_arm : str
         Lever arm of the tangential force and of the contact-point velocity: ``"contact"``
         (default: from the centre to the contact point, ``R - delta/2`` for sphere pairs,
@@ -548,13 +550,11 @@ class Simulation:
             raise ValueError(f"steps must be >= 0, got {steps}")
         target = self.step + steps
         show = self.progress if progress is None else progress
-        if show is None:
-            show = os.isatty(2)
         bar = None
-        if show and steps > 0:
-            from tqdm import tqdm
-            bar = tqdm(total=steps, unit="step", unit_scale=True, dynamic_ncols=True,
-                       desc="ballast run")
+        if steps > 0:
+            # a bar on a terminal only; True also writes a line per phase into a log
+            from ._progress import bar as progress_bar
+            bar = progress_bar(steps, "step", desc="run", enabled=show)
         for op in self.operations:
             op.start(self)
         chunk = 16

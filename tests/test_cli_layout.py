@@ -115,6 +115,11 @@ def test_no_module_level_import_circles():
     assert _cycles(g) == []
 
 
+#: leaf modules of ``ballast`` (stdlib only, nothing of ours) that analysis may import too:
+#: the optional extras and their messages, and the progress display (docs/architecture.md)
+LEAVES = ("ballast._extras", "ballast._progress")
+
+
 def test_layering_front_door_solver_analysis():
     full = {n: _imports(n, p, False) for n, p in MODULES.items()}
     for name, deps in full.items():
@@ -130,9 +135,14 @@ def test_layering_front_door_solver_analysis():
             bad = {d for d in deps if not (d.startswith("ballast.runfile") or d in
                                            ("ballast", "ballast.errors"))}
             assert not bad, f"schema module {name} imports {sorted(bad)}"
+        if name in LEAVES:
+            # stdlib-only helpers that both the solver and analysis use: nothing of ours
+            assert not {d for d in deps if d.split(".")[0] in ("ballast", "analysis")
+                        and d != "ballast"}, f"leaf module {name} imports {sorted(deps)}"
         if name.startswith("analysis"):
             bad = {d for d in deps if d.split(".")[0] == "ballast"
-                   and not (d == "ballast.runfile" or d.startswith("ballast.runfile."))}
+                   and not (d == "ballast.runfile" or d.startswith("ballast.runfile.")
+                            or d in LEAVES)}
             assert not bad, f"{name} imports solver modules {sorted(bad)}"
     # the front door is a package: `python -m ballast.cli` and the console script
     assert MODULES["ballast.cli"].name == "__init__.py" and "ballast.cli.__main__" in MODULES
@@ -209,6 +219,7 @@ def test_demo_names_what_to_install_when_an_extra_is_missing(monkeypatch, capsys
     assert demo._extras("run.h5", ".", "demo") == []
     text = capsys.readouterr().out
     assert "issue" not in text and "not available yet" not in text
-    assert "pip install matplotlib" in text and "pip install pyvista" in text
+    # the extra that installs it (ballast._extras; pyproject.toml's optional-dependencies)
+    assert "pip install 'ballastdem[report]'" in text and "pip install 'ballastdem[render]'" in text
     src = (ROOT / "ballast" / "cli" / "demo.py").read_text()
     assert "(issue 6)" not in src and "(issue 7)" not in src

@@ -96,7 +96,12 @@ def probe(timeout=120.0):
 
 
 def require_rendering():
-    """Raise `RenderingUnavailable` (with what to install) unless off-screen rendering works."""
+    """Raise `RenderingUnavailable` (with what to install) unless off-screen rendering works;
+    `ballast._extras.MissingExtraError` (naming the ``[render]`` extra) where its Python
+    modules are not installed."""
+    from ballast._extras import require
+    for module in ("pyvista", "matplotlib"):
+        require("render", module)
     ok, detail = probe()
     if not ok:
         raise RenderingUnavailable(f"off-screen rendering is not available: {detail}. "

@@ -75,7 +75,8 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
         if own:
             run.close()
     if path is not None:
-        import imageio.v2 as iio
+        from ballast._extras import require
+        iio = require("render", "imageio.v2")
         iio.imwrite(os.fspath(path), img)
     return img
 
@@ -84,7 +85,8 @@ class _MovieWriter:
     """MP4 (H.264 through imageio-ffmpeg) or GIF (pillow), chosen by the extension."""
 
     def __init__(self, path, fps, size):
-        import imageio.v2 as iio
+        from ballast._extras import require
+        iio = require("render", "imageio.v2")
         self.path = os.fspath(path)
         ext = os.path.splitext(self.path)[1].lower()
         w, h = size
@@ -92,6 +94,7 @@ class _MovieWriter:
             if w % 2 or h % 2:
                 raise ValueError(f"display option 'size': H.264 video needs an even width and "
                                  f"height, got {w}x{h} (for '{self.path}')")
+            require("render", "imageio_ffmpeg")     # H.264 comes with imageio-ffmpeg
             self.w = iio.get_writer(self.path, fps=float(fps), codec="libx264", quality=7,
                                     pixelformat="yuv420p", macro_block_size=2)
         elif ext == ".gif":
@@ -147,9 +150,10 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
                                  n_frames=None if o.follow else run.n_frames())
         writer = _MovieWriter(path, o.fps, o.size)
         if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=None if frames is None else len(frames), unit="frame",
-                       desc=f"animate {os.path.basename(os.fspath(path))}")
+            from ballast._progress import bar as progress_bar
+            bar = progress_bar(None if frames is None else len(frames), "frame",
+                               desc=f"animate {os.path.basename(os.fspath(path))}",
+                               enabled=True)
         for k in (frames if frames is not None else _follow_frames(run, o.stride, poll,
                                                                     idle_timeout)):
             writer.add(renderer.draw(run.frame(k)))

@@ -1,19 +1,20 @@
 """``ballast demo`` and ``ballast study``: run the default cyclic box (or a study file) end to end.
 
 ``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
-writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, needs matplotlib) and
-``demo.mp4`` (`analysis.render`, needs pyvista/VTK, imageio-ffmpeg and off-screen OpenGL);
-where one of them cannot be imported it says what to install. ``ballast study FILE.toml``
+writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
+``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL); where one of
+them cannot be imported it says which extra to install (`ballast._extras`). ``ballast study FILE.toml``
 runs any study file. Both import the analysis package only here, after the run.
 """
 from __future__ import annotations
 
 import os
 
+from .._extras import MissingExtraError, install_hint
+from .._progress import phase, phases
 
-#: what each extra of the demo needs, for the message when it cannot be imported
-_NEEDS = {"reporting": "matplotlib (pip install matplotlib)",
-          "render": "pyvista with VTK and imageio-ffmpeg (pip install pyvista imageio-ffmpeg)"}
+#: the pip extra (ballast._extras.EXTRAS) of each analysis module the demo uses
+_EXTRA_OF = {"reporting": "report", "render": "render"}
 
 
 def _function(name, inner):
@@ -29,24 +30,32 @@ def _function(name, inner):
     return obj if callable(obj) else ImportError(f"analysis.{name} has no {inner}")
 
 
+#: the demo's phases (`ballast._progress`: a bar each, one overall ETA) and each one's share
+#: of the demo's wall time (measured on 2 cores, CHANGELOG.md), for that ETA
+DEMO_PHASES = ("specimen", "load test", "report", "animation")
+DEMO_WEIGHTS = (3.0, 5.0, 1.0, 2.0)
+
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
            ("animation", "render", "animate", ".mp4", {"progress": False}))
 
 
-def _extras(run, outdir, stem):
+def _extras(run, outdir, stem, progress=False):
     made = []
     for what, module, name, suffix, kw in _EXTRAS:
-        make = _function(module, name)
-        if isinstance(make, ImportError):
-            print(f"ballast demo: no {what} written: it needs {_NEEDS[module]} ({make})")
-            continue
-        out = os.path.join(outdir, stem + suffix)
-        try:
-            make(run, out, **kw)
-            made.append(out)
-        except Exception as exc:   # the run file stands (e.g. no off-screen rendering here)
-            print(f"ballast demo: no {what}: {type(exc).__name__}: {exc}")
+        with phase(what, enabled=progress):
+            make = _function(module, name)
+            if isinstance(make, ImportError):
+                hint = ("" if isinstance(make, MissingExtraError)
+                        else f"; {install_hint(_EXTRA_OF[module])}")
+                print(f"ballast demo: no {what} written: {make}{hint}")
+                continue
+            out = os.path.join(outdir, stem + suffix)
+            try:
+                make(run, out, **kw)
+                made.append(out)
+            except Exception as exc:   # the run file stands (e.g. no off-screen rendering)
+                print(f"ballast demo: no {what}: {type(exc).__name__}: {exc}")
     return made
 
 
@@ -66,12 +75,13 @@ def cmd_demo(args):
     study["_base"] = os.path.abspath(args.output)
     if args.cycles:
         study["test"]["cycles"] = args.cycles
-    run = run_study(study, output=os.path.join(args.output, "demo.h5"),
-                    progress=not args.quiet)
-    print(f"ballast demo: wrote {run}")
-    print_cycles(run)
-    for f in _extras(run, args.output, "demo"):
-        print(f"ballast demo: wrote {f}")
+    with phases(DEMO_PHASES, DEMO_WEIGHTS, prog="ballast demo"):
+        run = run_study(study, output=os.path.join(args.output, "demo.h5"),
+                        progress=not args.quiet)
+        print(f"ballast demo: wrote {run}")
+        print_cycles(run)
+        for f in _extras(run, args.output, "demo", progress=not args.quiet):
+            print(f"ballast demo: wrote {f}")
     return 0
 
 

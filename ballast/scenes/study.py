@@ -179,27 +179,35 @@ def study_simulation(study, progress=False, log=None):
 
 
 def run_study(study, output=None, progress=None):
-    """Run a study (dict from `read_study`, or `DEMO`); returns the run file path(s)."""
+    """Run a study (dict from `read_study`, or `DEMO`); returns the run file path(s).
+
+    Its phases ``specimen`` and ``load test`` are `ballast._progress` phases (a bar each on
+    a terminal, a line at each start and end in a log with ``progress`` True)."""
+    from .._progress import phase
     from . import cyclic_box as cb
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")
     seed = study["study"].get("seed", 1)
     out = output or study["study"].get("output", f"{kind}.h5")
     m = study["materials"]
-    specimen = _specimen(study, progress)
+    with phase("specimen", enabled=progress):
+        specimen = _specimen(study, progress)
+        if kind == "crushing":
+            specimen = _crushing_specimen(study, specimen, progress)
     if kind == "crushing":
         from . import crushing
-        specimen = _crushing_specimen(study, specimen, progress)
-        return crushing.run(specimen, m["crushing_ballast"], m["crushing_wall"], out, seed=seed,
-                            progress=progress, simulation=_simulation(study),
-                            **dict(study.get("crushing", {})))
+        with phase("load test", enabled=progress):
+            return crushing.run(specimen, m["crushing_ballast"], m["crushing_wall"], out,
+                                seed=seed, progress=progress, simulation=_simulation(study),
+                                **dict(study.get("crushing", {})))
     program = cb.load_from_dict(study.get("load", {}))
     test = dict(study.get("test", {}))
     test["simulation"] = _simulation(study)
     if kind == "cyclic_box":
-        box = cb.build(specimen, m["ballast"], m.get("wall", m["ballast"]), program, seed=seed,
-                       progress=progress, **test)
-        return box.run(out, progress=progress)
+        with phase("load test", enabled=progress):
+            box = cb.build(specimen, m["ballast"], m.get("wall", m["ballast"]), program,
+                           seed=seed, progress=progress, **test)
+            return box.run(out, progress=progress)
     if kind == "sand":
         from .sand import vci_series
         sand = dict(study.get("sand", {}))

@@ -101,7 +101,8 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
         Workers of the embedded LocalCluster (one process each, one thread); default the
         number of CPUs, at most the number of points to run.
     progress : bool
-        A progress bar over the points (tqdm, on stderr).
+        A progress bar over the points on a terminal (``log``); in a log file, a line when
+        the points start and one when they end (`ballast._progress`).
     figure : bool
         Write the summary figure ``sweep.png`` next to ``sweep.nc``.
 
@@ -109,8 +110,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
     -------
     SweepResult
     """
-    from tqdm.auto import tqdm
-
+    from .._progress import bar as progress_bar
     from .gather import gather, save
 
     log = sys.stderr if log is None else log
@@ -127,7 +127,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
         print(f"ballast sweep: {len(done)} of {len(sweep.points)} points already finished "
               f"(skipped)", file=log)
     if todo:
-        _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm)
+        _run_tasks(todo, result, client, scheduler, workers, progress, log, progress_bar)
     ds = gather(sweep)
     result.dataset = ds
     save(ds, result.results_file)
@@ -144,7 +144,9 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
     return result
 
 
-def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
+def _run_tasks(todo, result, client, scheduler, workers, progress, log, progress_bar):
+    from .._extras import require
+    require("sweep", "distributed")       # the message names the extra when it is missing
     from distributed import Client, LocalCluster, as_completed
 
     cluster = own_client = None
@@ -164,8 +166,7 @@ def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
         run_id = f"{time.time_ns():x}"
         futures = {client.submit(execute_point, t, key=f"ballast-point-{t.key}-{run_id}",
                                  pure=False, retries=0): t for t in todo}
-        bar = tqdm(total=len(todo), desc="sweep", unit="point", disable=not progress,
-                   file=log, dynamic_ncols=True)
+        bar = progress_bar(len(todo), "point", desc="sweep", file=log, enabled=bool(progress))
         try:
             for fut in as_completed(futures):
                 t = futures[fut]
@@ -179,8 +180,7 @@ def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
                     (result.ran if out["ran"] else result.outputs_only).append(t.label)
                 else:
                     result.failures[t.label] = out["error"]
-                    bar.write(f"ballast sweep: point {t.label} failed: {out['error']}",
-                              file=log)
+                    bar.write(f"ballast sweep: point {t.label} failed: {out['error']}")
                 bar.update(1)
                 bar.set_postfix(ok=len(result.ran) + len(result.outputs_only),
                                 failed=len(result.failures))
