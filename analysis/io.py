@@ -242,8 +242,8 @@ def frame_contacts(run: Run, frame: int) -> xr.Dataset:
 
 def contacts_dataframe(run: Run, frames: Any = None) -> pd.DataFrame:
     """Contacts of the given frames (default all) as a `pandas.DataFrame`, one row per contact:
-    ``frame, time [s], step, i, j, px, py, pz [m], fnx.. [N], ftx.. [N], fn [N] (normal force
-    magnitude), ft [N], bonded, wall`` (wall index or -1)."""
+    ``frame, time [s], step, i, j, px, py, pz [m], fnx, fny, fnz [N], ftx, fty, ftz [N], fn [N]
+    (normal force magnitude), ft [N], bonded, wall`` (wall index or -1)."""
     import pandas as pd
     tree = as_run(run)
     n = n_frames(tree)

@@ -487,7 +487,7 @@ class Simulation:
         """Add an operation (a `RunWriter`, a load, a `Callback`); returns it.
 
         On a simulation made by `restart`, an operation whose `key` has state in the
-        checkpoint (``restored_operations``) gets that state (``restore``) and ``resume``s
+        checkpoint (``restored_operations``) gets that state (``restore``) and resumes (``resume``)
         instead of being attached afresh: re-add a restarted run's operations, built as
         before, before its first `run`.
         """

@@ -5,7 +5,8 @@
     ballast snapshot --data-format 3d                 what the renderer reads (2d or 3d)
 
 Every `DisplayOptions` field is an option (``--color-by``, ``--section-front`` ...); ``ballast
-animate --help`` lists them with the manual section each comes from.
+animate --help`` lists them with the number of the option in docs/display.md (whose table
+gives the section of the BallastDEM 1.0 manual each comes from).
 """
 from __future__ import annotations
 
@@ -47,7 +48,9 @@ def _add_display_options(p, animation):
 
     def h(field, text):
         o = sec.get(field)
-        return f"{text} [option {o.number}, manual {o.manual}]" if o else text
+        # the repo's guide, not the 1.0 manual (which is not in the repo): its table maps
+        # each option to its manual section
+        return f"{text} [docs/display.md option {o.number}]" if o else text
 
     g = p.add_argument_group("display options (BallastDEM 1.0 viewer, docs/display.md)")
     g.add_argument("--background", help=h("background", "background colour (default white)"))
@@ -176,10 +179,11 @@ def register(subparsers):
     s.add_argument("-o", "--output", help="picture to write (.png, .jpg)")
     s.add_argument("--frame", type=int, default=None,
                    help="frame index, negative from the end (default -1, the last) "
-                        "[option 12, docs/display.md]")
+                        "[docs/display.md option 12]")
     s.add_argument("--time", type=float, help="draw the frame nearest this time [s]")
     s.add_argument("--data-format", choices=("2d", "3d"),
-                   help="describe the data the renderer reads and exit [option 14, manual 3.1]")
+                   help="describe the data the renderer reads and exit "
+                        "[docs/display.md option 14]")
     _add_display_options(s, animation=False)
     s.set_defaults(func=cmd_snapshot)
 

@@ -94,7 +94,10 @@ def _fraction(name, value):
 class DisplayOptions:
     """How a frame of a run is drawn. Defaults give a clear picture of a ballast box.
 
-    Parameters (manual section in brackets)
+    The number in brackets after each parameter is the section of the BallastDEM 1.0
+    viewer's manual it comes from (docs/display.md's table lists them by option).
+
+    Parameters
     ----------
     background : colour, default ``"white"``  [3.2.1]
     color_by : ``"speed"`` (default), ``"diameter"``, ``"displacement"``, ``"constant"`` or

@@ -190,6 +190,8 @@ class ForceServo(Operation):
     cn : float
         Normal dashpot [N s/m] of one sphere-sleeper contact.
 
+    Notes
+    -----
     Record: `tracking` gives the target and measured force at every update after ``t0``
     (the tracking error per cycle is `analysis.settlement.cycles`'s, from the run file).
 
