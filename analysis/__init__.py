@@ -9,8 +9,10 @@ Opening (`analysis.io`)
     ``events``), lazy; ``xr.open_dataset(path, engine="ballast", group=...)`` and
     ``xr.open_datatree(path, engine="ballast")`` (backend in `analysis.backend`);
     coordinates ``wall`` (names), ``xyz``, and ``time`` [s] indexed along ``frame`` and
-    ``sample`` (`analysis.io.open_group` says where); the ``.ballast`` accessor on Dataset, DataArray and DataTree
-    (`analysis.accessor`); `frame_contacts(run, k)`, `contacts_dataframe(run, frames)`.
+    ``sample`` (`analysis.io.open_group` says where; the tree's ``history`` node is along
+    ``time``, so ``run["history"].sel(time=t)`` works); the ``.ballast`` accessor on Dataset,
+    DataArray and DataTree (`analysis.accessor`); `frame_contacts(run, k)`,
+    `contacts_dataframe(run, frames)`.
 Computations (xarray objects with ``units`` attributes)
     `analysis.settlement`: settlement vs time (zero at the end of seating), `cycles`
     (permanent / resilient displacement, stiffness and resilient modulus per cycle, complete

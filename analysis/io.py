@@ -145,15 +145,22 @@ def open_run(path: str | os.PathLike, complete: bool = True) -> xr.DataTree:
 
     Root dims ``frame, sphere, body, bond, wall, xyz, quat`` with ``time`` [s] and ``step``
     as coordinates along ``frame``; coordinates ``wall`` (names) and ``xyz`` (inherited by
-    the children). In ``history`` ``time`` is the index along ``sample``
-    (``run["history"].sel(time=t, method="nearest")``); in the root it is a plain
-    coordinate, because a DataTree's children inherit the root's indexes and one index
-    ``time`` cannot run along ``frame`` in the root and along ``sample`` in ``history``. The
-    frames alone by time: ``frames(run).sel(time=t, method="nearest")`` or `open_group`. The root attributes are the file's, plus ``source`` (the
-    path), which lets every function here reopen the file if it needs another group.
+    the children).
+
+    In the ``history`` node ``time`` [s] is the *dimension* (and its index), with ``step``
+    and ``sample`` (the sample number) as coordinates along it, so the node itself selects
+    by time: ``run["history"].sel(time=t, method="nearest")`` (`xarray.DataTree.sel` selects
+    along dimensions only) and ``run["history"].isel(time=-1)``. `open_group`'s history
+    Dataset and `group` keep the file's dimension ``sample`` with ``time`` as its index
+    (``.sel(time=...)`` works there too). In the root ``time`` is a plain coordinate along
+    ``frame``: a DataTree's children inherit the root's indexes, and the frames' times are
+    not the samples'. The frames alone by time: ``frames(run).sel(time=t, method="nearest")``
+    or `open_group`. The root attributes are the file's, plus ``source`` (the path), which
+    lets every function here reopen the file if it needs another group.
 
     >>> run = open_run("run.h5")                                   # doctest: +SKIP
     >>> run["history"]["wall_displacement"].sel(xyz="z")           # doctest: +SKIP
+    >>> run["history"].sel(time=0.1, method="nearest")             # doctest: +SKIP
     """
     import xarray as xr
     from . import accessor  # noqa: F401  (registers the .ballast accessor)
@@ -164,6 +171,7 @@ def open_run(path: str | os.PathLike, complete: bool = True) -> xr.DataTree:
     parts = {"/": open_group(path, None, complete, lim, _index_time_=False)}
     for g in GROUPS:
         parts[g] = open_group(path, g, complete, lim)
+    parts["history"] = _along_time(parts["history"])
     tree = xr.DataTree.from_dict(parts)
     tree.attrs = dict(parts["/"].attrs)
     tree.attrs["source"] = path
@@ -204,9 +212,36 @@ def frames(run: Run) -> xr.Dataset:
     return ds.set_xindex("time") if "time" in ds.coords and "time" not in ds.indexes else ds
 
 
+def _along_time(h: xr.Dataset) -> xr.Dataset:
+    """The history Dataset of `open_group` (dimension ``sample``, ``time`` its index) with
+    ``time`` as the dimension instead, and ``sample`` (the sample number) a coordinate: the
+    view of the history node of `open_run`."""
+    import numpy as np
+    if "sample" not in h.dims:
+        return h
+    h = h.drop_indexes("time") if "time" in h.indexes else h
+    h = h.assign_coords(sample=("sample", np.arange(h.sizes["sample"]),
+                                {"long_name": "history sample number"}))
+    return h.swap_dims(sample="time")
+
+
+def _along_sample(h: xr.Dataset) -> xr.Dataset:
+    """The inverse of `_along_time`: `open_group`'s history view (``sample`` dimension)."""
+    if "time" not in h.dims or "sample" not in h.coords:
+        return h
+    return h.swap_dims(time="sample").drop_vars("sample").set_xindex("time")
+
+
 def group(run: Run, name: str) -> xr.Dataset:
-    """One child group (``contacts``, ``history``, ``events``) of a run as a Dataset."""
-    return as_run(run).children[name].to_dataset(inherit=False)
+    """One child group (``contacts``, ``history``, ``events``) of a run as a Dataset, as
+    `open_group` gives it (``history`` along ``sample``, with ``time`` as its index)."""
+    ds = as_run(run).children[name].to_dataset(inherit=False)
+    return _along_sample(ds) if name == "history" else ds
+
+
+def n_samples(run: Run) -> int:
+    """The number of (complete) history samples of a run."""
+    return group(run, "history").sizes.get("sample", 0)
 
 
 def n_frames(run: Run) -> int:

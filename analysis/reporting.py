@@ -23,7 +23,7 @@ from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from . import breakage, figures, settlement, stats  # noqa: E402
-from .io import as_run, scene, wall_names, n_frames, _str
+from .io import as_run, group, n_frames, n_samples, scene, wall_names, _str
 
 
 def scene_summary(run):
@@ -58,7 +58,7 @@ def scene_summary(run):
                      f"{mo.get('type', 'fixed')}" + (f" ({desc})" if desc else ""))
     if not sc.get("walls"):
         lines += [f"  {w}" for w in wall_names(tree)] or ["  none"]
-    h = tree["history"]
+    h = group(tree, "history")
     if h.sizes.get("sample", 0):
         ld = h["load"].values
         if np.any(np.isfinite(ld)):
@@ -103,7 +103,7 @@ def report(run, path, frame=-1, wall=None, **cycle_kw):
     recorded = n and int(tree["contacts"].attrs.get("recorded", 1)) and \
         int(tree["contacts"]["frame_count"].sum()) > 0
     plan = [("Scene summary", lambda: _text_page("Scene summary", scene_summary(tree)))]
-    if wall_names(tree) and tree["history"].sizes.get("sample", 0):
+    if wall_names(tree) and n_samples(tree):
         plan.append(("Settlement", lambda: figures.settlement_figure(tree, wall, **cycle_kw)))
         if _has_cycles(tree):
             plan.append(("Resilient modulus",
@@ -142,7 +142,7 @@ def _tables_page(tree, frame, recorded):
         lines += ["contact normal force magnitude fn:",
                   stats.field_statistics(tree, "fn", frame).to_string(
                       float_format=lambda v: f"{v:.4g}"), ""]
-    if tree["history"].sizes.get("sample", 0) and wall_names(tree):
+    if n_samples(tree) and wall_names(tree):
         try:
             c = settlement.cycles(tree)
             if c.sizes["cycle"] >= 2:

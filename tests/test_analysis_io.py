@@ -55,7 +55,7 @@ def test_open_run_tree(fake):
         np.testing.assert_array_equal(run["position"].isel(frame=k).values,
                                       sim.spheres_at(int(s)).position)
     assert run["position"].attrs["units"] == "m"
-    assert run["history"].sizes["sample"] == 10
+    assert run["history"].sizes["time"] == 10        # the node is along time
     # per-frame contacts from the flat contact dimension
     for k, s in enumerate(run["step"].values):
         c = analysis.frame_contacts(run, k)
@@ -297,7 +297,7 @@ def test_file_of_a_killed_writer(tmp_path):
     np.testing.assert_array_equal(run["position"].isel(frame=n - 1).values,
                                   ref.spheres_at(st).position)
     s = analysis.settlement.settlement(run, wall="lid")
-    assert s.sizes["sample"] == run["history"].sizes["sample"] > 0
+    assert s.sizes["sample"] == run["history"].sizes["time"] > 0
     assert float(analysis.packing.coordination_number(run)[n - 1]) >= 0
 
 
@@ -309,8 +309,8 @@ def test_reader_agrees_with_h5netcdf(fake):
     for grp in (None, "contacts", "history", "events"):
         ref = xr.open_dataset(p, engine="h5netcdf", group=grp,
                               driver_kwds={"swmr": True, "libver": "latest"})
-        ours = run.to_dataset(inherit=False) if grp is None else run[grp].to_dataset(
-            inherit=False)
+        # the groups as the file has them (the tree's history node is along time instead)
+        ours = run.to_dataset(inherit=False) if grp is None else analysis.io.group(run, grp)
         # the labels analysis adds (analysis.io._label): xyz components and wall names
         added = set(ours.variables) - set(ref.variables)
         assert set(ref.variables) <= set(ours.variables) and added <= {"wall", "xyz"}, grp

@@ -58,7 +58,9 @@ def test_time_is_the_index_of_samples_and_frames(sleeper):
                                                                              rel=1e-12)
     da = run["history"]["wall_force"].sel(time=0.1012, method="nearest")
     assert int(da["step"]) == 1000
-    assert h.sizes["sample"] == 121 and "sample" in h.dims         # dims keep their names
+    assert h.sizes["time"] == 121 and "time" in h.indexes          # the node's dimension
+    g = analysis.open_group(p, "history")                          # the group alone keeps
+    assert g.sizes["sample"] == 121 and "time" in g.indexes         # the file's dimension
     fr = analysis.io.frames(run)
     assert int(fr.sel(time=0.6)["step"]) == 6000
     assert int(fr.isel(frame=-1)["step"]) == 6000                  # positional still works
@@ -91,7 +93,7 @@ def test_open_datatree_engine_is_lazy(sleeper):
     groups = xr.open_groups(p, engine=BallastBackend)
     assert list(groups) == ["/", "/contacts", "/history", "/events"]
     sub = xr.open_datatree(p, engine=BallastBackend, group="history")
-    assert sub.sizes["sample"] == 121
+    assert sub.sizes["time"] == 121
 
 
 def test_guess_can_open_reads_the_schema(sleeper, tmp_path):
@@ -191,3 +193,27 @@ def test_release_closes_the_handles_and_old_views_reopen(sleeper):
     assert os.path.realpath(p) not in h5view._MANAGERS
     assert not any(f.id.valid for f in files)            # closed
     np.testing.assert_array_equal(ds["wall_force"].values, before)   # reopened on demand
+
+
+def test_the_history_node_of_the_tree_selects_by_time(sleeper):
+    """`DataTree.sel` selects along dimensions only, so the history node of `open_run` (and
+    of ``xr.open_datatree(engine="ballast")``) has ``time`` as its dimension: the node itself
+    selects by time. Samples are every 50 steps of 1e-4 s (Sleeper), so t = 0.1012 s is
+    nearest the sample at 0.1 s (step 1000, sample 20), and the sleeper's force there is
+    F(0.1) of the record, to 1e-12 relative (round-off of the cosine only)."""
+    rec, p = sleeper
+    for run in (analysis.open_run(p), xr.open_datatree(p, engine=BallastBackend)):
+        node = run["history"].sel(time=0.1012, method="nearest")
+        assert isinstance(node, xr.DataTree)
+        assert int(node["step"]) == 1000 and int(node["sample"]) == 20
+        f = float(node["wall_force"].sel(wall="sleeper", xyz="z"))
+        assert f == pytest.approx(rec.F(0.1), rel=1e-12)
+        window = run["history"].sel(time=slice(0.1, 0.2))
+        assert window["step"].values.tolist() == list(range(1000, 2001, 50))
+        assert int(run["history"].isel(time=-1)["step"]) == 6000
+    # the analysis functions see the file's sample dimension (group), unchanged
+    g = analysis.io.group(run, "history")
+    ref = analysis.open_group(p, "history")
+    assert g.dims == ref.dims and "time" in g.indexes and "sample" not in g.coords
+    np.testing.assert_array_equal(g["wall_force"].values, ref["wall_force"].values)
+    assert analysis.io.n_samples(run) == 121

@@ -31,9 +31,10 @@ def _function(name, inner):
 
 
 #: the demo's phases (`ballast._progress`: a bar each, one overall ETA) and each one's share
-#: of the demo's wall time (measured on 2 cores, CHANGELOG.md), for that ETA
+#: of the demo's wall time, for that ETA: the seconds each took in one measured demo
+#: (`ballast demo` with a log for stderr prints them; CHANGELOG.md)
 DEMO_PHASES = ("specimen", "load test", "report", "animation")
-DEMO_WEIGHTS = (3.0, 5.0, 1.0, 2.0)
+DEMO_WEIGHTS = (67.5, 181.9, 11.2, 30.5)
 
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
