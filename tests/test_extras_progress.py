@@ -176,3 +176,13 @@ def test_a_simulation_run_writes_no_bar_into_a_log(monkeypatch):
     assert "\r" not in text
     assert [ln.split(" done")[0] for ln in text.splitlines()] == ["ballast: run ...",
                                                                   "ballast: run"]
+
+
+def test_animate_reports_the_clip_length():
+    """45 frames at 15 fps play for 3.0 s, whatever the 52.3 s they took to draw."""
+    from analysis.render.cli import animation_summary
+    from analysis.render.movie import AnimationInfo
+    info = AnimationInfo("m.mp4", list(range(45)), 15.0, (1280, 720), 52.3)
+    assert info.clip_seconds == 3.0
+    assert animation_summary(info) == ("a 3.0 s clip, 45 frames at 15 fps, 1280x720 "
+                                       "(drawn in 52.3 s)")

@@ -160,13 +160,19 @@ def cmd_snapshot(args):
     return _run(go)
 
 
+def animation_summary(info):
+    """What ``ballast animate`` says it wrote: the clip's length when played (frames / fps),
+    not the wall time it took to draw (which follows, in brackets)."""
+    return (f"a {info.clip_seconds:.1f} s clip, {info.n_frames} frames at {info.fps:g} fps, "
+            f"{info.size[0]}x{info.size[1]} (drawn in {info.seconds:.1f} s)")
+
+
 def cmd_animate(args):
     def go():
         from .movie import animate
         info = animate(args.run, args.output, progress=not args.quiet,
                        idle_timeout=args.idle_timeout, **_options(args))
-        print(f"ballast: wrote {args.output}: {info.n_frames} frames at {info.fps:g} fps, "
-              f"{info.size[0]}x{info.size[1]}, {info.seconds:.1f} s", file=sys.stderr)
+        print(f"ballast: wrote {args.output}: {animation_summary(info)}", file=sys.stderr)
         return 0
     return _run(go)
 

@@ -34,6 +34,11 @@ class AnimationInfo:
     def n_frames(self):
         return len(self.frames)
 
+    @property
+    def clip_seconds(self):
+        """Length of the clip when played [s]: frames / fps."""
+        return self.n_frames / self.fps if self.fps else 0.0
+
 
 def _open(run):
     return (run, False) if isinstance(run, RunData) else (RunData(run), True)
