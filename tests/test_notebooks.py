@@ -7,10 +7,9 @@ import os
 import pathlib
 import shutil
 
+import nbclient      # the test extra installs them: CI runs the notebooks, never skips them
+import nbformat
 import pytest
-
-nbformat = pytest.importorskip("nbformat", reason="nbformat is in the test extra")
-nbclient = pytest.importorskip("nbclient", reason="nbclient is in the test extra")
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 NOTEBOOKS = sorted((ROOT / "docs" / "tutorials").glob("*.ipynb"))
