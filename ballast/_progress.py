@@ -1,6 +1,7 @@
 """Progress display, in one place: bars on a terminal, plain lines in a log.
 
-* On a terminal (the stream's ``isatty()``), `bar` draws a tqdm bar.
+* On a terminal (the stream's ``isatty()``), `bar` draws a tqdm bar; the bars of one named
+  `phase` (say the several runs that make a specimen) share one line, which starts over.
 * Anywhere else (a log file, a pipe, CI) no bar is drawn: carriage returns and redrawn bars
   make a log unreadable. A named `phase` writes one line when it starts and one when it
   ends (with its duration); a bar outside any phase is a phase of its own.
@@ -81,8 +82,11 @@ class _Plan:
 
 
 _PLAN: _Plan | None = None
-#: the phase now running (its label), if any
+#: the phases now running (their labels), innermost last
 _PHASE: list[str] = []
+#: the terminal bar of each running phase (None until its first bar): the phase's bars
+#: (e.g. the several runs of a specimen's generation) reuse it, one bar line per phase
+_PHASE_BAR: list[Any] = []
 
 
 @contextlib.contextmanager
@@ -119,12 +123,16 @@ def phase(name: str, file: IO[str] | None = None, enabled: bool | None = True) -
     if lines:
         print(f"{_prog()}: {label} ...", file=stream, flush=True)
     _PHASE.append(label)
+    _PHASE_BAR.append(None)
     ok = False
     try:
         yield
         ok = True
     finally:
         _PHASE.pop()
+        shared = _PHASE_BAR.pop()
+        if shared is not None:
+            shared.close()
         if plan is not None and plan.current is not None and plan.names[plan.current] == name:
             plan.done += plan.weights[plan.current]
             plan.current, plan.fraction = None, 0.0
@@ -146,15 +154,23 @@ class Bar:
         self.stream = sys.stderr if file is None else file
         self.total, self.n = total, 0
         self._tqdm: Any = None
+        self._shared = False        # the phase's bar: the phase closes it
         self._own_phase: contextlib.AbstractContextManager | None = None
         self._last_eta = 0.0
         if enabled is False:
             return
         if on_terminal(self.stream):
             from tqdm import tqdm
+            if _PHASE and _PHASE_BAR[-1] is not None:
+                # a later bar of the same phase: the phase's line starts over
+                self._tqdm, self._shared = _PHASE_BAR[-1], True
+                self._tqdm.reset(total=total)
+                return
             label = _PHASE[-1] if _PHASE else (desc or _prog())
             self._tqdm = tqdm(total=total, unit=unit, unit_scale=True, dynamic_ncols=True,
                               desc=label, file=self.stream)
+            if _PHASE:
+                _PHASE_BAR[-1], self._shared = self._tqdm, True
         elif enabled is True and not _PHASE:
             # a bar outside a phase is a phase of its own: a line at its start and end
             self._own_phase = phase(desc or "working", file=self.stream, enabled=True)
@@ -187,7 +203,8 @@ class Bar:
 
     def close(self) -> None:
         if self._tqdm is not None:
-            self._tqdm.close()
+            if not self._shared:
+                self._tqdm.close()
             self._tqdm = None
         if self._own_phase is not None:
             own, self._own_phase = self._own_phase, None

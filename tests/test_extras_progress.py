@@ -137,6 +137,16 @@ def test_progress_on_a_terminal_is_a_bar_per_phase_with_the_overall_eta():
     text = term.getvalue()
     assert "\r" in text and "[2/2] load test" in text and "100/100" in text
     assert "ballast demo: " not in text                    # no log lines on a terminal
+    # one bar line per phase: the several runs of one phase reuse its bar
+    term = _Terminal()
+    with _progress.phases(["specimen"]):
+        with _progress.phase("specimen", file=term):
+            for total in (30, 50, 20):
+                with _progress.bar(total, "step", file=term, enabled=True) as b:
+                    b.update(total)
+    text = term.getvalue()
+    assert text.count("\n") == 1, text                    # one line, redrawn in place
+    assert "0.00/30.0" in text and "0.00/50.0" in text and "20.0/20.0" in text
 
 
 def test_overall_eta_weighs_the_phases(monkeypatch):
