@@ -41,8 +41,8 @@ myst_heading_anchors = 3
 autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "undoc-members": False, "show-inheritance": False}
 autodoc_typehints = "description"
-# the compiled core is documented by what wraps it; building the docs does not need it built
-autodoc_mock_imports = []
+# autodoc imports the modules, the solver's with the compiled core: build it first
+# (pip install -e . does)
 autosummary_generate = False
 napoleon_numpy_docstring = True
 napoleon_google_docstring = False
