@@ -48,9 +48,13 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ballast._extras import require
+
+require("report", "matplotlib")   # the message names the extra when it is missing
+
 from . import breakage, figures, settlement, stats
-from .io import (CRUSHING_TEST, CYCLIC_TEST, as_run, n_frames, scene, source_of, stored_test,
-                 wall_names, _str)
+from .io import (CRUSHING_TEST, CYCLIC_TEST, as_run, group, n_frames, n_samples,  # noqa: E402
+                 scene, source_of, stored_test, wall_names, _str)
 
 try:
     from ballast.runfile import TRIAXIAL_TEST
@@ -139,7 +143,7 @@ class ReportContext:
 
     @property
     def samples(self):
-        return int(self.tree["history"].sizes.get("sample", 0))
+        return n_samples(self.tree)
 
 
 @dataclass(frozen=True)
@@ -326,7 +330,7 @@ def _identity(tree):
     by += f", commit {commit}" if commit else " (the run file stores no commit)"
     created = _str(a.get("created", "?")).replace("T", " ").replace("+00:00", " UTC")
     n = n_frames(tree)
-    h = tree["history"]
+    h = group(tree, "history")
     ns = int(h.sizes.get("sample", 0))
     t = tree["time"].values if n else np.zeros(0)
     th = h["time"].values if ns else np.zeros(0)
@@ -434,7 +438,7 @@ def _model_page(ctx):
     blocks.append(TableBlock(["material", "spheres", "radius min\n[mm]", "radius mean\n[mm]",
                               "radius max\n[mm]", "mass\n[kg]"], prow,
                              "Particles by material.", note=note + "."))
-    h = tree["history"]
+    h = group(tree, "history")
     wf = h["wall_force"].values if ctx.samples else None
     wrows = []
     for w in sc.get("walls", []):
@@ -482,7 +486,7 @@ def _model_page(ctx):
 
 # ----------------------------------------------------------------------------- test pages
 def _cyclic_applies(tree):
-    if not tree["history"].sizes.get("sample", 0):
+    if not n_samples(tree):
         return False           # settlement and cycles come from the history
     if stored_test(tree, CYCLIC_TEST) is not None:
         return True

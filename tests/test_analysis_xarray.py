@@ -10,6 +10,7 @@ cosine only).
 """
 import importlib.metadata
 import inspect
+import os
 import shutil
 
 import h5py
@@ -57,7 +58,9 @@ def test_time_is_the_index_of_samples_and_frames(sleeper):
                                                                              rel=1e-12)
     da = run["history"]["wall_force"].sel(time=0.1012, method="nearest")
     assert int(da["step"]) == 1000
-    assert h.sizes["sample"] == 121 and "sample" in h.dims         # dims keep their names
+    assert h.sizes["time"] == 121 and "time" in h.indexes          # the node's dimension
+    g = analysis.open_group(p, "history")                          # the group alone keeps
+    assert g.sizes["sample"] == 121 and "time" in g.indexes         # the file's dimension
     fr = analysis.io.frames(run)
     assert int(fr.sel(time=0.6)["step"]) == 6000
     assert int(fr.isel(frame=-1)["step"]) == 6000                  # positional still works
@@ -90,7 +93,7 @@ def test_open_datatree_engine_is_lazy(sleeper):
     groups = xr.open_groups(p, engine=BallastBackend)
     assert list(groups) == ["/", "/contacts", "/history", "/events"]
     sub = xr.open_datatree(p, engine=BallastBackend, group="history")
-    assert sub.sizes["sample"] == 121
+    assert sub.sizes["time"] == 121
 
 
 def test_guess_can_open_reads_the_schema(sleeper, tmp_path):
@@ -136,3 +139,81 @@ def test_version_and_dir():
         expected = "0+unknown"
     assert analysis.__version__ == expected
     assert {"open_run", "report", "settlement", "backend", "io"} <= set(dir(analysis))
+
+
+def _xarray_core_uses(path):
+    """(imported xarray.core modules, attributes used on them) of one source file."""
+    import ast
+    tree = ast.parse(open(path).read())
+    mods, aliases = [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("xarray.core"):
+            mods.append(node.module)
+            aliases |= {a.asname or a.name for a in node.names}
+        elif isinstance(node, ast.Import):
+            mods += [a.name for a in node.names if a.name.startswith("xarray.core")]
+    used = {n.attr for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+            and isinstance(n.value, ast.Name) and n.value.id in aliases}
+    return mods, used
+
+
+def test_only_h5view_imports_xarray_core_and_only_the_backend_guide_names():
+    """xarray's public backend API (issue 18 part 1): nothing of ours imports xarray.core
+    but analysis/h5view.py, and that one only the three names of xarray's backend guide."""
+    import pathlib
+    root = pathlib.Path(__file__).resolve().parents[1]
+    found = {}
+    for pkg in ("analysis", "ballast"):
+        for f in (root / pkg).rglob("*.py"):
+            mods, used = _xarray_core_uses(f)
+            if mods or "xarray.core" in f.read_text():
+                found[f.relative_to(root).as_posix()] = (mods, used)
+    assert list(found) == ["analysis/h5view.py"], found
+    mods, used = found["analysis/h5view.py"]
+    assert mods == ["xarray.core"]
+    assert used == {"explicit_indexing_adapter", "IndexingSupport", "LazilyIndexedArray"}
+    src = (root / "analysis" / "io.py").read_text()
+    assert "FILE_CACHE" not in src and "file_manager" not in src
+
+
+def test_release_closes_the_handles_and_old_views_reopen(sleeper):
+    """`analysis.io.release` closes the handles this package opened on the file (its own
+    registry, not xarray's private cache); a Dataset opened before still reads, the same
+    numbers bitwise, by reopening."""
+    from analysis import h5view
+    rec, p = sleeper
+    ds = analysis.open_group(p, "history")
+    before = ds["wall_force"].values.copy()
+    managers = list(h5view._MANAGERS[os.path.realpath(p)])
+    assert managers
+    open_ids = [m.acquire().id.valid for m in managers]
+    assert all(open_ids)
+    files = [m.acquire() for m in managers]
+    analysis.io.release(p)
+    assert os.path.realpath(p) not in h5view._MANAGERS
+    assert not any(f.id.valid for f in files)            # closed
+    np.testing.assert_array_equal(ds["wall_force"].values, before)   # reopened on demand
+
+
+def test_the_history_node_of_the_tree_selects_by_time(sleeper):
+    """`DataTree.sel` selects along dimensions only, so the history node of `open_run` (and
+    of ``xr.open_datatree(engine="ballast")``) has ``time`` as its dimension: the node itself
+    selects by time. Samples are every 50 steps of 1e-4 s (Sleeper), so t = 0.1012 s is
+    nearest the sample at 0.1 s (step 1000, sample 20), and the sleeper's force there is
+    F(0.1) of the record, to 1e-12 relative (round-off of the cosine only)."""
+    rec, p = sleeper
+    for run in (analysis.open_run(p), xr.open_datatree(p, engine=BallastBackend)):
+        node = run["history"].sel(time=0.1012, method="nearest")
+        assert isinstance(node, xr.DataTree)
+        assert int(node["step"]) == 1000 and int(node["sample"]) == 20
+        f = float(node["wall_force"].sel(wall="sleeper", xyz="z"))
+        assert f == pytest.approx(rec.F(0.1), rel=1e-12)
+        window = run["history"].sel(time=slice(0.1, 0.2))
+        assert window["step"].values.tolist() == list(range(1000, 2001, 50))
+        assert int(run["history"].isel(time=-1)["step"]) == 6000
+    # the analysis functions see the file's sample dimension (group), unchanged
+    g = analysis.io.group(run, "history")
+    ref = analysis.open_group(p, "history")
+    assert g.dims == ref.dims and "time" in g.indexes and "sample" not in g.coords
+    np.testing.assert_array_equal(g["wall_force"].values, ref["wall_force"].values)
+    assert analysis.io.n_samples(run) == 121
