@@ -340,12 +340,16 @@ class CyclicBox:
     def period(self):
         return 1.0 / self.program.frequency
 
-    def run(self, path, samples_per_cycle=40, frames_per_cycle=2, progress=None):
+    def run(self, path, samples_per_cycle=40, frames_per_cycle=10, progress=None):
         """Seat the sleeper, run ``cycles`` load cycles, writing the run file ``path``; then store
         the test description (`info`) in the file's root attribute ``cyclic_test`` (JSON).
 
-        A restarted box (`restart`) goes on from its checkpoint with the sampling it had
-        (``samples_per_cycle`` and ``frames_per_cycle`` are then not used)."""
+        Frames are evenly spaced in time, seating included: one frame interval (``frame_every``
+        steps, ``frames_per_cycle`` frames per load cycle, rounded down to whole history
+        samples, so at least that many) is also the length of the seating's run calls, whose
+        ends the writer would otherwise add as frames. A restarted box (`restart`) goes on from
+        its checkpoint with the sampling it had (``samples_per_cycle`` and
+        ``frames_per_cycle`` are then not used)."""
         import ballast
         sim = self.sim
         if self.record is None:
@@ -353,18 +357,22 @@ class CyclicBox:
             # samples on servo updates, so the recorded load is the target at that very step
             q = self.servo.every
             hist = max(spc // samples_per_cycle // q, 1) * q
+            frame_every = max(spc // frames_per_cycle // hist, 1) * hist
             self.record = sim.add(RunRecord(self.RECORD_KEY, dict(
                 info=self.info, sleeper_area=self.sleeper_area, bed_depth=self.bed_depth,
                 sleeper_bottom=self.sleeper_bottom, cycles=self.cycles,
                 max_seating_time=self.max_seating_time, history_every=hist,
-                frame_every=max(spc // frames_per_cycle // hist, 1) * hist,
-                # seating runs in chunks of whole samples from start_step; end_step is set
-                # once seated
-                chunk=max(int(0.1 * spc) // hist, 1) * hist, start_step=int(sim.step),
-                end_step=None)))
+                frame_every=frame_every,
+                # seating runs in chunks of one frame interval (whole samples) from
+                # start_step, so no run call ends off the frame grid; end_step is set once
+                # seated
+                chunk=frame_every, start_step=int(sim.step), end_step=None,
+                # each checkpoint rewrites the servo's whole record: about two per cycle
+                checkpoint_every=max(frames_per_cycle // 2, 1))))
         rec = self.record.data
         hist, chunk, start = rec["history_every"], rec["chunk"], rec["start_step"]
-        w = sim.add(ballast.RunWriter(path, every=rec["frame_every"], history_every=hist))
+        w = sim.add(ballast.RunWriter(path, every=rec["frame_every"], history_every=hist,
+                                      checkpoint_every=rec.get("checkpoint_every", 1)))
         try:
             while rec["end_step"] is None:
                 # the test's decisions fall on chunk ends, as in an uninterrupted run
