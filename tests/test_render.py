@@ -96,8 +96,11 @@ def test_colour_by_speed_ends_and_middle(three):
 
 
 def test_colour_by_diameter_and_constant(three):
+    # the defaults: viridis between the 2nd and 98th percentile of the diameters
+    # (numpy's linear interpolation: 0.2016 and 0.2784 m), the ends just outside clamped
     r, img, run = _draw(three, camera="front", parallel=True, color_by="diameter")
-    want = map_colors([0.2, 0.24, 0.28], "jet", 0.2, 0.28)
+    assert r.o.cmap == "viridis"
+    want = map_colors([0.2, 0.24, 0.28], "viridis", 0.2016, 0.2784)
     pos = run.frame(0).position
     for k in range(3):
         assert np.abs(img[_px(r, pos[k])].astype(int) - want[k]).max() <= TOL
@@ -146,6 +149,8 @@ def test_section_hides_front_and_rear(tmp_path):
 
 
 def test_wall_opacity_blends_pixels_behind_it(tmp_path):
+    """With ``wall_style="surface"`` (the default cuts this wall away, see
+    `test_cutaway_draws_near_walls_as_outlines`)."""
     P = np.array([[0.5, 0.5, 0.5]])
     lid = dict(type="mesh", name="screen", vertices=[[0, 0.1, 0], [1, 0.1, 0], [1, 0.1, 1],
                                                      [0, 0.1, 1]],
@@ -154,7 +159,8 @@ def test_wall_opacity_blends_pixels_behind_it(tmp_path):
     vals = {}
     for walls, a in ((False, 0.0), (True, 0.0), (True, 0.5), (True, 1.0)):
         r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
-                            color="red", walls=walls, wall_opacity=a, wall_color="blue")
+                            color="red", walls=walls, wall_opacity=a, wall_color="blue",
+                            wall_style="surface")
         vals[(walls, a)] = img[_px(r, P[0])].astype(float)
         _close(r, run)
     sphere, wall = vals[(False, 0.0)], vals[(True, 1.0)]
@@ -163,7 +169,8 @@ def test_wall_opacity_blends_pixels_behind_it(tmp_path):
     # alpha blending: half the wall's colour plus half the sphere's, within 4 levels
     assert np.abs(vals[(True, 0.5)] - 0.5 * (sphere + wall)).max() <= TOL
     r, img, run = _draw(path, walls=True, wall_opacity=1.0, wall_color="blue",
-                        camera="back", parallel=True, color_by="constant", color="red")      # from behind: sphere in front
+                        wall_style="surface", camera="back", parallel=True,
+                        color_by="constant", color="red")      # from behind: sphere in front
     assert img[_px(r, P[0])][0] > 200
     _close(r, run)
 
@@ -179,11 +186,12 @@ def test_force_chains_only_where_contacts_carry_force(tmp_path):
                      contacts=[_contacts([10.0, 100.0])])
     bg = np.array([255, 255, 255])
     r, img, run = _draw(path, camera="front", parallel=True, chains="alone",
-                        chain_threshold=50.0, chain_width=0.5)
+                        chain_threshold=50.0, chain_width=0.5, chain_cmap="jet")
     weak = img[_px(r, 0.5 * (P[0] + P[1]))].astype(int)
     strong = img[_px(r, 0.5 * (P[2] + P[3]))].astype(int)
     assert np.abs(weak - bg).max() <= 2          # 10 N < threshold: no chain
     assert strong[0] > 100 and strong[2] < 60    # 100 N, the top of the range: red end
+    assert r.o.cmap != r.o.chain_cmap == "jet"
     assert r.chain_count == 1
     # the spheres themselves are not drawn with chains="alone"
     assert np.abs(img[_px(r, P[0])].astype(int) - bg).max() <= 2
@@ -441,7 +449,7 @@ def test_load_cycle_label(tmp_path):
     path = write_run(str(tmp_path / "cyc.h5"), P, radius=0.1, walls=walls, dt=0.15)
     r, img, run = _draw(path, frame=2, labels=True)
     # t = 0.3 s at 5 Hz: 1.5 cycles done, in the second cycle
-    assert r.freq == 5.0 and "load cycle 2 (1.50 cycles at 5 Hz)" in r.label_text(run.frame(2))
+    assert r.freq == 5.0 and "load cycle 2, phase 0.50  (5 Hz)" in r.label_text(run.frame(2))
     _close(r, run)
 
 
@@ -456,7 +464,8 @@ def test_walls_move_with_wall_position(tmp_path):
     seen = []
     for k in (0, 1):
         r, img, run = _draw(path, frame=k, camera="top", parallel=True, color_by="constant",
-                            color="red", wall_color="blue", wall_opacity=1.0)
+                            color="red", wall_color="blue", wall_opacity=1.0,
+                            wall_style="surface")
         assert np.allclose(run.frame(k).wall_position[0], [0.5, 0.5, 1.0 - 0.3 * k])
         seen.append(img[_px(r, P[0, 1] + [0, 0, 0.1])].astype(int))   # the sphere's top
         _close(r, run)

@@ -66,21 +66,22 @@ def test_displacement_of_a_moved_sphere_is_its_translation(run):
 
 def test_colour_range_and_bar_title(run, small_run):
     with RunData(small_run) as rd:
-        o = DisplayOptions(color_by="displacement")
+        # min-max here (the default range is the 2nd-98th percentile, tests/test_render.py)
+        o = DisplayOptions(color_by="displacement", color_percentiles=(0, 100))
         lo, hi = color_range_over(rd, range(N_FRAMES), o)
         assert lo == 0.0 and hi == pytest.approx(0.015, abs=1e-15)    # 3 x 5 mm
         # the bar shows millimetres: 0 .. 15 mm, titled with its reference frame
-        assert bar_title(o, hi) == ("displacement since frame 0 [mm]", 1e3)
-        o2 = DisplayOptions(color_by="displacement", displacement_from=-1)
+        assert bar_title(o, hi) == ("particle displacement since frame 0 [mm]", 1e3)
+        o2 = o.with_(displacement_from=-1)
         lo, hi = color_range_over(rd, range(N_FRAMES), o2)
         assert (lo, hi) == (0.0, pytest.approx(0.015, abs=1e-15))   # frame 0 since frame 3
-        assert bar_title(o2, hi, reference=3)[0] == "displacement since frame 3 [mm]"
+        assert bar_title(o2, hi, reference=3)[0] == "particle displacement since frame 3 [mm]"
         with pytest.raises(IndexError, match="display option 'displacement_from': frame 4"):
             color_range_over(rd, range(N_FRAMES), o.with_(displacement_from=N_FRAMES))
     with RunData(run) as rd:
-        o = DisplayOptions(color_by="displacement")
+        o = DisplayOptions(color_by="displacement", color_percentiles=(0, 100))
         assert color_range_over(rd, range(N_FRAMES), o)[1] == pytest.approx(3.0)
-        assert bar_title(o, 3.0) == ("displacement since frame 0 [m]", 1.0)
+        assert bar_title(o, 3.0) == ("particle displacement since frame 0 [m]", 1.0)
     assert magnitude_unit(0.999) == ("mm", 1e3) and magnitude_unit(1.0) == ("m", 1.0)
 
 
@@ -150,7 +151,8 @@ def test_picture_colours_by_displacement(small_run):
     from analysis.render.draw import FrameRenderer
     with RunData(small_run) as rd:
         o = DisplayOptions(color_by="displacement", camera="front", parallel=True,
-                           light="camera", labels=False, size=(200, 150), stats=True)
+                           light="camera", labels=False, size=(200, 150), stats=True,
+                           cmap="jet")
         r = FrameRenderer(rd, o, color_range=(0.0, 0.015))
         fr = rd.frame(2)
         img = r.draw(fr)
@@ -164,7 +166,7 @@ def test_picture_colours_by_displacement(small_run):
             x, y, _ = ren.GetDisplayPoint()
             got = img[int(round(149 - y)), int(round(x))].astype(int)
             assert np.abs(got - want[k]).max() <= 4, (k, got, want[k])
-        assert r.sphere_bar.GetTitle() == "displacement since frame 0 [mm]"
+        assert r.sphere_bar.GetTitle() == "particle displacement since frame 0 [mm]"
         assert tuple(r.bar_dummy.mapper.scalar_range) == pytest.approx((0.0, 15.0))
         assert r.last_stats["displacement max [m]"] == pytest.approx(0.010, abs=1e-15)
         r.close()

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .options import AXES, CAMERAS, CHAINS, COLOR_BY, LIGHTS, OPTIONS, SPHERE_STYLES
+from .options import AXES, CAMERAS, CHAINS, COLOR_BY, LIGHTS, OPTIONS, SPHERE_STYLES, WALL_STYLES
 
 
 def _triple(text):
@@ -38,6 +38,13 @@ def _range(text):
     return (float(t[0]), float(t[1]))
 
 
+def _pair(text):
+    t = text.replace(",", " ").split()
+    if len(t) != 2:
+        raise ValueError(f"expected LOW,HIGH, got {text!r}")
+    return (float(t[0]), float(t[1]))
+
+
 def _dimension(text):
     return text if text == "auto" else int(text)
 
@@ -59,9 +66,12 @@ def _add_display_options(p, animation):
                    help=h("displacement_from", "reference frame of --color-by displacement "
                           "and of the --stats displacement row (default 0; negative from the "
                           "end)"))
-    g.add_argument("--cmap", help=h("cmap", "colour map, blue to red (default jet)"))
+    g.add_argument("--cmap", help=h("cmap", "colour map of the spheres (default viridis)"))
     g.add_argument("--color-range", type=_range, metavar="run|frame|LOW,HIGH",
                    help=h("color_range", "colour range: over the run, per frame, or fixed"))
+    g.add_argument("--color-percentiles", type=_pair, metavar="LOW,HIGH",
+                   help=h("color_percentiles", "percentiles spanning the colour map (default "
+                          "2,98; 0,100 for min-max)"))
     g.add_argument("--no-colorbar", dest="colorbar", action="store_false", default=None,
                    help=h("colorbar", "no colour bar"))
     g.add_argument("--color", help=h("color", "colour for --color-by constant (default gold)"))
@@ -72,6 +82,8 @@ def _add_display_options(p, animation):
     g.add_argument("--chain-threshold", type=float, metavar="N",
                    help=h("chain_threshold", "chain contacts carry more than this normal force "
                           "[N] (default: the frame's mean)"))
+    g.add_argument("--chain-cmap",
+                   help=h("chain_cmap", "colour map of the force chains (default cividis)"))
     g.add_argument("--chain-width", type=float,
                    help=h("chain_width", "radius of the strongest chain / mean sphere radius"))
     g.add_argument("--particle-opacity", type=float,
@@ -83,6 +95,9 @@ def _add_display_options(p, animation):
                    help=h("section_rear", "hide spheres behind this fraction [0, 1]"))
     g.add_argument("--no-walls", dest="walls", action="store_false", default=None,
                    help=h("walls", "do not draw walls"))
+    g.add_argument("--wall-style", choices=WALL_STYLES,
+                   help=h("wall_style", "cutaway (default: walls in front of the bed as "
+                          "outlines), edges (all outlines) or surface"))
     g.add_argument("--wall-color", help=h("wall_color", "wall colour"))
     g.add_argument("--wall-opacity", type=float, help=h("wall_opacity", "wall opacity [0, 1]"))
     g.add_argument("--size", type=_size, metavar="WxH",
@@ -118,8 +133,9 @@ def _add_display_options(p, animation):
                        help="with --follow: also stop after S seconds without a new frame")
 
 
-_FIELDS = ("background", "color_by", "displacement_from", "cmap", "color_range", "colorbar", "color", "light",
-           "chains", "chain_threshold", "chain_width", "particle_opacity", "section_axis",
+_FIELDS = ("background", "color_by", "displacement_from", "cmap", "color_range",
+           "color_percentiles", "colorbar", "color", "light", "chains", "chain_threshold",
+           "chain_cmap", "wall_style", "chain_width", "particle_opacity", "section_axis",
            "section_front", "section_rear", "walls", "wall_color", "wall_opacity", "size",
            "camera", "camera_position", "focal_point", "view_up", "zoom", "parallel",
            "dimension", "stats", "labels", "cycle_frequency", "fps", "stride", "follow",
@@ -162,8 +178,7 @@ def cmd_animate(args):
         from .movie import animate
         info = animate(args.run, args.output, progress=not args.quiet,
                        idle_timeout=args.idle_timeout, **_options(args))
-        print(f"ballast: wrote {args.output}: {info.n_frames} frames at {info.fps:g} fps, "
-              f"{info.size[0]}x{info.size[1]}, {info.seconds:.1f} s", file=sys.stderr)
+        print(f"ballast: wrote {args.output}: {info.describe()}", file=sys.stderr)
         return 0
     return _run(go)
 

@@ -10,7 +10,10 @@ the data sets, so a movie costs one render per frame. Spheres are never one mesh
 * ``sphere_style="mesh"``: a ``vtkGlyph3DMapper`` of one shared sphere source (real geometry).
 
 Colours are computed here in numpy (RGB per sphere) and passed as direct colours, so what a
-sphere shows is exactly what `sphere_colors` says; the colour bars are separate actors.
+sphere shows is exactly what `sphere_colors` says; the colour bars are pyvista scalar bars
+(``scalar_bar_args``) of hidden stand-in meshes carrying the same colour map and range.
+The colour range is robust by default: the 2nd to 98th percentile of the values
+(`robust_range`), stated on the bar's title (`range_note`).
 """
 from __future__ import annotations
 
@@ -20,6 +23,7 @@ import numpy as np
 
 from .. import forcechains as _forcechains, fragments as _fragments
 from ..displacement import displacement_magnitude, magnitude_unit
+from ..walls import plane_box_polygon, scene_box, wall_surface  # noqa: F401
 from . import headless
 from .options import DisplayOptions
 
@@ -49,6 +53,19 @@ def _u8(rgb):
     return np.clip(np.round(np.asarray(rgb, float) * 255.0), 0, 255).astype(np.uint8)
 
 
+def use_font(prop, family="sans"):
+    """Set a vtkTextProperty to DejaVu Sans (or Sans Mono), matplotlib's own font files: VTK's
+    embedded Arial draws square brackets as parentheses, and units are in brackets."""
+    import os
+    import matplotlib
+    import vtk
+    name = "DejaVuSansMono.ttf" if family == "mono" else "DejaVuSans.ttf"
+    path = os.path.join(matplotlib.get_data_path(), "fonts", "ttf", name)
+    if os.path.exists(path):
+        prop.SetFontFamily(vtk.VTK_FONT_FILE)
+        prop.SetFontFile(path)
+
+
 def text_color(background):
     """Black on a light background, white on a dark one."""
     r, g, b = _rgb(background)
@@ -61,6 +78,39 @@ def map_colors(values, cmap, lo, hi):
     cm = matplotlib.colormaps[cmap]
     t = np.clip((np.asarray(values, float) - lo) / (hi - lo if hi > lo else 1.0), 0.0, 1.0)
     return _u8(cm(t)[:, :3])
+
+
+def robust_range(values, percentiles=(2.0, 98.0)):
+    """(low, high) of ``values`` at the two ``percentiles`` (numpy's linear interpolation);
+    (0, 1) when there is no finite value."""
+    v = np.asarray(values, float).reshape(-1)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return 0.0, 1.0
+    lo, hi = np.percentile(v, percentiles)
+    return float(lo), float(hi)
+
+
+def _ordinal(p):
+    p = float(p)
+    if p == 0.0:
+        return "min"
+    if p == 100.0:
+        return "max"
+    n = f"{p:g}"
+    if not p.is_integer():
+        return n + "th"
+    k = int(p)
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"{k}{suffix}"
+
+
+def range_note(percentiles, scope):
+    """How the colour range was chosen, for the bar's title: ``"2nd-98th percentile of the
+    run"`` (``scope``: ``"run"`` or ``"frame"``), ``"min-max of the frame"``."""
+    lo, hi = (_ordinal(p) for p in percentiles)
+    what = "min-max" if (lo, hi) == ("min", "max") else f"{lo}-{hi} percentile"
+    return f"colours: {what} of the {scope}"
 
 
 def block_colors(labels):
@@ -86,48 +136,23 @@ def flat_axis(positions, radius):
     return int(flat[0]) if flat.size == 1 else None
 
 
-def plane_box_polygon(point, normal, lo, hi):
-    """Vertices (K, 3) of the polygon where a plane cuts the box [lo, hi], in order."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    n = np.asarray(normal, float)
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                        for z in (lo[2], hi[2])])
-    d = (corners - point) @ n
-    pts = []
-    for a in range(8):
-        for b in range(a + 1, 8):
-            if np.count_nonzero(corners[a] != corners[b]) != 1:
-                continue          # not an edge of the box
-            if d[a] == 0:
-                pts.append(corners[a])
-            if d[a] * d[b] < 0:
-                pts.append(corners[a] + d[a] / (d[a] - d[b]) * (corners[b] - corners[a]))
-    if len(pts) < 3:
-        return np.zeros((0, 3))
-    pts = np.unique(np.round(np.array(pts), 12), axis=0)
-    c = pts.mean(axis=0)
-    u = np.cross(n, [1, 0, 0] if abs(n[0]) < 0.9 else [0, 1, 0])
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    ang = np.arctan2((pts - c) @ v, (pts - c) @ u)
-    return pts[np.argsort(ang)]
-
-
-def bar_title(options, high=None, reference=None):
+def bar_title(options, high=None, reference=None, note=None):
     """Colour-bar title of the coloured quantity and the factor from SI to its unit.
 
     Speed [m/s] and diameter [m] are shown in SI; displacement in mm below 1 m (``high``: the
     top of the colour range [m], `analysis.displacement.magnitude_unit`), titled with its
-    reference frame ``reference``."""
+    reference frame ``reference``; then ``note`` (how the range was chosen, `range_note`)."""
     if options.color_by == "speed":
-        return "speed [m/s]", 1.0
-    if options.color_by == "diameter":
-        return "diameter [m]", 1.0
-    if options.color_by == "displacement":
+        title, factor = "particle speed [m/s]", 1.0
+    elif options.color_by == "diameter":
+        title, factor = "particle diameter [m]", 1.0
+    elif options.color_by == "displacement":
         unit, factor = magnitude_unit(0.0 if high is None else high)
         ref = options.displacement_from if reference is None else reference
-        return f"displacement since frame {ref} [{unit}]", factor
-    return None, 1.0
+        title = f"particle displacement since frame {ref} [{unit}]"
+    else:
+        return None, 1.0
+    return (f"{title};  {note}" if note else title), factor
 
 
 def displacement_reference(run, frame):
@@ -144,16 +169,21 @@ class FrameRenderer:
     """Draws frames of one run with one set of `DisplayOptions`.
 
     ``color_range``: (low, high) used for every frame (from `color_range_over`), or None to
-    take each frame's own min and max. ``chain_range`` likewise for the chain forces [N].
+    take each frame's own percentiles (``color_percentiles``). ``chain_range`` likewise for
+    the chain forces [N]. ``note``: how ``color_range`` was chosen, for the bar's title
+    (`range_note`); None for a range given as numbers.
     """
 
     def __init__(self, run, options: DisplayOptions, color_range=None, chain_range=None,
-                 n_frames=None):
+                 n_frames=None, note=None):
         self.pv = pv = headless.pyvista()
         self.run, self.o = run, options
         self.fixed_range, self.fixed_chain_range = color_range, chain_range
         self.n_frames = n_frames
         o = options
+        self.range_note = range_note(o.color_percentiles, "frame") if color_range is None \
+            else note
+        self.cycle_test = run.cyclic_test() if hasattr(run, "cyclic_test") else None
         f0 = run.frame(0)
         self.mean_radius = float(run.radius.mean()) if run.n_spheres else 1.0
         self.axis2d = flat_axis(f0.position, run.radius) if o.dimension == "auto" else None
@@ -164,6 +194,8 @@ class FrameRenderer:
                                  f"sphere centres of '{run.path}' do not lie in one plane "
                                  f"normal to x, y or z")
         self.lo, self.hi = self._domain(f0)
+        self.bed_centre = f0.position.mean(axis=0) if run.n_spheres else \
+            0.5 * (self.lo + self.hi)
         ax = _AXIS[o.section_axis]
         c = f0.position[:, ax] if run.n_spheres else np.zeros(1)
         a0, a1 = float(c.min()), float(c.max())
@@ -190,23 +222,41 @@ class FrameRenderer:
         self.spheres_actor = None
         self.chain_actors = []
         self._bars()
-        self.label = pl.add_text(" ", position="upper_left", font_size=10, color=self.tcolor) \
-            if o.labels else None
-        self.stats_text = pl.add_text(" ", position="lower_left", font_size=8,
-                                      color=self.tcolor, font="courier") if o.stats else None
+        self.label = self._text("top", 1.0) if o.labels else None
+        self.stats_text = self._text("bottom", 0.8, font="courier") if o.stats else None
         self.last_stats = None
+
+    #: margin of the text and the colour bars from the picture's edges [fraction of height]
+    MARGIN = 0.025
+
+    def font_size(self, scale=1.0):
+        """Text height [pixel] for a picture of this height: 2.2 % of it, at least 8."""
+        return max(8, int(round(scale * 0.022 * self.o.size[1])))
+
+    def _text(self, where, scale, font="arial"):
+        """A left-aligned text actor a margin in from the top or bottom left corner."""
+        import vtk
+        w, h = self.o.size
+        m = self.MARGIN * h
+        a = vtk.vtkTextActor()
+        a.SetInput(" ")
+        tp = a.GetTextProperty()
+        tp.SetFontSize(self.font_size(scale))
+        tp.SetColor(*_rgb(self.tcolor))
+        use_font(tp, "mono" if font == "courier" else "sans")
+        tp.SetJustificationToLeft()
+        if where == "top":
+            tp.SetVerticalJustificationToTop()
+            a.SetDisplayPosition(int(round(m)), int(round(h - m)))
+        else:
+            tp.SetVerticalJustificationToBottom()
+            a.SetDisplayPosition(int(round(m)), int(round(m)))
+        self.pl.add_actor(a, name=f"text_{where}")
+        return a
 
     # ------------------------------------------------------------------------ scene set-up
     def _domain(self, f0):
-        pts = [f0.position - self.run.radius[:, None], f0.position + self.run.radius[:, None]] \
-            if self.run.n_spheres else []
-        for w in self.run.walls:
-            pts.append(w.vertices if w.kind == "mesh" else w.reference[None])
-        allp = np.concatenate([np.asarray(p).reshape(-1, 3) for p in pts]) if pts else \
-            np.zeros((1, 3))
-        lo, hi = allp.min(axis=0), allp.max(axis=0)
-        pad = 0.03 * max(float(np.linalg.norm(hi - lo)), 1e-9)
-        return lo - pad, hi + pad
+        return scene_box(f0.position, self.run.radius, self.run.walls)
 
     def _camera(self):
         o, pl = self.o, self.pl
@@ -262,24 +312,47 @@ class FrameRenderer:
             pl.add_light(pv.Light(position=tuple(self.center + w * 10 * self.diag),
                                   focal_point=tuple(self.center), light_type="scene light"))
 
+    def near_wall(self, wall):
+        """Whether a plane wall stands between the camera and the bed (the camera and the
+        spheres' centroid on opposite sides of it): `_walls` draws it cut away."""
+        if wall.kind != "plane" or not self.run.n_spheres:
+            return False
+        cam = np.asarray(self.pl.camera.position, float)
+        bed = self.bed_centre
+        return bool(((cam - wall.reference) @ wall.normal) *
+                    ((bed - wall.reference) @ wall.normal) < 0)
+
     def _walls(self):
+        """Walls as surfaces or as outlines (``wall_style``; see `DisplayOptions`)."""
         self.wall_items = []
         if not self.o.walls:
             return
-        pv = self.pv
+        pv, o = self.pv, self.o
+        edge = tuple(0.45 * _rgb(o.wall_color))          # outlines darker than the surfaces
         for k, w in enumerate(self.run.walls):
-            if w.kind == "plane":
-                poly_pts = plane_box_polygon(w.reference, w.normal, self.lo, self.hi)
-                if len(poly_pts) < 3:
-                    continue
-                mesh = pv.PolyData(poly_pts, faces=np.r_[len(poly_pts), np.arange(len(poly_pts))])
+            pts, faces = wall_surface(w, w.reference, self.lo, self.hi)
+            if not faces:
+                continue
+            outline = o.wall_style == "edges" or (o.wall_style == "cutaway" and
+                                                   self.near_wall(w))
+            if outline and w.kind == "plane":
+                mesh = pv.PolyData(pts.copy(), lines=np.r_[len(pts) + 1, np.arange(len(pts)), 0])
+                actor = self.pl.add_mesh(mesh, color=edge, line_width=2, lighting=False,
+                                         name=f"wall{k}")
+            elif outline:
+                mesh = pv.PolyData(pts.copy(), faces=np.concatenate(
+                    [np.r_[len(f), f] for f in faces]))
+                actor = self.pl.add_mesh(mesh, color=edge, style="wireframe", line_width=1,
+                                         lighting=False, name=f"wall{k}")
             else:
-                tri = w.triangles
-                mesh = pv.PolyData(w.vertices.copy(),
-                                   faces=np.c_[np.full(len(tri), 3), tri].ravel())
-            actor = self.pl.add_mesh(mesh, color=self.o.wall_color, opacity=self.o.wall_opacity,
-                                     ambient=0.35, diffuse=0.65, show_edges=False,
-                                     name=f"wall{k}")
+                mesh = pv.PolyData(pts.copy(), faces=np.concatenate(
+                    [np.r_[len(f), f] for f in faces]))
+                # a plane is a flat backdrop with its outline, a mesh (the sleeper) shaded
+                plane = w.kind == "plane"
+                actor = self.pl.add_mesh(mesh, color=o.wall_color, opacity=o.wall_opacity,
+                                         ambient=0.35, diffuse=0.65, lighting=not plane,
+                                         show_edges=plane, edge_color=edge, line_width=1,
+                                         name=f"wall{k}")
             self.wall_items.append((k, w, mesh, mesh.points.copy(), actor))
 
     def _bars(self):
@@ -288,11 +361,15 @@ class FrameRenderer:
         self.bar_dummy = self.chain_dummy = None
         if not o.colorbar:
             return
-        common = dict(font_family="times", color=self.tcolor, title_font_size=14,
-                      label_font_size=12, n_labels=5 if o.size[0] >= 800 else 3, fmt="%.3g")
+        w, h = o.size
+        m = self.MARGIN
+        common = dict(font_family="arial", color=self.tcolor, n_labels=5 if w >= 800 else 3,
+                      fmt="%.3g", title_font_size=self.font_size(0.9),
+                      label_font_size=self.font_size(0.8), bold=False, shadow=False,
+                      unconstrained_font_size=True)
         if o.color_by in ("speed", "diameter", "displacement") and o.chains != "alone":
             title, _ = bar_title(o, None if self.fixed_range is None else self.fixed_range[1],
-                                 self.reference_index)
+                                 self.reference_index, self.range_note)
             d = pv.PolyData(np.zeros((1, 3)))
             d["v"] = np.zeros(1)
             self.bar_dummy = self.pl.add_mesh(d, scalars="v", cmap=o.cmap, clim=(0, 1),
@@ -300,18 +377,31 @@ class FrameRenderer:
             self.bar_dummy.SetVisibility(False)
             # the bar sits below the picture's middle: shift the view up by 6 % of the height
             self.pl.camera.SetWindowCenter(0.0, -0.12)
+            # horizontal, bottom centre (right of the statistics table when there is one),
+            # the title and labels inside the picture: the bar's box is its height
             self.sphere_bar = self.pl.add_scalar_bar(
-                title, mapper=self.bar_dummy.mapper, position_x=0.56 if o.stats else 0.3, position_y=0.02,
-                width=0.4, height=0.06, **common)
+                title, mapper=self.bar_dummy.mapper, position_x=0.5 if o.stats else 0.2,
+                position_y=m, width=0.45 if o.stats else 0.6, height=0.17, **common)
+            self._style_bar(self.sphere_bar)
         if o.chains != "off":
             d = pv.PolyData(np.zeros((1, 3)))
             d["f"] = np.zeros(1)
-            self.chain_dummy = self.pl.add_mesh(d, scalars="f", cmap=o.cmap, clim=(0, 1),
+            self.chain_dummy = self.pl.add_mesh(d, scalars="f", cmap=o.chain_cmap, clim=(0, 1),
                                                 show_scalar_bar=False, name="chain_dummy")
             self.chain_dummy.SetVisibility(False)
             self.chain_bar = self.pl.add_scalar_bar(
-                "force [N]", mapper=self.chain_dummy.mapper, vertical=True,
-                position_x=0.86, position_y=0.2, width=0.06, height=0.6, **common)
+                "chain force [N]", mapper=self.chain_dummy.mapper,
+                vertical=True, position_x=1.0 - m * h / w - 0.13, position_y=0.25,
+                width=0.13, height=0.6, **common)
+            self._style_bar(self.chain_bar)
+
+    def _style_bar(self, bar):
+        """Our font on a scalar bar, and a thinner colour strip: room for the title and
+        labels inside the bar's box."""
+        use_font(bar.GetTitleTextProperty())
+        use_font(bar.GetLabelTextProperty())
+        bar.SetBarRatio(0.3)
+        bar.SetVerticalTitleSeparation(max(2, self.font_size(0.5)))
 
     # ------------------------------------------------------------------------------ colours
     def sphere_values(self, fr):
@@ -350,7 +440,7 @@ class FrameRenderer:
         if self.fixed_range is not None:
             lo, hi = self.fixed_range
         else:
-            lo, hi = (float(v.min()), float(v.max())) if len(v) else (0.0, 1.0)
+            lo, hi = robust_range(v, o.color_percentiles)
         if not hi > lo:            # all equal (e.g. all at rest): they take the low end
             hi = lo + (abs(lo) if lo else 1.0)
         return map_colors(v, o.cmap, lo, hi), (lo, hi)
@@ -440,8 +530,9 @@ class FrameRenderer:
         i, j, f = i[keep], j[keep], f[keep]
         if self.fixed_chain_range is not None:
             lo, hi = self.fixed_chain_range
-        else:
-            lo, hi = (thr, float(f.max())) if len(f) else (0.0, 1.0)
+        else:       # from the threshold to the upper percentile of the chains' forces
+            lo, hi = (thr, max(thr, robust_range(f, self.o.color_percentiles)[1])) \
+                if len(f) else (0.0, 1.0)
         if not hi > lo:
             hi = lo + (abs(lo) * 1e-6 or 1e-12)
         self.chain_count, self.chain_threshold_used, self.chain_range = len(f), thr, (lo, hi)
@@ -452,7 +543,7 @@ class FrameRenderer:
         # free) in a few classes, since one line set has one width
         wmax = self.o.chain_width * 2.0 * self.mean_radius * self.pixels_per_metre()
         cls = np.minimum((f / fmax * self.CHAIN_CLASSES).astype(int), self.CHAIN_CLASSES - 1)
-        rgb = map_colors(f, self.o.cmap, lo, hi)
+        rgb = map_colors(f, self.o.chain_cmap, lo, hi)
         out = []
         for c in range(self.CHAIN_CLASSES):
             sel = np.flatnonzero(cls == c)
@@ -482,7 +573,7 @@ class FrameRenderer:
                 self.spheres_actor.mapper.SetInputData(data)
             self.spheres_actor.SetVisibility(bool(mask.any()))
             if self.bar_dummy is not None and crange is not None:
-                title, factor = bar_title(o, crange[1], self.reference_index)
+                title, factor = bar_title(o, crange[1], self.reference_index, self.range_note)
                 self.bar_dummy.mapper.scalar_range = (crange[0] * factor, crange[1] * factor)
                 if self.sphere_bar is not None and self.sphere_bar.GetTitle() != title:
                     self.sphere_bar.SetTitle(title)
@@ -500,40 +591,69 @@ class FrameRenderer:
             if k < len(fr.wall_position):
                 mesh.points = base + (fr.wall_position[k] - w.reference)
         if self.label is not None:
-            self.label.SetText(2, self.label_text(fr))
+            self.label.SetInput(self.label_text(fr))
         if self.stats_text is not None:
             from .stats import frame_statistics, format_statistics
             self.last_stats = frame_statistics(self, fr, mask)
-            self.stats_text.SetText(0, format_statistics(self.last_stats))
+            self.stats_text.SetInput(format_statistics(self.last_stats))
         pl.render()
         return pl.screenshot(return_img=True)
 
+    def cycle_phase(self, t):
+        """(cycle, phase) of the load at time ``t`` [s]: cycle 1, 2 ... and the phase in
+        [0, 1) within it, counted from the cyclic test's ``t0`` (the end of seating; 0 without
+        a cyclic test); cycle 0 before t0 (seating); None without a load frequency. After the
+        test's last cycle: (cycles, 1.0)."""
+        if not self.freq:
+            return None
+        info = self.cycle_test or {}
+        t0 = float(info.get("t0") or 0.0)
+        u = (t - t0) * self.freq
+        if u < -1e-9:
+            return 0, 0.0
+        k = int(np.floor(u + 1e-9))
+        n = info.get("cycles")
+        if n and k >= int(n):
+            return int(n), 1.0
+        return k + 1, max(u - k, 0.0)
+
     def label_text(self, fr):
+        """The frame's label: time, step and frame; then the load cycle and its phase."""
         n = f"/{self.n_frames - 1}" if self.n_frames else ""
-        s = f"t = {fr.time:.6g} s   step {fr.step}   frame {fr.index}{n}"
-        if self.freq:
-            s += f"\nload cycle {int(np.floor(fr.time * self.freq + 1e-9)) + 1}" \
-                 f" ({fr.time * self.freq:.2f} cycles at {self.freq:g} Hz)"
+        s = f"t = {fr.time:.4f} s   (step {fr.step}, frame {fr.index}{n})"
+        cp = self.cycle_phase(fr.time)
+        if cp is not None:
+            info = self.cycle_test or {}
+            if cp[0] == 0:
+                t0 = info.get("t0")
+                s += "\nseating" + (f": load cycles from t = {t0:.4f} s" if t0 else "")
+            else:
+                of = f" of {int(info['cycles'])}" if info.get("cycles") else ""
+                s += f"\nload cycle {cp[0]}{of}, phase {cp[1]:.2f}  ({self.freq:g} Hz)"
         return s
 
     def close(self):
         self.pl.close()
 
 
+#: most values pooled for a run's colour range: beyond, every k-th frame is taken
+POOL_MAX = 4_000_000
+
+
 def color_range_over(run, frames, options):
-    """(low, high) of the coloured quantity over ``frames`` (for ``color_range="run"``)."""
+    """(low, high) of the coloured quantity over ``frames`` (``color_range="run"``): the
+    ``color_percentiles`` of the values of every sphere in every frame pooled (evenly spaced
+    frames when that is more than `POOL_MAX` values); the diameter's over the spheres."""
     if options.color_by == "diameter":
-        d = 2.0 * run.radius
-        return float(d.min()), float(d.max())
+        return robust_range(2.0 * run.radius, options.color_percentiles)
     if options.color_by not in ("speed", "displacement") or options.chains == "alone":
         return None
     ref = None
     if options.color_by == "displacement":
         ref = displacement_reference(run, options.displacement_from)[1]
-    lo, hi = np.inf, -np.inf
-    for k in frames:
-        s = run.speeds(k) if ref is None else \
-            displacement_magnitude(run.frame(k).position, ref)
-        if len(s):
-            lo, hi = min(lo, float(s.min())), max(hi, float(s.max()))
-    return (lo, hi) if np.isfinite(lo) else None
+    frames = list(frames)
+    every = max(1, -(-len(frames) * max(run.n_spheres, 1) // POOL_MAX))
+    vals = [run.speeds(k) if ref is None else
+            displacement_magnitude(run.frame(k).position, ref) for k in frames[::every]]
+    vals = [v for v in vals if len(v)]
+    return robust_range(np.concatenate(vals), options.color_percentiles) if vals else None

@@ -22,17 +22,31 @@ from .runread import RunData, RunReadError
 @dataclass
 class AnimationInfo:
     """What `animate` wrote: ``path``, ``frames`` (indices of the run's frames drawn),
-    ``fps`` [1/s], ``size`` (width, height) [pixel], ``seconds`` of wall time."""
+    ``fps`` [1/s], ``size`` (width, height) [pixel], ``seconds``: the wall time it took [s];
+    ``duration``: the clip's length [s of video], ``simulated``: the run time it shows
+    [s]."""
 
     path: str
     frames: list
     fps: float
     size: tuple
     seconds: float
+    simulated: float = 0.0
 
     @property
     def n_frames(self):
         return len(self.frames)
+
+    @property
+    def duration(self):
+        """Length of the clip [s of video]: frames / fps."""
+        return self.n_frames / float(self.fps)
+
+    def describe(self):
+        """One line for the user: the clip's length, not the time it took to make."""
+        w, h = self.size
+        return (f"{self.n_frames} frames at {self.fps:g} fps = {self.duration:.1f} s of video, "
+                f"{w}x{h}, showing {self.simulated:.4g} s of the run")
 
 
 def _open(run):
@@ -57,7 +71,7 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
     (``.png``, ``.jpg``, ...).
     """
     o = make_options(options, **opts)
-    from .draw import FrameRenderer, color_range_over
+    from .draw import FrameRenderer, color_range_over, range_note
     run, own = _open(run)
     try:
         k = _resolve_frame(run, o.frame if frame is None else frame, time)
@@ -66,7 +80,9 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
             (color_range_over(run, range(run.n_frames()), o) if cr == "run" else None)
         if o.color_by == "diameter" and rng is None:
             rng = color_range_over(run, [], o)
-        r = FrameRenderer(run, o, color_range=rng, n_frames=run.n_frames())
+        note = None if isinstance(cr, tuple) else range_note(
+            o.color_percentiles, "spheres" if o.color_by == "diameter" else "run")
+        r = FrameRenderer(run, o, color_range=rng, n_frames=run.n_frames(), note=note)
         try:
             img = r.draw(run.frame(k))
         finally:
@@ -117,11 +133,11 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
     long without a new frame (None: wait for the writer however long it takes).
     """
     o = make_options(options, **opts)
-    from .draw import FrameRenderer, color_range_over
+    from .draw import FrameRenderer, color_range_over, range_note
     t0 = time.perf_counter()
     run, own = _open(run)
     writer = renderer = bar = None
-    drawn = []
+    drawn, times = [], []
     try:
         if o.follow:
             _wait_first_frame(run, poll, idle_timeout)
@@ -143,7 +159,9 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
             rng = color_range_over(run, frames, o)
         if rng is None and o.color_by == "diameter":
             rng = color_range_over(run, [], o)
-        renderer = FrameRenderer(run, o, color_range=rng,
+        note = None if isinstance(cr, tuple) else range_note(
+            o.color_percentiles, "spheres" if o.color_by == "diameter" else "run")
+        renderer = FrameRenderer(run, o, color_range=rng, note=note,
                                  n_frames=None if o.follow else run.n_frames())
         writer = _MovieWriter(path, o.fps, o.size)
         if progress:
@@ -152,8 +170,10 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
                        desc=f"animate {os.path.basename(os.fspath(path))}")
         for k in (frames if frames is not None else _follow_frames(run, o.stride, poll,
                                                                     idle_timeout)):
-            writer.add(renderer.draw(run.frame(k)))
+            fr = run.frame(k)
+            writer.add(renderer.draw(fr))
             drawn.append(k)
+            times.append(fr.time)
             if bar is not None:
                 bar.update(1)
     finally:
@@ -165,7 +185,8 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
             renderer.close()
         if own:
             run.close()
-    return AnimationInfo(os.fspath(path), drawn, o.fps, o.size, time.perf_counter() - t0)
+    return AnimationInfo(os.fspath(path), drawn, o.fps, o.size, time.perf_counter() - t0,
+                         times[-1] - times[0] if times else 0.0)
 
 
 def _wait_first_frame(run, poll, idle_timeout):

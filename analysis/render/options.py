@@ -26,6 +26,7 @@ CAMERAS = ("iso", "front", "back", "left", "right", "top", "bottom")
 CHAINS = ("off", "with_particles", "alone")
 AXES = ("x", "y", "z")
 SPHERE_STYLES = ("impostor", "mesh")
+WALL_STYLES = ("cutaway", "edges", "surface")
 
 
 @dataclass(frozen=True)
@@ -40,22 +41,25 @@ class Option:
 #: the 15 options of the old viewer: number, manual section, name, the fields here, meaning
 OPTIONS = (
     Option(1, "3.2.1", "Background", ("background",), "any background colour"),
-    Option(2, "3.2.2", "Speed / Diameter", ("color_by", "cmap", "color_range", "colorbar",
+    Option(2, "3.2.2", "Speed / Diameter", ("color_by", "cmap", "color_range",
+                                            "color_percentiles", "colorbar",
                                             "displacement_from"),
            "colour by speed [m/s] or diameter [m] (or, new, displacement since a chosen "
-           "frame), blue to red, range from the data's min and max, with a colour bar"),
+           "frame), on a perceptual colour map, range from robust percentiles of the data, "
+           "with a colour bar"),
     Option(3, "3.2.3", "Constant", ("color_by", "color"), "one colour for all particles"),
     Option(4, "3.2.4", "Light position", ("light",), "light placed on the X, Y or Z axis"),
     Option(5, "3.2.5", "Distinct blocks", ("color_by",),
            "each fragment (bonded cluster, or clump) in its own colour"),
     Option(6, "3.2.6", "Force chains", ("chains", "chain_threshold", "chain_width",
-                                        "particle_opacity"),
+                                        "chain_cmap", "particle_opacity"),
            "chains as tubes coloured by force, width scaled by force; alone or with "
            "translucent particles"),
     Option(7, "3.2.7", "Section", ("section_axis", "section_front", "section_rear"),
            "front and rear cut planes: particles vanish from the front or from the back"),
-    Option(8, "3.2.8", "Boundary", ("walls", "wall_color", "wall_opacity"),
-           "walls shown or hidden, their colour and transparency"),
+    Option(8, "3.2.8", "Boundary", ("walls", "wall_style", "wall_color", "wall_opacity"),
+           "walls shown or hidden, cut away in front of the bed, their colour and "
+           "transparency"),
     Option(9, "3.2.9", "Time step", ("fps", "stride"), "playback speed of the animation"),
     Option(10, "3.1", "Picture size", ("size",), "image width and height [pixel]"),
     Option(11, "1.5", "Rotate, zoom, pan, perspective",
@@ -106,11 +110,17 @@ class DisplayOptions:
         its colour and the pieces that break off get new ones.
     displacement_from : the reference frame of ``color_by="displacement"`` and of the
         displacement row of ``stats`` (negative counts from the end), default 0  [3.2.2]
-    cmap : colour map from low (blue) to high (red), default ``"jet"``  [3.2.2]
+    cmap : colour map of the spheres from low to high, default ``"viridis"`` (perceptually
+        uniform and readable in grey and by colour-blind readers; ``"jet"`` was the old
+        viewer's)  [3.2.2]
     color_range : None, ``"run"``, ``"frame"`` or ``(low, high)`` in the quantity's units.
-        None: ``"run"`` for animations (min and max over all frames drawn, so colours mean the
-        same in every frame) and ``"frame"`` for stills and for ``follow``  [3.2.2]
-    colorbar : draw the colour bar with units, default True  [3.2.2]
+        None: ``"run"`` for animations (over all frames drawn, so colours mean the same in
+        every frame) and ``"frame"`` for stills and for ``follow``  [3.2.2]
+    color_percentiles : ``(low, high)`` percentiles of the values (over the frame or the
+        run) that span the colour map, default ``(2, 98)``: one fast sphere does not turn all
+        others into the bottom colour; values outside take the end colours. ``(0, 100)`` is
+        the data's min and max. The colour bar's title states the range used  [3.2.2]
+    colorbar : draw the colour bars with units, default True  [3.2.2]
     color : the colour of ``color_by="constant"``, default ``"gold"``  [3.2.3]
     light : ``"kit"`` (default: pyvista's light kit), ``"camera"`` (head light), or a light on
         the ``"x"``, ``"y"``, ``"z"`` axis (``"-x"`` ... from the negative side)  [3.2.4]
@@ -119,13 +129,20 @@ class DisplayOptions:
         frame's mean normal force over sphere-sphere contacts  [3.2.6]
     chain_width : line width of the strongest chain as a fraction of the mean sphere
         diameter; the width is proportional to the force (in 4 classes), default 0.4  [3.2.6]
+    chain_cmap : colour map of the chains (their own colour bar, in N), default
+        ``"cividis"``, distinct from the spheres' ``cmap``  [3.2.6]
     particle_opacity : 1 opaque (default); below 1 the spheres are translucent  [3.2.6]
     section_axis : ``"x"``, ``"y"`` (default) or ``"z"``: the depth axis of the section  [3.2.7]
     section_front, section_rear : fractions in [0, 1] of the spheres' extent along
         ``section_axis`` (0 at the low-coordinate side, the front), defaults 0 and 1. Spheres
         whose centre is below ``section_front`` or above ``section_rear`` are not drawn  [3.2.7]
     walls : draw the walls, default True  [3.2.8]
-    wall_color : default ``"lightgrey"``; wall_opacity : in [0, 1], default 0.25  [3.2.8]
+    wall_style : ``"cutaway"`` (default: a plane wall between the camera and the bed is drawn
+        as its outline only, the others and the meshes, e.g. the sleeper, as surfaces),
+        ``"edges"`` (every wall as its outline) or ``"surface"`` (every wall as a
+        surface)  [3.2.8]
+    wall_color : default ``"lightgrey"``; wall_opacity : of the wall surfaces, in [0, 1],
+        default 1 (the surfaces left by ``"cutaway"`` are behind or under the bed)  [3.2.8]
     fps : frames per second of the animation (its playback speed), default 10  [3.2.9]
     stride : draw every ``stride``-th frame, default 1  [3.2.9]
     size : ``(width, height)`` of the picture [pixel], default (1280, 720)  [3.1]
@@ -138,9 +155,12 @@ class DisplayOptions:
     dimension : ``"auto"`` (default), 2 or 3. 2D data (all sphere centres in one plane
         normal to an axis) is viewed along that axis with parallel projection  [3.1]
     stats : overlay a table of summary statistics of the frame, default False  [1.5]
-    labels : time (and load cycle) label on every frame, default True
-    cycle_frequency : load frequency [Hz] for the cycle label; None: from the scene (a wall
-        with sinusoidal motion), or no cycle label
+    labels : time and load cycle label on every frame, default True. The cycle and its phase
+        (0 to 1) count from the start of the load cycles of the run's cyclic test (root
+        attribute ``cyclic_test``: ``t0``, ``frequency``, ``cycles``), "seating" before it;
+        without a cyclic test from t = 0 at the frequency of a wall's sinusoidal motion
+    cycle_frequency : load frequency [Hz] for the cycle label; None: from the cyclic test or
+        the scene, or no cycle label
     sphere_style : ``"impostor"`` (default: shaded point sprites, fast, opaque or translucent)
         or ``"mesh"`` (one shared sphere mesh drawn at every centre by a glyph mapper: real
         geometry, where impostors' flat depth matters, e.g. spheres cut by walls; slower)
@@ -150,21 +170,24 @@ class DisplayOptions:
     background: object = "white"
     color_by: str = "speed"
     displacement_from: int = 0
-    cmap: str = "jet"
+    cmap: str = "viridis"
     color_range: object = None
+    color_percentiles: tuple = (2.0, 98.0)
     colorbar: bool = True
     color: object = "gold"
     light: str = "kit"
     chains: str = "off"
     chain_threshold: float | None = None
     chain_width: float = 0.4
+    chain_cmap: str = "cividis"
     particle_opacity: float = 1.0
     section_axis: str = "y"
     section_front: float = 0.0
     section_rear: float = 1.0
     walls: bool = True
+    wall_style: str = "cutaway"
     wall_color: object = "lightgrey"
-    wall_opacity: float = 0.25
+    wall_opacity: float = 1.0
     fps: float = 10.0
     stride: int = 1
     size: tuple = (1280, 720)
@@ -189,7 +212,7 @@ class DisplayOptions:
             _check_color(name, getattr(self, name))
         for name, allowed in (("color_by", COLOR_BY), ("light", LIGHTS), ("camera", CAMERAS),
                               ("chains", CHAINS), ("section_axis", AXES),
-                              ("sphere_style", SPHERE_STYLES)):
+                              ("sphere_style", SPHERE_STYLES), ("wall_style", WALL_STYLES)):
             if getattr(self, name) not in allowed:
                 _fail(name, "one of " + ", ".join(allowed), getattr(self, name))
         if isinstance(self.displacement_from, bool) or \
@@ -198,8 +221,16 @@ class DisplayOptions:
                   self.displacement_from)
         object.__setattr__(self, "displacement_from", int(self.displacement_from))
         import matplotlib
-        if self.cmap not in matplotlib.colormaps:
-            _fail("cmap", "a matplotlib colour map name", self.cmap)
+        for name in ("cmap", "chain_cmap"):
+            if getattr(self, name) not in matplotlib.colormaps:
+                _fail(name, "a matplotlib colour map name", getattr(self, name))
+        try:
+            plo, phi = (float(v) for v in self.color_percentiles)
+        except (TypeError, ValueError):
+            _fail("color_percentiles", "(low, high) percentiles", self.color_percentiles)
+        if not 0.0 <= plo < phi <= 100.0:
+            _fail("color_percentiles", "0 <= low < high <= 100", self.color_percentiles)
+        object.__setattr__(self, "color_percentiles", (plo, phi))
         cr = self.color_range
         if cr is not None and cr not in ("run", "frame"):
             try:

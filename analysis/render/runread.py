@@ -22,6 +22,7 @@ from ballast.runfile import (CYCLIC_TEST, READ_KWARGS, SCHEMA, UNLIMITED,  # noq
                              RunFileError, along, as_scalar, as_str, complete_counts, open_h5,
                              superblock_flags, write_state)
 from ..io import _parse_scene
+from ..walls import Wall, walls_from_scene  # noqa: F401  (Wall: the renderer's walls)
 
 #: the renderer's name for `ballast.runfile.RunFileError` (a missing, truncated or foreign file)
 RunReadError = RunFileError
@@ -30,17 +31,6 @@ RunReadError = RunFileError
 def _scalar(v):
     v = as_scalar(v)
     return v.decode() if isinstance(v, bytes) else v
-
-
-@dataclass
-class Wall:
-    name: str
-    kind: str                 # "plane" or "mesh"
-    reference: np.ndarray     # (3,) plane point or mesh vertex mean [m]
-    normal: np.ndarray | None = None
-    vertices: np.ndarray | None = None
-    triangles: np.ndarray | None = None
-    frequency: float | None = None       # sinusoidal motion [Hz]
 
 
 @dataclass
@@ -95,32 +85,25 @@ class RunData:
     def _walls(self):
         names = [str(_scalar(v)) for v in self.f["wall_name"][...]] if "wall_name" in self.f \
             else []
-        out = []
-        for k, w in enumerate(self._scene().get("walls", [])[:len(names) or None]):
-            motion = w.get("motion") or {}
-            freq = float(motion["frequency"]) if motion.get("type") == "sinusoid" else None
-            name = names[k] if k < len(names) else w.get("name", f"wall{k}")
-            if w.get("type") == "plane":
-                n = np.asarray(w["normal"], float)
-                out.append(Wall(name, "plane", np.asarray(w["point"], float),
-                                normal=n / np.linalg.norm(n), frequency=freq))
-            elif w.get("type") == "mesh" and "vertices" in w:
-                v = np.asarray(w["vertices"], float)
-                out.append(Wall(name, "mesh", v.mean(axis=0), vertices=v,
-                                triangles=np.asarray(w["triangles"], np.int64), frequency=freq))
-        return out
+        return walls_from_scene(self._scene(), names)
 
     @property
     def n_spheres(self):
         return len(self.radius)
 
+    def cyclic_test(self):
+        """The cyclic test's description (root attribute ``cyclic_test``, JSON: ``t0`` [s],
+        the start of the load cycles, ``frequency`` [Hz], ``cycles``...) or None."""
+        if CYCLIC_TEST not in self.f.attrs:
+            return None
+        return json.loads(as_str(self.f.attrs[CYCLIC_TEST]))
+
     def load_frequency(self):
         """Frequency [Hz] of the cyclic load: the cyclic test's (root attribute
         ``cyclic_test``, key ``frequency``), else that of a sinusoidal wall motion; None."""
-        if CYCLIC_TEST in self.f.attrs:
-            info = json.loads(as_str(self.f.attrs[CYCLIC_TEST]))
-            if info.get("frequency"):
-                return float(info["frequency"])
+        info = self.cyclic_test()
+        if info and info.get("frequency"):
+            return float(info["frequency"])
         freqs = [w.frequency for w in self.walls if w.frequency]
         return freqs[0] if freqs else None
 
