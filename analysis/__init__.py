@@ -26,7 +26,10 @@ Computations (xarray objects with ``units`` attributes)
     `analysis.displacement`: sphere displacement since a reference frame.
 Figures, report, exports
     `analysis.figures` (each returns a matplotlib Figure), `report(run, "report.pdf")`
-    (also ``ballast report run.h5 -o report.pdf``), `analysis.export` (Parquet, GraphML, VTU).
+    (also ``ballast report run.h5 -o report.pdf``), `analysis.export` (Parquet, GraphML, VTU);
+    `analysis.vtk`: ParaView series (spheres, walls, contacts) and `to_pyvista(run, frame)`
+    (also ``run.ballast.to_pyvista(frame)``), a pyvista MultiBlock for notebooks;
+    `analysis.walls`: the walls' geometry as drawn and exported.
 
 Stable names for other packages (the off-screen renderer in ``analysis.render``):
 
@@ -59,7 +62,7 @@ import importlib
 _SUBMODULES = ("accessor", "backend", "breakage", "crushing", "displacement", "export",
                "figures", "forcechains",
                "fragments", "h5view", "io", "packing", "render", "reporting", "settlement",
-               "stats")
+               "stats", "vtk", "walls")
 _FROM_IO = ("RunFileError", "contacts_dataframe", "frame_contacts", "open_group", "open_run")
 __all__ = list(_SUBMODULES) + list(_FROM_IO) + ["report", "__version__"]
 

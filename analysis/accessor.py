@@ -25,6 +25,7 @@ from .io import contacts_dataframe, frame_contacts
 if TYPE_CHECKING:
     import networkx as nx
     import pandas as pd
+    import pyvista as pv
 
 
 class _RunAccessor:
@@ -36,7 +37,7 @@ class _RunAccessor:
                 "settlement_fit", "crushing_metrics", "peak_stress", "axial_strain",
                 "volumetric_strain", "porosity", "coordination_number", "bond_failures",
                 "fragment_labels", "fragments", "breakage_index", "force_network",
-                "chain_edges", "summary")
+                "chain_edges", "summary", "to_pyvista")
 
     def __init__(self, obj: xr.Dataset | xr.DataTree) -> None:
         self._obj = obj
@@ -399,6 +400,29 @@ class _RunAccessor:
         8
         """
         return stats.field_statistics(self._obj, field, frame)
+
+    def to_pyvista(self, frame: int = -1, displacement_from: int = 0) -> pv.MultiBlock:
+        """One frame as a `pyvista.MultiBlock` (`analysis.vtk.to_pyvista`): blocks
+        ``spheres`` (points with ``radius``, ``diameter`` [m], ``speed`` [m/s],
+        ``displacement`` [m] since frame ``displacement_from`` ...), ``walls`` and
+        ``contacts`` (lines with ``normal_force`` [N]).
+
+        Parameters
+        ----------
+        frame : int
+            Frame index (negative counts from the end).
+        displacement_from : int
+            Reference frame of the ``displacement`` arrays.
+
+        Examples
+        --------
+        >>> import analysis
+        >>> mb = analysis.open_run("run.h5").ballast.to_pyvista(-1)
+        >>> mb.keys(), mb["spheres"].n_points
+        (['spheres', 'walls', 'contacts'], 8)
+        """
+        from .vtk import to_pyvista
+        return to_pyvista(self._obj, frame, displacement_from)
 
 
 @xr.register_dataset_accessor("ballast")

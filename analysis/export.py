@@ -1,4 +1,5 @@
-"""Exports: contacts and spheres to Parquet, force networks to GraphML, frames to VTU.
+"""Exports: contacts and spheres to Parquet, force networks to GraphML, frames to VTU
+(spheres, walls and contacts for ParaView: `to_vtu`, from `analysis.vtk`).
 
 Sphere exports carry the ``displacement`` [m] of every sphere since a reference frame
 (``displacement_from``, default 0: the first frame; `analysis.displacement`).
@@ -7,18 +8,18 @@ Sphere exports carry the ``displacement`` [m] of every sphere since a reference 
 73
 >>> spheres_to_parquet("run.h5", "spheres.parquet", displacement_from=2)   # doctest: +SKIP
 >>> g = to_graphml("run.h5", "network.graphml", frame=-1)
->>> to_vtu("run.h5", "frames/run")[-2:]   # frames/run_0000.vtu ... + run.pvd
+>>> to_vtu("run.h5", "frames/run")[10:12]  # spheres; then walls, contacts (analysis.vtk)
 ['frames/run_0010.vtu', 'frames/run.pvd']
 """
 from __future__ import annotations
 
 import os
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from .displacement import displacement
 from .io import as_run, contacts_dataframe, frames, n_frames, _frame_index
+from .vtk import sphere_arrays, to_pyvista, to_vtu  # noqa: F401  (exports of analysis.vtk)
 
 
 def to_parquet(run, path, frames_=None):
@@ -119,48 +120,11 @@ def to_graphml(run, path, frame=-1, chains_only=False):
 
 
 def frame_mesh(run, frame, displacement_from=0):
-    """A `meshio.Mesh` of one frame: one vertex per sphere, point data ``radius`` [m],
-    ``velocity`` [m/s], ``angular_velocity`` [rad/s], ``speed`` [m/s], ``displacement`` [m]
-    (vector since frame ``displacement_from``), ``fragment``, ``agglomerate``, ``body``,
-    ``material``."""
+    """A `meshio.Mesh` of the spheres of one frame: one vertex per sphere with the point
+    arrays of `analysis.vtk.sphere_arrays` (``radius`` and ``diameter`` [m], ``velocity``,
+    ``speed`` [m/s], ``angular_velocity`` [rad/s], ``displacement`` [m] since frame
+    ``displacement_from`` and its ``displacement_magnitude``, ``fragment``, ``agglomerate``,
+    ``body``, ``material``)."""
     import meshio
-    from .fragments import fragment_labels
-    tree = as_run(run)
-    k = _frame_index(tree, frame)
-    ds = frames(tree)
-    x = ds["position"].isel(frame=k).values
-    v = ds["velocity"].isel(frame=k).values
-    ref = ds["position"].isel(frame=_frame_index(tree, displacement_from)).values
-    n = len(x)
-    data = {"radius": ds["radius"].values, "velocity": v,
-            "angular_velocity": ds["angular_velocity"].isel(frame=k).values,
-            "speed": np.linalg.norm(v, axis=1), "displacement": displacement(x, ref),
-            "fragment": fragment_labels(tree, k).values.astype(np.int64),
-            "agglomerate": ds["agglomerate_of"].values, "body": ds["body_of"].values,
-            "material": ds["material_of"].values.astype(np.int64)}
-    return meshio.Mesh(x, [("vertex", np.arange(n).reshape(-1, 1))], point_data=data)
-
-
-def to_vtu(run, prefix, frames_=None, displacement_from=0):
-    """Write frames to ``<prefix>_<k>.vtu`` (VTK unstructured grids of sphere vertices, see
-    `frame_mesh`; ``displacement`` since frame ``displacement_from``) and a ParaView
-    collection ``<prefix>.pvd`` with their times; returns the list of files written. In
-    ParaView, apply the Glyph filter (sphere, scale by radius); colour by ``displacement``
-    (its Magnitude) for the displacement field."""
-    tree = as_run(run)
-    ks = range(n_frames(tree)) if frames_ is None else [_frame_index(tree, k) for k in
-                                                         np.atleast_1d(frames_)]
-    prefix = os.fspath(prefix)
-    os.makedirs(os.path.dirname(os.path.abspath(prefix)), exist_ok=True)
-    files, entries = [], []
-    for k in ks:
-        p = f"{prefix}_{k:04d}.vtu"
-        frame_mesh(tree, k, displacement_from).write(p)
-        files.append(p)
-        entries.append(f'    <DataSet timestep="{float(tree["time"][k])!r}" part="0" '
-                       f'file={quoteattr(os.path.basename(p))}/>')
-    pvd = prefix + ".pvd"
-    with open(pvd, "w") as fh:
-        fh.write('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                 "  <Collection>\n" + "\n".join(entries) + "\n  </Collection>\n</VTKFile>\n")
-    return files + [pvd]
+    x, data = sphere_arrays(run, frame, displacement_from)
+    return meshio.Mesh(x, [("vertex", np.arange(len(x)).reshape(-1, 1))], point_data=data)

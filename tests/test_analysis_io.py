@@ -124,7 +124,8 @@ def test_parquet_and_vtu(fake, tmp_path):
     meta = pq.read_schema(tmp_path / "c.parquet").metadata     # units as JSON, per column
     assert json.loads(meta[b"units"])["fn"] == "N"
     files = analysis.export.to_vtu(p, tmp_path / "vtu" / "run", frames_=[0, -1])
-    assert [os.path.basename(f) for f in files] == ["run_0000.vtu", "run_0004.vtu", "run.pvd"]
+    # the spheres series first (then the walls and contacts series, tests/test_export_vtk.py)
+    assert [os.path.basename(f) for f in files[:3]] == ["run_0000.vtu", "run_0004.vtu", "run.pvd"]
     m = meshio.read(files[1])
     np.testing.assert_array_equal(m.points, sim.spheres_at(35).position)
     np.testing.assert_array_equal(m.point_data["radius"], sim._radius)
