@@ -507,3 +507,103 @@ def test_follow_stops_when_the_writer_dies(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert info.frames == [0, 1, 2] and info.seconds < 50
+
+
+# ------------------------------------------------------------ a movie that shows the test
+@pytest.fixture(scope="module")
+def cyclic(tmp_path_factory):
+    """A small cyclic box test written as `ballast demo` writes its run (58 spheres, seating
+    then 2 load cycles at 10 Hz; about 5 s to build the bed and 5 s to run on one core)."""
+    from ballast.scenes import cyclic_box as cb
+    from ballast.scenes.regions import Box
+    from ballast.scenes.specimen import generate
+    mat = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
+               rolling_friction=0.2)
+    wall = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+    bed = generate(Box((0, 0, 0), (0.2, 0.15, 0.4)), mat, wall, bed_depth=0.1, cc=0.3, seed=2)
+    box = cb.build(bed, mat, wall, cb.SinusoidLoad(mean=1500.0, amplitude=1000.0,
+                                                   frequency=10.0), cycles=2, seed=1)
+    path = str(tmp_path_factory.mktemp("cyclic") / "box.h5")
+    box.run(path)
+    return path
+
+
+def test_cyclic_run_frames_evenly_spaced_ten_per_cycle(cyclic):
+    import h5py
+    import json
+    with h5py.File(cyclic, "r") as f:
+        t, step = f["time"][...], f["step"][...]
+        every, dt = int(f.attrs["frame_every"][0]), float(f.attrs["dt"][0])
+        info = json.loads(f.attrs["cyclic_test"])
+    # one frame interval from the first frame (seating included) to the last, which may be
+    # shorter (the test ends at t0 + cycles / f, on a history sample)
+    d = np.diff(step)
+    assert np.all(d[:-1] == every) and 0 < d[-1] <= every
+    np.testing.assert_allclose(np.diff(t)[:-1], every * dt, rtol=1e-9)
+    f, t0 = info["frequency"], info["t0"]
+    assert t0 > 0.05                  # there is a seating phase, and it has frames too
+    for c in range(info["cycles"]):
+        inside = (t >= t0 + c / f) & (t < t0 + (c + 1) / f)
+        assert inside.sum() >= 10, (c, inside.sum())
+
+
+def test_movie_range_is_2nd_to_98th_percentile_of_the_run(cyclic, tmp_path):
+    import h5py
+    with h5py.File(cyclic, "r") as f:
+        speeds = np.linalg.norm(f["velocity"][...], axis=2)
+    # over every sphere in every frame drawn (stride 6: frames 0, 6, 12 ...)
+    want = np.percentile(speeds[::6].ravel(), [2, 98])
+    info = animate(cyclic, str(tmp_path / "m.gif"), size=(160, 96), progress=False, stride=6)
+    assert info.frames == list(range(0, len(speeds), 6))
+    np.testing.assert_allclose(info.color_range, want, rtol=1e-12)
+    assert info.colorbar_title == ("particle speed [m/s];  colours: 2nd-98th percentile of "
+                                   "the run")
+    # a still: the frame's own percentiles, so stated
+    with RunData(cyclic) as rd:
+        r = FrameRenderer(rd, DisplayOptions(size=(160, 96)), n_frames=rd.n_frames())
+        fr = rd.frame(5)
+        _, rng = r.sphere_colors(fr)
+        np.testing.assert_allclose(rng, np.percentile(speeds[5], [2, 98]), rtol=1e-12)
+        r.draw(fr)
+        assert r.sphere_bar.GetTitle().endswith("2nd-98th percentile of the frame")
+        r.close()
+    n = len(info.frames)
+    assert f"{n} frames at 10 fps = {n / 10:.1f} s of video" in info.describe()
+
+
+def test_label_shows_seating_then_cycle_and_phase(cyclic):
+    import json
+    with RunData(cyclic) as rd:
+        info = rd.cyclic_test()
+        t0, f = info["t0"], info["frequency"]
+        r = FrameRenderer(rd, DisplayOptions(size=(160, 96)), n_frames=rd.n_frames())
+        t = rd.times()
+        k0 = int(np.flatnonzero(t < t0)[-1])
+        k1 = int(np.flatnonzero(t > t0 + 1.0 / f)[0])     # in the second cycle
+        assert "seating" in r.label_text(rd.frame(k0))
+        phase = (t[k1] - t0) * f - 1.0
+        assert f"load cycle 2 of 2, phase {phase:.2f}  (10 Hz)" in r.label_text(rd.frame(k1))
+        r.close()
+    assert json.dumps(info)         # the label's source: the run's cyclic_test attribute
+
+
+def test_cutaway_draws_near_walls_as_outlines(tmp_path):
+    """A plane between the front camera and the sphere (y = 0.2) is an outline by default, so
+    the sphere shows; the plane behind it (y = 0.8) stays a surface. As surfaces (the old
+    style) the front plane hides the sphere."""
+    P = np.array([[0.5, 0.5, 0.5]])
+    walls = [dict(type="plane", point=(0, 0.2, 0), normal=(0, 1, 0), name="front"),
+             dict(type="plane", point=(0, 0.8, 0), normal=(0, -1, 0), name="back")]
+    path = write_run(str(tmp_path / "cut.h5"), P, radius=0.1, walls=walls)
+    for style, front_hides in (("cutaway", False), ("surface", True)):
+        r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                            color="red", wall_color="blue", wall_style=style)
+        assert [r.near_wall(w) for w in run.walls] == [True, False]
+        centre = img[_px(r, P[0])].astype(int)
+        beside = img[_px(r, P[0] - [0.3, 0, 0])].astype(int)     # no sphere: the back wall
+        if front_hides:
+            assert centre[2] > 200 and centre[0] < 60
+        else:
+            assert centre[0] > 200 and centre[2] < 60
+        assert beside[2] > 200 and beside[0] < 60
+        _close(r, run)

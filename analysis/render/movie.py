@@ -24,7 +24,8 @@ class AnimationInfo:
     """What `animate` wrote: ``path``, ``frames`` (indices of the run's frames drawn),
     ``fps`` [1/s], ``size`` (width, height) [pixel], ``seconds``: the wall time it took [s];
     ``duration``: the clip's length [s of video], ``simulated``: the run time it shows
-    [s]."""
+    [s]; ``color_range``: (low, high) of the spheres' colours in SI units (None: per frame,
+    or no colour scale) and ``colorbar_title``: the title of their colour bar."""
 
     path: str
     frames: list
@@ -32,6 +33,8 @@ class AnimationInfo:
     size: tuple
     seconds: float
     simulated: float = 0.0
+    color_range: tuple | None = None
+    colorbar_title: str | None = None
 
     @property
     def n_frames(self):
@@ -137,7 +140,7 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
     t0 = time.perf_counter()
     run, own = _open(run)
     writer = renderer = bar = None
-    drawn, times = [], []
+    drawn, times, title = [], [], None
     try:
         if o.follow:
             _wait_first_frame(run, poll, idle_timeout)
@@ -174,6 +177,8 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
             writer.add(renderer.draw(fr))
             drawn.append(k)
             times.append(fr.time)
+        if renderer.sphere_bar is not None:
+            title = renderer.sphere_bar.GetTitle()
             if bar is not None:
                 bar.update(1)
     finally:
@@ -186,7 +191,8 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
         if own:
             run.close()
     return AnimationInfo(os.fspath(path), drawn, o.fps, o.size, time.perf_counter() - t0,
-                         times[-1] - times[0] if times else 0.0)
+                         times[-1] - times[0] if times else 0.0,
+                         None if rng is None else tuple(rng), title)
 
 
 def _wait_first_frame(run, poll, idle_timeout):
