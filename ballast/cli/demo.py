@@ -2,7 +2,8 @@
 
 ``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
 writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, needs matplotlib) and
-``demo.mp4`` (`analysis.render`, needs pyvista/VTK, imageio-ffmpeg and off-screen OpenGL);
+``demo.mp4`` (`analysis.render`, needs pyvista/VTK, imageio-ffmpeg and off-screen OpenGL;
+10 frames per load cycle, coloured by displacement since the first frame);
 where one of them cannot be imported it says what to install. ``ballast study FILE.toml``
 runs any study file. Both import the analysis package only here, after the run.
 """
@@ -31,7 +32,10 @@ def _function(name, inner):
 
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
-           ("animation", "render", "animate", ".mp4", {"progress": False}))
+           # coloured by displacement since the first frame: the settlement the test is
+           # about builds up over the movie (by speed, the cycles' slow bed is one colour)
+           ("animation", "render", "animate", ".mp4", {"progress": False,
+                                                       "color_by": "displacement"}))
 
 
 def _extras(run, outdir, stem):
