@@ -607,3 +607,28 @@ def test_cutaway_draws_near_walls_as_outlines(tmp_path):
             assert centre[0] > 200 and centre[2] < 60
         assert beside[2] > 200 and beside[0] < 60
         _close(r, run)
+
+
+def test_cutaway_of_meshes_open_by_triangle_closed_whole(tmp_path):
+    """An open mesh (a screen of two triangles in front of the sphere) is cut away triangle by
+    triangle; a closed one (a cube, as the sleeper is a closed box, also in front of
+    the bed but beside the sphere) is drawn whole, its front face too."""
+    P = np.array([[0.5, 0.5, 0.5]])
+    screen = dict(type="mesh", name="screen", vertices=[[0, 0.1, 0], [1, 0.1, 0], [1, 0.1, 1],
+                                                        [0, 0.1, 1]],
+                  triangles=[[0, 1, 2], [0, 2, 3]])
+    c = np.array([[x, y, z] for z in (0.3, 0.7) for y in (0.15, 0.25) for x in (0.65, 0.95)])
+    cube = dict(type="mesh", name="cube", vertices=c[[0, 1, 3, 2, 4, 5, 7, 6]],
+                triangles=[[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                           [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    path = write_run(str(tmp_path / "meshes.h5"), P, radius=0.1, walls=[screen, cube])
+    r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                        color="red", wall_color="blue")
+    assert list(r.near_faces(run.walls[0])) == [True, True]
+    assert not r.near_faces(run.walls[1]).any()
+    # off the diagonal drawn as a line, the sphere shows through the cut-away screen
+    seen = img[_px(r, P[0] + [0.05, 0, -0.05])].astype(int)   # red, shaded: not the wall
+    assert seen[0] > 150 and seen[2] < 60, seen
+    cube_px = img[_px(r, [0.8, 0.15, 0.5])].astype(int)       # the cube's front face: shown
+    assert cube_px[2] > cube_px[0] + 50
+    _close(r, run)

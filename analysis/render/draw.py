@@ -312,15 +312,31 @@ class FrameRenderer:
             pl.add_light(pv.Light(position=tuple(self.center + w * 10 * self.diag),
                                   focal_point=tuple(self.center), light_type="scene light"))
 
+    def _near(self, point, normal):
+        """Whether the plane through ``point`` with ``normal`` has the camera and the
+        spheres' centroid on opposite sides (it stands between them)."""
+        cam = np.asarray(self.pl.camera.position, float)
+        return ((cam - point) @ normal) * ((self.bed_centre - point) @ normal) < 0
+
     def near_wall(self, wall):
-        """Whether a plane wall stands between the camera and the bed (the camera and the
-        spheres' centroid on opposite sides of it): `_walls` draws it cut away."""
+        """Whether a plane wall stands between the camera and the bed: `_walls` draws it
+        cut away."""
         if wall.kind != "plane" or not self.run.n_spheres:
             return False
-        cam = np.asarray(self.pl.camera.position, float)
-        bed = self.bed_centre
-        return bool(((cam - wall.reference) @ wall.normal) *
-                    ((bed - wall.reference) @ wall.normal) < 0)
+        return bool(self._near(wall.reference, wall.normal))
+
+    def near_faces(self, wall):
+        """Mask of the triangles of an open mesh wall (a container) that stand between the
+        camera and the bed; none for a closed mesh (a solid body such as the sleeper, drawn
+        whole) or without spheres."""
+        tri = np.asarray(wall.triangles, np.int64)
+        edges = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), 1)
+        _, count = np.unique(edges, axis=0, return_counts=True)
+        if not self.run.n_spheres or np.all(count == 2):
+            return np.zeros(len(tri), bool)
+        v = wall.vertices[tri]
+        n = np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0])
+        return np.array([bool(self._near(p, m)) for p, m in zip(v[:, 0], n)])
 
     def _walls(self):
         """Walls as surfaces or as outlines (``wall_style``; see `DisplayOptions`)."""
@@ -329,31 +345,39 @@ class FrameRenderer:
             return
         pv, o = self.pv, self.o
         edge = tuple(0.45 * _rgb(o.wall_color))          # outlines darker than the surfaces
+
+        def add(k, w, mesh, **kw):
+            actor = self.pl.add_mesh(mesh, name=f"wall{k}_{len(self.wall_items)}", **kw)
+            self.wall_items.append((k, w, mesh, mesh.points.copy(), actor))
+
+        def faces_of(f):
+            return np.concatenate([np.r_[len(x), x] for x in f])
         for k, w in enumerate(self.run.walls):
             pts, faces = wall_surface(w, w.reference, self.lo, self.hi)
             if not faces:
                 continue
-            outline = o.wall_style == "edges" or (o.wall_style == "cutaway" and
-                                                   self.near_wall(w))
-            if outline and w.kind == "plane":
-                mesh = pv.PolyData(pts.copy(), lines=np.r_[len(pts) + 1, np.arange(len(pts)), 0])
-                actor = self.pl.add_mesh(mesh, color=edge, line_width=2, lighting=False,
-                                         name=f"wall{k}")
-            elif outline:
-                mesh = pv.PolyData(pts.copy(), faces=np.concatenate(
-                    [np.r_[len(f), f] for f in faces]))
-                actor = self.pl.add_mesh(mesh, color=edge, style="wireframe", line_width=1,
-                                         lighting=False, name=f"wall{k}")
-            else:
-                mesh = pv.PolyData(pts.copy(), faces=np.concatenate(
-                    [np.r_[len(f), f] for f in faces]))
-                # a plane is a flat backdrop with its outline, a mesh (the sleeper) shaded
-                plane = w.kind == "plane"
-                actor = self.pl.add_mesh(mesh, color=o.wall_color, opacity=o.wall_opacity,
-                                         ambient=0.35, diffuse=0.65, lighting=not plane,
-                                         show_edges=plane, edge_color=edge, line_width=1,
-                                         name=f"wall{k}")
-            self.wall_items.append((k, w, mesh, mesh.points.copy(), actor))
+            if w.kind == "plane":
+                if o.wall_style == "edges" or (o.wall_style == "cutaway" and
+                                               self.near_wall(w)):
+                    add(k, w, pv.PolyData(pts.copy(), lines=np.r_[len(pts) + 1,
+                                                                  np.arange(len(pts)), 0]),
+                        color=edge, line_width=2, lighting=False)
+                else:       # a flat backdrop with its outline
+                    add(k, w, pv.PolyData(pts.copy(), faces=faces_of(faces)),
+                        color=o.wall_color, opacity=o.wall_opacity, lighting=False,
+                        show_edges=True, edge_color=edge, line_width=1)
+                continue
+            near = np.ones(len(faces), bool) if o.wall_style == "edges" else \
+                np.zeros(len(faces), bool) if o.wall_style == "surface" else \
+                self.near_faces(w)
+            if near.any():
+                add(k, w, pv.PolyData(pts.copy(), faces=faces_of(
+                    [f for f, c in zip(faces, near) if c])), color=edge, style="wireframe",
+                    line_width=1, lighting=False)
+            if not near.all():      # shaded: a solid body (the sleeper), a container's back
+                add(k, w, pv.PolyData(pts.copy(), faces=faces_of(
+                    [f for f, c in zip(faces, near) if not c])), color=o.wall_color,
+                    opacity=o.wall_opacity, ambient=0.35, diffuse=0.65)
 
     def _bars(self):
         o, pv = self.o, self.pv
@@ -363,7 +387,8 @@ class FrameRenderer:
             return
         w, h = o.size
         m = self.MARGIN
-        common = dict(font_family="arial", color=self.tcolor, n_labels=5 if w >= 800 else 3,
+        # below 800 pixels only the ends are labelled: a middle label meets the title
+        common = dict(font_family="arial", color=self.tcolor, n_labels=5 if w >= 800 else 2,
                       fmt="%.3g", title_font_size=self.font_size(0.9),
                       label_font_size=self.font_size(0.8), bold=False, shadow=False,
                       unconstrained_font_size=True)
@@ -377,11 +402,14 @@ class FrameRenderer:
             self.bar_dummy.SetVisibility(False)
             # the bar sits below the picture's middle: shift the view up by 6 % of the height
             self.pl.camera.SetWindowCenter(0.0, -0.12)
+            # wide enough for the title in a small picture (the font has a least size)
+            bw = 0.6 if w >= 800 else 0.9
             # horizontal, bottom centre (right of the statistics table when there is one),
             # the title and labels inside the picture: the bar's box is its height
             self.sphere_bar = self.pl.add_scalar_bar(
-                title, mapper=self.bar_dummy.mapper, position_x=0.5 if o.stats else 0.2,
-                position_y=m, width=0.45 if o.stats else 0.6, height=0.17, **common)
+                title, mapper=self.bar_dummy.mapper, position_x=0.5 if o.stats else
+                (1.0 - bw) / 2, position_y=m, width=0.45 if o.stats else bw,
+                height=max(0.17, 4.5 * self.font_size() / h), **common)
             self._style_bar(self.sphere_bar)
         if o.chains != "off":
             d = pv.PolyData(np.zeros((1, 3)))
@@ -400,7 +428,7 @@ class FrameRenderer:
         labels inside the bar's box."""
         use_font(bar.GetTitleTextProperty())
         use_font(bar.GetLabelTextProperty())
-        bar.SetBarRatio(0.3)
+        bar.SetBarRatio(0.15)
         bar.SetVerticalTitleSeparation(max(2, self.font_size(0.5)))
 
     # ------------------------------------------------------------------------------ colours

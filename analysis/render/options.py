@@ -137,8 +137,9 @@ class DisplayOptions:
         ``section_axis`` (0 at the low-coordinate side, the front), defaults 0 and 1. Spheres
         whose centre is below ``section_front`` or above ``section_rear`` are not drawn  [3.2.7]
     walls : draw the walls, default True  [3.2.8]
-    wall_style : ``"cutaway"`` (default: a plane wall between the camera and the bed is drawn
-        as its outline only, the others and the meshes, e.g. the sleeper, as surfaces),
+    wall_style : ``"cutaway"`` (default: a plane wall between the camera and the bed, and
+        such triangles of an open mesh (a container), are drawn as outlines only; the others
+        and closed meshes (solid bodies, e.g. the sleeper) as surfaces),
         ``"edges"`` (every wall as its outline) or ``"surface"`` (every wall as a
         surface)  [3.2.8]
     wall_color : default ``"lightgrey"``; wall_opacity : of the wall surfaces, in [0, 1],
