@@ -96,8 +96,11 @@ def test_colour_by_speed_ends_and_middle(three):
 
 
 def test_colour_by_diameter_and_constant(three):
+    # the defaults: viridis between the 2nd and 98th percentile of the diameters
+    # (numpy's linear interpolation: 0.2016 and 0.2784 m), the ends just outside clamped
     r, img, run = _draw(three, camera="front", parallel=True, color_by="diameter")
-    want = map_colors([0.2, 0.24, 0.28], "jet", 0.2, 0.28)
+    assert r.o.cmap == "viridis"
+    want = map_colors([0.2, 0.24, 0.28], "viridis", 0.2016, 0.2784)
     pos = run.frame(0).position
     for k in range(3):
         assert np.abs(img[_px(r, pos[k])].astype(int) - want[k]).max() <= TOL
@@ -146,6 +149,8 @@ def test_section_hides_front_and_rear(tmp_path):
 
 
 def test_wall_opacity_blends_pixels_behind_it(tmp_path):
+    """With ``wall_style="surface"`` (the default cuts this wall away, see
+    `test_cutaway_draws_near_walls_as_outlines`)."""
     P = np.array([[0.5, 0.5, 0.5]])
     lid = dict(type="mesh", name="screen", vertices=[[0, 0.1, 0], [1, 0.1, 0], [1, 0.1, 1],
                                                      [0, 0.1, 1]],
@@ -154,7 +159,8 @@ def test_wall_opacity_blends_pixels_behind_it(tmp_path):
     vals = {}
     for walls, a in ((False, 0.0), (True, 0.0), (True, 0.5), (True, 1.0)):
         r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
-                            color="red", walls=walls, wall_opacity=a, wall_color="blue")
+                            color="red", walls=walls, wall_opacity=a, wall_color="blue",
+                            wall_style="surface")
         vals[(walls, a)] = img[_px(r, P[0])].astype(float)
         _close(r, run)
     sphere, wall = vals[(False, 0.0)], vals[(True, 1.0)]
@@ -163,7 +169,8 @@ def test_wall_opacity_blends_pixels_behind_it(tmp_path):
     # alpha blending: half the wall's colour plus half the sphere's, within 4 levels
     assert np.abs(vals[(True, 0.5)] - 0.5 * (sphere + wall)).max() <= TOL
     r, img, run = _draw(path, walls=True, wall_opacity=1.0, wall_color="blue",
-                        camera="back", parallel=True, color_by="constant", color="red")      # from behind: sphere in front
+                        wall_style="surface", camera="back", parallel=True,
+                        color_by="constant", color="red")      # from behind: sphere in front
     assert img[_px(r, P[0])][0] > 200
     _close(r, run)
 
@@ -179,11 +186,12 @@ def test_force_chains_only_where_contacts_carry_force(tmp_path):
                      contacts=[_contacts([10.0, 100.0])])
     bg = np.array([255, 255, 255])
     r, img, run = _draw(path, camera="front", parallel=True, chains="alone",
-                        chain_threshold=50.0, chain_width=0.5)
+                        chain_threshold=50.0, chain_width=0.5, chain_cmap="jet")
     weak = img[_px(r, 0.5 * (P[0] + P[1]))].astype(int)
     strong = img[_px(r, 0.5 * (P[2] + P[3]))].astype(int)
     assert np.abs(weak - bg).max() <= 2          # 10 N < threshold: no chain
     assert strong[0] > 100 and strong[2] < 60    # 100 N, the top of the range: red end
+    assert r.o.cmap != r.o.chain_cmap == "jet"
     assert r.chain_count == 1
     # the spheres themselves are not drawn with chains="alone"
     assert np.abs(img[_px(r, P[0])].astype(int) - bg).max() <= 2
@@ -441,7 +449,7 @@ def test_load_cycle_label(tmp_path):
     path = write_run(str(tmp_path / "cyc.h5"), P, radius=0.1, walls=walls, dt=0.15)
     r, img, run = _draw(path, frame=2, labels=True)
     # t = 0.3 s at 5 Hz: 1.5 cycles done, in the second cycle
-    assert r.freq == 5.0 and "load cycle 2 (1.50 cycles at 5 Hz)" in r.label_text(run.frame(2))
+    assert r.freq == 5.0 and "load cycle 2, phase 0.50  (5 Hz)" in r.label_text(run.frame(2))
     _close(r, run)
 
 
@@ -456,7 +464,8 @@ def test_walls_move_with_wall_position(tmp_path):
     seen = []
     for k in (0, 1):
         r, img, run = _draw(path, frame=k, camera="top", parallel=True, color_by="constant",
-                            color="red", wall_color="blue", wall_opacity=1.0)
+                            color="red", wall_color="blue", wall_opacity=1.0,
+                            wall_style="surface")
         assert np.allclose(run.frame(k).wall_position[0], [0.5, 0.5, 1.0 - 0.3 * k])
         seen.append(img[_px(r, P[0, 1] + [0, 0, 0.1])].astype(int))   # the sphere's top
         _close(r, run)
@@ -498,3 +507,128 @@ def test_follow_stops_when_the_writer_dies(tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert info.frames == [0, 1, 2] and info.seconds < 50
+
+
+# ------------------------------------------------------------ a movie that shows the test
+@pytest.fixture(scope="module")
+def cyclic(tmp_path_factory):
+    """A small cyclic box test written as `ballast demo` writes its run (58 spheres, seating
+    then 2 load cycles at 10 Hz; about 5 s to build the bed and 5 s to run on one core)."""
+    from ballast.scenes import cyclic_box as cb
+    from ballast.scenes.regions import Box
+    from ballast.scenes.specimen import generate
+    mat = dict(density=2700.0, normal_stiffness=1e6, restitution=0.4, friction=0.6,
+               rolling_friction=0.2)
+    wall = dict(density=7800.0, normal_stiffness=1e6, restitution=0.4, friction=0.4)
+    bed = generate(Box((0, 0, 0), (0.2, 0.15, 0.4)), mat, wall, bed_depth=0.1, cc=0.3, seed=2)
+    box = cb.build(bed, mat, wall, cb.SinusoidLoad(mean=1500.0, amplitude=1000.0,
+                                                   frequency=10.0), cycles=2, seed=1)
+    path = str(tmp_path_factory.mktemp("cyclic") / "box.h5")
+    box.run(path)
+    return path
+
+
+def test_cyclic_run_frames_evenly_spaced_ten_per_cycle(cyclic):
+    import h5py
+    import json
+    with h5py.File(cyclic, "r") as f:
+        t, step = f["time"][...], f["step"][...]
+        every, dt = int(f.attrs["frame_every"][0]), float(f.attrs["dt"][0])
+        info = json.loads(f.attrs["cyclic_test"])
+    # one frame interval from the first frame (seating included) to the last, which may be
+    # shorter (the test ends at t0 + cycles / f, on a history sample)
+    d = np.diff(step)
+    assert np.all(d[:-1] == every) and 0 < d[-1] <= every
+    np.testing.assert_allclose(np.diff(t)[:-1], every * dt, rtol=1e-9)
+    f, t0 = info["frequency"], info["t0"]
+    assert t0 > 0.05                  # there is a seating phase, and it has frames too
+    for c in range(info["cycles"]):
+        inside = (t >= t0 + c / f) & (t < t0 + (c + 1) / f)
+        assert inside.sum() >= 10, (c, inside.sum())
+
+
+def test_movie_range_is_2nd_to_98th_percentile_of_the_run(cyclic, tmp_path):
+    import h5py
+    with h5py.File(cyclic, "r") as f:
+        speeds = np.linalg.norm(f["velocity"][...], axis=2)
+    # over every sphere in every frame drawn (stride 6: frames 0, 6, 12 ...)
+    want = np.percentile(speeds[::6].ravel(), [2, 98])
+    info = animate(cyclic, str(tmp_path / "m.gif"), size=(160, 96), progress=False, stride=6)
+    assert info.frames == list(range(0, len(speeds), 6))
+    np.testing.assert_allclose(info.color_range, want, rtol=1e-12)
+    assert info.colorbar_title == ("particle speed [m/s];  colours: 2nd-98th percentile of "
+                                   "the run")
+    # a still: the frame's own percentiles, so stated
+    with RunData(cyclic) as rd:
+        r = FrameRenderer(rd, DisplayOptions(size=(160, 96)), n_frames=rd.n_frames())
+        fr = rd.frame(5)
+        _, rng = r.sphere_colors(fr)
+        np.testing.assert_allclose(rng, np.percentile(speeds[5], [2, 98]), rtol=1e-12)
+        r.draw(fr)
+        assert r.sphere_bar.GetTitle().endswith("2nd-98th percentile of the frame")
+        r.close()
+    n = len(info.frames)
+    assert f"{n} frames at 10 fps = {n / 10:.1f} s of video" in info.describe()
+
+
+def test_label_shows_seating_then_cycle_and_phase(cyclic):
+    import json
+    with RunData(cyclic) as rd:
+        info = rd.cyclic_test()
+        t0, f = info["t0"], info["frequency"]
+        r = FrameRenderer(rd, DisplayOptions(size=(160, 96)), n_frames=rd.n_frames())
+        t = rd.times()
+        k0 = int(np.flatnonzero(t < t0)[-1])
+        k1 = int(np.flatnonzero(t > t0 + 1.0 / f)[0])     # in the second cycle
+        assert "seating" in r.label_text(rd.frame(k0))
+        phase = (t[k1] - t0) * f - 1.0
+        assert f"load cycle 2 of 2, phase {phase:.2f}  (10 Hz)" in r.label_text(rd.frame(k1))
+        r.close()
+    assert json.dumps(info)         # the label's source: the run's cyclic_test attribute
+
+
+def test_cutaway_draws_near_walls_as_outlines(tmp_path):
+    """A plane between the front camera and the sphere (y = 0.2) is an outline by default, so
+    the sphere shows; the plane behind it (y = 0.8) stays a surface. As surfaces (the old
+    style) the front plane hides the sphere."""
+    P = np.array([[0.5, 0.5, 0.5]])
+    walls = [dict(type="plane", point=(0, 0.2, 0), normal=(0, 1, 0), name="front"),
+             dict(type="plane", point=(0, 0.8, 0), normal=(0, -1, 0), name="back")]
+    path = write_run(str(tmp_path / "cut.h5"), P, radius=0.1, walls=walls)
+    for style, front_hides in (("cutaway", False), ("surface", True)):
+        r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                            color="red", wall_color="blue", wall_style=style)
+        assert [r.near_wall(w) for w in run.walls] == [True, False]
+        centre = img[_px(r, P[0])].astype(int)
+        beside = img[_px(r, P[0] - [0.3, 0, 0])].astype(int)     # no sphere: the back wall
+        if front_hides:
+            assert centre[2] > 200 and centre[0] < 60
+        else:
+            assert centre[0] > 200 and centre[2] < 60
+        assert beside[2] > 200 and beside[0] < 60
+        _close(r, run)
+
+
+def test_cutaway_of_meshes_open_by_triangle_closed_whole(tmp_path):
+    """An open mesh (a screen of two triangles in front of the sphere) is cut away triangle by
+    triangle; a closed one (a cube, as the sleeper is a closed box, also in front of
+    the bed but beside the sphere) is drawn whole, its front face too."""
+    P = np.array([[0.5, 0.5, 0.5]])
+    screen = dict(type="mesh", name="screen", vertices=[[0, 0.1, 0], [1, 0.1, 0], [1, 0.1, 1],
+                                                        [0, 0.1, 1]],
+                  triangles=[[0, 1, 2], [0, 2, 3]])
+    c = np.array([[x, y, z] for z in (0.3, 0.7) for y in (0.15, 0.25) for x in (0.65, 0.95)])
+    cube = dict(type="mesh", name="cube", vertices=c[[0, 1, 3, 2, 4, 5, 7, 6]],
+                triangles=[[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                           [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    path = write_run(str(tmp_path / "meshes.h5"), P, radius=0.1, walls=[screen, cube])
+    r, img, run = _draw(path, camera="front", parallel=True, color_by="constant",
+                        color="red", wall_color="blue")
+    assert list(r.near_faces(run.walls[0])) == [True, True]
+    assert not r.near_faces(run.walls[1]).any()
+    # off the diagonal drawn as a line, the sphere shows through the cut-away screen
+    seen = img[_px(r, P[0] + [0.05, 0, -0.05])].astype(int)   # red, shaded: not the wall
+    assert seen[0] > 150 and seen[2] < 60, seen
+    cube_px = img[_px(r, [0.8, 0.15, 0.5])].astype(int)       # the cube's front face: shown
+    assert cube_px[2] > cube_px[0] + 50
+    _close(r, run)

@@ -22,22 +22,34 @@ from .runread import RunData, RunReadError
 @dataclass
 class AnimationInfo:
     """What `animate` wrote: ``path``, ``frames`` (indices of the run's frames drawn),
-    ``fps`` [1/s], ``size`` (width, height) [pixel], ``seconds`` of wall time."""
+    ``fps`` [1/s], ``size`` (width, height) [pixel], ``seconds``: the wall time it took [s];
+    ``duration``: the clip's length [s of video], ``simulated``: the run time it shows
+    [s]; ``color_range``: (low, high) of the spheres' colours in SI units (None: per frame,
+    or no colour scale) and ``colorbar_title``: the title of their colour bar."""
 
     path: str
     frames: list
     fps: float
     size: tuple
     seconds: float
+    simulated: float = 0.0
+    color_range: tuple | None = None
+    colorbar_title: str | None = None
 
     @property
     def n_frames(self):
         return len(self.frames)
 
     @property
-    def clip_seconds(self):
-        """Length of the clip when played [s]: frames / fps."""
-        return self.n_frames / self.fps if self.fps else 0.0
+    def duration(self):
+        """Length of the clip [s of video]: frames / fps."""
+        return self.n_frames / float(self.fps)
+
+    def describe(self):
+        """One line for the user: the clip's length, not the time it took to make."""
+        w, h = self.size
+        return (f"{self.n_frames} frames at {self.fps:g} fps = {self.duration:.1f} s of video, "
+                f"{w}x{h}, showing {self.simulated:.4g} s of the run")
 
 
 def _open(run):
@@ -62,7 +74,7 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
     (``.png``, ``.jpg``, ...).
     """
     o = make_options(options, **opts)
-    from .draw import FrameRenderer, color_range_over
+    from .draw import FrameRenderer, color_range_over, range_note
     run, own = _open(run)
     try:
         k = _resolve_frame(run, o.frame if frame is None else frame, time)
@@ -71,7 +83,9 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
             (color_range_over(run, range(run.n_frames()), o) if cr == "run" else None)
         if o.color_by == "diameter" and rng is None:
             rng = color_range_over(run, [], o)
-        r = FrameRenderer(run, o, color_range=rng, n_frames=run.n_frames())
+        note = None if isinstance(cr, tuple) else range_note(
+            o.color_percentiles, "spheres" if o.color_by == "diameter" else "run")
+        r = FrameRenderer(run, o, color_range=rng, n_frames=run.n_frames(), note=note)
         try:
             img = r.draw(run.frame(k))
         finally:
@@ -125,11 +139,11 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
     long without a new frame (None: wait for the writer however long it takes).
     """
     o = make_options(options, **opts)
-    from .draw import FrameRenderer, color_range_over
+    from .draw import FrameRenderer, color_range_over, range_note
     t0 = time.perf_counter()
     run, own = _open(run)
     writer = renderer = bar = None
-    drawn = []
+    drawn, times, title = [], [], None
     try:
         if o.follow:
             _wait_first_frame(run, poll, idle_timeout)
@@ -151,7 +165,9 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
             rng = color_range_over(run, frames, o)
         if rng is None and o.color_by == "diameter":
             rng = color_range_over(run, [], o)
-        renderer = FrameRenderer(run, o, color_range=rng,
+        note = None if isinstance(cr, tuple) else range_note(
+            o.color_percentiles, "spheres" if o.color_by == "diameter" else "run")
+        renderer = FrameRenderer(run, o, color_range=rng, note=note,
                                  n_frames=None if o.follow else run.n_frames())
         writer = _MovieWriter(path, o.fps, o.size)
         if progress:
@@ -161,10 +177,14 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
                                enabled=True)
         for k in (frames if frames is not None else _follow_frames(run, o.stride, poll,
                                                                     idle_timeout)):
-            writer.add(renderer.draw(run.frame(k)))
+            fr = run.frame(k)
+            writer.add(renderer.draw(fr))
             drawn.append(k)
+            times.append(fr.time)
             if bar is not None:
                 bar.update(1)
+        if renderer.sphere_bar is not None:
+            title = renderer.sphere_bar.GetTitle()
     finally:
         if bar is not None:
             bar.close()
@@ -174,7 +194,9 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
             renderer.close()
         if own:
             run.close()
-    return AnimationInfo(os.fspath(path), drawn, o.fps, o.size, time.perf_counter() - t0)
+    return AnimationInfo(os.fspath(path), drawn, o.fps, o.size, time.perf_counter() - t0,
+                         times[-1] - times[0] if times else 0.0,
+                         None if rng is None else tuple(rng), title)
 
 
 def _wait_first_frame(run, poll, idle_timeout):

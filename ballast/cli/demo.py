@@ -2,8 +2,9 @@
 
 ``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
 writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
-``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL); where one of
-them cannot be imported it says which extra to install (`ballast._extras`). ``ballast study FILE.toml``
+``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL; 10 frames per
+load cycle, coloured by displacement since the first frame); where one of them cannot be
+imported it says which extra to install (`ballast._extras`). ``ballast study FILE.toml``
 runs any study file. Both import the analysis package only here, after the run.
 """
 from __future__ import annotations
@@ -38,7 +39,10 @@ DEMO_WEIGHTS = (67.5, 181.9, 11.2, 30.5)
 
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
-           ("animation", "render", "animate", ".mp4", {"progress": False}))
+           # coloured by displacement since the first frame: the settlement the test is
+           # about builds up over the movie (by speed, the cycles' slow bed is one colour)
+           ("animation", "render", "animate", ".mp4", {"progress": False,
+                                                       "color_by": "displacement"}))
 
 
 def _extras(run, outdir, stem, progress=False):
