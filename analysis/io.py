@@ -33,10 +33,10 @@ if TYPE_CHECKING:    # xarray loads on first open, so `ballast` starts without i
     #: `open_run`, or a Dataset/DataArray opened from a run file
     Run: TypeAlias = "str | os.PathLike[str] | xr.DataTree | xr.Dataset | xr.DataArray"
 
-# CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
+# CYCLIC_TEST, CRUSHING_TEST, TRIAXIAL_TEST: the root attributes (JSON) in which a scene's test driver
 # describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
 from ballast.runfile import (CRUSHING_TEST, CYCLIC_TEST, READ_KWARGS,  # noqa: F401
-                             SCHEMA, SCHEMA_VERSIONS, RunFileError, check_not_truncated, complete_count, open_h5,
+                             SCHEMA, SCHEMA_VERSIONS, TRIAXIAL_TEST, RunFileError, check_not_truncated, complete_count, open_h5,
                              read_counts, superblock)
 from ballast.runfile import as_scalar as _scalar, as_str as _str  # noqa: F401
 

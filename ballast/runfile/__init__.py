@@ -28,7 +28,8 @@ from .schema import (CHECKPOINT_SCALARS, CHECKPOINT_SLOTS, CHECKPOINT_UNITS,  # 
                      CHECKPOINT_VARIABLES, CONTACT_VARIABLES, CRUSHING_TEST, CYCLIC_TEST,
                      DIMENSIONS, EVENT_VARIABLES, GROUPS, HISTORY_VARIABLES, READ_KWARGS,
                      ROOT_ATTRIBUTES, ROOT_VARIABLES, SCHEMA, SCHEMA_VERSION, SCHEMA_VERSIONS,
-                     TEMPLATE_VARIABLES, TEST_ATTRIBUTES, UNLIMITED, WRITE_LIBVER, Key,
+                     TEMPLATE_VARIABLES, TEST_ATTRIBUTES, TRIAXIAL_TEST, UNLIMITED, WRITE_LIBVER,
+                     Key,
                      TestAttribute, Variable, along, checkpoint_trailing_dims, create_variable,
                      key)
 from .opening import (as_scalar, as_str, check_not_truncated, complete_count,  # noqa: F401

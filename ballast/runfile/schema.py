@@ -268,6 +268,8 @@ class TestAttribute:
 CYCLIC_TEST = "cyclic_test"
 #: name of the crushing test's attribute (`ballast.scenes.crushing`)
 CRUSHING_TEST = "crushing_test"
+#: name of the cyclic triaxial test's attribute (`ballast.scenes.triaxial`)
+TRIAXIAL_TEST = "triaxial_test"
 
 _SAND = "added by `ballast.scenes.sand.vci_series` (fouled beds)"
 TEST_ATTRIBUTES = {
@@ -318,4 +320,43 @@ TEST_ATTRIBUTES = {
          Key("seat_time", "s", "simulated time at which the platen seated"),
          Key("seat_displacement", "m", "platen descent from its start to the seat"),
          Key("seat_stress", "Pa", "axial stress that defines the seat"))),
+    TRIAXIAL_TEST: TestAttribute(
+        TRIAXIAL_TEST, "ballast.scenes.triaxial.Triaxial.run",
+        "a cylindrical specimen under a confining pressure on its side, consolidated, then "
+        "loaded by a cyclic deviator through a servo-driven top platen",
+        (Key("platen_wall", "1", "name of the top platen wall (wall_name), servo-driven"),
+         Key("bottom_wall", "1", "name of the bottom platen wall (fixed)"),
+         Key("program", "1", "the platen force program: {type: triaxial, area [m^2], sigma3 "
+             "[Pa], q_min [Pa], q_max [Pa], frequency [Hz], consolidation_time [s], ramp_time "
+             "[s]}"),
+         Key("confining_pressure", "Pa", "effective cell pressure sigma3' on the side"),
+         Key("deviator_min", "Pa", "deviator stress q at the load minimum of a cycle"),
+         Key("deviator_max", "Pa", "deviator stress q at the load maximum of a cycle"),
+         Key("frequency", "Hz", "load cycles per second"),
+         Key("cycles", "1", "load cycles run after t0"),
+         Key("t_seat", "s", "simulated time at which the platen seated (axial stress "
+             "sigma3')"),
+         Key("t_consolidated", "s", "end of the isotropic consolidation: the zero of strain"),
+         Key("t0", "s", "start of the first load cycle (after the ramp to q_min)"),
+         Key("consolidation_time", "s", "duration of the isotropic consolidation"),
+         Key("ramp_time", "s", "duration of the ramp from q = 0 to deviator_min"),
+         Key("area", "m^2", "initial cross-section A0 of the specimen (the platen force is "
+             "A0 (sigma3' + q))"),
+         Key("diameter", "m", "initial specimen diameter (mould)"),
+         Key("height", "m", "specimen height of the strike-off"),
+         Key("platen_start", "m", "height of the top platen above the bottom one at the "
+             "start (0.1 mm above the highest stone)"),
+         Key("kn", "N/m", "normal stiffness of a sphere-platen contact (the servo's scale)"),
+         Key("membrane", "1", "confining cells: n_theta [1] sectors, n_z [1] rings between the "
+             "platens, every [steps] between updates"),
+         Key("bands", "1", "height bands of the lateral-stress measure (n_z is a multiple)"),
+         Key("servo", "1", "platen servo settings: every [steps], alpha [1], v_max [m/s], "
+             "layers [1], cn [N s/m]"),
+         Key("porosity", "1", "porosity of the specimen as built (inner cylinder, one d50 "
+             "from the mould, floor and top)"),
+         Key("porosity_target", "1", "porosity aimed at when building the specimen", False),
+         Key("n_spheres", "1", "spheres of the specimen (clumps: their members)"),
+         Key("n_stones", "1", "stones of the specimen (spheres or clumps)"),
+         Key("d50", "m", "mass-median stone size"),
+         Key("dt", "s", "time step"))),
 }

@@ -154,11 +154,14 @@ def load_from_dict(d):
             if "axles" in d:
                 d["axles"] = tuple(d["axles"])
             return TrainLoad(**d)
+        if t == "triaxial":
+            from .triaxial import TriaxialLoad
+            return TriaxialLoad(**{k: float(v) for k, v in d.items()})
     except KeyError as exc:
         raise InputError(f"load type {t!r} needs {exc.args[0]!r}", None, None, "load") from None
     except TypeError as exc:
         raise InputError(f"load: {exc}", None, None, "load") from None
-    raise InputError(f"unknown load type {t!r} (expected sinusoid or train)", None, None,
+    raise InputError(f"unknown load type {t!r} (expected sinusoid, train or triaxial)", None, None,
                      "load.type")
 
 
@@ -189,6 +192,13 @@ class ForceServo(Operation):
         stiffness estimate is Nc kn / layers.
     cn : float
         Normal dashpot [N s/m] of one sphere-sleeper contact.
+    incremental : bool
+        Count the dashpot force already there: a velocity v after v_old changes the force by
+        ``k Tu v + c (v - v_old)``, so ``v_z = -(alpha e + ff - c v_old) / (k Tu + c)``. Without
+        it (the default, as the box was calibrated) the law above treats each update as
+        starting from rest; where ``c >> k Tu`` (an update interval of a few steps on a
+        many-contact platen) that leaves a period-2 oscillation that decays only as
+        ``(c / (k Tu + c))^n``. The triaxial platen (`ballast.scenes.triaxial`) uses it.
 
     Record: `tracking` gives the target and measured force at every update after ``t0``
     (the tracking error per cycle is `analysis.settlement.cycles`'s, from the run file).
@@ -202,7 +212,7 @@ class ForceServo(Operation):
     provides = frozenset({"load"})
 
     def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
-                 layers=1.0, cn=0.0, amplitude=None):
+                 layers=1.0, cn=0.0, amplitude=None, incremental=False):
         self.wall = wall
         self.program = program
         self.kn = float(kn)
@@ -212,6 +222,8 @@ class ForceServo(Operation):
         self.v_max = float(v_max)
         self.layers = float(layers)
         self.cn = float(cn)
+        self.incremental = bool(incremental)
+        self._v = 0.0              # velocity set at the last update [m/s] (incremental)
         if not (0 < self.alpha <= 1):
             raise InputError(f"expected 0 < alpha <= 1, got {alpha!r}", None, None, "alpha")
         self.trigger = Periodic(self.every)
@@ -228,12 +240,15 @@ class ForceServo(Operation):
         return {} if self.load is None else {"load": self.load}
 
     def state(self):
-        return {"wall": self.wall, "program": self.program.to_dict(), "kn": self.kn,
-                "t0": self.t0, "every": self.every, "alpha": self.alpha, "v_max": self.v_max,
-                "layers": self.layers, "cn": self.cn, "amplitude": self.amplitude,
-                "favg": self._favg, "load": self.load,
-                "times": pack_floats(self.times), "targets": pack_floats(self.targets),
-                "forces": pack_floats(self.forces)}
+        out = {"wall": self.wall, "program": self.program.to_dict(), "kn": self.kn,
+               "t0": self.t0, "every": self.every, "alpha": self.alpha, "v_max": self.v_max,
+               "layers": self.layers, "cn": self.cn, "amplitude": self.amplitude,
+               "favg": self._favg, "load": self.load,
+               "times": pack_floats(self.times), "targets": pack_floats(self.targets),
+               "forces": pack_floats(self.forces)}
+        if self.incremental:           # (absent: the box's checkpoints stay as they were)
+            out.update(incremental=True, v=self._v)
+        return out
 
     def restore(self, state):
         mine = self.state()
@@ -241,6 +256,11 @@ class ForceServo(Operation):
             if state[k] != mine[k]:
                 raise InputError(f"the checkpoint's servo has {k} = {state[k]!r}, this one "
                                  f"{mine[k]!r}", None, None, k)
+        if bool(state.get("incremental", False)) != self.incremental:
+            raise InputError(f"the checkpoint's servo has incremental = "
+                             f"{state.get('incremental', False)!r}, this one "
+                             f"{self.incremental!r}", None, None, "incremental")
+        self._v = float(state.get("v", 0.0))
         self.t0 = state["t0"]
         self._favg = state["favg"]
         self.load = state["load"]
@@ -252,7 +272,8 @@ class ForceServo(Operation):
         """The servo whose `state` this is, in that state."""
         servo = cls(state["wall"], load_from_dict(state["program"]), kn=state["kn"],
                     every=state["every"], alpha=state["alpha"], v_max=state["v_max"],
-                    layers=state["layers"], cn=state["cn"], amplitude=state["amplitude"])
+                    layers=state["layers"], cn=state["cn"], amplitude=state["amplitude"],
+                    incremental=state.get("incremental", False))
         servo.restore(state)
         return servo
 
@@ -281,8 +302,12 @@ class ForceServo(Operation):
         cd = max(nc, 1) * self.cn
         e = L - F
         ff = 0.0 if self.t0 is None else self.target(t + tu) - L
-        v = -(self.alpha * e + ff) / (k * tu + cd)
+        if self.incremental:
+            v = -(self.alpha * e + ff - cd * self._v) / (k * tu + cd)
+        else:
+            v = -(self.alpha * e + ff) / (k * tu + cd)
         v = max(-self.v_max, min(self.v_max, v))
+        self._v = v
         sim.set_wall_velocity(self._k, (0.0, 0.0, v))
         self.load = L
         if self.t0 is None:

@@ -9,6 +9,8 @@ sec. 1 (the tags are that file's confidence tags):
 * ``en13450_A``: EN 13450 31.5/50 category A [R] (recalled; identical to the TB/T special grade).
 * ``arema_4``: AREMA Manual for Railway Engineering ch. 1 part 2, No. 4 (1.5"-3/4") [V]
   (Graniterock data sheet), with No. 8 (2.36 mm) at 0 %.
+* ``uow_triaxial``: the UOW large cyclic triaxial specimens of ballast.md 3.4 (d_min 19, d_max
+  53 mm, d50 37.5 mm, Cu 1.5 [R], dem-triaxial.md 4).
 
 Sizes are sampled from the **mid-band curve** (the mean of lower and upper limits), interpolated
 linearly in log(sieve size); below the smallest listed sieve the curve falls to 0 % at the
@@ -92,6 +94,12 @@ GRADATIONS = {
     "arema_4": Gradation(
         "arema_4", (2.36, 9.5, 19.05, 25.4, 38.1, 50.8), (0, 0, 0, 20, 90, 100),
         (0, 5, 15, 55, 100, 100), 2.36, "AREMA No. 4 (ballast.md 1.3, [V])"),
+    # the UOW cyclic triaxial specimens (dem-triaxial.md 4: d_max 53, d_min 19 mm, d50 35-40
+    # mm, Cu 1.5-1.6 [R]); one curve through those points (d10 26.5, d50 37.5, d60 40.2 mm,
+    # Cu 1.52), lower = upper
+    "uow_triaxial": Gradation(
+        "uow_triaxial", (19.0, 26.5, 37.5, 53.0), (0, 10, 50, 100), (0, 10, 50, 100), 19.0,
+        "UOW large triaxial specimens, latite basalt (dem-triaxial.md 4, [R])"),
 }
 
 

@@ -1,0 +1,528 @@
+"""Cyclic triaxial test: a cylindrical specimen, a confining pressure on its side, a servo platen.
+
+The UOW large cyclic triaxial test (../shared/reference/ballast.md 3.4, dem-triaxial.md): a
+cylinder of ballast 300 mm in diameter and 600 mm high, built in compacted layers, confined by
+a membrane at the effective cell pressure sigma3', consolidated isotropically, then loaded by a
+deviator q that cycles between q_min and q_max at frequency f.
+
+Specimen (`layered_specimen`). The stones are deposited in ``layers`` lifts into a rigid
+cylindrical mould (as the lab's split mould); each lift falls under gravity with the
+``compaction_friction`` in place of the stones' own friction (less friction lets the stones
+slide into a denser packing, as the vibratory hammer does) and settles before the next is put
+on top. The specimen is struck off at ``height`` and settles once more with the stones' own
+friction. Its porosity (`Specimen.porosity`) is measured by point counting in the inner
+cylinder one d50 away from the mould, the floor and the top; it is what a stated target
+(``porosity_target``) is compared with (``meta["porosity_target"]``): the compaction friction
+is the knob that sets it.
+
+Confinement (`LateralPressure`): a pressure p on the specimen's side, as forces on its
+outermost spheres (the forces-on-skin-particles membrane of Kratos' DEM material test and of
+Cheung & O'Sullivan 2008, dem-triaxial.md 1). Every ``every`` steps the side between the
+platens is cut into ``n_theta`` sectors by ``n_z`` rings (the rings follow the platens, so
+the membrane shortens with the specimen); in each cell the sphere whose outer point
+``rho + a`` lies farthest from the axis carries the membrane there and gets the horizontal
+force ``p (rho + a) dtheta dz`` towards the axis. Why this and not servo walls: it is what the
+core supports directly (per-sphere external forces, set between C calls), it deforms with the
+specimen (every cell on its own: barrelling and shear bands are free to form, which a rigid
+cylinder forbids, dem-triaxial.md 1), it needs no membrane spheres (no extra stiffness, mass or
+time-step limit), and the force on a band is by construction p times the band's envelope area
+``2 pi R_band dz`` (R_band: the mean outer radius of its occupied cells), so the cell pressure is held
+whatever the radial strain. A sector wedge reaches the axis, so a cell is empty only when no
+stone has its centre in it; its share of the ring's force then goes to the ring's occupied
+cells (each ring carries p times its envelope area, the empty cells counted at the ring's mean
+radius); a void at the surface lets the membrane push on the next stone in (membrane
+penetration, which real membranes show with coarse stones). Not modelled: the
+membrane's own stiffness (rubber hoop stress, about 1-2 kPa for a 4 mm membrane at a few %
+radial strain) and its friction on the platens.
+
+The measure of what the specimen carries is in `analysis.triaxial.lateral_stress`: from the
+recorded contact forces, the outward radial force that each band's spheres put on the membrane
+over the band's envelope area (statics: equal to the applied pressure; the difference is the
+inertia of the stones and the cells left empty).
+
+Loading (`TriaxialLoad`, through the cyclic box's `ForceServo` on the top platen, a plane):
+the servo seats the platen at the axial stress sigma3' (isotropic), holds it for
+``consolidation_time`` (isotropic consolidation, sigma1 = sigma3 = sigma3'), ramps the deviator
+to q_min over ``ramp_time``, then cycles ``q = q_min + (q_max - q_min)(1 - cos 2 pi f t)/2``.
+The platen force target is ``A0 (sigma3' + q)``, A0 the specimen's initial cross-section (no
+area correction: at the strains of a few % it is below the servo's error; the analysis
+reports the strains from which a corrected area follows). The run file's root attribute
+``triaxial_test`` (`ballast.runfile.TEST_ATTRIBUTES`) holds the test's description; the zero
+of strain is the end of consolidation, as in the lab.
+
+Servo gain (`servo_settings`). The servo corrects per update Tu = every dt the fraction
+alpha r of its error, r = K / K_est the ratio of the specimen's stiffness to the servo's
+estimate (Nc kn / layers, layers = H / d50); its feed-forward is wrong by (1 - r) of the
+target's change per update, 2 pi f Tu dF, so the error settles at about
+``|1 - r| 2 pi f Tu dF / (alpha r)``. For an RMS error of at most 5 % of the amplitude dF with
+r as low as ``r_min`` (0.25: a loose bed is 4x softer than its contacts in series) the update
+interval must be ``Tu <= 0.05 alpha r_min / (2 pi f (1 - r_min))`` (``every`` is the largest
+number of steps within it). The speed cap is ten times the platen's peak speed if the whole
+amplitude were resilient at the estimated stiffness, ``v_max = 10 * 2 pi f dF / K_min``
+(K_min = r_min Nc kn / layers for one contact per stone on the platen), so it never binds
+while the platen tracks (the cyclic box's issue: a cap that binds measures the servo, not the
+ballast).
+
+Example
+-------
+>>> from ballast.scenes.triaxial import TriaxialLoad
+>>> L = TriaxialLoad(area=0.07, sigma3=60e3, q_min=45e3, q_max=230e3, frequency=5.0,
+...                  consolidation_time=0.1, ramp_time=0.05)
+>>> round(L(0.0)), round(L(0.15)), round(L(0.25))   # sigma3' A, then q_min, then q_max
+(4200, 7350, 20300)
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..operations import Operation, Periodic, RunRecord
+
+
+# ---------------------------------------------------------------------------- load program
+@dataclass(frozen=True)
+class TriaxialLoad:
+    """Platen force [N] of a cyclic triaxial test, t [s] from the seat of the platen.
+
+    ``area * sigma3`` for t < consolidation_time; a half-cosine ramp to
+    ``area * (sigma3 + q_min)`` over ``ramp_time``; then
+    ``area * (sigma3 + q_min + (q_max - q_min) (1 - cos 2 pi f t') / 2)``, t' from the end of
+    the ramp. Stresses [Pa], area [m^2], times [s], frequency [Hz].
+    """
+
+    area: float
+    sigma3: float
+    q_min: float
+    q_max: float
+    frequency: float
+    consolidation_time: float
+    ramp_time: float
+
+    def __post_init__(self):
+        for k in ("area", "sigma3", "frequency"):
+            if not (getattr(self, k) > 0):
+                raise InputError(f"triaxial load: expected {k} > 0, got {getattr(self, k)!r}",
+                                 None, None, k)
+        if not (0 <= self.q_min < self.q_max):
+            raise InputError(f"triaxial load: expected 0 <= q_min < q_max [Pa], got "
+                             f"{self.q_min!r}, {self.q_max!r}", None, None, "deviator_max")
+        if not (self.consolidation_time >= 0 and self.ramp_time >= 0):
+            raise InputError("triaxial load: consolidation_time and ramp_time must be >= 0 [s]",
+                             None, None, "consolidation_time")
+
+    @property
+    def cycle_start(self):
+        """Time [s] after the seat at which the first load cycle starts."""
+        return self.consolidation_time + self.ramp_time
+
+    def __call__(self, t):
+        t = np.asarray(t, float)
+        a, s3 = self.area, self.sigma3
+        tr = (t - self.consolidation_time) / self.ramp_time if self.ramp_time > 0 else 1.0
+        ramp = 0.5 * (1 - np.cos(math.pi * np.clip(tr, 0.0, 1.0)))
+        tc = t - self.cycle_start
+        cyc = 0.5 * (self.q_max - self.q_min) * (1 - np.cos(2 * math.pi * self.frequency * tc))
+        q = np.where(tc > 0, self.q_min + cyc, self.q_min * ramp)
+        q = np.where(t < self.consolidation_time, 0.0, q)
+        return a * (s3 + q)
+
+    @property
+    def minimum(self):
+        return self.area * self.sigma3
+
+    @property
+    def maximum(self):
+        return self.area * (self.sigma3 + self.q_max)
+
+    @property
+    def amplitude(self):
+        """Half the platen force range of the cycles [N]."""
+        return 0.5 * self.area * (self.q_max - self.q_min)
+
+    @property
+    def mean(self):
+        return self.area * (self.sigma3 + 0.5 * (self.q_min + self.q_max))
+
+    def to_dict(self):
+        return {"type": "triaxial", "area": self.area, "sigma3": self.sigma3,
+                "q_min": self.q_min, "q_max": self.q_max, "frequency": self.frequency,
+                "consolidation_time": self.consolidation_time, "ramp_time": self.ramp_time}
+
+
+# ---------------------------------------------------------------------------- the membrane
+def envelope_cells(x, r, z_bot, z_top, n_theta, n_z, center=(0.0, 0.0)):
+    """The outermost sphere of each side cell: ``(cell, sphere, outer)`` for the occupied
+    cells, ``cell = iz * n_theta + itheta`` (rings of equal height between ``z_bot`` and
+    ``z_top`` [m], sectors of equal angle), ``outer = rho + a`` [m] of that sphere. A sphere
+    belongs to the cell of its centre (centres below or above the platens to the end rings)."""
+    x = np.asarray(x, float)
+    dx, dy = x[:, 0] - center[0], x[:, 1] - center[1]
+    rho = np.hypot(dx, dy)
+    outer = rho + np.asarray(r, float)
+    it = np.floor((np.arctan2(dy, dx) + math.pi) / (2 * math.pi) * n_theta).astype(np.int64)
+    it = np.clip(it, 0, n_theta - 1)
+    iz = np.floor((x[:, 2] - z_bot) / (z_top - z_bot) * n_z).astype(np.int64)
+    iz = np.clip(iz, 0, n_z - 1)
+    cell = iz * n_theta + it
+    order = np.lexsort((outer, cell))           # within a cell, the outermost last
+    cs = cell[order]
+    last = np.r_[cs[1:] != cs[:-1], True]
+    k = order[last]
+    return cell[k], k, outer[k]
+
+
+class LateralPressure(Operation):
+    """A confining pressure on the specimen's side: forces on its outermost spheres.
+
+    Parameters
+    ----------
+    pressure : float
+        Cell pressure sigma3' [Pa].
+    bottom, top : str
+        The platen walls (planes); the side runs between their heights.
+    n_theta, n_z : int
+        Sectors and rings of the side's cells (about one d50 each way).
+    every : int
+        Steps between updates of the cells and forces.
+    ramp_time : float
+        The pressure rises linearly from 0 over this time [s] from the attach.
+
+    See the module text for the rule. Its `key` is ``lateral_pressure``; the forces in force
+    are the spheres' external forces, which the checkpoint keeps.
+    """
+
+    key = "lateral_pressure"
+
+    def __init__(self, pressure, bottom, top, n_theta, n_z, every=20, ramp_time=0.0,
+                 center=(0.0, 0.0)):
+        self.pressure = float(pressure)
+        if not self.pressure > 0:
+            raise InputError(f"expected a confining pressure > 0 [Pa], got {pressure!r}", None,
+                             None, "confining_pressure")
+        self.bottom, self.top = str(bottom), str(top)
+        self.n_theta, self.n_z, self.every = int(n_theta), int(n_z), int(every)
+        self.ramp_time = float(ramp_time)
+        self.center = tuple(float(c) for c in center)
+        self.t_start = None
+        self.trigger = Periodic(self.every)
+
+    def state(self):
+        return {"pressure": self.pressure, "bottom": self.bottom, "top": self.top,
+                "n_theta": self.n_theta, "n_z": self.n_z, "every": self.every,
+                "ramp_time": self.ramp_time, "center": list(self.center),
+                "t_start": self.t_start}
+
+    def restore(self, state):
+        self.t_start = state["t_start"]
+
+    def attach(self, sim):
+        self.t_start = float(sim.time)
+        self.resume(sim)
+        self.act(sim)
+
+    def resume(self, sim):
+        self._kb = sim.scene.wall_index(self.bottom)
+        self._kt = sim.scene.wall_index(self.top)
+
+    def pressure_at(self, t):
+        """The pressure [Pa] applied at time t [s]."""
+        if self.ramp_time <= 0:
+            return self.pressure
+        return self.pressure * min(1.0, max(t - self.t_start, 0.0) / self.ramp_time)
+
+    def act(self, sim):
+        zw = sim.wall_positions()[:, 2]
+        zb, zt = float(zw[self._kb]), float(zw[self._kt])
+        x = sim.spheres.position
+        n = sim.n_spheres
+        cell, k, outer = envelope_cells(x[:n], sim.spheres.radius[:n], zb, zt, self.n_theta,
+                                        self.n_z, self.center)
+        p = self.pressure_at(sim.time)
+        dz, dth = (zt - zb) / self.n_z, 2 * math.pi / self.n_theta
+        # an empty cell's share goes to the occupied cells of its ring (the membrane spans
+        # the void and bears on the stones around it): each ring carries p over its whole
+        # envelope, n_theta cells at the ring's mean outer radius
+        ring = cell // self.n_theta
+        occupied = np.bincount(ring, minlength=self.n_z)
+        mag = p * outer * dth * dz * (self.n_theta / occupied[ring])
+        dx = x[k, 0] - self.center[0]
+        dy = x[k, 1] - self.center[1]
+        rho = np.maximum(np.hypot(dx, dy), 1e-300)
+        f = np.zeros((len(sim.spheres.external_force), 3))
+        f[k, 0] = -mag * dx / rho
+        f[k, 1] = -mag * dy / rho
+        sim.spheres.external_force = f
+
+
+# ---------------------------------------------------------------------------- the specimen
+def _concat(a, b):
+    return {k: np.concatenate([a[k], b[k]]) for k in a}
+
+
+def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None,
+                     gradation="uow_triaxial", scale=1.0, layers=4, porosity_target=0.42,
+                     compaction_friction=0.1, cc=0.3, kind=None, seed=1, local_damping=0.3,
+                     dt_factor=0.2, contact_law="linear", segments=32, cache=None,
+                     restart=False, progress=False):
+    """A cylindrical specimen (``diameter`` x ``height`` [m]) built in ``layers`` compacted
+    lifts (module text); returns a `ballast.scenes.specimen.Specimen` in a `Cylinder` region
+    centred on the z axis, floor at z = 0.
+
+    ``material``, ``wall_material``: `Scene.add_material` keywords of the stones and of the
+    mould and platens. ``gradation`` sizes times ``scale``; ``kind``: spheres (default) or
+    clumps (a `ballast.scenes.kinds` kind or its table). ``porosity_target``: the porosity
+    aimed at [1] (it sets how many stones are made, and is stored beside the achieved one);
+    ``compaction_friction``: the stones' friction while they are placed. ``cache`` and
+    ``restart`` as `ballast.scenes.specimen.generate`.
+    """
+    from .gradation import get_gradation, sample_diameters
+    from .kinds import kind_from_dict
+    from .regions import Cylinder
+    from .specimen import (Specimen, _key, _mean_volume, _run_stage, porosity_in_box, place)
+    if material is None:
+        raise InputError("the specimen needs the stones' material", None, None, "material")
+    kind = kind_from_dict(kind)
+    if kind.name == "agglomerate":
+        raise InputError("a layered triaxial specimen takes spheres or clumps", None, None,
+                         "kind")
+    layers = int(layers)
+    if layers < 1:
+        raise InputError(f"expected layers >= 1, got {layers!r}", None, None, "layers")
+    R = 0.5 * float(diameter)
+    region = Cylinder((0.0, 0.0), R, 0.0, float(height))
+    meta = dict(test="triaxial", diameter=float(diameter), height=float(height),
+                material=material, wall_material=wall_material,
+                gradation=gradation if isinstance(gradation, str) else gradation.name,
+                scale=scale, layers=layers, porosity_target=porosity_target,
+                compaction_friction=compaction_friction, cc=cc, seed=seed,
+                local_damping=local_damping, dt_factor=dt_factor, contact_law=contact_law,
+                segments=segments, kind=kind.to_meta())
+    meta["key"] = _key(meta)
+    if restart and cache and os.path.exists(cache):
+        sp = Specimen.load(cache, region)
+        if sp.meta.get("key") == meta["key"]:
+            return sp
+    rng = np.random.default_rng(seed)
+    sphere = kind.name == "sphere"
+    g = get_gradation(gradation)
+    # enough stones for the height at the target porosity, plus 10 % struck off
+    solid = (1 - porosity_target) * region.footprint * height * 1.10 / (
+        1.0 if sphere else kind.volume_factor())
+    n = max(layers, int(round(solid / _mean_volume(g, scale, rng))))
+    d = sample_diameters(g, n, rng, scale)
+    st_all = kind.prepare(d, rng)
+    lift = np.array_split(rng.permutation(n), layers)
+    wall_material = dict(wall_material or material)
+    compact = dict(material, friction=float(compaction_friction))
+    from ..scene import STANDARD_GRAVITY
+    g_eff = STANDARD_GRAVITY[2] * -(1 - local_damping)
+    state, top = None, 0.0
+    dt = None
+    for k, idx in enumerate(lift):
+        st = {key: v[idx] for key, v in st_all.items()}
+        bd = kind.bounding_diameters(st)
+        x = place(Cylinder((0.0, 0.0), R, top, top + height), bd, cc, rng)
+        st = kind.place(st, x, rng, 1.0)
+        state = st if state is None else _concat(state, st)
+        zmax = float((x[:, 2] + 0.5 * bd).max())
+        mould = Cylinder((0.0, 0.0), R, 0.0, zmax + float(bd.max()))
+        if dt is None:
+            from .specimen import build_scene, stable_dt
+            probe = build_scene(mould, compact, wall_material, contact_law)
+            probe.add_spheres([[0, 0, 0.5], [0, 0, 0.7]], [0.5 * float(d.min())] * 2, "ballast")
+            dt = stable_dt(None, probe, dt_factor)
+        fall = math.sqrt(2 * max(zmax - top, 1e-9) / g_eff)
+        settle = 3 * math.sqrt(2 * float(np.median(d)) / g_eff)
+        _run_stage(mould, kind, state, compact, wall_material, contact_law, dt_factor,
+                   local_damping, int((1.5 * fall + settle) / dt), seed, progress,
+                   STANDARD_GRAVITY)
+        # the next lift goes above the tops of this one's stones
+        cx = kind.centroids(state)
+        top = float(np.max(cx[:, 2] + 0.5 * kind.bounding_diameters(state)))
+    state = kind.select(state, kind.centroids(state)[:, 2] <= height)
+    kind.rest(state)
+    settle = 3 * math.sqrt(2 * float(np.median(d)) / g_eff)
+    _run_stage(region, kind, state, material, wall_material, contact_law, dt_factor,
+               local_damping, int(settle / dt), seed, progress, STANDARD_GRAVITY)
+    x, r = kind.solid_spheres(state)
+    sp = Specimen(x, r, region, float(height), 0.0, meta)
+    if not sphere:
+        sp.kind, sp.particles = kind, state
+    d50 = sp.d50
+    inner = Cylinder((0.0, 0.0), R - d50, d50, height - d50)
+    lo, hi = inner.bounds
+    sp.porosity = porosity_in_box(x, r, lo, hi, seed=seed, region=inner)
+    sp.meta["porosity_target"] = porosity_target
+    sp.meta["porosity_inner"] = dict(radius=R - d50, z0=d50, z1=height - d50)
+    if cache:
+        sp.save(cache)
+    return sp
+
+
+# ---------------------------------------------------------------------------- the servo gain
+def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05):
+    """Steps between the platen servo's updates (module text, "Servo gain"): the largest
+    number within ``Tu = target alpha / (2 pi f layers)`` [s] (``frequency`` f [Hz], ``dt``
+    [s], ``layers`` = H / d50), for an RMS error of at most ``target`` of the amplitude."""
+    tu = target * alpha / (2 * math.pi * frequency * max(layers, 1.0))
+    return max(1, int(tu / dt))
+
+
+# ---------------------------------------------------------------------------- the test
+@dataclass
+class Triaxial:
+    """A built cyclic triaxial test: the simulation, its platen servo, its membrane."""
+
+    sim: object
+    servo: object
+    membrane: LateralPressure
+    program: TriaxialLoad
+    cycles: int
+    info: dict = field(default_factory=dict)
+    max_seating_time: float = 1.0
+    record: RunRecord | None = None
+
+    RECORD_KEY = "triaxial"
+
+    @property
+    def period(self):
+        return 1.0 / self.program.frequency
+
+    def run(self, path, samples_per_cycle=50, frames_per_cycle=4, consolidation_frames=10,
+            progress=None):
+        """Seat the platen, consolidate, ramp and run ``cycles`` load cycles into run file
+        ``path``; then store the test description in its root attribute ``triaxial_test``.
+
+        History samples fall on servo updates (the recorded target is that step's); frames
+        (with contacts: the lateral stress is measured from them) ``frames_per_cycle`` per
+        cycle, and at least ``consolidation_frames`` during the consolidation."""
+        import ballast
+        from .cyclic_box import ForceServo  # noqa: F401  (the servo type of self.servo)
+        sim = self.sim
+        spc = int(round(self.period / sim.dt))
+        q = self.servo.every
+        hist = max(spc // samples_per_cycle // q, 1) * q
+        n_cons = int(self.program.consolidation_time / sim.dt)
+        fe = min(max(spc // frames_per_cycle // hist, 1) * hist,
+                 max(n_cons // max(consolidation_frames, 1) // hist, 1) * hist)
+        self.record = sim.add(RunRecord(self.RECORD_KEY, dict(history_every=hist,
+                                                              frame_every=fe)))
+        w = sim.add(ballast.RunWriter(path, every=fe, history_every=hist))
+        try:
+            chunk = max(int(0.02 / sim.dt) // hist, 1) * hist
+            while self.servo.t0 is None:
+                if sim.time > self.max_seating_time:
+                    raise InputError(f"the top platen did not seat within "
+                                     f"{self.max_seating_time:g} s of simulated time", None,
+                                     None, "seating")
+                sim.run(steps=chunk, progress=False)
+            t_seat = self.servo.t0
+            end = t_seat + self.program.cycle_start + self.cycles * self.period
+            sim.run(steps=int(math.ceil((end - sim.time) / sim.dt / hist)) * hist,
+                    progress=progress)
+        finally:
+            w.close()
+        self.info.update(t_seat=t_seat,
+                         t_consolidated=t_seat + self.program.consolidation_time,
+                         t0=t_seat + self.program.cycle_start)
+        from .. import runfile
+        runfile.write_test_attribute(path, runfile.TRIAXIAL_TEST, self.info)
+        return path
+
+
+def build(specimen, material, wall_material, confining_pressure, deviator_min, deviator_max,
+          frequency, cycles=10, consolidation_time=None, ramp_time=None, alpha=1.0,
+          n_theta=None, n_z=None, bands=None, membrane_every=None, servo_every=None,
+          v_max=None, local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
+          simulation=None, progress=False):
+    """A `Triaxial` test on a ``specimen`` of `layered_specimen`: the mould replaced by the
+    membrane (`LateralPressure` at ``confining_pressure`` sigma3' [Pa]), a bottom platen (plane
+    at the floor) and a top platen (plane 0.1 mm above the highest stone) driven by the cyclic
+    box's `ForceServo` through a `TriaxialLoad` (deviator ``deviator_min`` .. ``deviator_max``
+    [Pa] at ``frequency`` [Hz], ``cycles`` cycles).
+
+    Defaults: ``consolidation_time`` [s] 20 times the time a compression wave takes to cross
+    the specimen at the contact stiffness (at least one load period), ``ramp_time`` one load
+    period; ``n_theta``, ``n_z`` cells of about one d50 (``n_z`` a multiple of ``bands``, the
+    height bands of the lateral-stress check, default 5); ``membrane_every`` steps between
+    membrane updates (default: the time a stone of d50 takes to move 1 % of d50 at the
+    platen's peak speed, at most 20); ``servo_every`` and ``v_max`` from `servo_settings`.
+    ``simulation``: further `Simulation` keyword arguments (a study's [run] table).
+    """
+    import ballast
+    from ..materials import damping_ratio_from_restitution
+    from .cyclic_box import ForceServo, _wall_kn
+    from .specimen import stable_dt
+    R = specimen.region.radius
+    H = float(specimen.bed_depth)
+    x, r = specimen.centers, specimen.radii
+    z_top = float(np.max(x[:, 2] + r)) + 1e-4
+    d50 = specimen.d50
+    sc = ballast.Scene(contact_law=contact_law)
+    sc.add_material("ballast", **material)
+    sc.add_material("wall", **(wall_material or material))
+    sc.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="wall", name="bottom_platen")
+    sc.add_plane(point=(0, 0, z_top), normal=(0, 0, -1), material="wall", name="top_platen")
+    specimen.add_to(sc, "ballast")
+    dt = stable_dt(None, sc, dt_factor)
+    sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,
+                             progress=progress, **dict(simulation or {}))
+    area = math.pi * R * R
+    kn = _wall_kn(sc, material, wall_material or material)
+    layers = max(z_top / d50, 1.0)
+    # the contact stiffness as a modulus: kn / d50 [Pa]; its wave speed sets the consolidation
+    rho_b = float(material["density"]) * (1 - specimen.porosity)
+    c_wave = math.sqrt(kn / d50 / rho_b)
+    period = 1.0 / float(frequency)
+    if consolidation_time is None:
+        consolidation_time = max(20 * z_top / c_wave, period)
+    if ramp_time is None:
+        ramp_time = period
+    program = TriaxialLoad(area, float(confining_pressure), float(deviator_min),
+                           float(deviator_max), float(frequency), float(consolidation_time),
+                           float(ramp_time))
+    n_plat = area / (d50 * d50)                # about one contact per stone on the platen
+    servo_every = (servo_settings(frequency, dt, layers, alpha) if servo_every is None
+                   else int(servo_every))
+    if v_max is None:
+        v_max = 10 * 2 * math.pi * frequency * program.amplitude / (n_plat * kn / layers)
+    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
+    m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
+    cn = 2 * zeta * math.sqrt(m_mean * kn)
+    # the gain's stiffness is the platen's own contacts (layers = 1): within one update the
+    # platen feels the stones it touches, not yet the column below them
+    servo = ForceServo("top_platen", program, kn=kn, every=servo_every, alpha=alpha,
+                       v_max=v_max, layers=1.0, cn=cn, incremental=True)
+    bands = 5 if bands is None else int(bands)
+    if n_z is None:
+        n_z = bands * max(1, int(round(H / d50 / bands)))
+    if n_z % bands:
+        raise InputError(f"n_z ({n_z}) must be a multiple of bands ({bands})", None, None,
+                         "n_z")
+    if n_theta is None:
+        n_theta = max(6, int(round(2 * math.pi * R / d50)))
+    if membrane_every is None:
+        v_peak = 2 * math.pi * frequency * program.amplitude / (n_plat * kn / layers)
+        membrane_every = int(min(20, max(1, 0.01 * d50 / max(v_peak, 1e-12) / dt)))
+    membrane = LateralPressure(confining_pressure, "bottom_platen", "top_platen", n_theta,
+                               n_z, every=int(membrane_every), ramp_time=0.0)
+    sim.add(membrane)
+    sim.add(servo)
+    info = dict(platen_wall="top_platen", bottom_wall="bottom_platen",
+                program=program.to_dict(), confining_pressure=float(confining_pressure),
+                deviator_min=float(deviator_min), deviator_max=float(deviator_max),
+                frequency=float(frequency), cycles=int(cycles), t0=None, t_seat=None,
+                t_consolidated=None, consolidation_time=float(consolidation_time),
+                ramp_time=float(ramp_time), area=area, diameter=2 * R, height=H,
+                platen_start=z_top, kn=kn, membrane=dict(n_theta=int(n_theta), n_z=int(n_z),
+                                                         every=int(membrane_every)),
+                bands=bands,
+                servo=dict(every=servo_every, alpha=alpha, v_max=v_max, layers=1.0, cn=cn),
+                porosity=specimen.porosity,
+                porosity_target=specimen.meta.get("porosity_target"),
+                n_spheres=int(specimen.n), n_stones=int(specimen.n_particles), d50=d50, dt=dt)
+    return Triaxial(sim, servo, membrane, program, int(cycles), info)
