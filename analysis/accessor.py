@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import xarray as xr
 
-from . import breakage, crushing, forcechains, fragments, packing, settlement, stats
+from . import breakage, crushing, forcechains, fragments, packing, settlement, stats, triaxial
 from .io import contacts_dataframe, frame_contacts
 
 if TYPE_CHECKING:
@@ -36,7 +36,9 @@ class _RunAccessor:
                 "settlement_fit", "crushing_metrics", "peak_stress", "axial_strain",
                 "volumetric_strain", "porosity", "coordination_number", "bond_failures",
                 "fragment_labels", "fragments", "breakage_index", "force_network",
-                "chain_edges", "summary")
+                "chain_edges", "summary", "triaxial_cycles", "permanent_axial_strain",
+                "triaxial_axial_strain", "triaxial_volumetric_strain", "lateral_stress",
+                "lateral_stress_error")
 
     def __init__(self, obj: xr.Dataset | xr.DataTree) -> None:
         self._obj = obj
@@ -178,6 +180,83 @@ class _RunAccessor:
         >>> float(run.ballast.settlement_fit("sleeper")["b"])    # [m]  # doctest: +SKIP
         """
         return settlement.settlement_fit(settlement.cycles(self._obj, wall), n_min)
+
+    def triaxial_cycles(self) -> xr.Dataset:
+        """Per load cycle of a cyclic triaxial run (`analysis.triaxial.cycles`): permanent
+        axial and volumetric strain [1], resilient axial strain [1], resilient modulus [Pa],
+        deviator amplitude [Pa], tracking error [1], complete.
+
+        Examples
+        --------
+        >>> run.ballast.triaxial_cycles()["resilient_modulus"]     # doctest: +SKIP
+        """
+        return triaxial.cycles(self._obj)
+
+    def permanent_axial_strain(self, cycle: int | None = None) -> xr.DataArray:
+        """Permanent axial strain [1] after load cycle ``cycle`` (all cycles if None) of a
+        cyclic triaxial run (`analysis.triaxial.permanent_axial_strain`), zero at the end of
+        consolidation, compression positive.
+
+        Parameters
+        ----------
+        cycle : int, optional
+            Load cycle N (1, 2, ...).
+
+        Examples
+        --------
+        >>> float(run.ballast.permanent_axial_strain(10))          # doctest: +SKIP
+        """
+        return triaxial.permanent_axial_strain(self._obj, cycle)
+
+    def triaxial_axial_strain(self) -> xr.DataArray:
+        """Axial strain [1] per history sample of a cyclic triaxial run, from the platens
+        (`analysis.triaxial.axial_strain`).
+
+        Examples
+        --------
+        >>> run.ballast.triaxial_axial_strain().attrs["zero"]        # doctest: +SKIP
+        'end of consolidation'
+        """
+        return triaxial.axial_strain(self._obj)
+
+    def triaxial_volumetric_strain(self) -> xr.DataArray:
+        """Volumetric strain [1] per frame of a cyclic triaxial run, from the envelope of the
+        outermost spheres (`analysis.triaxial.volumetric_strain`).
+
+        Examples
+        --------
+        >>> run.ballast.triaxial_volumetric_strain().dims            # doctest: +SKIP
+        ('frame',)
+        """
+        return triaxial.volumetric_strain(self._obj)
+
+    def lateral_stress(self) -> xr.DataArray:
+        """Lateral stress [Pa] the specimen carries at the membrane, per frame and height
+        band, of a cyclic triaxial run (`analysis.triaxial.lateral_stress`).
+
+        Examples
+        --------
+        >>> run.ballast.lateral_stress().dims                        # doctest: +SKIP
+        ('frame', 'band')
+        """
+        return triaxial.lateral_stress(self._obj)
+
+    def lateral_stress_error(self, start: float | None = None,
+                             end: float | None = None) -> xr.DataArray:
+        """Per height band, the mean lateral stress over ``start``..``end`` [s] (default: the
+        second half of the consolidation) over sigma3', minus 1 [1]
+        (`analysis.triaxial.lateral_stress_error`).
+
+        Parameters
+        ----------
+        start, end : float, optional
+            The time window [s].
+
+        Examples
+        --------
+        >>> abs(run.ballast.lateral_stress_error()).max()            # doctest: +SKIP
+        """
+        return triaxial.lateral_stress_error(self._obj, start, end)
 
     def crushing_metrics(self) -> xr.Dataset:
         """Axial strain [1], stress [Pa] and broken bonds [1] per history sample of a platen

@@ -162,19 +162,27 @@ def volumetric_strain(run: Run) -> xr.DataArray:
     return out
 
 
-def lateral_stress(run: Run) -> xr.DataArray:
+def lateral_stress(run: Run, start: float | None = None, end: float | None = None
+                   ) -> xr.DataArray:
     """Lateral (radial) stress [Pa] the specimen carries at the membrane, per frame and height
-    band (``frame``, ``band``; band 0 at the bottom), as defined in the module text."""
+    band (``frame``, ``band``; band 0 at the bottom), as defined in the module text; only the
+    frames with ``start <= time <= end`` [s] where given."""
     tree = as_run(run)
     info = test_info(tree)
     m = info["membrane"]
     nt, nz, nb = int(m["n_theta"]), int(m["n_z"]), int(info["bands"])
     per = nz // nb
     t, zb, zt, pos, r = _frame_geometry(tree, info)
+    keep = np.ones(len(t), bool)
+    if start is not None:
+        keep &= t >= float(start) - 1e-12
+    if end is not None:
+        keep &= t <= float(end) + 1e-12
+    idx = np.flatnonzero(keep)
     n = len(r)
-    out = np.full((len(t), nb), np.nan)
+    out = np.full((len(idx), nb), np.nan)
     dth = 2 * math.pi / nt
-    for f in range(len(t)):
+    for row, f in enumerate(idx):
         x = pos.isel(frame=f).values
         cell, iz, rho = _cells(x, r, zb[f], zt[f], nt, nz)
         c = frame_contacts(tree, f)
@@ -190,8 +198,8 @@ def lateral_stress(run: Run) -> xr.DataArray:
         band = iz // per
         force = np.bincount(band, weights=radial, minlength=nb)
         area = cell.sum(axis=1).reshape(nb, per).sum(axis=1) * dth * dz
-        out[f] = force / area
-    return xr.DataArray(out, dims=("frame", "band"), coords={"time": ("frame", t),
+        out[row] = force / area
+    return xr.DataArray(out, dims=("frame", "band"), coords={"time": ("frame", t[idx]),
                                                              "band": np.arange(nb)},
                         name="lateral_stress",
                         attrs={"units": "Pa", "long_name": "outward radial force of the band's "
@@ -209,18 +217,16 @@ def lateral_stress_error(run: Run, start: float | None = None, end: float | None
         start = 0.5 * (float(info["t_seat"]) + float(info["t_consolidated"]))
     if end is None:
         end = float(info["t_consolidated"])
-    ls = lateral_stress(tree)
-    tt = ls["time"].values
-    sel = (tt >= start - 1e-12) & (tt <= end + 1e-12)
-    if not sel.any():
+    ls = lateral_stress(tree, start, end)
+    if not ls.sizes["frame"]:
         raise ValueError(f"no frame between t = {start:.6g} and {end:.6g} s")
-    mean = ls.values[sel].mean(axis=0)
+    mean = ls.values.mean(axis=0)
     s3 = float(info["confining_pressure"])
     return xr.DataArray(mean / s3 - 1, dims="band", coords={"band": ls["band"].values},
                         name="lateral_stress_error",
                         attrs={"units": "1", "long_name": "mean lateral stress / sigma3' - 1",
                                "start": float(start), "end": float(end),
-                               "frames": int(sel.sum())})
+                               "frames": int(ls.sizes["frame"])})
 
 
 def cycles(run: Run) -> xr.Dataset:

@@ -75,15 +75,41 @@ def cmd_demo(args):
     return 0
 
 
+def print_triaxial(run):
+    """The per-cycle table of a cyclic triaxial run, from `analysis.triaxial` (the numbers
+    of ``.ballast.triaxial_cycles()``), and the lateral stress per height band."""
+    import numpy as np
+    from analysis.triaxial import consolidation_state, cycles, lateral_stress_error
+    c = cycles(run)
+    cs = consolidation_state(run)
+    s3 = cs.attrs["confining_pressure"]
+    print(f"  consolidated at sigma3' = {s3 / 1e3:.1f} kPa: axial stress "
+          f"{float(cs['axial_stress']) / 1e3:.2f} kPa, lateral stress "
+          f"{float(cs['lateral_stress']) / 1e3:.2f} kPa; lateral stress per height band "
+          f"(bottom first) / sigma3' - 1: "
+          + ", ".join(f"{100 * e:+.2f} %" for e in lateral_stress_error(run).values))
+    print(f"  strains from the end of consolidation (H_c = {c.attrs['H_c']:.4g} m), "
+          "compression +; resilient modulus dq / eps_r; tracking error RMS(F - L) / "
+          "(max L - min L) per cycle")
+    for n, ea, ev, mr, te in zip(c["cycle"].values, c["permanent_axial_strain"].values,
+                                 c["permanent_volumetric_strain"].values,
+                                 c["resilient_modulus"].values, c["tracking_error"].values):
+        mod = f"{mr / 1e6:8.2f} MPa" if np.isfinite(mr) else "     n/a"
+        print(f"  cycle {int(n):4d}: permanent axial strain {100 * ea:7.3f} %, volumetric "
+              f"{100 * ev:7.3f} %, resilient modulus {mod}, tracking error {100 * te:5.2f} %")
+
+
 def cmd_study(args):
-    from ..scenes.study import read_study, run_study
-    study = read_study(args.file)
+    from ..scenes.study import apply_overrides, read_study, run_study
+    study = apply_overrides(read_study(args.file), args.set)
     out = run_study(study, output=args.output, progress=not args.quiet)
     for path in (out if isinstance(out, list) else [out]):
         print(f"ballast study: wrote {path}")
         kind = study.get("study", {}).get("type", "cyclic_box")
         if kind in ("cyclic_box", "sand"):
             print_cycles(path)
+        elif kind == "triaxial":
+            print_triaxial(path)
         elif kind == "crushing":
             from analysis.crushing import crushing_metrics, peak_stress
             p, m = peak_stress(path), crushing_metrics(path)
@@ -105,4 +131,7 @@ def register(subparsers):
     s.add_argument("file")
     s.add_argument("-o", "--output", help="run file (default: [study] output)")
     s.add_argument("-q", "--quiet", action="store_true")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a value of the study file (TOML value, e.g. "
+                        "triaxial.frequency=20); repeatable")
     s.set_defaults(func=cmd_study)

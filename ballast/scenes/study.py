@@ -4,7 +4,8 @@ Format (see examples/cyclic_box.toml for every key with its source)::
 
     [study]
     type = "cyclic_box"            # or "sand" (cyclic box on beds fouled to several VCI),
-                                   # or "crushing" (agglomerates in a cylinder, needs bonds)
+                                   # or "crushing" (agglomerates in a cylinder, needs bonds),
+                                   # or "triaxial" (cyclic triaxial test, see below)
     seed = 1
     output = "cyclic_box.h5"       # run file (sand: one per VCI, suffixed _vciNN)
     [materials.ballast]            # keyword arguments of Scene.add_material
@@ -25,6 +26,24 @@ Format (see examples/cyclic_box.toml for every key with its source)::
     [run]                          # optional: threads, wall_slots, max_overlap, isearch of
                                    # the test's simulation (as a scene's [run] table;
                                    # ballast.runsettings)
+
+A ``triaxial`` study (examples/cyclic_triaxial.toml, `ballast.scenes.triaxial`) has instead::
+
+    [specimen]                     # arguments of triaxial.layered_specimen: diameter, height
+                                   # [m], gradation, scale, layers, porosity_target,
+                                   # compaction_friction, cc, kind, cache, restart
+    [triaxial]                     # the test (SI, every key required):
+    confining_pressure = 60e3      # sigma3' [Pa]
+    deviator_min = 45e3            # q at the load minimum [Pa]
+    deviator_max = 230e3           # q at the load maximum [Pa]
+    frequency = 5.0                # [Hz]
+    cycles = 10                    # load cycles [1]
+    [test]                         # optional: arguments of triaxial.build (consolidation_time,
+                                   # ramp_time [s], alpha, n_theta, n_z, bands, membrane_every,
+                                   # servo_every, v_max [m/s])
+
+Any value can be overridden from the command line, ``ballast study FILE --set
+triaxial.frequency=20`` (`apply_overrides`; repeatable; the value is TOML).
 
 Legacy key names are accepted in [specimen] (``GROWTH``, ``NGROWTH``, ``NFILL``, ``restart``,
 ``IPATTERN``, ``DMAX/D``, ``DMIN/D``, ``D``).
@@ -92,7 +111,130 @@ def read_study(path):
         from ..inputs.scene_toml import read_run_table
         d["run"] = read_run_table(d["run"], text, str(path), keys=STUDY_RUN_KEYS)
     d["_base"] = os.path.dirname(os.path.abspath(path))
+    d["_path"] = str(path)
     return d
+
+
+#: the keys of a triaxial study's [triaxial] table, all required: (name, units, meaning)
+TRIAXIAL_KEYS = (("confining_pressure", "Pa", "effective cell pressure sigma3'"),
+                 ("deviator_min", "Pa", "deviator stress q at the load minimum"),
+                 ("deviator_max", "Pa", "deviator stress q at the load maximum"),
+                 ("frequency", "Hz", "load frequency"),
+                 ("cycles", "1", "number of load cycles"))
+
+
+def triaxial_settings(study):
+    """The [triaxial] table of a triaxial study, checked: a dict of the `TRIAXIAL_KEYS`
+    (floats; ``cycles`` an int). Errors name the file and ``triaxial.<key>``."""
+    src = study.get("_path")
+    t = study.get("triaxial")
+    if not isinstance(t, dict):
+        raise InputError("a triaxial study needs the table [triaxial] (confining_pressure, "
+                         "deviator_min, deviator_max, frequency, cycles)", src, None, "triaxial")
+    names = [k for k, _, _ in TRIAXIAL_KEYS]
+    bad = sorted(set(t) - set(names))
+    if bad:
+        raise InputError(f"unknown key {bad[0]!r} in [triaxial] (expected "
+                         f"{', '.join(names)})", src, None, f"triaxial.{bad[0]}")
+    out = {}
+    for k, units, meaning in TRIAXIAL_KEYS:
+        if k not in t:
+            raise InputError(f"[triaxial] needs {k} ({meaning} [{units}])", src, None,
+                             f"triaxial.{k}")
+        v = t[k]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"expected a number for {k} [{units}], got {v!r}", src, None,
+                             f"triaxial.{k}")
+        out[k] = float(v)
+    if out["cycles"] != int(out["cycles"]) or out["cycles"] < 1:
+        raise InputError(f"expected a whole number of cycles >= 1, got {t['cycles']!r}", src,
+                         None, "triaxial.cycles")
+    out["cycles"] = int(out["cycles"])
+    for k in ("confining_pressure", "frequency"):
+        if not out[k] > 0:
+            raise InputError(f"expected {k} > 0, got {t[k]!r}", src, None, f"triaxial.{k}")
+    if not out["deviator_min"] >= 0:
+        raise InputError(f"expected deviator_min >= 0 [Pa], got {t['deviator_min']!r}", src,
+                         None, "triaxial.deviator_min")
+    if not out["deviator_max"] > out["deviator_min"]:
+        raise InputError(f"expected deviator_max > deviator_min, got {t['deviator_max']!r} "
+                         f"<= {t['deviator_min']!r} [Pa]", src, None, "triaxial.deviator_max")
+    return out
+
+
+def apply_overrides(study, assignments):
+    """Apply ``section.key=value`` assignments (``ballast study --set``) to a study dict, in
+    order; returns the study. The value is read as TOML (``20``, ``6e4``, ``"uow_triaxial"``,
+    ``[0, 10]``), a bare word as a string. The table must be in the study (any depth:
+    ``materials.ballast.friction=0.5``) and the key in it already, or a [triaxial] key of a
+    triaxial study; a value of another type than the one it replaces is refused. Errors are
+    `InputError`s naming the key."""
+    import tomllib
+    src = study.get("_path")
+    for a in assignments or ():
+        if "=" not in a:
+            raise InputError(f"--set expects section.key=value, got {a!r}", src, None, a)
+        path, text = a.split("=", 1)
+        path = path.strip()
+        parts = path.split(".")
+        if len(parts) < 2 or not all(parts):
+            raise InputError(f"--set expects section.key=value, got {a!r}", src, None, path)
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        table = study
+        for p in parts[:-1]:
+            if not isinstance(table.get(p), dict):
+                raise InputError(f"--set {path}: the study has no table "
+                                 f"[{'.'.join(parts[:parts.index(p) + 1])}]", src, None, path)
+            table = table[p]
+        key = parts[-1]
+        allowed = set(table)
+        if parts[:-1] == ["triaxial"]:
+            allowed |= {k for k, _, _ in TRIAXIAL_KEYS}
+        if key not in allowed:
+            raise InputError(f"--set {path}: no key {key!r} in [{'.'.join(parts[:-1])}] "
+                             f"(it has {', '.join(sorted(allowed)) or 'no keys'})", src, None,
+                             path)
+        old = table.get(key)
+        num = (int, float)
+        if old is not None and not (
+                (isinstance(old, num) and not isinstance(old, bool) and isinstance(value, num)
+                 and not isinstance(value, bool)) or type(old) is type(value)):
+            raise InputError(f"--set {path}: expected a {type(old).__name__} like the file's "
+                             f"{old!r}, got {text.strip()!r}", src, None, path)
+        table[key] = value
+    if study.get("study", {}).get("type") == "triaxial":
+        triaxial_settings(study)
+    return study
+
+
+def _triaxial_specimen(study, progress):
+    from .triaxial import layered_specimen
+    sp = dict(study["specimen"])
+    if sp.get("cache") and "_base" in study:
+        sp["cache"] = os.path.join(study["_base"], sp["cache"])
+    m = study["materials"]
+    try:
+        return layered_specimen(material=m["ballast"], wall_material=m.get("wall"),
+                                seed=study["study"].get("seed", 1), progress=progress, **sp)
+    except TypeError as exc:
+        raise InputError(f"[specimen]: {exc}", study.get("_path"), None, "specimen") from None
+
+
+def _triaxial(study, progress):
+    """The built `ballast.scenes.triaxial.Triaxial` of a triaxial study."""
+    from . import triaxial
+    t = triaxial_settings(study)
+    specimen = _triaxial_specimen(study, progress)
+    m = study["materials"]
+    try:
+        return triaxial.build(specimen, m["ballast"], m.get("wall", m["ballast"]),
+                              seed=study["study"].get("seed", 1), progress=progress,
+                              simulation=_simulation(study), **t, **dict(study.get("test", {})))
+    except TypeError as exc:
+        raise InputError(f"[test]: {exc}", study.get("_path"), None, "test") from None
 
 
 def _region(d):
@@ -152,6 +294,10 @@ def study_simulation(study, progress=False, log=None):
     from . import cyclic_box as cb
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")
+    if kind == "triaxial":
+        t = _triaxial(study, progress)
+        end = t.program.cycle_start + t.cycles * t.period
+        return t.sim, int(math.ceil(end / t.sim.dt))
     if kind not in ("cyclic_box", "crushing"):
         raise InputError(f"a {kind!r} study cannot be checked before its runs (its beds are "
                          "made by raining sand); check its cyclic box as a study of type "
@@ -186,6 +332,8 @@ def run_study(study, output=None, progress=None):
     seed = study["study"].get("seed", 1)
     out = output or study["study"].get("output", f"{kind}.h5")
     m = study["materials"]
+    if kind == "triaxial":
+        return _triaxial(study, progress).run(out, progress=progress)
     specimen = _specimen(study, progress)
     if kind == "crushing":
         from . import crushing
@@ -213,5 +361,6 @@ def run_study(study, output=None, progress=None):
                          vci_levels=levels, output=out, cycles=cycles, seed=seed, sand=sand,
                          test=test, fouling=fouling, progress=progress)
         return [r["path"] for r in res]
-    raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand or crushing)",
+    raise InputError(f"unknown study type {kind!r} (expected cyclic_box, sand, crushing or "
+                     "triaxial)",
                      None, None, "study.type")

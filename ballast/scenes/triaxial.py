@@ -52,16 +52,22 @@ of strain is the end of consolidation, as in the lab.
 
 Servo gain (`servo_settings`). The servo corrects per update Tu = every dt the fraction
 alpha r of its error, r = K / K_est the ratio of the specimen's stiffness to the servo's
-estimate (Nc kn / layers, layers = H / d50); its feed-forward is wrong by (1 - r) of the
-target's change per update, 2 pi f Tu dF, so the error settles at about
-``|1 - r| 2 pi f Tu dF / (alpha r)``. For an RMS error of at most 5 % of the amplitude dF with
-r as low as ``r_min`` (0.25: a loose bed is 4x softer than its contacts in series) the update
-interval must be ``Tu <= 0.05 alpha r_min / (2 pi f (1 - r_min))`` (``every`` is the largest
-number of steps within it). The speed cap is ten times the platen's peak speed if the whole
-amplitude were resilient at the estimated stiffness, ``v_max = 10 * 2 pi f dF / K_min``
-(K_min = r_min Nc kn / layers for one contact per stone on the platen), so it never binds
-while the platen tracks (the cyclic box's issue: a cap that binds measures the servo, not the
-ballast).
+estimate; its feed-forward is wrong by (1 - r) of the target's change per update,
+2 pi f Tu dF, so the error settles at about ``|1 - r| 2 pi f Tu dF / (alpha r)``. For an RMS
+error of at most 5 % of the amplitude dF the update
+interval must be ``Tu <= 0.05 alpha r / (2 pi f (1 - r))``. The gain's stiffness is the
+platen's own contacts (layers = 1: within one update the platen feels the stones it touches,
+not yet the column under them, so a larger gain would overshoot), hence r is about d50 / H
+in the elastic cycles and about a quarter of that while the specimen yields in the first
+cycle (measured: r = 0.04 at H / d50 = 9.6, from the error 70 N at a feed-forward step of 3 N
+per update), and ``every`` is the largest number of steps within
+``Tu = 0.05 alpha / (2 pi f 4 H / d50)``.
+The servo counts the dashpot force already on the platen (`ForceServo` ``incremental``): with
+many contacts their dashpots outweigh the springs over one update. The speed cap is one mean
+contact overlap at the peak load per update, ``v_max = (F_max / Nc) / kn / Tu`` (Nc = A0 /
+d50^2 contacts on the platen): faster, the platen would overrun its contacts within one update;
+a lower cap would bind while a yielding specimen flows in the first cycle (the cyclic box's
+issue: a cap that binds measures the servo, not the ballast).
 
 Example
 -------
@@ -364,11 +370,13 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
 
 
 # ---------------------------------------------------------------------------- the servo gain
-def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05):
+def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05, softening=4.0):
     """Steps between the platen servo's updates (module text, "Servo gain"): the largest
-    number within ``Tu = target alpha / (2 pi f layers)`` [s] (``frequency`` f [Hz], ``dt``
-    [s], ``layers`` = H / d50), for an RMS error of at most ``target`` of the amplitude."""
-    tu = target * alpha / (2 * math.pi * frequency * max(layers, 1.0))
+    number within ``Tu = target alpha / (2 pi f softening layers)`` [s] (``frequency`` f [Hz],
+    ``dt`` [s], ``layers`` = H / d50), for an RMS error of at most ``target`` of the
+    amplitude while the specimen is ``softening`` times softer than d50 / H of its platen
+    contacts (it yields in the first cycle)."""
+    tu = target * alpha / (2 * math.pi * frequency * softening * max(layers, 1.0))
     return max(1, int(tu / dt))
 
 
@@ -489,7 +497,9 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     servo_every = (servo_settings(frequency, dt, layers, alpha) if servo_every is None
                    else int(servo_every))
     if v_max is None:
-        v_max = 10 * 2 * math.pi * frequency * program.amplitude / (n_plat * kn / layers)
+        # one mean contact overlap at the peak load per update: faster, the platen would
+        # overrun its contacts within one update; slower, it caps a yielding specimen's flow
+        v_max = program.maximum / n_plat / kn / (servo_every * dt)
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
     m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
     cn = 2 * zeta * math.sqrt(m_mean * kn)
