@@ -58,10 +58,11 @@ error of at most 5 % of the amplitude dF the update
 interval must be ``Tu <= 0.05 alpha r / (2 pi f (1 - r))``. The gain's stiffness is the
 platen's own contacts (layers = 1: within one update the platen feels the stones it touches,
 not yet the column under them, so a larger gain would overshoot), hence r is about d50 / H
-in the elastic cycles and about a quarter of that while the specimen yields in the first
-cycle (measured: r = 0.04 at H / d50 = 9.6, from the error 70 N at a feed-forward step of 3 N
-per update), and ``every`` is the largest number of steps within
-``Tu = 0.05 alpha / (2 pi f 4 H / d50)``.
+in the elastic cycles and down to a twelfth of that while the specimen yields in the first
+cycle (measured on the reduced specimen of tests/test_scenes_triaxial.py, H / d50 = 9.6: r =
+0.04 at 40 Hz, 0.009 at 5 Hz where it collapses by 6 % in the first cycle, from the RMS error
+over the feed-forward step per update), and ``every`` is the largest number of steps within
+``Tu = 0.05 alpha / (2 pi f 12 H / d50)``: one step at 5-40 Hz for these specimens.
 The servo counts the dashpot force already on the platen (`ForceServo` ``incremental``): with
 many contacts their dashpots outweigh the springs over one update. The speed cap is one mean
 contact overlap at the peak load per update, ``v_max = (F_max / Nc) / kn / Tu`` (Nc = A0 /
@@ -370,7 +371,7 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
 
 
 # ---------------------------------------------------------------------------- the servo gain
-def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05, softening=4.0):
+def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05, softening=12.0):
     """Steps between the platen servo's updates (module text, "Servo gain"): the largest
     number within ``Tu = target alpha / (2 pi f softening layers)`` [s] (``frequency`` f [Hz],
     ``dt`` [s], ``layers`` = H / d50), for an RMS error of at most ``target`` of the
