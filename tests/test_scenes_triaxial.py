@@ -4,7 +4,7 @@ One run is shared by the tests: a 120 x 240 mm specimen of about 230 spheres (th
 gradation at 0.7 scale, D / d50 = 4.6), built in 2 compacted lifts, kn = 2e5 N/m (soft, so that
 dt is 1.2e-5 s), sigma3' = 30 kPa, q 5-25 kPa at 40 Hz (the hardest frequency of the 5-40 Hz
 range for the servo: its update interval shrinks as 1/f until it reaches one step, at 40 Hz
-here), 4 cycles. About 30-40 s of the CI's 2 cores.
+here), 4 cycles. About 20 s of CPU (measured 21 s; 73 s wall on the shared machine).
 """
 import math
 import os
