@@ -58,7 +58,7 @@ def test_info(run: Run) -> dict:
     return info
 
 
-test_info.__test__ = False     # not a pytest test, whatever its name
+test_info.__test__ = False  # type: ignore[attr-defined]  # not a pytest test (its name)
 
 
 def specimen_height(run: Run) -> xr.DataArray:
@@ -185,7 +185,7 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
     for row, f in enumerate(idx):
         x = pos.isel(frame=f).values
         cell, iz, rho = _cells(x, r, zb[f], zt[f], nt, nz)
-        c = frame_contacts(tree, f)
+        c = frame_contacts(tree, int(f))
         i, j = c["i"].values, c["j"].values
         fc = c["normal_force"].values + c["tangential_force"].values
         net = np.zeros((n, 3))

@@ -10,7 +10,7 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 MODULES = ["analysis/io.py", "analysis/settlement.py", "analysis/accessor.py",
-           "analysis/backend.py"]
+           "analysis/backend.py", "analysis/triaxial.py"]
 
 
 def test_py_typed_marker():
