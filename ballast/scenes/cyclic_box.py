@@ -199,6 +199,10 @@ class ForceServo(Operation):
         starting from rest; where ``c >> k Tu`` (an update interval of a few steps on a
         many-contact platen) that leaves a period-2 oscillation that decays only as
         ``(c / (k Tu + c))^n``. The triaxial platen (`ballast.scenes.triaxial`) uses it.
+    record : bool
+        Keep the target and measured force of every update (`tracking`; they go into every
+        checkpoint). False for a servo updated every step over a long test: the run file's
+        history holds both at every sample, which is what the analysis reads.
 
     Record: `tracking` gives the target and measured force at every update after ``t0``
     (the tracking error per cycle is `analysis.settlement.cycles`'s, from the run file).
@@ -212,7 +216,7 @@ class ForceServo(Operation):
     provides = frozenset({"load"})
 
     def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
-                 layers=1.0, cn=0.0, amplitude=None, incremental=False):
+                 layers=1.0, cn=0.0, amplitude=None, incremental=False, record=True):
         self.wall = wall
         self.program = program
         self.kn = float(kn)
@@ -223,6 +227,7 @@ class ForceServo(Operation):
         self.layers = float(layers)
         self.cn = float(cn)
         self.incremental = bool(incremental)
+        self.record = bool(record)
         self._v = 0.0              # velocity set at the last update [m/s] (incremental)
         if not (0 < self.alpha <= 1):
             raise InputError(f"expected 0 < alpha <= 1, got {alpha!r}", None, None, "alpha")
@@ -248,6 +253,8 @@ class ForceServo(Operation):
                "forces": pack_floats(self.forces)}
         if self.incremental:           # (absent: the box's checkpoints stay as they were)
             out.update(incremental=True, v=self._v)
+        if not self.record:
+            out["record"] = False
         return out
 
     def restore(self, state):
@@ -273,7 +280,8 @@ class ForceServo(Operation):
         servo = cls(state["wall"], load_from_dict(state["program"]), kn=state["kn"],
                     every=state["every"], alpha=state["alpha"], v_max=state["v_max"],
                     layers=state["layers"], cn=state["cn"], amplitude=state["amplitude"],
-                    incremental=state.get("incremental", False))
+                    incremental=state.get("incremental", False),
+                    record=state.get("record", True))
         servo.restore(state)
         return servo
 
@@ -316,7 +324,7 @@ class ForceServo(Operation):
             self._favg += (F - self._favg) * min(1.0, tu / 0.005)
             if self._favg >= 0.9 * L:
                 self.t0 = t
-        else:
+        elif self.record:
             self.times.append(t)
             self.targets.append(L)
             self.forces.append(F)

@@ -507,7 +507,7 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     # the gain's stiffness is the platen's own contacts (layers = 1): within one update the
     # platen feels the stones it touches, not yet the column below them
     servo = ForceServo("top_platen", program, kn=kn, every=servo_every, alpha=alpha,
-                       v_max=v_max, layers=1.0, cn=cn, incremental=True)
+                       v_max=v_max, layers=1.0, cn=cn, incremental=True, record=False)
     bands = 5 if bands is None else int(bands)
     if n_z is None:
         n_z = bands * max(1, int(round(H / d50 / bands)))
