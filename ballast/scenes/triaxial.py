@@ -384,7 +384,11 @@ def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05, softening=12.0
 # ---------------------------------------------------------------------------- the test
 @dataclass
 class Triaxial:
-    """A built cyclic triaxial test: the simulation, its platen servo, its membrane."""
+    """A built cyclic triaxial test: the simulation, its platen servo, its membrane.
+
+    The checkpoint holds the servo's and the membrane's state (keys ``force_servo:top_platen``,
+    ``lateral_pressure``), but a driver that restarts the test from it (as
+    `ballast.scenes.cyclic_box.CyclicBox.restart`) is not written yet."""
 
     sim: object
     servo: object
@@ -410,7 +414,6 @@ class Triaxial:
         (with contacts: the lateral stress is measured from them) ``frames_per_cycle`` per
         cycle, and at least ``consolidation_frames`` during the consolidation."""
         import ballast
-        from .cyclic_box import ForceServo  # noqa: F401  (the servo type of self.servo)
         sim = self.sim
         spc = int(round(self.period / sim.dt))
         q = self.servo.every
@@ -459,7 +462,8 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     period; ``n_theta``, ``n_z`` cells of about one d50 (``n_z`` a multiple of ``bands``, the
     height bands of the lateral-stress check, default 5); ``membrane_every`` steps between
     membrane updates (default: the time a stone of d50 takes to move 1 % of d50 at the
-    platen's peak speed, at most 20); ``servo_every`` and ``v_max`` from `servo_settings`.
+    platen's peak speed, at most 20); ``servo_every`` from `servo_settings`, ``v_max`` one
+    mean contact overlap at the peak load per update (module text, "Servo gain").
     ``simulation``: further `Simulation` keyword arguments (a study's [run] table).
     """
     import ballast
