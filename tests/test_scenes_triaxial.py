@@ -46,7 +46,7 @@ def test_specimen_is_built_to_its_porosity(test_run):
 def test_lateral_stress_is_sigma3_in_every_band(test_run):
     # in statics the contact forces on the band's spheres balance the membrane forces, which
     # are sigma3' times the band's envelope area by construction; what remains is the stones'
-    # radial inertia and the membrane's update interval (measured: below 0.6 % in every band).
+    # radial inertia and the membrane's update interval (measured: 1.0 % at most in a band).
     # 3 %: the issue's tolerance
     import analysis.triaxial as at
     _, _, path = test_run
@@ -74,7 +74,7 @@ def test_membrane_forces_are_the_analysis_envelope(test_run):
 
 
 def test_consolidation_is_isotropic(test_run):
-    # the platen servo holds A0 sigma3' (its error averages out over the hold: 2 %) and the
+    # the platen servo holds A0 sigma3' (measured 0.001 % off over the hold; 2 %) and the
     # membrane sigma3' (3 %, as above): sigma1 = sigma3 = sigma3'
     import analysis.triaxial as at
     _, _, path = test_run
@@ -84,13 +84,14 @@ def test_consolidation_is_isotropic(test_run):
 
 
 def test_servo_tracks_the_deviator_at_40_hz(test_run):
-    # RMS(F - L) / (max L - min L) per cycle (analysis.settlement's definition): the issue's
-    # 5 %. The cycle's deviator amplitude is the program's (20 kPa) to that accuracy
+    # RMS(F - L) / (max L - min L) per cycle (analysis.settlement's definition) at most 2.5 %,
+    # i.e. the issue's 5 % of the load amplitude (half the range); measured 0.24-0.34 %. The
+    # cycle's deviator amplitude is the program's (20 kPa) to 5 %
     import analysis.triaxial as at
     _, _, path = test_run
     c = at.cycles(path)
     assert c.sizes["cycle"] == 4 and bool(c["complete"].all())
-    assert np.all(c["tracking_error"].values <= 0.05), c["tracking_error"].values
+    assert np.all(c["tracking_error"].values <= 0.025), c["tracking_error"].values
     np.testing.assert_allclose(c["deviator_amplitude"].values, 20e3, rtol=0.05)
 
 

@@ -50,25 +50,29 @@ reports the strains from which a corrected area follows). The run file's root at
 ``triaxial_test`` (`ballast.runfile.TEST_ATTRIBUTES`) holds the test's description; the zero
 of strain is the end of consolidation, as in the lab.
 
-Servo gain (`servo_settings`). The servo corrects per update Tu = every dt the fraction
-alpha r of its error, r = K / K_est the ratio of the specimen's stiffness to the servo's
-estimate; its feed-forward is wrong by (1 - r) of the target's change per update,
-2 pi f Tu dF, so the error settles at about ``|1 - r| 2 pi f Tu dF / (alpha r)``. For an RMS
-error of at most 5 % of the amplitude dF the update
-interval must be ``Tu <= 0.05 alpha r / (2 pi f (1 - r))``. The gain's stiffness is the
-platen's own contacts (layers = 1: within one update the platen feels the stones it touches,
-not yet the column under them, so a larger gain would overshoot), hence r is about d50 / H
-in the elastic cycles and down to a twelfth of that while the specimen yields in the first
-cycle (measured on the reduced specimen of tests/test_scenes_triaxial.py, H / d50 = 9.6: r =
-0.04 at 40 Hz, 0.009 at 5 Hz where it collapses by 6 % in the first cycle, from the RMS error
-over the feed-forward step per update), and ``every`` is the largest number of steps within
-``Tu = 0.05 alpha / (2 pi f 12 H / d50)``: one step at 5-40 Hz for these specimens.
-The servo counts the dashpot force already on the platen (`ForceServo` ``incremental``): with
-many contacts their dashpots outweigh the springs over one update. The speed cap is one mean
-contact overlap at the peak load per update, ``v_max = (F_max / Nc) / kn / Tu`` (Nc = A0 /
-d50^2 contacts on the platen): faster, the platen would overrun its contacts within one update;
-a lower cap would bind while a yielding specimen flows in the first cycle (the cyclic box's
-issue: a cap that binds measures the servo, not the ballast).
+Servo gain (`servo_settings`). The platen's `ForceServo` estimates the specimen's stiffness
+as ``Nc kn / layers`` with ``layers = H / d50`` (the stone layers in series under the Nc
+platen contacts) and counts the dashpot force already on the platen (``incremental``: with
+many contacts the dashpots outweigh the springs over one update, and the plain law then falls
+into a slowly decaying period-2 oscillation; measured: platen force alternating +1400 / -250 N
+about a 530 N target). Per update Tu = every dt it corrects the fraction alpha r of its error,
+r = K / K_est the ratio of the specimen's true stiffness to the estimate; its feed-forward
+asks for 1 / r too little speed, so the error settles at about
+``|1 - r| 2 pi f Tu dF / (alpha r)`` of the target's change. For an RMS error of at most 5 %
+of the amplitude dF the update interval must be ``Tu <= 0.05 alpha r / (2 pi f (1 - r))``;
+we ask for 1 % (``target``), with r as low as ``r_min = 1/12``: a specimen that yields in its first cycle is that much
+softer than the estimate (measured on the reduced specimen of tests/test_scenes_triaxial.py,
+H / d50 = 9.2: r = 0.08 while it collapses by 6 % in the first 5 Hz cycle, 0.37 while it
+ratchets at 40 Hz, from the RMS error over the feed-forward step). ``every`` is the largest
+number of steps within that Tu. Why 1 % and not the 5 % the issue allows: the first cycle's
+strain depends on how closely the platen follows a collapsing specimen (measured at 5 Hz:
+6.2 % strain in cycle 1 at every = 1, tracking error 0.2 % of the range; 8.4 % at every = 12,
+3.05 %), so the servo must be well inside the tolerance for the strain to be the ballast's. The speed cap is one mean contact overlap at the peak load per
+update, ``v_max = (F_max / Nc) / kn / Tu`` (Nc = A0 / d50^2 contacts on the platen): faster,
+the platen would overrun its contacts within one update; a lower cap would bind while a
+yielding specimen flows in the first cycle (the cyclic box's issue: a cap that binds measures
+the servo, not the ballast; measured here: a cap of ten resilient speeds bound in the first 40
+Hz cycle, tracking error 15.6 %).
 
 Example
 -------
@@ -371,13 +375,12 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
 
 
 # ---------------------------------------------------------------------------- the servo gain
-def servo_settings(frequency, dt, layers, alpha=1.0, target=0.05, softening=12.0):
+def servo_settings(frequency, dt, alpha=1.0, target=0.01, r_min=1.0 / 12.0):
     """Steps between the platen servo's updates (module text, "Servo gain"): the largest
-    number within ``Tu = target alpha / (2 pi f softening layers)`` [s] (``frequency`` f [Hz],
-    ``dt`` [s], ``layers`` = H / d50), for an RMS error of at most ``target`` of the
-    amplitude while the specimen is ``softening`` times softer than d50 / H of its platen
-    contacts (it yields in the first cycle)."""
-    tu = target * alpha / (2 * math.pi * frequency * softening * max(layers, 1.0))
+    number within ``Tu = target alpha r_min / (2 pi f (1 - r_min))`` [s] (``frequency`` f
+    [Hz], ``dt`` [s]), for an RMS error of at most ``target`` of the amplitude while the
+    specimen is down to ``r_min`` of the servo's stiffness estimate."""
+    tu = target * alpha * r_min / (2 * math.pi * frequency * (1 - r_min))
     return max(1, int(tu / dt))
 
 
@@ -499,7 +502,7 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
                            float(deviator_max), float(frequency), float(consolidation_time),
                            float(ramp_time))
     n_plat = area / (d50 * d50)                # about one contact per stone on the platen
-    servo_every = (servo_settings(frequency, dt, layers, alpha) if servo_every is None
+    servo_every = (servo_settings(frequency, dt, alpha) if servo_every is None
                    else int(servo_every))
     if v_max is None:
         # one mean contact overlap at the peak load per update: faster, the platen would
@@ -508,10 +511,8 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
     m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
     cn = 2 * zeta * math.sqrt(m_mean * kn)
-    # the gain's stiffness is the platen's own contacts (layers = 1): within one update the
-    # platen feels the stones it touches, not yet the column below them
     servo = ForceServo("top_platen", program, kn=kn, every=servo_every, alpha=alpha,
-                       v_max=v_max, layers=1.0, cn=cn, incremental=True, record=False)
+                       v_max=v_max, layers=layers, cn=cn, incremental=True, record=False)
     bands = 5 if bands is None else int(bands)
     if n_z is None:
         n_z = bands * max(1, int(round(H / d50 / bands)))
@@ -536,7 +537,7 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
                 platen_start=z_top, kn=kn, membrane=dict(n_theta=int(n_theta), n_z=int(n_z),
                                                          every=int(membrane_every)),
                 bands=bands,
-                servo=dict(every=servo_every, alpha=alpha, v_max=v_max, layers=1.0, cn=cn),
+                servo=dict(every=servo_every, alpha=alpha, v_max=v_max, layers=layers, cn=cn),
                 porosity=specimen.porosity,
                 porosity_target=specimen.meta.get("porosity_target"),
                 n_spheres=int(specimen.n), n_stones=int(specimen.n_particles), d50=d50, dt=dt)
