@@ -35,7 +35,7 @@ def test_example_parameter_files_give_the_example_studies(toml, params):
     b = read_study(EXAMPLES / "legacy" / params)       # read_study dispatches on the content
     assert set(a) == set(b)
     for table in a:
-        if table == "_base":
+        if table in ("_base", "_path"):        # where each was read from
             continue
         if table == "materials":
             # equal materials: an absent property and its default are the same material
@@ -59,7 +59,7 @@ def test_both_layouts_and_list_values():
            " LOAD_AMPLITUDE = 2500, LOAD_FREQUENCY = 5, CYCLES = 10,\n"
            " VCI = 0, 10,\n   25 /\n")
     b = read_legacy_study_string(nml, "p.nml")
-    lines.pop("_base"), b.pop("_base")
+    lines.pop("_base"), b.pop("_base"), lines.pop("_path"), b.pop("_path")
     assert lines == b
     assert b["sand"]["vci"] == [0.0, 10.0, 25.0]
     assert b["specimen"]["gradation"] == "tbt2140_special"   # words in any case

@@ -238,6 +238,7 @@ def study_from_legacy(params):
                       f"{', '.join(f'{k} (line {p.lines.get(k)})' for k in unused)}",
                       stacklevel=2)
     study["_base"] = os.path.dirname(os.path.abspath(p.file))
+    study["_path"] = str(p.file)          # errors of later checks (ballast study --set) name it
     return study
 
 
