@@ -9,6 +9,8 @@ Not a test: the full size takes hours of CPU for 100 cycles.
 
     PYTHONPATH=. python benchmarks/validation_triaxial.py                    # full, 100 cycles
     PYTHONPATH=. python benchmarks/validation_triaxial.py --cycles 10 --frequency 20
+    PYTHONPATH=. python benchmarks/validation_triaxial.py --cycles 10 \
+        --set triaxial.deviator_max=120e3          # a deviator the sphere specimen carries
     PYTHONPATH=. python benchmarks/validation_triaxial.py --reduced --frequency 5 40
         # the reduced specimen of tests/test_scenes_triaxial.py at 5 and 40 Hz (about a
         # minute each): the numbers of docs/scenes.md "Cyclic triaxial test"
@@ -79,10 +81,14 @@ def main():
     ap.add_argument("--frequency", type=float, nargs="+", default=[5.0])
     ap.add_argument("--cycles", type=int, default=None)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="as ballast study --set")
     a = ap.parse_args()
     from ballast.scenes.study import read_study
     here = os.path.dirname(os.path.abspath(__file__))
-    study = read_study(os.path.join(here, "..", "examples", "cyclic_triaxial.toml"))
+    from ballast.scenes.study import apply_overrides
+    study = apply_overrides(read_study(os.path.join(here, "..", "examples",
+                                                    "cyclic_triaxial.toml")), a.set)
     out = a.out or tempfile.mkdtemp(prefix="triaxial_")
     os.makedirs(out, exist_ok=True)
     if a.reduced:
