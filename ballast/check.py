@@ -196,7 +196,7 @@ def stiffness_warnings(scene, steps, per_step, budget_hours):
                 f"{stiff.normal_stiffness * f:.3g} N/m")
     return [f"the materials are so stiff that the run takes about {_hms(wall)} of wall time "
             f"(budget {budget_hours:g} h); to fit, soften material '{stiff.name}' "
-            f"({what}; the soft-particle approach, ballast.md 2.3) or shorten the run"]
+            f"({what}; softer stones change the resilient modulus and the settlement: measure that before you rely on it) or shorten the run"]
 
 
 def skin_warnings(scene, skin, dt):

@@ -168,7 +168,7 @@ def apply_overrides(study, assignments):
     ``[0, 10]``), a bare word as a string. The table must be in the study (any depth:
     ``materials.ballast.friction=0.5``) and the key in it already, or a [triaxial] key of a
     triaxial study; a value of another type than the one it replaces is refused. Errors are
-    `InputError`s naming the key."""
+    `InputError` exceptions naming the key."""
     import tomllib
     src = study.get("_path")
     for a in assignments or ():
