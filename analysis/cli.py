@@ -21,8 +21,9 @@ def cmd_report(args):
     try:
         pages = report(args.run, out, frame=args.frame, wall=args.wall, **kw)
     except (RunFileError, KeyError, ValueError) as exc:
+        # a run file that cannot be read, or a frame or wall it does not have: bad input
         print(f"ballast report: {exc}", file=sys.stderr)
-        return 1
+        return 2
     print(f"ballast report: {len(pages)} pages ({', '.join(pages)}) -> {out}", file=sys.stderr)
     return 0
 

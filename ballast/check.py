@@ -247,7 +247,9 @@ def check_scene(scene, outputs=(), budget_hours=24.0, probe_steps=200, threads=N
 def _check_outputs(outputs):
     for o in outputs:
         if o not in SPHERES_PER_STONE:
-            raise ValueError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})")
+            from .errors import InputError
+            raise InputError(f"unknown output {o!r} (expected one of {', '.join(OUTPUTS)})",
+                             None, None, "--for")
 
 
 def check_simulation(sim, steps=None, outputs=(), budget_hours=24.0, probe_steps=200):

@@ -80,7 +80,7 @@ def test_cli_report(runs, tmp_path, capsys):
     out = tmp_path / "r.pdf"
     assert main(["report", str(runs["column"]), "-o", str(out)]) == 0
     assert pdf_pages(out) >= 4 and "Force chains" in capsys.readouterr().err
-    assert main(["report", str(tmp_path / "none.h5"), "-o", str(out)]) == 1
+    assert main(["report", str(tmp_path / "none.h5"), "-o", str(out)]) == 2
     assert "does not exist" in capsys.readouterr().err
 
 

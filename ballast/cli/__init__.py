@@ -18,6 +18,7 @@ matplotlib nor VTK.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from .._version import __version__
@@ -46,6 +47,8 @@ def parser(command=None):
     import importlib
     p = argparse.ArgumentParser(prog="ballast", description="BallastDEM: DEM of railway ballast")
     p.add_argument("--version", action="version", version=f"ballastdem {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="show the traceback of an error (also BALLAST_DEBUG=1)")
     sub = p.add_subparsers(dest="command", required=True)
     solver = {c for cmds in SOLVER_COMMANDS.values() for c in cmds}
     for mod in SOLVER_COMMANDS:
@@ -56,16 +59,71 @@ def parser(command=None):
     return p
 
 
+#: exit status of a malformed input (the file, line and field are named on stderr)
+EXIT_INPUT = 2
+#: exit status of a run that failed for another reason (unstable scene, unreachable scheduler)
+EXIT_FAILED = 1
+
+
+def _debug(argv):
+    """``--debug`` anywhere before the subcommand's own arguments: show tracebacks."""
+    if "--debug" in argv:
+        argv.remove("--debug")
+        return True
+    return os.environ.get("BALLAST_DEBUG", "") not in ("", "0")
+
+
 def main(argv=None):
-    """Run the ``ballast`` command line; returns the exit status."""
+    """Run the ``ballast`` command line; returns the exit status.
+
+    This is the one handler of the whole command line: every subcommand's `InputError` (a
+    malformed input: its message names the file, line and field) ends here with exit status
+    2, any other error of the package (`BallastError`: an unstable scene, a damaged run file)
+    with 1, and an unexpected exception with 1 and a one-line message; none prints a
+    traceback unless ``--debug`` is given (or ``BALLAST_DEBUG=1`` is set)."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    debug = _debug(argv)
     args = parser(_command(argv)).parse_args(argv)
     from ..errors import BallastError, InputError
+    name = f"ballast {args.command}"
     try:
         return args.func(args)
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        print(f"\n{name}: interrupted", file=sys.stderr)
+        return 130
     except InputError as exc:
-        print(f"ballast: {exc}", file=sys.stderr)
-        return 2
+        if debug:
+            raise
+        print(f"{name}: {exc}", file=sys.stderr)
+        return EXIT_INPUT
     except BallastError as exc:      # e.g. a scene that cannot start (wall slots, stability)
-        print(f"ballast {args.command}: {exc}", file=sys.stderr)
-        return 1
+        if debug:
+            raise
+        print(f"{name}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except RecursionError:
+        if debug:
+            raise
+        print(f"{name}: an input is nested too deeply to be read", file=sys.stderr)
+        return EXIT_INPUT
+    except MemoryError:
+        if debug:
+            raise
+        print(f"{name}: out of memory (an input asks for more than this machine has)",
+              file=sys.stderr)
+        return EXIT_FAILED
+    except OSError as exc:           # a file that cannot be read or written
+        if debug:
+            raise
+        print(f"{name}: {exc.strerror or exc}"
+              f"{': ' + str(exc.filename) if getattr(exc, 'filename', None) else ''}",
+              file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as exc:         # noqa: BLE001 - the last resort: one line, no traceback
+        if debug:
+            raise
+        print(f"{name}: internal error: {type(exc).__name__}: {exc} (this is a bug; rerun "
+              f"with --debug for the traceback and report it)", file=sys.stderr)
+        return EXIT_FAILED

@@ -14,9 +14,10 @@ import sys
 
 def _is_study(path):
     """True for a TOML file with a top-level ``[study]`` table."""
+    import os
     import tomllib
-    if not str(path).lower().endswith(".toml"):
-        return False
+    if not str(path).lower().endswith(".toml") or not os.path.isfile(path):
+        return False      # (a FIFO would block here: the scene reader refuses it)
     try:
         with open(path, "rb") as f:
             return "study" in tomllib.load(f)
@@ -32,21 +33,18 @@ def cmd_check(args):
     from ..check import check_scene, check_simulation
     outputs = [o for part in (args.outputs or []) for o in part.split(",") if o]
     study = _is_study(args.scene)
-    try:
-        if study:
-            from ..scenes.study import read_study, study_simulation
-            sim, steps = study_simulation(read_study(args.scene), progress=False, log=_log)
-            scene = sim.scene
-            rep = check_simulation(sim, steps, outputs=outputs, budget_hours=args.budget,
-                                   probe_steps=args.probe_steps)
-        else:
-            from ..runsettings import load_scene
-            scene = load_scene(args.scene, args.structure, log=_log)
-            rep = check_scene(scene, outputs=outputs, budget_hours=args.budget,
-                              probe_steps=args.probe_steps)
-    except ValueError as exc:
-        print(f"ballast check: {exc}", file=sys.stderr)
-        return 2
+    # input errors (also of --for) end in the one handler of ballast.cli: exit status 2
+    if study:
+        from ..scenes.study import read_study, study_simulation
+        sim, steps = study_simulation(read_study(args.scene), progress=False, log=_log)
+        scene = sim.scene
+        rep = check_simulation(sim, steps, outputs=outputs, budget_hours=args.budget,
+                               probe_steps=args.probe_steps)
+    else:
+        from ..runsettings import load_scene
+        scene = load_scene(args.scene, args.structure, log=_log)
+        rep = check_scene(scene, outputs=outputs, budget_hours=args.budget,
+                          probe_steps=args.probe_steps)
     print(f"scene: {scene}")
     for line in rep.lines():
         print(line)

@@ -22,7 +22,7 @@ def _log(line):
 
 def cmd_run(args):
     import ballast
-    from ..errors import BallastError
+    from ..errors import BallastError, InputError
     from ..runsettings import (build_simulation, load_scene, run_length, simulation_kwargs,
                                writer_kwargs)
 
@@ -33,7 +33,8 @@ def cmd_run(args):
         # the checkpoint holds dt and the seed; the rest of the stored scene's [run] table
         # (wall slots, max overlap ...) applies as it did to the first part
         if args.steps is None and args.time is None:
-            raise SystemExit("ballast run --restart: give --steps N or --time T [s] to add")
+            raise InputError("give --steps N or --time T [s] to add to the run", args.restart,
+                             None, "--steps")
         from ..runfile import read_scene_text
         from ..scene import Scene
         rs = Scene.from_toml_string(read_scene_text(args.restart),
@@ -56,6 +57,9 @@ def cmd_run(args):
                                               "threads": args.threads})
         sim = build_simulation(scene, progress=not args.quiet, **kw)
         out = args.output
+        if out is None and rs.get("output"):
+            # a scene file's output is below the scene's folder (checked when read)
+            out = os.path.join(getattr(scene, "source_dir", None) or ".", rs["output"])
     if scene.unused_keys:
         print(f"ballast: legacy keys that change nothing in this run: "
               f"{', '.join(scene.unused_keys)}",
@@ -93,10 +97,10 @@ def cmd_run(args):
 
 def cmd_info(args):
     from ..runfile import describe
+    from ..errors import InputError
     for p in args.runs:
         if not os.path.exists(p):
-            print(f"ballast info: no such file: {p}", file=sys.stderr)
-            return 1
+            raise InputError("no such run file", p, None, "run")
         print(describe(p))
     return 0
 
