@@ -21,11 +21,56 @@ from dataclasses import dataclass, asdict
 from .errors import InputError
 
 
-def _finite(value, field, lo=None, lo_open=False, hi=None, hi_open=False, file=None, line=None):
-    """Validate one scalar: finite, and inside the given bounds."""
+#: magnitudes [SI] a value of each kind may have: (smallest non-zero, largest). They are not
+#: limits of physics but of the arithmetic: inside them a mass (density r^3), a stiffness
+#: (E r), a time step (sqrt(m/k)) and the neighbour grid's cell count (extent / diameter)
+#: stay finite, normal double-precision numbers; outside them (a radius of 1e-300 m, a
+#: density of 1e-320 kg/m^3, a centre at 1e308 m) they underflow to zero or overflow, and
+#: the core divides by zero or sizes a grid without end. Every value given in Python or in
+#: a file is checked against its kind when it is set (`_finite`, `_integer`).
+MAGNITUDES = {
+    "length": (1e-9, 1e6),          # radius, skin, bond radius [m]: 1 nm .. 1000 km
+    "coordinate": (0.0, 1e6),       # a position [m]: within 1000 km of the origin
+    "speed": (0.0, 1e6),            # [m/s], and angular speeds [rad/s]
+    "acceleration": (0.0, 1e6),     # gravity [m/s^2]
+    "density": (1e-3, 1e6),         # [kg/m^3]
+    "modulus": (1e-3, 1e15),        # Young's modulus, stress, strength [Pa]
+    "stiffness": (1e-6, 1e15),      # [N/m]
+    "ratio": (0.0, 1e6),            # friction, stiffness and damping ratios [-]
+    "frequency": (0.0, 1e9),        # [Hz]
+    "time step": (1e-12, 1e3),      # [s]: below 1e-12 s the time of a long run stops
+    #                                 advancing in double precision (t + dt == t)
+    "time": (0.0, 1e12),            # a duration [s]
+}
+#: integer kinds: (lowest, highest)
+INTEGERS = {
+    "seed": (0, 2 ** 63 - 1),       # a seed of numpy's generators and of the core (int64)
+    "threads": (0, 1024),           # OpenMP threads (0: the runtime's default)
+    "count": (0, 2 ** 62),
+}
+
+
+def _magnitude(v, kind, field, file, line):
+    lo, hi = MAGNITUDES[kind]
+    a = abs(v)
+    if a > hi or (a != 0 and a < lo):
+        span = f"{lo:g} to {hi:g}" if lo else f"at most {hi:g}"
+        raise InputError(f"{v:g} is outside the range a {kind} may have ({span} in "
+                         f"magnitude, SI units; beyond it masses, stiffnesses, time steps or "
+                         f"the neighbour grid leave double precision)", file, line, field)
+    return v
+
+
+def _finite(value, field, lo=None, lo_open=False, hi=None, hi_open=False, file=None, line=None,
+            kind=None):
+    """Validate one scalar: a number (not a bool), finite, inside the given bounds, and of a
+    plausible magnitude for its ``kind`` (a key of `MAGNITUDES`). The one gatekeeper of
+    scalar values: every reader and every API call checks its numbers here."""
+    if isinstance(value, (bool, str, bytes)):
+        raise InputError(f"expected a number, got {value!r}", file, line, field)
     try:
         v = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"expected a number, got {value!r}", file, line, field) from None
     if not math.isfinite(v):
         raise InputError(f"expected a finite number, got {v!r}", file, line, field)
@@ -35,7 +80,34 @@ def _finite(value, field, lo=None, lo_open=False, hi=None, hi_open=False, file=N
     if hi is not None and (v > hi or (hi_open and v == hi)):
         raise InputError(f"expected a value {'<' if hi_open else '<='} {hi:g}, got {v:g}",
                          file, line, field)
+    if kind is not None:
+        _magnitude(v, kind, field, file, line)
     return v
+
+
+def _integer(value, field, kind="count", lo=None, hi=None, file=None, line=None):
+    """Validate one integer (a bool, a real such as 1.5 or 1e3, or a string is refused)
+    inside ``[lo, hi]`` and the range of its ``kind`` (a key of `INTEGERS`)."""
+    import numbers
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        what = ("the real number " if isinstance(value, numbers.Real) and
+                not isinstance(value, bool) else "")
+        raise InputError(f"expected an integer, got {what}{value!r}", file, line, field)
+    v = int(value)
+    klo, khi = INTEGERS[kind]
+    lo = klo if lo is None else max(lo, klo)
+    hi = khi if hi is None else min(hi, khi)
+    if v < lo or v > hi:
+        why = {"seed": " (a seed is a 64-bit integer)",
+               "threads": (" (0 is the runtime's default)" if v < lo else
+                           " (more OpenMP threads than any machine has cores)")
+               }.get(kind, "")
+        raise InputError(f"expected an integer in {lo}..{hi}, got {v}{why}", file, line, field)
+    return v
+
+
+#: the magnitude kind of each material field (the others are ratios)
+_KINDS = {"density": "density", "youngs_modulus": "modulus", "normal_stiffness": "stiffness"}
 
 
 @dataclass(frozen=True)
@@ -99,7 +171,8 @@ class Material:
 
         def chk(field, **b):
             return _finite(kw[field], f"{name}.{field}" if file is None else field,
-                           file=file, line=lines.get(field), **b)
+                           file=file, line=lines.get(field), kind=_KINDS.get(field, "ratio"),
+                           **b)
 
         vals = {}
         if "density" not in kw:

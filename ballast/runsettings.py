@@ -199,6 +199,12 @@ def build_simulation(scene, **kwargs):
     except InputError as exc:
         file = getattr(scene, "legacy_file", None)
         key = LEGACY_FIELDS.get(str(exc.field))
-        if file is None or exc.file is not None or key is None:
+        if exc.file is not None:
             raise
+        if file is None or key is None:
+            # a value of the scene as a whole: the scene's file names it
+            src = getattr(scene, "source_file", None) or file
+            if src is None:
+                raise
+            raise InputError(exc.reason, src, None, exc.field) from None
         raise InputError(exc.reason, file, scene.legacy_lines.get(key), key) from None

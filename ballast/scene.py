@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError
-from .materials import Material, _finite
+from .materials import MAGNITUDES, Material, _finite, _magnitude
 
 #: contact law names; their codes are the core's (`ballast._core.CONTACT_LAWS`)
 CONTACT_LAWS = ("linear", "hertz")
@@ -75,7 +75,8 @@ class ConstantVelocity:
         return _motion_code("velocity")
 
     def __post_init__(self):
-        object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity"))
+        object.__setattr__(self, "velocity", _vec3(self.velocity, "motion.velocity",
+                                                   kind="speed"))
 
     def params(self):
         return _motion_params(*self.velocity)       # offset at t = 0: zero
@@ -100,9 +101,11 @@ class Sinusoid:
         return _motion_code("sinusoid")
 
     def __post_init__(self):
-        object.__setattr__(self, "amplitude", _vec3(self.amplitude, "motion.amplitude"))
+        object.__setattr__(self, "amplitude", _vec3(self.amplitude, "motion.amplitude",
+                                                    kind="coordinate"))
         object.__setattr__(self, "frequency",
-                           _finite(self.frequency, "motion.frequency", lo=0.0, lo_open=True))
+                           _finite(self.frequency, "motion.frequency", lo=0.0, lo_open=True,
+                                   kind="frequency"))
         object.__setattr__(self, "phase", _finite(self.phase, "motion.phase"))
 
     def params(self):
@@ -162,16 +165,37 @@ class Mesh:
     name: str = ""
 
 
-def _vec3(v, fieldname, file=None, line=None):
+def _vec3(v, fieldname, file=None, line=None, kind=None):
+    """Three finite numbers, each of a plausible magnitude for ``kind`` (`MAGNITUDES`)."""
     try:
         a = np.asarray(v, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"expected 3 numbers, got {v!r}", file, line, fieldname) from None
     if a.shape != (3,):
         raise InputError(f"expected 3 numbers, got {a.size}", file, line, fieldname)
     if not np.all(np.isfinite(a)):
         raise InputError(f"expected finite numbers, got {a.tolist()}", file, line, fieldname)
+    if kind is not None:
+        for x in a:
+            _magnitude(float(x), kind, fieldname, file, line)
     return tuple(float(x) for x in a)
+
+
+def _check_magnitudes(arr, kind, what, first, rows=True):
+    """Refuse the first row of ``arr`` with a value outside the magnitudes of ``kind``."""
+    lo, hi = MAGNITUDES[kind]
+    a = np.abs(arr)
+    bad = (a > hi) | ((a != 0) & (a < lo))
+    if rows and bad.ndim > 1:
+        bad = bad.any(axis=1)
+    k = np.flatnonzero(bad)
+    if k.size:
+        try:
+            _magnitude(float(np.max(a[k[0]])) if rows and a.ndim > 1 else float(arr[k[0]]),
+                       kind, what, None, None)
+        except InputError as exc:
+            raise InputError(f"sphere {first + int(k[0])}: {exc.reason}", None, None,
+                             what) from None
 
 
 def validate_mesh(vertices, triangles, file=None, name="mesh", line_of_triangle=None,
@@ -191,6 +215,11 @@ def validate_mesh(vertices, triangles, file=None, name="mesh", line_of_triangle=
     if bad.size:
         raise InputError(f"vertex {bad[0] + 1} has a non-finite coordinate {v[bad[0]].tolist()}",
                          file, lv(bad[0]), f"{name}.vertices")
+    far = np.flatnonzero(np.any(np.abs(v) > MAGNITUDES["coordinate"][1], axis=1))
+    if far.size:
+        raise InputError(f"vertex {far[0] + 1} at {v[far[0]].tolist()} is farther than "
+                         f"{MAGNITUDES['coordinate'][1]:g} m from the origin (the range of a "
+                         f"coordinate)", file, lv(far[0]), f"{name}.vertices")
     t = np.asarray(triangles)
     if t.ndim != 2 or t.shape[1] != 3 or len(t) < 1:
         raise InputError("expected at least one triangle of 3 vertex indices", file, None,
@@ -217,6 +246,23 @@ def validate_mesh(vertices, triangles, file=None, name="mesh", line_of_triangle=
 
 # ------------------------------------------------------------------------------------- scene
 _FIRST_CAPACITY = 16
+_LENGTH, _COORD, _SPEED = (MAGNITUDES["length"], MAGNITUDES["coordinate"][1],
+                           MAGNITUDES["speed"][1])
+
+
+def _column(values, shape, name, first):
+    """``values`` as a float array broadcast to ``shape`` (one row per sphere), or an
+    `InputError` naming ``name``."""
+    try:
+        a = np.asarray(values, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"sphere {first}: expected numbers for {name}, got {values!r}"[:300],
+                         None, None, name) from None
+    try:
+        return np.broadcast_to(a, shape)
+    except ValueError:
+        raise InputError(f"expected {name} of shape {shape} (one per sphere), got shape "
+                         f"{a.shape}", None, None, name) from None
 
 
 def _empty_columns(capacity):
@@ -240,12 +286,13 @@ class Scene:
     """
 
     def __init__(self, gravity=STANDARD_GRAVITY, contact_law="linear", skin=None):
-        self.gravity = _vec3(gravity, "gravity")
+        self.gravity = _vec3(gravity, "gravity", kind="acceleration")
         if contact_law not in CONTACT_LAWS:
             raise InputError(f"expected one of {CONTACT_LAWS}, got {contact_law!r}", None, None,
                              "contact_law")
         self.contact_law = contact_law
-        self.skin = None if skin is None else _finite(skin, "skin", lo=0.0, lo_open=True)
+        self.skin = None if skin is None else _finite(skin, "skin", lo=0.0, lo_open=True,
+                                                      kind="length")
         self.materials: list[Material] = []
         self._mat_index: dict[str, int] = {}
         self.walls: list = []
@@ -306,8 +353,8 @@ class Scene:
         try:
             c, v, w = (tuple(float(x) for x in a) for a in (center, velocity, angular_velocity))
             r = float(radius)
-            ok = (len(c) == len(v) == len(w) == 3 and r > 0 and math.isfinite(r)
-                  and all(math.isfinite(x) for x in c + v + w)
+            ok = (len(c) == len(v) == len(w) == 3 and _LENGTH[0] <= r <= _LENGTH[1]
+                  and all(abs(x) <= _COORD for x in c) and all(abs(x) <= _SPEED for x in v + w)
                   and isinstance(fixed, (bool, np.bool_)))
         except (TypeError, ValueError):
             ok = False
@@ -327,18 +374,30 @@ class Scene:
         angular_velocities (N, 3) [rad/s]; fixed bool or (N,) bool.
         """
         mi = self.material_index(material)
-        c = np.asarray(centers, dtype=float)
-        if c.size % 3:
+        try:
+            c = np.asarray(centers, dtype=float)
+        except (TypeError, ValueError, OverflowError):
+            raise InputError(f"sphere {self.n_spheres}: expected centers of 3 numbers [m], "
+                             f"got {centers!r}"[:300], None, None, "center") from None
+        if c.size % 3 or c.size == 0 and np.ndim(centers) != 2:
             raise InputError(f"sphere {self.n_spheres}: expected centers of 3 coordinates [m], "
                              f"got an array of shape {c.shape}", None, None, "center")
         c = c.reshape(-1, 3)
         n = len(c)
-        r = np.broadcast_to(np.asarray(radii, dtype=float), (n,))
-        v = np.zeros((n, 3)) if velocities is None else np.broadcast_to(
-            np.asarray(velocities, dtype=float), (n, 3))
-        w = np.zeros((n, 3)) if angular_velocities is None else np.broadcast_to(
-            np.asarray(angular_velocities, dtype=float), (n, 3))
-        fx = np.broadcast_to(np.asarray(fixed, dtype=bool), (n,))
+        r = _column(radii, (n,), "radius", self.n_spheres)
+        v = np.zeros((n, 3)) if velocities is None else _column(velocities, (n, 3), "velocity",
+                                                                self.n_spheres)
+        w = np.zeros((n, 3)) if angular_velocities is None else _column(
+            angular_velocities, (n, 3), "angular_velocity", self.n_spheres)
+        fa = np.asarray(fixed)
+        if fa.dtype != bool:
+            raise InputError(f"sphere {self.n_spheres}: fixed must be true or false, got "
+                             f"{fixed!r}"[:200], None, None, "fixed")
+        try:
+            fx = np.broadcast_to(fa, (n,))
+        except ValueError:
+            raise InputError(f"expected {n} values of fixed (one per sphere), got shape "
+                             f"{fa.shape}", None, None, "fixed") from None
         for name, arr in (("center", c), ("velocity", v), ("angular_velocity", w)):
             bad = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
             if bad.size:
@@ -348,6 +407,10 @@ class Scene:
         if bad.size:
             raise InputError(f"sphere {self.n_spheres + bad[0]}: radius must be a positive "
                              f"finite length [m], got {r[bad[0]]!r}", None, None, "radius")
+        _check_magnitudes(r, "length", "radius", self.n_spheres, rows=False)
+        _check_magnitudes(c, "coordinate", "center", self.n_spheres)
+        _check_magnitudes(v, "speed", "velocity", self.n_spheres)
+        _check_magnitudes(w, "speed", "angular_velocity", self.n_spheres)
         start = self._n
         self._store(slice(start, start + n), n, c, r, mi, v, w, fx)
         return np.arange(start, start + n)
@@ -492,14 +555,16 @@ class Scene:
         if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) == 0:
             raise InputError(f"expected a non-zero quaternion (w, x, y, z), got "
                              f"{np.asarray(orientation).tolist()}", None, None, "orientation")
-        self.clumps.append(dict(template=int(ti), center=np.array(_vec3(center, "center")),
+        self.clumps.append(dict(template=int(ti), center=np.array(_vec3(center, "center",
+                                                                        kind="coordinate")),
                                 # a unit quaternion is kept bit for bit (scene round trips)
                                 orientation=q if abs(q @ q - 1.0) < 4e-16 else
                                 q / np.linalg.norm(q),
                                 material=self.material_index(material),
-                                velocity=np.array(_vec3(velocity, "velocity")),
+                                velocity=np.array(_vec3(velocity, "velocity", kind="speed")),
                                 angular_velocity=np.array(_vec3(angular_velocity,
-                                                                "angular_velocity")),
+                                                                "angular_velocity",
+                                                                kind="speed")),
                                 fixed=bool(fixed)))
         return len(self.clumps) - 1
 
@@ -524,7 +589,7 @@ class Scene:
 
         ``motion``: `Fixed` (default), `ConstantVelocity` or `Sinusoid`. Returns the wall index.
         """
-        p = np.array(_vec3(point, "point"))
+        p = np.array(_vec3(point, "point", kind="coordinate"))
         nrm = np.array(_vec3(normal, "normal"))
         ln = np.linalg.norm(nrm)
         if ln == 0:
@@ -629,3 +694,75 @@ class Scene:
         return (f"Scene({self.n_spheres} spheres, {self.n_clumps} clumps, "
                 f"{len(self.bonds)} bonds, {len(self.materials)} materials, "
                 f"{len(self.walls)} walls, law={self.contact_law})")
+
+
+#: up to this many spheres `initial_overlaps` tests all pairs (n^2/2 distances)
+_BRUTE_FORCE = 400
+#: two centres closer than this fraction of the sum of their radii coincide: the contact
+#: normal (the unit vector between them) is 0/0 there
+COINCIDENT = 1e-9
+
+
+def initial_overlaps(scene, max_overlap=0.3):
+    """Pairs of free spheres that start coincident or overlapping deeply, as an array of
+    rows ``(i, j)`` (sphere indices, i < j), and their overlaps ``delta`` [m].
+
+    "Deeply" is the stability check's own measure: an overlap beyond ``max_overlap`` times
+    the smaller radius (`Simulation`'s ``max_overlap``, default 0.3) is what the step loop
+    refuses as unstable, so such a start cannot run; it would also put a force ``Kn delta``
+    on the pair that launches it far faster than the impact velocity the time step was
+    chosen for. Pairs of two fixed spheres (a wall built of spheres), bonded pairs and pairs
+    of one agglomerate are left out: they never move apart by contact. Found with a k-d tree
+    (scipy.spatial.cKDTree) in O(N log N), or among all pairs for a few spheres."""
+    s = scene.spheres
+    n = scene.n_spheres
+    empty = np.zeros((0, 2), np.int64), np.zeros(0)
+    if n < 2:
+        return empty
+    c, r = s["center"], s["radius"]
+    if n <= _BRUTE_FORCE:
+        # all pairs: for a few spheres cheaper than importing scipy.spatial (about 1 s)
+        i, j = np.triu_indices(n, 1)
+        pairs = np.stack([i, j], axis=1)[np.linalg.norm(c[i] - c[j], axis=1)
+                                          <= 2.0 * float(r.max())]
+    else:
+        from scipy.spatial import cKDTree
+        pairs = cKDTree(c).query_pairs(2.0 * float(r.max()), output_type="ndarray")
+    if not len(pairs):
+        return empty
+    i, j = pairs[:, 0], pairs[:, 1]
+    d = np.linalg.norm(c[i] - c[j], axis=1)
+    delta = r[i] + r[j] - d
+    deep = (delta > max_overlap * np.minimum(r[i], r[j])) | (d <= COINCIDENT * (r[i] + r[j]))
+    deep &= ~(s["fixed"][i] & s["fixed"][j])
+    if deep.any() and scene._agglomerate:
+        ag = scene.agglomerate
+        deep &= ~((ag[i] >= 0) & (ag[i] == ag[j]))
+    if deep.any() and len(scene.bonds):
+        bonded = {(min(a, b), max(a, b)) for a, b in zip(scene.bonds.cols["i"],
+                                                         scene.bonds.cols["j"])}
+        deep &= np.array([(int(a), int(b)) not in bonded for a, b in zip(i, j)])
+    keep = np.flatnonzero(deep)
+    order = np.lexsort((j[keep], i[keep]))
+    keep = keep[order]
+    return pairs[keep].astype(np.int64), delta[keep]
+
+
+def check_initial_overlaps(scene, max_overlap=0.3):
+    """Refuse a scene whose free spheres start coincident or overlapping deeply (see
+    `initial_overlaps`), naming the first pairs by index."""
+    pairs, delta = initial_overlaps(scene, max_overlap)
+    if not len(pairs):
+        return
+    r = scene.spheres["radius"]
+    shown = []
+    for (a, b), dl in zip(pairs[:5], delta[:5]):
+        rr = min(r[a], r[b])
+        what = ("coincide" if dl >= r[a] + r[b] - COINCIDENT * (r[a] + r[b])
+                else f"overlap by {dl:.3g} m = {dl / rr:.2f} of the smaller radius")
+        shown.append(f"spheres {a} and {b} {what}")
+    more = f" (and {len(pairs) - 5} more pairs)" if len(pairs) > 5 else ""
+    raise InputError(f"{'; '.join(shown)}{more}: initial overlaps beyond max_overlap = "
+                     f"{max_overlap:g} of the smaller radius cannot start a run (the "
+                     f"stability check refuses them, and the contact force would launch the "
+                     f"pair); move the spheres apart", None, None, "center")

@@ -301,13 +301,23 @@ class Simulation:
     def __init__(self, scene, seed=1, dt=None, local_damping=0.0, threads=None, force_dt=False,
                  icont=1, isearch=None, skin=None, max_overlap=0.3, impact_velocity=None,
                  wall_slots=8, progress=None, lever_arm="contact", _restart=None):
+        from .materials import _finite, _integer
         self.scene = scene
-        self.seed = int(seed)
+        self.seed = _integer(seed, "seed", "seed")
         self.progress = progress
         self.operations: list[Operation] = []
-        if not (0.0 <= float(local_damping) < 1.0):
-            raise InputError(f"expected 0 <= local_damping < 1, got {local_damping!r}", None,
-                             None, "local_damping")
+        _finite(local_damping, "local_damping", lo=0.0, hi=1.0, hi_open=True)
+        _finite(max_overlap, "max_overlap", lo=0.0, lo_open=True, hi=1.0, hi_open=True)
+        if threads is not None:
+            _integer(threads, "threads", "threads")
+        icont = _integer(icont, "icont", lo=1)
+        if isearch is not None:
+            isearch = _integer(isearch, "isearch", lo=0)
+        wall_slots = _integer(wall_slots, "wall_slots", lo=1, hi=16)
+        if skin is not None:
+            _finite(skin, "skin", lo=0.0, lo_open=True, kind="length")
+        if dt is not None:
+            _finite(dt, "dt", lo=0.0, lo_open=True, kind="time step")
         if lever_arm not in _core.LEVER_ARMS:
             raise InputError(f"expected lever_arm in {sorted(_core.LEVER_ARMS)}, got "
                              f"{lever_arm!r}", None, None, "lever_arm")
@@ -322,8 +332,9 @@ class Simulation:
                 if m.youngs_modulus is None:
                     raise InputError(f"material '{m.name}': the Hertz-Mindlin law needs "
                                      "youngs_modulus [Pa]", None, None, "youngs_modulus")
-        self.threads = int(threads if threads is not None
-                           else os.environ.get("OMP_NUM_THREADS", "0") or 0)
+        self.threads = int(threads if threads is not None else _env_threads())
+        from .scene import check_initial_overlaps
+        check_initial_overlaps(scene, max_overlap)
         sa = assemble.sphere_arrays(scene)
         st = sa.state
         self._n_free = sa.n_free
@@ -537,15 +548,13 @@ class Simulation:
 
         Raises `StabilityError` if the integration blows up.
         """
+        from .materials import _finite, _integer
         if (steps is None) == (time is None):
-            raise ValueError("give exactly one of steps= or time=")
+            raise InputError("give exactly one of steps= or time= [s]", None, None, "steps")
         if time is not None:
-            if not (time >= 0 and math.isfinite(time)):
-                raise ValueError(f"time must be a non-negative number of seconds, got {time!r}")
+            _finite(time, "time", lo=0.0, kind="time")
             steps = int(math.ceil(time / self._dt - 1e-9))
-        steps = int(steps)
-        if steps < 0:
-            raise ValueError(f"steps must be >= 0, got {steps}")
+        steps = _integer(steps, "steps", lo=0)
         target = self.step + steps
         show = self.progress if progress is None else progress
         if show is None:
@@ -824,6 +833,13 @@ class Simulation:
         return (f"Simulation({self.n_spheres} spheres, {self.n_bodies} clumps, {self.n_walls} "
                 f"walls, step {self.step}, "
                 f"t = {self.time:.6g} s, dt = {self._dt:.4g} s)")
+
+
+def _env_threads():
+    """OpenMP threads from ``OMP_NUM_THREADS`` (0, the runtime's default, when unset or not a
+    single count such as "4,2")."""
+    v = os.environ.get("OMP_NUM_THREADS", "").strip()
+    return int(v) if v.isdigit() else 0
 
 
 def _json_bytes(obj):

@@ -14,9 +14,17 @@ _NONFINITE = {"nan", "+nan", "-nan", "inf", "+inf", "-inf", "infinity", "+infini
               "-infinity", "nan(q)", "nanq"}
 
 
+def shown(token, width=40):
+    """A token as an error message quotes it: at most ``width`` characters."""
+    t = repr(token)
+    return t if len(t) <= width else f"{t[:width - 12]}...' ({len(token)} characters)"
+
+
 def parse_real(token, file, line, field, what="a number"):
     """A finite real number from a text token (Fortran ``d``/``q`` exponents allowed)."""
     t = token.strip()
+    if len(t) > 100:
+        raise InputError(f"could not read {shown(t)} as {what}", file, line, field)
     if t.lower() in _NONFINITE:
         raise InputError(f"expected a finite number, got {t!r}", file, line, field)
     if not _REAL.match(t):
@@ -31,6 +39,8 @@ def parse_real(token, file, line, field, what="a number"):
 def parse_integer(token, file, line, field):
     """An integer from a text token; a real number (``1.0``, ``1e3``) is an error."""
     t = token.strip()
+    if len(t) > 30:          # more digits than a 64-bit integer has
+        raise InputError(f"could not read {shown(t)} as an integer", file, line, field)
     if _INT.match(t):
         return int(t)
     if _REAL.match(t) or t.lower() in _NONFINITE:
@@ -63,14 +73,60 @@ def read_text(path, what="file", file=None, line=None, field=None):
         raise InputError(f"{what} {str(path)!r} not found", *where)
     if os.path.isdir(path):
         raise InputError(f"{what} {str(path)!r} is a directory, expected a file", *where)
+    refuse_special(path, what, where)
     try:
         with open(path, "rb") as fh:
-            raw = fh.read()
+            raw = fh.read(MAX_TEXT + 1)
     except OSError as exc:
         raise InputError(f"cannot read {what} {str(path)!r}: {exc.strerror}", *where) from None
+    if len(raw) > MAX_TEXT:
+        raise InputError(f"{what} {str(path)!r} is larger than {MAX_TEXT >> 20} MiB: not an "
+                         f"input text file", *where)
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        bad_line = raw.count(b"\n", 0, nul) + 1
+        raise InputError(f"{what} holds a NUL byte (byte {nul}): a binary file, not text",
+                         str(path), bad_line, field or "file")
     try:
         return raw.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         bad_line = raw.count(b"\n", 0, exc.start) + 1
         raise InputError(f"{what} is not UTF-8 text (byte {exc.start} cannot be decoded)",
-                         str(path), bad_line, field) from None
+                         str(path), bad_line, field or "file") from None
+
+
+#: the largest input text file read [bytes]: a scene of a million spheres is about 100 MiB
+MAX_TEXT = 1 << 30
+
+
+def refuse_special(path, what="file", where=None):
+    """Refuse a path that is not a regular file (a FIFO, a device, a socket): opening one
+    for reading blocks, or reads without end."""
+    import stat
+    where = where or (str(path), None, "file")
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return
+    if not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(mode) else
+                "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else
+                "a socket" if stat.S_ISSOCK(mode) else "not a regular file")
+        raise InputError(f"{what} {str(path)!r} is {kind}, expected a regular file", *where)
+
+
+def confined_path(name, base_dir, file=None, line=None, field=None, what="an output path"):
+    """``name`` (an output or cache path written in an input file) joined to ``base_dir``, the
+    folder of that file. A file may write only below its own folder: an absolute path, a
+    ``~`` path or one with a ``..`` part is refused (docs/security.md); give such a path on
+    the command line instead."""
+    if not isinstance(name, str) or not name.strip():
+        raise InputError(f"expected {what} (a non-empty string), got {name!r}", file, line,
+                         field)
+    parts = name.replace("\\", "/").split("/")
+    if os.path.isabs(name) or name.startswith("~") or ".." in parts:
+        raise InputError(f"{what} {name!r} leaves the folder of the file that names it: a "
+                         f"file may only name paths below its own folder (no absolute path, "
+                         f"no '~', no '..'); give this path on the command line instead",
+                         file, line, field)
+    return os.path.join(base_dir, name)

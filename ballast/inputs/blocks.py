@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..materials import _finite
 from ._common import parse_integer, parse_real, read_text, strip_comment
 
 __all__ = ["Blocks", "read_blocks", "read_blocks_string", "write_blocks", "GAP_TOLERANCE",
@@ -94,6 +95,9 @@ def read_blocks_string(text, source="<string>"):
             raise InputError(f"expected {want} values ({what}) for a {kind} block file, got "
                              f"{len(words)}: {content!r}", source, no, "sphere")
         x = [parse_real(w, source, no, f) for w, f in zip(words[:4], ("x", "y", "z", "r"))]
+        # the gatekeeper's magnitudes, at this line
+        for c, (val, f) in enumerate(zip(x, ("x", "y", "z", "r"))):
+            _finite(val, f, kind="length" if c == 3 else "coordinate", file=source, line=no)
         if not x[3] > 0:
             raise InputError(f"expected a positive radius [m], got {words[3]!r}", source, no,
                              "r")

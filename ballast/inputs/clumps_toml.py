@@ -32,6 +32,12 @@ LIBRARY_KEYS = ("n_spheres", "elongation", "flatness", "size", "seed", "n_vertic
                 "min_radius_ratio")
 CLUMP_KEYS = ("template", "material", "center", "orientation", "velocity", "angular_velocity",
               "fixed")
+#: the most cells per smallest radius of a template's mass-property grid: the grid has about
+#: (resolution * size / min radius)^3 cells, so 10x the default (40) is already 1000x its cost
+MAX_RESOLUTION = 400
+#: the most member spheres of a generated template (mesh or library): each is a sphere of
+#: every stone of that template
+MAX_MEMBERS = 10_000
 
 
 def read_templates(reader, scene, tables):
@@ -52,8 +58,10 @@ def read_templates(reader, scene, tables):
         res = {}
         if "resolution" in t:
             res["resolution"] = reader.number(t["resolution"], base + ("resolution",), lo=0.0,
-                                              lo_open=True, what="a resolution (cells per "
-                                              "smallest radius)")
+                                              lo_open=True, hi=MAX_RESOLUTION,
+                                              what="a resolution (cells per smallest radius; "
+                                              f"at most {MAX_RESOLUTION}: the grid's cost "
+                                              "grows as its cube)")
         try:
             if src == "centers":
                 if "radii" not in t:
@@ -61,7 +69,7 @@ def read_templates(reader, scene, tables):
                                 "radii")
                 c = reader.vectors(t["centers"], None, base + ("centers",), "centers",
                                    "centre", "m")
-                r = reader.radii(t["radii"], len(c), base + ("radii",))
+                r = reader.radii(t["radii"], len(c), base + ("radii",), "radii")
                 tpl = ClumpTemplate(c, r, name=name, **res)
             elif src == "file":
                 full = reader.find_file(t["file"], base + ("file",), "clump sphere file")
@@ -70,8 +78,7 @@ def read_templates(reader, scene, tables):
                 full = reader.find_file(t["mesh"], base + ("mesh",), "mesh file")
                 if "n_spheres" not in t:
                     reader.fail("a mesh template needs n_spheres", base, "n_spheres")
-                kw = dict(n_spheres=reader.integer(t["n_spheres"], base + ("n_spheres",),
-                                                   lo=1),
+                kw = dict(n_spheres=_members(reader, t["n_spheres"], base + ("n_spheres",)),
                           seed=reader.integer(t.get("seed", 0), base + ("seed",), lo=0))
                 if "scale" in t:
                     kw["scale"] = reader.number(t["scale"], base + ("scale",), lo=0.0,
@@ -92,8 +99,13 @@ def read_templates(reader, scene, tables):
                 kw = {}
                 for key in LIBRARY_KEYS:
                     if key in lib:
-                        if key in ("n_spheres", "seed", "n_vertices"):
+                        if key == "n_spheres":
+                            kw[key] = _members(reader, lib[key], lb + (key,))
+                        elif key in ("seed", "n_vertices"):
                             kw[key] = reader.integer(lib[key], lb + (key,), lo=0)
+                            if key == "n_vertices" and kw[key] > 100_000:
+                                reader.fail(f"expected at most 100000 vertices, got "
+                                            f"{kw[key]}", lb + (key,))
                         else:
                             kw[key] = reader.number(lib[key], lb + (key,), lo=0.0,
                                                     lo_open=True)
@@ -106,6 +118,14 @@ def read_templates(reader, scene, tables):
             tpl.resolution = res["resolution"]
         out[name] = scene.add_template(tpl)
     return out
+
+
+def _members(reader, v, path):
+    n = reader.integer(v, path, lo=1, what="a number of member spheres")
+    if n > MAX_MEMBERS:
+        reader.fail(f"expected at most {MAX_MEMBERS} member spheres per template, got {n} "
+                    f"(every stone of the template has them all)", path)
+    return n
 
 
 def read_clumps(reader, scene, block, base, templates):

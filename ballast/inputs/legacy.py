@@ -139,8 +139,21 @@ def _allowed():
     return ", ".join(LEGACY_KEYS) + "; or a loading-test key: " + ", ".join(STUDY_SPEC)
 
 
+#: the magnitude kind (`ballast.materials.MAGNITUDES`) of the keys that carry a unit
+_MAGNITUDE = {"D": "length", "dens": "density", "YoungM": "modulus", "XO": "coordinate",
+              "YO": "coordinate", "ZO": "coordinate", "gz": "acceleration",
+              "BSTRENGTH": "modulus", "amu": "ratio", "rns": "ratio", "rzs": "ratio",
+              "nu_Wall": "ratio", "ARF": "ratio", "DMAX/D": "ratio", "DMIN/D": "ratio",
+              "GROWTH": "ratio", "skin": "ratio"}
+
+
 def _check_bounds(key, v, file, line):
     kind, b = _SPEC[key]
+    from ..materials import _finite, _integer
+    if key in _MAGNITUDE and isinstance(v, float):
+        _finite(v, key, kind=_MAGNITUDE[key], file=file, line=line)
+    if isinstance(v, int) and not isinstance(v, bool):
+        _integer(v, key, "seed" if key == "SEED" else "count", file=file, line=line)
     if "choices" in b and v not in b["choices"]:
         raise InputError(f"expected one of {', '.join(map(str, b['choices']))}, got {v!r} "
                          f"({_WHY.get(key, '')})", file, line, key)

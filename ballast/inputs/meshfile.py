@@ -53,6 +53,35 @@ def _is_binary_stl(raw):
     return 84 + 50 * n == len(raw)
 
 
+_OBJ_WORDS = {"v", "vt", "vn", "vp", "f", "o", "g", "s", "l", "p", "mtllib", "usemtl", "#"}
+
+
+def _check_content(raw, fmt, binary, path):
+    """Refuse a file whose content is not of the format its extension names (an OBJ text
+    named .stl is read by meshio's STL reader as a few stray vertices)."""
+    head = raw[:4096].lstrip()
+    first = head.split(None, 1)[0].lower() if head.split() else b""
+    if fmt == "stl":
+        if binary:
+            return
+        if first == b"solid":
+            if b"\0" in raw:
+                raise InputError("not an STL file: an ASCII STL holds no NUL bytes, and the "
+                                 "size is not that of a binary STL (84 + 50 n bytes)", path,
+                                 None, "file")
+            return
+        looks = "an OBJ text" if first.decode("ascii", "replace") in _OBJ_WORDS else "neither"
+        raise InputError(f"not an STL file ({looks}): an ASCII STL starts with 'solid', a "
+                         f"binary STL is 84 + 50 n bytes (n facets); this file is "
+                         f"{len(raw)} bytes", path, None, "file")
+    if binary or first == b"solid":
+        raise InputError("not an OBJ file: the content is an STL mesh; name it .stl", path,
+                         None, "file")
+    if b"\0" in raw:
+        raise InputError("not an OBJ file: an OBJ file is text and holds no NUL bytes", path,
+                         None, "file")
+
+
 def _keyword_lines(text, keyword):
     """1-based numbers of the lines whose first word is ``keyword``."""
     out = []
@@ -87,13 +116,16 @@ def read_mesh_file(path, merge_tolerance=1e-6):
     if ext not in _FORMATS:
         raise InputError(f"unsupported mesh file type {ext or '(none)'!r}: expected .stl or .obj",
                          path, None, "file")
-    if not os.path.isfile(path):
+    if not os.path.exists(path) or os.path.isdir(path):
         raise InputError("mesh file not found" if not os.path.exists(path)
                          else "expected a mesh file, found a directory", path, None, "file")
+    from ._common import refuse_special
+    refuse_special(path, "mesh file")
     with open(path, "rb") as fh:
         raw = fh.read()
     fmt = _FORMATS[ext]
-    binary = fmt == "stl" and _is_binary_stl(raw)
+    binary = _is_binary_stl(raw)
+    _check_content(raw, fmt, binary, path)
     text = None if binary else raw.decode("utf-8", errors="replace")
 
     import meshio
@@ -102,7 +134,8 @@ def read_mesh_file(path, merge_tolerance=1e-6):
             # meshio's binary-STL size test overflows a uint32 on some ASCII files; harmless
             warnings.simplefilter("ignore", RuntimeWarning)
             mesh = meshio.read(path, file_format=fmt)
-    except Exception as exc:  # meshio raises ReadError, ValueError, IndexError, ...
+    except (Exception, SystemExit) as exc:  # meshio raises ReadError, ValueError, ...; on
+        # some malformed STL it calls sys.exit, which must not end the program
         detail = str(exc) or type(exc).__name__
         raise InputError(f"not a readable {fmt.upper()} file ({detail})", path, None,
                          "file") from None

@@ -17,9 +17,9 @@ import tomllib
 import numpy as np
 
 from ..errors import InputError
-from ..materials import Material
+from ..materials import MAGNITUDES, Material, _finite, _integer
 from ..scene import CONTACT_LAWS, Scene, motion_from_dict, validate_mesh
-from ._common import parse_real, read_text, strip_comment
+from ._common import confined_path, parse_real, read_text, strip_comment
 from .legacy import (GENERATION_KEYS, LEGACY_KEYS, UNUSED_KEYS, canonical_key,
                      check_legacy_value, unused_legacy_keys, EXTENSION_KEYS)
 from .meshfile import read_mesh_file
@@ -50,6 +50,8 @@ _RUN = {
 }
 #: keys of the [run] table
 RUN_KEYS = tuple(_RUN)
+#: [run] reals and their kinds of `ballast.materials.MAGNITUDES`
+_RUN_KINDS = {"dt": "time step", "time": "time"}
 
 _TOML_POS = re.compile(r"\s*\(at line (\d+), column (\d+)\)\s*$")
 _TOML_END = re.compile(r"\s*\(at end of document\)\s*$")
@@ -62,20 +64,25 @@ def read_scene_toml(path):
     """Read a scene file; relative file names in it are relative to its folder."""
     path = os.fspath(path)
     text = read_text(path, "scene file", field="file")
-    return read_scene_toml_string(text, source=path, base_dir=os.path.dirname(path) or ".")
+    return read_scene_toml_string(text, source=path, base_dir=os.path.dirname(path) or ".",
+                                  confine=True)
 
 
-def read_scene_toml_string(text, source="<string>", base_dir="."):
+def read_scene_toml_string(text, source="<string>", base_dir=".", confine=False):
     """Build a `Scene` from TOML text.
 
     ``source`` names the text in error messages; ``base_dir`` is where the files it refers to
-    (sphere ``.xyz``, mesh ``.stl``/``.obj``, structure files) are looked up.
+    (sphere ``.xyz``, mesh ``.stl``/``.obj``, structure files) are looked up. With
+    ``confine`` (a scene read from a file) the ``[run]`` output must lie below ``base_dir``
+    (`ballast.inputs._common.confined_path`); the scene's ``source_dir`` is ``base_dir``.
     """
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise _syntax_error(exc, text, source) from None
-    return _Reader(text, source, base_dir).build(data)
+    data = parse_toml(text, source)
+    r = _Reader(text, source, base_dir)
+    r.confine = confine
+    scene = r.build(data)
+    scene.source_dir = base_dir
+    scene.source_file = source if confine else None
+    return scene
 
 
 def read_run_table(table, text="", source="<string>", keys=RUN_KEYS):
@@ -87,6 +94,27 @@ def read_run_table(table, text="", source="<string>", keys=RUN_KEYS):
         r.fail("expected a table [run]", ("run",), "run")
     r.unknown(table, tuple(keys), ("run",), "[run]")
     return r.run(table)
+
+
+def parse_toml(text, source):
+    """`tomllib.loads`, its errors as `InputError` with the line (also for a document nested
+    so deeply that the parser runs out of stack)."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise _syntax_error(exc, text, source) from None
+    except RecursionError:
+        depth, line = 0, 1
+        for k, ch in enumerate(text):      # the line where the nesting passes 100 levels
+            depth += ch in "[{"
+            depth -= ch in "]}"
+            if depth > 100:
+                line = text.count("\n", 0, k) + 1
+                break
+        m = _KEY_AT_LINE.match(text.splitlines()[line - 1]) if text else None
+        raise InputError("arrays or tables are nested too deeply to be read (more than the "
+                         "parser's stack allows; a scene needs at most 3 levels)", source, line,
+                         m.group(1).strip() if m else None) from None
 
 
 def _syntax_error(exc, text, source):
@@ -139,6 +167,7 @@ class _Reader(LocatedErrors):
     def __init__(self, text, source, base_dir):
         self.text, self.source, self.base_dir = text, source, base_dir
         self._locator = None
+        self.confine = False
 
     # ------------------------------------------------------------------ error helpers
 
@@ -277,6 +306,11 @@ class _Reader(LocatedErrors):
             for k, block in enumerate(data.get("clumps", [])):
                 read_clumps(self, scene, block, ("clumps", k), templates)
         scene.run_settings = self.run(data.get("run", {}))
+        from ..scene import check_initial_overlaps
+        try:      # the stability check's limit of the [run] table (Simulation's default)
+            check_initial_overlaps(scene, scene.run_settings.get("max_overlap", 0.3))
+        except InputError as exc:
+            self.fail(exc.reason, ("spheres",), "center")
         scene.legacy = self.legacy(data.get("legacy", {}))
         # generation keys: `ballast run` generates the key blocks when the scene has no
         # particles (ballast.scenes.legacy_specimen), as for a parameter file, with the same
@@ -395,16 +429,25 @@ class _Reader(LocatedErrors):
                 self.relocate(exc, base)
             start = stop
 
-    def radii(self, v, n, path):
+    def radii(self, v, n, path, field="radius"):
         def check(e, p, j):
             label = "radius" if j is None else f"radius {j + 1}"
-            r = self.number(e, p, "radius", what=f"{label} as a length [m]")
+            r = self.number(e, p, field, what=f"{label} as a length [m]")
             if r <= 0:
-                self.fail(f"{label} must be a positive length [m], got {e!r}", p, "radius")
+                self.fail(f"{label} must be a positive length [m], got {e!r}", p, field)
             return r
-        return np.array(self.per_sphere(v, n, path, "radius", check, "radii",
-                                        fast=lambda a: bool(np.all(np.isfinite(a) & (a > 0)))),
-                        dtype=float)
+        r = np.array(self.per_sphere(v, n, path, field, check, "radii",
+                                     fast=lambda a: bool(np.all(np.isfinite(a) & (a > 0)))),
+                     dtype=float)
+        lo, hi = MAGNITUDES["length"]
+        bad = np.flatnonzero((r < lo) | (r > hi))
+        if bad.size:
+            j = int(bad[0])
+            try:
+                _finite(r[j], "radius", kind="length")
+            except InputError as exc:
+                self.fail(exc.reason, path + ((j,) if isinstance(v, list) else ()), field)
+        return r
 
     def find_file(self, v, path, what):
         name = self.string(v, path, what=f"the name of a {what}")
@@ -438,6 +481,9 @@ class _Reader(LocatedErrors):
             if ncol == 4 and vals[3] <= 0:
                 raise InputError(f"the radius must be a positive length [m], got {tokens[3]}",
                                  full, no, "r")
+            for c, x in enumerate(vals):      # the gatekeeper's magnitudes, at this line
+                _finite(x, names[c], kind="length" if c == 3 else "coordinate", file=full,
+                        line=no)
             rows.append(vals)
         if not rows:
             raise InputError("the sphere file has no data lines (expected 'x y z' or "
@@ -644,6 +690,15 @@ class _Reader(LocatedErrors):
                 out[key] = self.boolean(v, p)
             else:
                 out[key] = self.string(v, p)
+            try:       # the gatekeeper's ranges (a seed is 64-bit, dt not 1e-300 s ...)
+                if key in _RUN_KINDS:
+                    _finite(out[key], key, kind=_RUN_KINDS[key])
+                elif key in ("seed", "threads"):
+                    _integer(out[key], key, key)
+                elif key == "output" and self.confine:
+                    confined_path(out[key], self.base_dir, field=key, what="the run file")
+            except InputError as exc:
+                self.fail(exc.reason, p)
         if "steps" in out and "time" in out:
             self.fail("give steps or time, not both", base + ("time",))
         return out
