@@ -297,8 +297,8 @@ def is_legacy_study(path):
 
     Decided from the text alone (a TOML file with a ``[study]`` table is not one); a file that
     cannot be read, or is named ``*.toml``, is not one (the reader then says why)."""
-    if os.fspath(path).lower().endswith(".toml"):
-        return False
+    if os.fspath(path).lower().endswith(".toml") or not os.path.isfile(path):
+        return False      # (a FIFO or device would block the read: its reader refuses it)
     try:
         with open(path, "rb") as f:
             text = f.read().decode("utf-8", "replace")
@@ -314,8 +314,16 @@ def is_legacy_study(path):
 
 
 def read_legacy_study(path):
-    """The study dict of the parameter file ``path`` (see `study_from_legacy`)."""
-    return study_from_legacy(read_legacy_parameters(path))
+    """The study dict of the parameter file ``path`` (see `study_from_legacy`). An ``OUTPUT``
+    or ``CACHE`` written in it must lie below the file's folder (docs/security.md); both are
+    resolved there (`ballast.scenes.study.run_study`, ``_base``)."""
+    from ._common import confined_path
+    p = read_legacy_parameters(path)
+    study = study_from_legacy(p)
+    for key in ("OUTPUT", "CACHE"):
+        if key in p:
+            confined_path(p[key], ".", p.file, p.lines.get(key), key, f"the {key} path")
+    return study
 
 
 def read_legacy_study_string(text, source="<string>"):

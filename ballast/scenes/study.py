@@ -72,26 +72,19 @@ def read_study(path):
 
     A BallastDEM 1.0 parameter file with a ``TEST`` key is read too
     (`ballast.inputs.legacy_study`, docs/legacy-inputs.md "Loading tests"): the same dict."""
-    import tomllib
+    from ..inputs._common import read_text
     from ..inputs.legacy_study import is_legacy_study, read_legacy_study
+    from ..inputs.study_toml import read_study_text
     if is_legacy_study(path):
         return read_legacy_study(path)
-    try:
-        with open(path, "rb") as f:
-            text = f.read().decode("utf-8")
-        d = tomllib.loads(text)
-    except OSError as exc:
-        raise InputError(f"cannot read the study file: {exc.strerror}", str(path), None,
-                         None) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"not valid TOML: {exc}", str(path), None, None) from None
-    for key in ("study", "materials", "specimen"):
-        if key not in d:
-            raise InputError(f"missing table [{key}]", str(path), None, key)
+    path = os.fspath(path)
+    text = read_text(path, "study file", field="file")
+    base = os.path.dirname(os.path.abspath(path))
+    d = read_study_text(text, path, base)
     if "run" in d:
         from ..inputs.scene_toml import read_run_table
-        d["run"] = read_run_table(d["run"], text, str(path), keys=STUDY_RUN_KEYS)
-    d["_base"] = os.path.dirname(os.path.abspath(path))
+        d["run"] = read_run_table(d["run"], text, path, keys=STUDY_RUN_KEYS)
+    d["_base"] = base
     return d
 
 
@@ -184,7 +177,13 @@ def run_study(study, output=None, progress=None):
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")
     seed = study["study"].get("seed", 1)
-    out = output or study["study"].get("output", f"{kind}.h5")
+    out = output
+    if out is None:
+        # a study file's output lies below its folder (checked when read), and is resolved
+        # there as its cache is; DEMO's (no _base): here
+        out = study["study"].get("output", f"{kind}.h5")
+        if "_base" in study:
+            out = os.path.join(study["_base"], out)
     m = study["materials"]
     specimen = _specimen(study, progress)
     if kind == "crushing":
