@@ -115,7 +115,7 @@ values = [-9.81, -19.62]
 def grid(tmp_path_factory, client):
     folder = str(tmp_path_factory.mktemp("grid"))
     path = _write(folder, GRID)
-    res = run_sweep(read_sweep(path), client=client, progress=False)
+    res = run_sweep(read_sweep(path, allow_code=True), client=client, progress=False)
     return path, res
 
 
@@ -156,7 +156,7 @@ BAD = [
 def test_sweep_file_errors_name_file_line_and_field(tmp_path, body, line, field, text):
     path = _write(str(tmp_path), body)
     with pytest.raises(ballast.InputError) as ei:
-        read_sweep(path)
+        read_sweep(path, allow_code=True)
     e = ei.value
     assert (e.file, e.line, e.field) == (path, line, field), str(e)
     assert text in e.reason, str(e)
@@ -166,7 +166,7 @@ def test_a_scene_without_run_length_is_refused(tmp_path):
     path = _write(str(tmp_path), '[[parameters]]\npath = "materials.stone.friction"\n'
                   'values = [0.1]\n', scene=SCENE.replace("time = 0.1\n", ""))
     with pytest.raises(ballast.InputError, match="no \\[run\\] steps or time") as ei:
-        read_sweep(path)
+        read_sweep(path, allow_code=True)
     assert (ei.value.line, ei.value.field) == (2, "scene")
 
 
@@ -191,7 +191,7 @@ start = 100
 stop = 300
 num = 3
 """)
-    sw = read_sweep(path)
+    sw = read_sweep(path, allow_code=True)
     fr, de, oe = sw.parameters
     assert fr.values == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5], rel=0, abs=1e-15)
     assert de.values == pytest.approx([1e3, 1e4, 1e5], rel=1e-12)
@@ -227,7 +227,7 @@ path = "run.output_every"
 start = 10
 stop = 16
 """
-    sw = read_sweep(_write(str(tmp_path), body))
+    sw = read_sweep(_write(str(tmp_path), body), allow_code=True)
     assert sw.dims == ("point", "seed") and sw.shape == (7, 1)
     fr, k, oe = (np.array(p.values) for p in sw.parameters)
     # the defining property: each of the 7 equal slices of a range holds exactly one sample
@@ -237,7 +237,7 @@ stop = 16
     # integers 10..16 (7 of them) over 7 points: each integer exactly once
     assert sorted(oe.tolist()) == list(range(10, 17))
     assert all(type(v) is int for v in sw.parameters[2].values)
-    again = read_sweep(_write(str(tmp_path), body))
+    again = read_sweep(_write(str(tmp_path), body), allow_code=True)
     assert [p.values for p in again.parameters] == [p.values for p in sw.parameters]
     other = latin_hypercube(sw.parameters, points=7, seed=12)
     assert not np.array_equal(other[0], fr)
@@ -279,8 +279,8 @@ def test_small_sweep_completes_and_matches_theory(grid):
         xr.testing.assert_identical(back.load(), ds)
     # the figure: one panel per output against each parameter
     assert os.path.getsize(res.figure_file) > 10_000
-    fig = summary_figure(ds, read_sweep(path))
-    assert plottable_outputs(ds, read_sweep(path)) == ["rebound", "z", "ke"]
+    fig = summary_figure(ds, read_sweep(path, allow_code=True))
+    assert plottable_outputs(ds, read_sweep(path, allow_code=True)) == ["rebound", "z", "ke"]
     assert len(fig.axes) == 3 * 2
 
 
@@ -290,13 +290,13 @@ def test_rerun_skips_finished_points(grid, client):
                   for f in os.listdir(os.path.join(os.path.dirname(first.results_file),
                                                    "points")) if f.endswith(".h5"))
     stamps = [os.stat(f).st_mtime_ns for f in runs]
-    again = run_sweep(read_sweep(path), client=client, progress=False, figure=False)
+    again = run_sweep(read_sweep(path, allow_code=True), client=client, progress=False, figure=False)
     assert again.ran == [] and again.outputs_only == [] and len(again.skipped) == 4
     assert [os.stat(f).st_mtime_ns for f in runs] == stamps
     xr.testing.assert_equal(again.dataset[["rebound", "z", "ke"]],
                             first.dataset[["rebound", "z", "ke"]])
     # a point whose result marker is gone is run again, alone
-    sw = read_sweep(path)
+    sw = read_sweep(path, allow_code=True)
     victim = sw.points[1]
     from ballast.sweep.runner import point_task
     t = point_task(sw, victim)
@@ -309,7 +309,7 @@ def test_rerun_skips_finished_points(grid, client):
     with open(path, "a") as fh:
         fh.write('\n[[outputs]]\nname = "rebound2"\nfunction = "sweep_outputs:rebound"\n')
     stamps = [os.stat(f).st_mtime_ns for f in runs]
-    fourth = run_sweep(read_sweep(path), client=client, progress=False, figure=False)
+    fourth = run_sweep(read_sweep(path, allow_code=True), client=client, progress=False, figure=False)
     assert fourth.ran == [] and len(fourth.outputs_only) == 4
     assert [os.stat(f).st_mtime_ns for f in runs] == stamps
     xr.testing.assert_equal(fourth.dataset["rebound2"].rename("rebound"),
@@ -332,7 +332,8 @@ function = "sweep_outputs:picky"
 kwargs = {limit = 0.005}
 """)
     # through the command line, on the running cluster by its address
-    rc = cli_main(["sweep", path, "--scheduler", client.scheduler.address, "-q"])
+    rc = cli_main(["sweep", path, "--scheduler", client.scheduler.address, "-q",
+                   "--allow-code"])
     err = capsys.readouterr().err
     assert rc == 1
     ds = xr.open_dataset(os.path.join(str(tmp_path), "sweep-runs", "sweep.nc"),
@@ -357,7 +358,7 @@ kwargs = {limit = 0.005}
     # fixing the output: the 0.9 point's run is reused (outputs only); 1.5 fails again
     text = open(path).read().replace("limit = 0.005", "limit = 0.05")
     open(path, "w").write(text)
-    res = run_sweep(read_sweep(path), client=client, progress=False, figure=False)
+    res = run_sweep(read_sweep(path, allow_code=True), client=client, progress=False, figure=False)
     # (the 0.5 point too: its outputs are those of other definitions now)
     assert sorted(res.outputs_only) == ["restitution=0.5, seed=1", "restitution=0.9, seed=1"]
     assert list(res.failures) == ["restitution=1.5, seed=1"] and res.ran == []
@@ -391,7 +392,7 @@ def test_results_identical_to_running_points_one_by_one(grid, tmp_path):
                     assert np.array_equal(run[v].values, swept[v].values), v
         assert np.array_equal(z, ds["z"].sel(sel).values[:len(z)])
     # and a point's own scene file, as the sweep wrote it, runs alone to the same frames
-    sw = read_sweep(path)
+    sw = read_sweep(path, allow_code=True)
     from ballast.sweep.runner import point_task
     t = point_task(sw, sw.points[1])            # restitution 0.5, g = -19.62
     out = tmp_path / "alone.h5"
@@ -402,7 +403,7 @@ def test_results_identical_to_running_points_one_by_one(grid, tmp_path):
 
 
 def test_the_example_sweep_file_reads():
-    sw = read_sweep(os.path.join(HERE, "..", "examples", "sweep_box_friction.toml"))
+    sw = read_sweep(os.path.join(HERE, "..", "examples", "sweep_box_friction.toml"), allow_code=True)
     assert sw.dims == ("friction", "rolling_friction", "seed") and sw.shape == (3, 2, 2)
     assert [o.name for o in sw.outputs] == ["bed_height", "kinetic_energy"]
 
@@ -423,7 +424,7 @@ stop = 0.9
 name = "rebound"
 function = "sweep_outputs:rebound"
 """)
-    assert cli_main(["sweep", path, "--workers", "2", "-q"]) == 0
+    assert cli_main(["sweep", path, "--workers", "2", "-q", "--allow-code"]) == 0
     assert os.path.getsize(os.path.join(str(tmp_path), "sweep-runs", "sweep.png")) > 10_000
     ds = xr.open_dataset(os.path.join(str(tmp_path), "sweep-runs", "sweep.nc"),
                          engine="h5netcdf").load()
@@ -454,7 +455,7 @@ name = "settlement"
 function = "analysis.settlement:settlement"
 kwargs = {wall = "floor"}
 """, scene=scene)
-    res = run_sweep(read_sweep(path), client=client, progress=False, figure=False)
+    res = run_sweep(read_sweep(path, allow_code=True), client=client, progress=False, figure=False)
     assert res.ok, res.failures
     s = res.dataset["settlement"].sel(seed=1)
     assert s.attrs["units"] == "m" and s.dims == ("amplitude", "sample")
@@ -496,7 +497,7 @@ values = [0.5, 0.9]
 path = "scene.contact_law"
 values = ["linear", "hertz"]
 """)
-    sw = read_sweep(path)
+    sw = read_sweep(path, allow_code=True)
     ds = xr.Dataset(coords=_coords(sw))
     ds["y"] = ds["friction"] * ds["restitution"] + ds["seed"] + 0 * (ds["contact_law"] == "x")
     ds["status"] = xr.full_like(ds["y"], 0).astype(str).where(False, "ok")

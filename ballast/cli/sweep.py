@@ -23,7 +23,18 @@ def register(subparsers):
     s.add_argument("--workers", type=int, metavar="N",
                    help="workers of the LocalCluster (default: CPUs, at most the points)")
     s.add_argument("--list", action="store_true",
-                   help="list the points and whether each is finished; run nothing")
+                   help="list the points and whether each is finished; run nothing (no code "
+                        "of the sweep file is imported)")
+    s.add_argument("--allow-code", action="store_true",
+                   help="allow output functions other than the registered ones (code named "
+                        "by the sweep file, found through its python_path): only for a file "
+                        "you trust (docs/security.md)")
+    s.add_argument("-o", "--output", metavar="DIR",
+                   help="output folder (default: the file's [sweep] output, below its folder)")
+    s.add_argument("--listen", metavar="HOST", default="127.0.0.1",
+                   help="interface the embedded LocalCluster's scheduler and dashboard bind "
+                        "to (default 127.0.0.1: this machine only; 0.0.0.0 exposes them, "
+                        "unauthenticated, to the network)")
     s.add_argument("--no-figure", action="store_true", help="do not draw sweep.png")
     s.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_sweep)
@@ -32,9 +43,9 @@ def register(subparsers):
 
 def cmd_sweep(args):
     from ..sweep.spec import read_sweep
+    from ..errors import InputError
     if not os.path.exists(args.sweep):
-        print(f"ballast sweep: no such sweep file: {args.sweep}", file=sys.stderr)
-        return 2
+        raise InputError("no such sweep file", args.sweep, None, "sweep")
     if args.workers is not None and args.workers < 1:
         print("ballast sweep: --workers must be at least 1", file=sys.stderr)
         return 2
@@ -42,7 +53,9 @@ def cmd_sweep(args):
         print("ballast sweep: --workers sets up the embedded LocalCluster; a scheduler brings "
               "its own workers (give one of the two)", file=sys.stderr)
         return 2
-    sweep = read_sweep(args.sweep)
+    # --list reads the file without importing any output function: it runs nothing
+    sweep = read_sweep(args.sweep, allow_code=args.allow_code, resolve=not args.list,
+                       output=args.output)
     if args.list:
         from ..sweep.runner import plan
         done, todo = plan(sweep)
@@ -58,7 +71,8 @@ def cmd_sweep(args):
     from ..sweep.runner import SchedulerError, run_sweep
     try:
         res = run_sweep(sweep, scheduler=args.scheduler, workers=args.workers,
-                        progress=not args.quiet, figure=not args.no_figure)
+                        progress=not args.quiet, figure=not args.no_figure,
+                        listen=args.listen)
     except SchedulerError as exc:
         print(f"ballast sweep: {exc}", file=sys.stderr)
         return 2

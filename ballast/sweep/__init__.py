@@ -8,7 +8,8 @@ on; the results are gathered into one xarray Dataset (``sweep.nc``) with a summa
 (``sweep.png``) next to the runs.
 
 >>> from ballast.sweep import read_sweep, run_sweep                # doctest: +SKIP
->>> result = run_sweep(read_sweep("examples/sweep_box_friction.toml"), workers=2)  # doctest: +SKIP
+>>> sw = read_sweep("examples/sweep_box_friction.toml", allow_code=True)  # doctest: +SKIP
+>>> result = run_sweep(sw, workers=2)                             # doctest: +SKIP
 >>> result.dataset["bed_height"].mean("seed")                      # doctest: +SKIP
 """
 from .spec import Output, Parameter, Point, Sweep, latin_hypercube, read_sweep, set_path

@@ -87,7 +87,7 @@ def point_scene_text(sweep, point):
 
 
 def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, figure=True,
-              log=None):
+              log=None, listen="127.0.0.1"):
     """Run every unfinished point of ``sweep`` and gather all the results.
 
     Parameters
@@ -104,6 +104,10 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
         A progress bar over the points (tqdm, on stderr).
     figure : bool
         Write the summary figure ``sweep.png`` next to ``sweep.nc``.
+    listen : str
+        Interface the embedded LocalCluster's scheduler, workers and dashboard bind to:
+        ``127.0.0.1`` (default), so nothing on the network can reach them (a scheduler runs
+        whatever task it is sent, without authentication; docs/security.md).
 
     Returns
     -------
@@ -127,7 +131,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
         print(f"ballast sweep: {len(done)} of {len(sweep.points)} points already finished "
               f"(skipped)", file=log)
     if todo:
-        _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm)
+        _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm, listen)
     ds = gather(sweep)
     result.dataset = ds
     save(ds, result.results_file)
@@ -144,7 +148,8 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
     return result
 
 
-def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
+def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm,
+               listen="127.0.0.1"):
     from distributed import Client, LocalCluster, as_completed
 
     cluster = own_client = None
@@ -158,7 +163,7 @@ def _run_tasks(todo, result, client, scheduler, workers, progress, log, tqdm):
         else:
             n = workers or min(os.cpu_count() or 1, len(todo))
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=":0")
+                                   host=listen, dashboard_address=f"{listen}:0")
             client = own_client = Client(cluster)
     try:
         run_id = f"{time.time_ns():x}"

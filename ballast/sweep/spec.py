@@ -5,7 +5,7 @@ tables), how to sample them (a full grid of lists and ranges, or a Latin hypercu
 and the outputs to compute from every point's run file. The format is in docs/sweep-format.md.
 Every error is a `ballast.InputError` naming the sweep file, the line and the field.
 
->>> sweep = read_sweep("examples/sweep_box_friction.toml")
+>>> sweep = read_sweep("examples/sweep_box_friction.toml", allow_code=True)
 >>> sweep.dims, sweep.shape
 (('friction', 'rolling_friction', 'seed'), (3, 2, 2))
 >>> sweep.points[0].label()
@@ -27,14 +27,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import InputError
 from ..inputs._common import read_text
 from ..inputs.legacy import canonical_key
+from ..inputs._common import confined_path
 from ..inputs.scene_toml import (MESH_KEYS, MOTION_KEYS, PLANE_KEYS, RUN_KEYS, SCENE_KEYS,
-                                 SPHERE_KEYS, _kind, _syntax_error)
+                                 SPHERE_KEYS, _kind, parse_toml)
+from ..materials import _integer
 from ..inputs.toml_locator import LocatedErrors
 from ..materials import Material
 
-__all__ = ["Sweep", "Parameter", "Output", "Point", "read_sweep", "set_path", "INPUTS"]
+__all__ = ["Sweep", "Parameter", "Output", "Point", "read_sweep", "set_path", "INPUTS",
+           "allowed_function", "OUTPUT_MODULES", "ENTRY_POINT_GROUP", "MAX_POINTS"]
 
 TABLES = ("sweep", "latin_hypercube", "parameters", "outputs")
 SWEEP_KEYS = ("scene", "output", "seeds", "python_path")
@@ -51,6 +55,18 @@ OWNED = {("run", "seed"): "seeds are given by `seeds` in [sweep]",
 #: tables that may be missing from the base scene and are created for a swept key
 _CREATABLE = ("scene", "run", "legacy")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+#: the most points (runs) a sweep may have: each is a run of its own with its files, and the
+#: list of points (a copy of the scene each) is made when the file is read
+MAX_POINTS = 100_000
+#: modules of the package whose public functions are registered outputs: a sweep file may
+#: name ``MODULE:FUNCTION`` of these without ``--allow-code`` (a function defined in the
+#: module itself, named without dots: ``analysis.settlement:final_settlement``)
+OUTPUT_MODULES = ("analysis.settlement", "analysis.packing", "analysis.breakage",
+                  "analysis.crushing", "analysis.forcechains", "analysis.fragments",
+                  "analysis.displacement", "analysis.stats")
+#: the entry-point group by which an installed package registers output functions
+#: (``[project.entry-points."ballast.sweep_outputs"] name = "pkg.mod:function"``)
+ENTRY_POINT_GROUP = "ballast.sweep_outputs"
 _FUNCTION = re.compile(r"[A-Za-z_][\w.]*:[A-Za-z_][\w.]*\Z")
 
 # units of the scene values a sweep is likely to vary (docs/scene-format.md)
@@ -177,11 +193,46 @@ def set_path(data, path, value):
     node[path[-1]] = value
 
 
-def read_sweep(path):
-    """Read and validate a sweep file; relative names in it are relative to its folder."""
+def allowed_function(fn):
+    """Why the output function ``fn`` ("module:name") may run without ``--allow-code``, or
+    None when it is not registered: a public function of one of `OUTPUT_MODULES` (checked
+    without importing anything but that module of this package), or the value of an entry
+    point of `ENTRY_POINT_GROUP` (an installed package's registered output)."""
+    mod, _, attr = fn.partition(":")
+    if mod in OUTPUT_MODULES and _NAME.match(attr) and not attr.startswith("_"):
+        import inspect
+        obj = getattr(importlib.import_module(mod), attr, None)
+        if inspect.isfunction(obj) and obj.__module__ == mod:
+            return f"a registered output of {mod}"
+        return None
+    from importlib.metadata import entry_points
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.value.replace(" ", "") == fn:
+            return f"registered by the entry point {ep.name!r} of an installed package"
+    return None
+
+
+def read_sweep(path, allow_code=False, resolve=True, output=None):
+    """Read and validate a sweep file; relative names in it are relative to its folder.
+
+    Parameters
+    ----------
+    allow_code : bool
+        Allow output functions other than the registered ones (`allowed_function`): the code
+        of any module, found through ``[sweep] python_path`` first (``ballast sweep
+        --allow-code``). Without it such a function is refused, and nothing is imported.
+    resolve : bool
+        Import every output function now, so a missing one is reported here (with its line)
+        rather than by every point. ``ballast sweep --list`` reads without: it runs nothing.
+    output : str or None
+        The output folder given on the command line (any path); None: the file's
+        ``[sweep] output``, which must lie below the file's folder (docs/security.md).
+    """
     path = os.fspath(path)
     text = read_text(path, "sweep file", field="file")
-    return _Reader(text, path).build()
+    r = _Reader(text, path)
+    r.allow_code, r.resolve, r.output_arg = allow_code, resolve, output
+    return r.build()
 
 
 
@@ -195,6 +246,7 @@ class _Reader(LocatedErrors):
         self.text, self.source = text, source
         self.base_dir = os.path.dirname(source) or "."
         self._locator = None
+        self.allow_code, self.resolve, self.output_arg = False, True, None
 
 
     def unknown(self, table, allowed, path, what):
@@ -210,6 +262,12 @@ class _Reader(LocatedErrors):
             self.fail(f"expected {what} >= {lo}, got {v}", path)
         return v
 
+    def seed(self, v, path):
+        try:
+            return _integer(v, path[-1] if isinstance(path[-1], str) else "seeds", "seed")
+        except InputError as exc:
+            self.fail(exc.reason, path)
+
     def number(self, v, path, what="a number"):
         if not _is_number(v) or not math.isfinite(v):
             self.fail(f"expected {what} (finite), got {_kind(v)}", path)
@@ -222,10 +280,7 @@ class _Reader(LocatedErrors):
 
     # ------------------------------------------------------------------------ the file
     def build(self):
-        try:
-            data = tomllib.loads(self.text)
-        except tomllib.TOMLDecodeError as exc:
-            raise _syntax_error(exc, self.text, self.source) from None
+        data = parse_toml(self.text, self.source)
         self.unknown(data, TABLES, (), "the sweep file (top-level tables)")
         for name in ("sweep", "latin_hypercube"):
             if name in data and not isinstance(data[name], dict):
@@ -262,14 +317,39 @@ class _Reader(LocatedErrors):
                           f"output, or the results: {', '.join(RESERVED)})",
                           ("outputs", k, "name"))
             seen.add(o.name)
-        out = sw.get("output", os.path.splitext(os.path.basename(self.source))[0] + "-runs")
-        out = self.string(out, ("sweep", "output"), "a folder name")
+        if self.output_arg is not None:      # given on the command line: any folder
+            out_dir = os.fspath(self.output_arg)
+        else:
+            out = sw.get("output", os.path.splitext(os.path.basename(self.source))[0] + "-runs")
+            out = self.string(out, ("sweep", "output"), "a folder name")
+            try:
+                out_dir = confined_path(out, self.base_dir, field="output",
+                                        what="the output folder")
+            except InputError as exc:
+                self.fail(exc.reason, ("sweep", "output"))
+        self.check_size(data, params, seeds, sampling, lhs)
         sweep = Sweep(path=self.source, text=self.text, scene_path=scene_path,
-                      scene_data=scene_data, output_dir=os.path.join(self.base_dir, out),
+                      scene_data=scene_data, output_dir=out_dir,
                       seeds=seeds, parameters=params, outputs=outputs, sampling=sampling,
                       lhs=lhs, python_path=python_path)
         sweep.points = self.points(sweep)
         return sweep
+
+    def check_size(self, data, params, seeds, sampling, lhs):
+        """Refuse a sweep of more than `MAX_POINTS` points before they are made."""
+        if sampling == "grid":
+            n, what = len(seeds), "the grid"
+            for p in params:
+                n *= len(p.values)
+        else:
+            n, what = lhs["points"] * len(seeds), "the Latin hypercube"
+        if n > MAX_POINTS:
+            k = max(range(len(params)), key=lambda j: len(params[j].values or ())) \
+                if sampling == "grid" else None
+            where = (("parameters", k, "num" if "num" in data["parameters"][k] else "values")
+                     if k is not None else ("latin_hypercube", "points"))
+            self.fail(f"{what} has {n} points (with the seeds), more than the {MAX_POINTS} a "
+                      f"sweep may run (each point is a run with files of its own)", where)
 
     def base_scene(self, sw):
         if "scene" not in sw:
@@ -306,11 +386,14 @@ class _Reader(LocatedErrors):
             if key not in t:
                 self.fail(f"[latin_hypercube] needs {key} (an integer)", base, key)
         out = {"points": self.integer(t["points"], base + ("points",), 1),
-               "seed": self.integer(t["seed"], base + ("seed",), 0),
+               "seed": self.seed(t["seed"], base + ("seed",)),
                "scramble": t.get("scramble", True), "optimization": t.get("optimization")}
         if not isinstance(out["scramble"], bool):
             self.fail(f"expected true or false, got {_kind(out['scramble'])}",
                       base + ("scramble",))
+        if out["points"] > MAX_POINTS:
+            self.fail(f"points = {out['points']} is more than the {MAX_POINTS} a sweep may run "
+                      f"(each point is a run with files of its own)", base + ("points",))
         if out["optimization"] not in (None, "random-cd", "lloyd"):
             self.fail(f"expected \"random-cd\" or \"lloyd\", got {_kind(out['optimization'])}",
                       base + ("optimization",))
@@ -426,6 +509,9 @@ class _Reader(LocatedErrors):
         if "num" not in b:
             self.fail("a range of a grid needs num (the number of values)", base, "num")
         num = self.integer(b["num"], base + ("num",), 1, "num, an integer")
+        if num > MAX_POINTS:
+            self.fail(f"num = {num} is more than the {MAX_POINTS} points a sweep may run (each "
+                      f"point is a run with files of its own)", base + ("num",))
         if num > 1 and start == stop:
             self.fail(f"start and stop are equal ({start!r}): num must be 1", base + ("num",))
         vals = (np.geomspace if spacing == "log" else np.linspace)(start, stop, num)
@@ -502,7 +588,7 @@ class _Reader(LocatedErrors):
         if not isinstance(v, list) or not v:
             self.fail(f"expected a non-empty list of integer seeds, got {_kind(v)}", p)
         for k, e in enumerate(v):
-            self.integer(e, p + (k,), 0, "an integer seed")
+            self.seed(e, p + (k,))
             if e in v[:k]:
                 self.fail(f"seed {e} is given twice", p + (k,))
         return list(v)
@@ -535,6 +621,15 @@ class _Reader(LocatedErrors):
                       base + ("kwargs",))
         out = Output(name=name, function=fn, input=inp, group=group, kwargs=kwargs,
                      line=self.line(base))
+        if not self.allow_code and allowed_function(fn) is None:
+            self.fail(f"{fn} is not a registered output function (the public functions of "
+                      f"{', '.join(OUTPUT_MODULES)}, or one an installed package registers "
+                      f"under the entry point group {ENTRY_POINT_GROUP!r}); a sweep file is "
+                      f"data, and naming other code in it runs that code: give --allow-code "
+                      f"(read_sweep(..., allow_code=True)) if you trust this file",
+                      base + ("function",))
+        if not self.resolve:
+            return out
         with _on_path(python_path):
             try:
                 out.resolve()
