@@ -77,14 +77,16 @@ def main(argv=None):
     """Run the ``ballast`` command line; returns the exit status.
 
     This is the one handler of the whole command line: every subcommand's `InputError` (a
-    malformed input: its message names the file, line and field) ends here with exit status
-    2, any other error of the package (`BallastError`: an unstable scene, a damaged run file)
+    malformed input: its message names the file, line and field) and `RunFileError` (a run
+    file that cannot be read or written) end here with exit status 2, any other error of the
+    package (`BallastError`: an unstable scene, a damaged run file)
     with 1, and an unexpected exception with 1 and a one-line message; none prints a
     traceback unless ``--debug`` is given (or ``BALLAST_DEBUG=1`` is set)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = _debug(argv)
     args = parser(_command(argv)).parse_args(argv)
     from ..errors import BallastError, InputError
+    from ..runfile.errors import RunFileError
     name = f"ballast {args.command}"
     try:
         return args.func(args)
@@ -93,7 +95,7 @@ def main(argv=None):
             raise
         print(f"\n{name}: interrupted", file=sys.stderr)
         return 130
-    except InputError as exc:
+    except (InputError, RunFileError) as exc:   # a run file that cannot be read is an input
         if debug:
             raise
         print(f"{name}: {exc}", file=sys.stderr)
