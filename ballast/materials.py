@@ -85,10 +85,16 @@ def _finite(value, field, lo=None, lo_open=False, hi=None, hi_open=False, file=N
     return v
 
 
-def _integer(value, field, kind="count", lo=None, hi=None, file=None, line=None):
+def _integer(value, field, kind="count", lo=None, hi=None, file=None, line=None,
+             whole_reals=False):
     """Validate one integer (a bool, a real such as 1.5 or 1e3, or a string is refused)
-    inside ``[lo, hi]`` and the range of its ``kind`` (a key of `INTEGERS`)."""
+    inside ``[lo, hi]`` and the range of its ``kind`` (a key of `INTEGERS`). With
+    ``whole_reals`` a real with no fraction (100.0, from arithmetic in Python) is taken."""
     import numbers
+    if (whole_reals and isinstance(value, numbers.Real) and not isinstance(value, bool)
+            and not isinstance(value, numbers.Integral) and math.isfinite(value)
+            and float(value).is_integer()):
+        value = int(value)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         what = ("the real number " if isinstance(value, numbers.Real) and
                 not isinstance(value, bool) else "")

@@ -554,7 +554,7 @@ class Simulation:
         if time is not None:
             _finite(time, "time", lo=0.0, kind="time")
             steps = int(math.ceil(time / self._dt - 1e-9))
-        steps = _integer(steps, "steps", lo=0)
+        steps = _integer(steps, "steps", lo=0, whole_reals=True)
         target = self.step + steps
         show = self.progress if progress is None else progress
         if show is None:
