@@ -34,8 +34,9 @@ MAGNITUDES = {
     "speed": (0.0, 1e6),            # [m/s], and angular speeds [rad/s]
     "acceleration": (0.0, 1e6),     # gravity [m/s^2]
     "density": (1e-3, 1e6),         # [kg/m^3]
-    "modulus": (1e-3, 1e15),        # Young's modulus, stress, strength [Pa]
-    "stiffness": (1e-6, 1e15),      # [N/m]
+    "modulus": (1e-3, 1e20),        # Young's modulus, stress, strength [Pa] (a wall of
+    #                                 7e16 Pa stands for a rigid one in Chung & Ooi's tests)
+    "stiffness": (1e-6, 1e20),      # [N/m]
     "ratio": (0.0, 1e6),            # friction, stiffness and damping ratios [-]
     "frequency": (0.0, 1e9),        # [Hz]
     "time step": (1e-12, 1e3),      # [s]: below 1e-12 s the time of a long run stops

@@ -313,7 +313,7 @@ class Simulation:
         icont = _integer(icont, "icont", lo=1)
         if isearch is not None:
             isearch = _integer(isearch, "isearch", lo=0)
-        wall_slots = _integer(wall_slots, "wall_slots", lo=1, hi=16)
+        wall_slots = _integer(wall_slots, "wall_slots")     # its range: assemble.core_params
         if skin is not None:
             _finite(skin, "skin", lo=0.0, lo_open=True, kind="length")
         if dt is not None:
