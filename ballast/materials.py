@@ -33,7 +33,8 @@ MAGNITUDES = {
     "coordinate": (0.0, 1e6),       # a position [m]: within 1000 km of the origin
     "speed": (0.0, 1e6),            # [m/s], and angular speeds [rad/s]
     "acceleration": (0.0, 1e6),     # gravity [m/s^2]
-    "density": (1e-3, 1e6),         # [kg/m^3]
+    "density": (1e-3, 1e12),        # [kg/m^3] (a sphere 1000x denser than aluminium stands
+    #                                 for an immovable one in Chung & Ooi's test 8)
     "modulus": (1e-3, 1e20),        # Young's modulus, stress, strength [Pa] (a wall of
     #                                 7e16 Pa stands for a rigid one in Chung & Ooi's tests)
     "stiffness": (1e-6, 1e20),      # [N/m]
