@@ -33,7 +33,7 @@ def cmd_report(args):
         return 2
     except (RunFileError, KeyError, ValueError, OSError) as exc:
         print(f"ballast report: {exc}", file=sys.stderr)
-        return 1
+        return 2
     print(f"ballast report: {len(pages)} pages ({', '.join(pages)}) -> {out}", file=sys.stderr)
     for title, why in pages.skipped:
         print(f"ballast report: skipped {title}: {why}", file=sys.stderr)
