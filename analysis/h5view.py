@@ -51,11 +51,17 @@ class H5Array(BackendArray):
         key = tuple(slice(*k.indices(n)) if isinstance(k, slice) else (k + n if k < 0 else k)
                     for k, n in zip(key, self.shape)) + tuple(key[len(self.shape):])
         with _LOCK:
-            ds = self.manager.acquire()[self.name]
-            if self.strings:
-                a = np.asarray(ds.asstr()[key], dtype=object)
-            else:
-                a = np.asarray(ds[key])
+            f = self.manager.acquire()
+            try:
+                ds = f[self.name]
+                if self.strings:
+                    a = np.asarray(ds.asstr()[key], dtype=object)
+                else:
+                    a = np.asarray(ds[key])
+            except (OSError, RuntimeError, KeyError) as exc:
+                # a Fletcher32 checksum or a filter that fails, a chunk past the end
+                from ballast.runfile import damaged
+                raise damaged(f.filename, f"dataset '{self.name}'", exc) from None
         return a
 
 

@@ -2,8 +2,9 @@
 
 Nothing here imports the solver: the file is read by its schema with h5py, h5netcdf and
 xarray, so a run written by another process, one still being written, or one left by a
-crashed writer opens the same way. Every open uses HDF5's SWMR read mode (``swmr=True``),
-which works on all three; a frame (history sample, event) whose ``time`` is still NaN is one
+crashed writer opens the same way. Every open goes through `ballast.runfile.open_h5`'s checks
+(file type, truncation, schema version, damaged metadata) and uses HDF5's SWMR read mode
+(``swmr=True``), which works on all three; a frame (history sample, event) whose ``time`` is still NaN is one
 the writer had begun but not finished, and is left out together with the contacts after the
 last complete frame.
 
@@ -36,8 +37,8 @@ if TYPE_CHECKING:    # xarray loads on first open, so `ballast` starts without i
 # CYCLIC_TEST, CRUSHING_TEST: the root attributes (JSON) in which a scene's test driver
 # describes its test (the schema owns their names and keys, ballast.runfile.TEST_ATTRIBUTES)
 from ballast.runfile import (CRUSHING_TEST, CYCLIC_TEST, READ_KWARGS,  # noqa: F401
-                             SCHEMA, SCHEMA_VERSIONS, RunFileError, check_not_truncated, complete_count, open_h5,
-                             read_counts, superblock)
+                             SCHEMA, SCHEMA_VERSIONS, RunFileError, check_not_truncated,
+                             complete_count, h5_file, open_h5, read_counts, superblock)
 from ballast.runfile import as_scalar as _scalar, as_str as _str  # noqa: F401
 
 #: the groups `open_run` puts in its DataTree (the checkpoint is for restarts, not analysis)
@@ -117,9 +118,8 @@ XYZ = ("x", "y", "z")
 
 def _root_wall_names(path: str) -> list[str] | None:
     """The ``wall_name`` variable of the file's root (a handful of strings), or None."""
-    import h5py
     try:
-        with h5py.File(path, "r", **READ_KWARGS) as f:
+        with h5_file(path) as f:
             if "wall_name" not in f:
                 return None
             return [_str(w) for w in f["wall_name"][()]]

@@ -779,6 +779,7 @@ class Simulation:
         from .scene import Scene
         ck = read_checkpoint(path)
         scene = Scene.from_toml_string(read_scene_text(path), source=f"{path}:scene")
+        cls._check_checkpoint(ck, scene, path)
         sc = ck["scalars"]
         state = {k: np.asarray(ck[k]) for k in ("x", "v", "w", "f", "t", "fext")}
         if scene.clumps:
@@ -809,9 +810,9 @@ class Simulation:
                                  f"{len(scene.walls)} walls", str(path), None, "wall_motion")
             extra["wall_motion"] = wm
         if "operations" in ck:
-            extra["operations"] = json.loads(bytes(np.asarray(ck["operations"], np.uint8)))
+            extra["operations"] = _json_array(ck, "operations", path)
         if "settings" in ck:
-            for k, v in json.loads(bytes(np.asarray(ck["settings"], np.uint8))).items():
+            for k, v in _json_array(ck, "settings", path).items():
                 if k in cls.RESTART_SETTINGS:
                     kwargs.setdefault(k, v)
         kwargs.setdefault("dt", sc["dt"])
@@ -819,6 +820,66 @@ class Simulation:
         kwargs.setdefault("seed", max(int(sc.get("seed", 1)), 0))
         return cls(scene, _restart={**state, **extra, "history": hist, "time": sc["time"],
                                     "step": sc["step"]}, **kwargs)
+
+    #: what the first axis of a checkpoint array counts (the rest are checked as a group)
+    _CHECKPOINT_ROWS = {"x": "spheres", "v": "spheres", "w": "spheres", "f": "spheres",
+                        "t": "spheres", "fext": "spheres", "wall_motion": "walls",
+                        "bond_state": "bonds", "bond_intact": "bonds"}
+    #: arrays a checkpoint may lack (older files); the others are required
+    _CHECKPOINT_OPTIONAL = ("wall_motion", "operations", "settings")
+
+    @classmethod
+    def _check_checkpoint(cls, ck, scene, path):
+        """Refuse a checkpoint whose arrays do not fit ``scene``: every array of the layout
+        the scene implies is there (but `_CHECKPOINT_OPTIONAL`), with its dtype, trailing
+        shape and row count; the contact lists agree in length and index existing spheres
+        and walls; the kinematic state is finite. An `InputError` names the array."""
+        n = scene.n_spheres + scene.n_members
+        rows = {"spheres": n, "walls": len(scene.walls), "bonds": scene.n_bonds,
+                "bodies": scene.n_clumps}
+        layout = {k: (np.dtype(v[0]), tuple(v[1])) for k, v in cls.CHECKPOINT_LAYOUT.items()}
+        if scene.n_bonds:
+            layout["bond_state"] = (np.dtype("f8"), (_core.BOND_NSTATE,))
+            layout["bond_intact"] = (np.dtype("i1"), ())
+        counts = dict(cls._CHECKPOINT_ROWS)
+        if scene.n_clumps:
+            for k in BODY_STATE:
+                layout["body_" + k] = (np.dtype("f8"), (4,) if k == "q" else (3,))
+                counts["body_" + k] = "bodies"
+        file = str(path)
+
+        def fail(name, msg):
+            raise InputError(f"checkpoint array '{name}' {msg}", file, None, name)
+
+        for name, (dtype, trailing) in layout.items():
+            if name not in ck:
+                if name in cls._CHECKPOINT_OPTIONAL:
+                    continue
+                raise InputError(f"the checkpoint lacks the array '{name}', which this scene "
+                                 "needs", file, None, name)
+            a = np.asarray(ck[name])
+            if a.dtype != dtype:
+                fail(name, f"is {a.dtype}, expected {dtype}")
+            if a.ndim != 1 + len(trailing) or a.shape[1:] != trailing:
+                fail(name, f"has shape {a.shape}, expected (rows, "
+                     f"{', '.join(map(str, trailing))})".replace(", )", ")"))
+            what = counts.get(name)
+            if what is not None and len(a) != rows[what]:
+                fail(name, f"has {len(a)} rows; the scene has {rows[what]} {what}")
+        for group in (("pair_i", "pair_j", "pair_history"),
+                      ("wall_sphere", "wall_index", "wall_key", "wall_history")):
+            lens = {k: len(ck[k]) for k in group}
+            if len(set(lens.values())) > 1:
+                fail(group[0], f"and {', '.join(group[1:])} differ in length: {lens}")
+        for name, top in (("pair_i", n), ("pair_j", n), ("wall_sphere", n),
+                          ("wall_index", len(scene.walls))):
+            a = np.asarray(ck[name])
+            if a.size and (a.min() < 0 or a.max() >= top):
+                fail(name, f"holds index {int(a.min() if a.min() < 0 else a.max())}, outside "
+                     f"0 .. {top - 1}")
+        for name in ("x", "v", "w") + tuple(f"body_{k}" for k in ("x", "v", "q", "w")):
+            if name in layout and not np.all(np.isfinite(ck[name])):
+                fail(name, "holds non-finite values")
 
     def __repr__(self):
         return (f"Simulation({self.n_spheres} spheres, {self.n_bodies} clumps, {self.n_walls} "
@@ -831,6 +892,19 @@ def _json_bytes(obj):
     a float's shortest round-trip repr)."""
     return np.frombuffer(json.dumps(obj, sort_keys=True, allow_nan=True).encode("utf-8"),
                          dtype=np.uint8).copy()
+
+
+def _json_array(ck, name, path):
+    """The JSON object in checkpoint array ``name`` (UTF-8 bytes), or an InputError."""
+    try:
+        obj = json.loads(bytes(np.asarray(ck[name], np.uint8)))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise InputError(f"checkpoint array '{name}' is not JSON text: {exc}", str(path), None,
+                         name) from None
+    if not isinstance(obj, dict):
+        raise InputError(f"checkpoint array '{name}' holds {type(obj).__name__}, expected a "
+                         "JSON object", str(path), None, name)
+    return obj
 
 
 def _empty_events():

@@ -2,7 +2,12 @@
 
 The file is HDF5 laid out as netCDF4 and written in SWMR mode, so other processes can read it
 while it grows, and a writer killed at any moment leaves a file holding every frame flushed
-before the kill. The layout and the rules are in ``docs/run-file.md``; the variable tables are
+before the kill. The file is created as ``PATH.part`` and renamed to ``PATH`` (atomically)
+once it is in SWMR mode with its first frame, history sample and checkpoint flushed, so a kill
+during start-up leaves no ``PATH`` at all (an old file of that name is removed first), never
+one that no reader opens. Every dataset with data carries an HDF5 Fletcher32 checksum per
+chunk: a damaged chunk is reported by the readers (`RunFileError` naming the dataset), not
+returned. The layout and the rules are in ``docs/run-file.md``; the variable tables are
 in `ballast.runfile` (whose `checkpoint` module writes the checkpoint group).
 
 Example
@@ -113,6 +118,7 @@ class RunWriter(Operation):
         self._layout = {}
         self._first_state = None
         self._checkpoint = None
+        self._part = self.path + ".part"
         self._check_path()
 
     # ------------------------------------------------------------------ Operation interface
@@ -126,12 +132,18 @@ class RunWriter(Operation):
         if self._h5 is not None:
             raise RuntimeError(f"RunWriter('{self.path}') is already attached to a simulation")
         self._create(sim)
-        self._write_frame(sim)
-        self._write_sample(sim)
-        self.flush()
-        if self.checkpoint_every:
-            self._write_checkpoint(sim, self._first_state)
-        self._first_state = None
+        try:
+            self._write_frame(sim)
+            self._write_sample(sim)
+            self.flush()
+            if self.checkpoint_every:
+                self._write_checkpoint(sim, self._first_state)
+            self._first_state = None
+        finally:
+            # the file is created as PATH.part and takes its name only now, in SWMR mode
+            # with the first frame and checkpoint flushed: a writer killed at any moment
+            # leaves either no PATH or one that every reader opens (docs/run-file.md)
+            os.replace(self._part, self.path)
 
     def act(self, sim):
         """Write a frame and/or a history sample if one is due at ``sim.step``."""
@@ -252,13 +264,19 @@ class RunWriter(Operation):
                                "does not exist")
         if os.path.exists(p) and not self.overwrite:
             raise RunFileError(f"run file '{p}' exists (pass overwrite=True to replace it)")
+        if os.path.exists(p) and not os.path.isfile(p):
+            raise RunFileError(f"cannot create run file '{p}': it exists and is not a regular "
+                               "file (a FIFO or a device?)")
 
     def _create(self, sim):
         import h5netcdf
         import h5py
         self._check_path()
+        self._part = self.path + ".part"
         try:
-            h5 = h5py.File(self.path, "w", libver=rf.WRITE_LIBVER, track_order=True)
+            if os.path.isfile(self.path):
+                os.unlink(self.path)       # replaced: no stale run under the name meanwhile
+            h5 = h5py.File(self._part, "w", libver=rf.WRITE_LIBVER, track_order=True)
         except OSError as exc:
             raise RunFileError(f"cannot create run file '{self.path}': {exc}") from None
         try:
@@ -267,6 +285,10 @@ class RunWriter(Operation):
             h5.swmr_mode = True      # nothing may be created after this line
         except BaseException:
             h5.close()
+            try:
+                os.unlink(self._part)
+            except OSError:
+                pass
             raise
         self._h5, self._nc = h5, nc
         rf.mark_writing(self.path)
@@ -316,11 +338,23 @@ class RunWriter(Operation):
             return tuple(max(sizes[d], 1) for d in v.dims)
 
         def make(group, v, data=None):
+            # every dataset with data carries a Fletcher32 checksum per chunk (HDF5 filter;
+            # it needs chunked storage), so a reader reports a damaged chunk instead of
+            # returning it; scalars and empty arrays cannot be chunked, and HDF5 refuses
+            # filters on variable-length strings (the labels xyz, quat, wall_name ...)
             kw = {}
+            if v.dtype == "str":
+                return rf.create_variable(group, v, data)
             if v.dims and v.dims[0] in rf.UNLIMITED:
                 kw["chunks"] = chunks(v)
+                kw["fletcher32"] = True
                 if v.name in compressed:
                     kw.update(z)
+            elif v.dims and data is not None and np.size(data):
+                shape = np.shape(data)
+                rows = max(1, min(shape[0], (1 << 20) // max(1, int(np.prod(shape[1:])))))
+                kw["chunks"] = (rows,) + tuple(shape[1:])
+                kw["fletcher32"] = True
             return rf.create_variable(group, v, data, **kw)
 
         # ---- root: static and per-frame variables

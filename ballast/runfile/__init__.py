@@ -7,7 +7,8 @@ owns its machine-readable form and is the one place that reads it below xarray:
 
 - `schema`: variable tables, dimensions, root attributes, test descriptions, versions;
 - `errors`: `RunFileError`;
-- `opening`: `open_h5` (SWMR, truncation and schema checks), `complete_counts`;
+- `opening`: `open_h5` (file type, truncation and schema checks; SWMR for a file open for
+  writing), `complete_counts`;
 - `checkpoint`: the two-slot checkpoint, written and read (`read_checkpoint`);
 - `writer_state`: whether a file is being written, closed or left by a crash;
 - `describe`: the summary ``ballast info`` prints;
@@ -31,12 +32,13 @@ from .schema import (CHECKPOINT_SCALARS, CHECKPOINT_SLOTS, CHECKPOINT_UNITS,  # 
                      TEMPLATE_VARIABLES, TEST_ATTRIBUTES, UNLIMITED, WRITE_LIBVER, Key,
                      TestAttribute, Variable, along, checkpoint_trailing_dims, create_variable,
                      key)
-from .opening import (as_scalar, as_str, check_not_truncated, complete_count,  # noqa: F401
-                      complete_counts, open_h5, read_counts, read_scene_text,
-                      shortest_lengths, superblock)
+from .opening import (as_scalar, as_str, check_not_truncated, check_openable,  # noqa: F401
+                      complete_count, complete_counts, damaged, h5_file, open_h5, read_array,
+                      probe_metadata, read_counts, read_scene_text, shortest_lengths, superblock,
+                      superblock_flags)
 from .checkpoint import (CheckpointSlots, checkpoint_layout, define_checkpoint,  # noqa: F401
                          latest_slot, read_checkpoint)
-from .writer_state import (mark_closed, mark_writing, superblock_flags,  # noqa: F401
-                           write_state, written_here)
+from .writer_state import (mark_closed, mark_writing, write_state,  # noqa: F401
+                           written_here)
 from .describe import describe  # noqa: F401
 from .testinfo import check_test_info, read_test_attribute, write_test_attribute  # noqa: F401

@@ -17,7 +17,7 @@ import time as _time
 import numpy as np
 
 from .errors import RunFileError
-from .opening import as_scalar, as_str, open_h5
+from .opening import as_scalar, as_str, damaged, open_h5
 from .schema import (CHECKPOINT_SCALARS, CHECKPOINT_SLOTS, CHECKPOINT_UNITS,
                      CHECKPOINT_VARIABLES, checkpoint_trailing_dims, create_variable)
 
@@ -66,7 +66,7 @@ def define_checkpoint(nc, layout, first_len=None):
             row = max(int(np.prod(trailing, dtype=np.int64)) * stored.itemsize, 1)
             rows = min(max(first_len.get(name, 0), 64), max(64, (1 << 18) // row))
             var = sg.create_variable(name, dims, stored, chunks=(rows,) + tuple(
-                max(int(t), 1) for t in trailing))
+                max(int(t), 1) for t in trailing), fletcher32=True)
             var.attrs["units"] = units
             var.attrs["long_name"] = f"restart state array '{name}'"
             var.attrs["numpy_dtype"] = dtype.str
@@ -161,6 +161,15 @@ def read_checkpoint(path, retries=20):
     one readable. Raises `RunFileError` when the file holds no complete checkpoint.
     """
     path = os.fspath(path)
+    try:
+        return _read_checkpoint(path, retries)
+    except RunFileError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+        raise damaged(path, "its checkpoint", exc) from None
+
+
+def _read_checkpoint(path, retries):
     for _ in range(retries):
         with open_h5(path) as f:
             sg, step = latest_slot(f)
@@ -169,9 +178,20 @@ def read_checkpoint(path, retries=20):
             out = {}
             for name in as_str(sg.attrs.get("arrays", "")).split():
                 ds = sg[name]
-                a = ds[...]
+                try:
+                    a = ds[...]
+                except (OSError, RuntimeError) as exc:      # Fletcher32, filters, cut
+                    raise damaged(path, f"checkpoint array '{name}' ({ds.name})",
+                                  exc) from None
                 want = np.dtype(as_str(ds.attrs.get("numpy_dtype", a.dtype.str)))
-                out[name] = a if a.dtype == want else a.astype(want)
+                if want.kind == "b" and a.dtype == np.int8:
+                    out[name] = a.astype(want)
+                elif want != a.dtype:
+                    raise RunFileError(f"run file '{path}': checkpoint array '{name}' is "
+                                       f"stored as {a.dtype}, its numpy_dtype attribute "
+                                       f"says {want}: damaged")
+                else:
+                    out[name] = a
             scalars = {"step": step, "time": float(sg["time"][()]), "dt": float(sg["dt"][()]),
                        "frame_index": int(sg["frame_index"][()]),
                        "seed": int(as_scalar(f.attrs.get("seed", -1)))}

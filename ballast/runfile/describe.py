@@ -4,7 +4,8 @@ from __future__ import annotations
 import os
 
 from .checkpoint import latest_slot
-from .opening import as_scalar, as_str, complete_counts, open_h5
+from .errors import RunFileError
+from .opening import (as_scalar, as_str, complete_counts, damaged, open_h5, read_array)
 from .schema import CHECKPOINT_SLOTS, READ_KWARGS, SCHEMA, SCHEMA_VERSION
 from .writer_state import write_state
 
@@ -42,19 +43,28 @@ def _format_lines(path):
 def describe(path):
     """A human-readable summary of a run file (``ballast info``); works while it is written."""
     path = os.fspath(path)
+    try:
+        return _describe(path)
+    except RunFileError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError, IndexError) as exc:
+        raise damaged(path, "its frames, history or checkpoint", exc) from None
+
+
+def _describe(path):
     with open_h5(path) as f:     # first: clear errors for a missing or foreign file
         _, detail = write_state(path, f)
         a = {k: as_scalar(v) for k, v in f.attrs.items() if k != "scene"}
-        t = f["time"][...]
+        t = read_array(f["time"])
         counts = complete_counts(f)
         n = counts["frame"]
-        steps = f["step"][:n]
+        steps = read_array(f["step"], slice(0, n))
         ns, nw = f["radius"].shape[0], f["wall_name"].shape[0]
         nb, nbond = f["orientation"].shape[1], f["bond_intact"].shape[1]
-        walls = [as_str(w) for w in f["wall_name"][...]]
-        per_frame = f["contacts/frame_count"][:n]
+        walls = [as_str(w) for w in read_array(f["wall_name"])]
+        per_frame = read_array(f["contacts/frame_count"], slice(0, n))
         recorded = int(as_scalar(f["contacts"].attrs.get("recorded", 1)))
-        ht = f["history/time"][...]
+        ht = read_array(f["history/time"])
         nh, ne = counts["sample"], counts["event"]
         sg, ck = latest_slot(f)
         if sg is not None:

@@ -1,14 +1,20 @@
-"""Opening a run file: SWMR read, the truncation and schema checks, the complete counts.
+"""Opening a run file: the file-type, truncation and schema checks, the complete counts.
 
-Always open with ``swmr=True`` (`READ_KWARGS`): it works on a closed file, on a file being
-written and on a file left by a crashed writer (whose "open for write" flag stays set, so a
-plain open fails). An entry (frame, history sample, event) counts as complete when its
+Before HDF5 sees a path, `check_openable` stats it (never opening it: a FIFO would block the
+open) and refuses anything but a regular file, and `check_not_truncated` compares the file's
+size with the end-of-file address in its superblock. Always open with ``swmr=True``
+(`READ_KWARGS`): it works on a closed file, on a file being written and on a file left by a
+crashed writer (whose "open for write" flag stays set, so a plain open fails). An SWMR reader
+retries every metadata read that fails its checksum, with growing sleeps, for minutes, so a
+file closed cleanly (superblock flags clear) has its metadata walked first with a plain open
+(`probe_metadata`), which fails at once on damage. An entry (frame, history sample, event) counts as complete when its
 ``time`` is written (finite: the fill value is NaN) and every variable along its dimension
 is already that long (the writer resizes them one by one).
 """
 from __future__ import annotations
 
 import os
+import stat
 
 import numpy as np
 
@@ -49,6 +55,68 @@ def superblock(path):
     return None
 
 
+def superblock_flags(path):
+    """HDF5 file consistency flags (byte 11 of a version 2/3 superblock), or None if the
+    superblock is not one of those.
+
+    Bit 0 is set while the file is open for writing and bit 2 while it is open for SWMR
+    writing; HDF5 clears them on a clean close, so a crashed writer leaves them set.
+    """
+    found = superblock(path)
+    if found is None:
+        return None
+    head = found[1]
+    return head[11] if len(head) >= 12 and head[8] >= 2 else None
+
+
+def probe_metadata(path):
+    """Walk the HDF5 metadata of a file closed cleanly with a plain (non-SWMR) open: every
+    object header, attribute index and chunk index. An SWMR reader retries each metadata
+    read that fails its checksum, with growing sleeps, for minutes, so damaged metadata would
+    hang it; a plain open fails at once, and is then reported here as a `RunFileError`."""
+    import h5py
+
+    def visit(name, obj):
+        obj.attrs.keys()
+        if isinstance(obj, h5py.Dataset) and obj.chunks:
+            obj.id.get_num_chunks()
+    try:
+        with h5py.File(path, "r") as f:
+            f.attrs.keys()
+            f.visititems(visit)
+    except (OSError, RuntimeError, ValueError, KeyError) as exc:
+        if "already open" in str(exc) or "not the same" in str(exc):
+            return          # this process has it open in another mode: HDF5 read it before
+        raise damaged(path, "its HDF5 metadata", exc) from None
+
+
+def check_openable(path):
+    """Refuse a path that is missing or not a regular file (directory, FIFO, device,
+    socket), from its ``stat`` alone: opening a FIFO blocks until a writer appears."""
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        part = path + ".part"
+        if os.path.exists(part):
+            raise RunFileError(f"run file '{path}' does not exist; '{part}' is the file of a "
+                               "writer that stopped before its first frame was complete "
+                               "(killed during start-up): it holds no frame") from None
+        raise RunFileError(f"run file '{path}' does not exist") from None
+    except OSError as exc:
+        raise RunFileError(f"cannot open run file '{path}': {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise RunFileError(f"run file '{path}' is a directory")
+    if not stat.S_ISREG(st.st_mode):
+        kind = ("a FIFO (named pipe)" if stat.S_ISFIFO(st.st_mode) else
+                "a character device" if stat.S_ISCHR(st.st_mode) else
+                "a block device" if stat.S_ISBLK(st.st_mode) else
+                "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file")
+        raise RunFileError(f"run file '{path}' is {kind}, not a regular file: refused "
+                           "(reading it could block or never end)")
+    return st
+
+
 def check_not_truncated(path):
     """Refuse a file shorter than the end-of-file address in its superblock.
 
@@ -61,7 +129,10 @@ def check_not_truncated(path):
     if found is None:
         return
     offset, head = found
-    if len(head) < 36 or head[8] < 2 or head[9] != 8:
+    if len(head) < 12 or (head[8] >= 2 and len(head) < 48):
+        raise RunFileError(f"cannot open run file '{path}': truncated ({size} bytes, the "
+                           "file ends inside the HDF5 superblock)")
+    if head[8] < 2 or head[9] != 8:
         return          # another superblock layout: let HDF5 judge
     eof = int.from_bytes(head[28:36], "little")
     if offset + eof > size:
@@ -72,22 +143,15 @@ def check_not_truncated(path):
 def open_h5(path):
     """The run file as a read-only ``h5py.File`` in SWMR read mode, after checking it.
 
-    Raises `RunFileError` naming the path for a missing, truncated, foreign or damaged file,
-    and for a ``schema_version`` this reader does not know.
+    Raises `RunFileError` naming the path for a missing, non-regular (FIFO, device,
+    directory), truncated, foreign or damaged file, and for a ``schema_version`` this reader
+    does not know (every reader opens through here, so an unknown version is refused
+    everywhere).
     """
-    import h5py
     path = os.fspath(path)
-    if not os.path.exists(path):
-        raise RunFileError(f"run file '{path}' does not exist")
-    if os.path.isdir(path):
-        raise RunFileError(f"run file '{path}' is a directory")
+    check_openable(path)
     check_not_truncated(path)
-    try:
-        f = h5py.File(path, "r", **READ_KWARGS)
-    except OSError as exc:
-        size = os.path.getsize(path)
-        raise RunFileError(f"cannot open run file '{path}' ({size} bytes): not an HDF5 file, "
-                           f"or truncated ({exc})") from None
+    f = h5_file(path)
     try:
         if "schema" not in f.attrs:
             raise RunFileError(f"'{path}' is not a {SCHEMA} run file: HDF5 without a "
@@ -95,7 +159,11 @@ def open_h5(path):
         schema = as_str(f.attrs["schema"])
         if schema != SCHEMA:
             raise RunFileError(f"'{path}' is not a {SCHEMA} run file (schema '{schema}')")
-        version = int(as_scalar(f.attrs.get("schema_version", -1)))
+        raw = as_scalar(f.attrs.get("schema_version"))
+        version = raw if isinstance(raw, int) and not isinstance(raw, bool) else repr(raw)
+        if raw is None:
+            raise RunFileError(f"'{path}' is a damaged {SCHEMA} file: no 'schema_version' "
+                               "root attribute")
         if version not in SCHEMA_VERSIONS:
             raise RunFileError(f"'{path}' has {SCHEMA} schema_version {version}; this reader "
                                f"knows {', '.join(map(str, SCHEMA_VERSIONS))}")
@@ -111,6 +179,45 @@ def open_h5(path):
         raise RunFileError(f"cannot read run file '{path}' ({os.path.getsize(path)} bytes): "
                            f"truncated or damaged ({type(exc).__name__}: {exc})") from None
     return f
+
+
+def h5_file(path):
+    """``h5py.File(path, "r", swmr=True)`` (`READ_KWARGS`), after `probe_metadata` where
+    the superblock says the file was closed cleanly; an HDF5 error is a `RunFileError`.
+
+    SWMR read works on a closed file, on a file being written and on a file left by a killed
+    writer (whose "open for write" flag stays set, so a plain open fails on it)."""
+    import h5py
+    flags = superblock_flags(path)
+    if flags is not None and not flags & 0b101:
+        probe_metadata(path)
+    try:
+        return h5py.File(path, "r", **READ_KWARGS)
+    except (OSError, RuntimeError, ValueError) as exc:
+        size = os.path.getsize(path)
+        raise RunFileError(f"cannot open run file '{path}' ({size} bytes): not an HDF5 file, "
+                           f"or truncated or damaged ({exc})") from None
+
+
+def damaged(path, what, exc):
+    """The `RunFileError` for an HDF5 read of ``what`` (a dataset, a group) that failed:
+    a checksum mismatch (Fletcher32, metadata), a filter error, a cut-off file."""
+    msg = str(exc)
+    low = msg.lower()
+    why = ("checksum mismatch or corrupt chunk: the bytes on disk changed after they were "
+           "written (every run-file dataset carries a Fletcher32 checksum)"
+           if "checksum" in low or "filter" in low else "truncated or damaged")
+    return RunFileError(f"run file '{path}': cannot read {what}: {why} "
+                        f"({type(exc).__name__}: {msg})")
+
+
+def read_array(ds, key=Ellipsis):
+    """``ds[key]`` of an h5py dataset; an HDF5 read error (checksum, filter, cut file) is a
+    `RunFileError` naming the file and the dataset."""
+    try:
+        return ds[key]
+    except (OSError, RuntimeError) as exc:
+        raise damaged(ds.file.filename, f"dataset '{ds.name}'", exc) from None
 
 
 def complete_count(time_values):
@@ -144,11 +251,12 @@ def complete_counts(f):
             if dim == "contact":
                 continue
             t = f["time" if group == "/" else f"{group}/time"]
-            out[dim] = _shortest(f, dim, complete_count(t[...]))
+            out[dim] = _shortest(f, dim, complete_count(read_array(t)))
         n = out["frame"]
         end = 0
         if n:
-            end = int(f["contacts/frame_start"][n - 1] + f["contacts/frame_count"][n - 1])
+            end = int(read_array(f["contacts/frame_start"], n - 1)
+                      + read_array(f["contacts/frame_count"], n - 1))
         out["contact"] = _shortest(f, "contact", end)
         if out["contact"] < end:     # contacts are written before their frame's arrays
             raise RunFileError(f"run file '{f.filename}': frame {n - 1} ends at contact "

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 import socket
 
-from .opening import as_scalar, as_str, open_h5, superblock
+from .opening import as_scalar, as_str, open_h5, superblock_flags  # noqa: F401
 
 #: real paths of run files open for writing in this process
 _OPEN_FILES: set[str] = set()
@@ -31,20 +31,6 @@ def mark_closed(path):
 def written_here(path):
     """True if this process has ``path`` open for writing (a `RunWriter` is attached)."""
     return os.path.realpath(path) in _OPEN_FILES
-
-
-def superblock_flags(path):
-    """HDF5 file consistency flags (byte 11 of a version 2/3 superblock), or None if the
-    superblock is not one of those.
-
-    Bit 0 is set while the file is open for writing and bit 2 while it is open for SWMR
-    writing; HDF5 clears them on a clean close, so a crashed writer leaves them set.
-    """
-    found = superblock(path)
-    if found is None:
-        return None
-    head = found[1]
-    return head[11] if len(head) >= 12 and head[8] >= 2 else None
 
 
 def write_state(path, f=None):

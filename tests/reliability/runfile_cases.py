@@ -41,12 +41,13 @@ def child_env():
 
 
 def scene():
-    """Three spheres above a floor, two of them touching: contacts from the first frame."""
+    """Two spheres resting on a floor (touching it and each other, about their static
+    overlap) and one falling onto them: contacts in every frame."""
     import ballast
     s = ballast.Scene(gravity=(0.0, 0.0, -9.81))
     s.add_material("granite", density=2700.0, normal_stiffness=1e5, restitution=0.5,
                    friction=0.5)
-    s.add_spheres([(0, 0, 0.0105), (0.0199, 0, 0.0105), (0.005, 0.003, 0.04)], 0.01,
+    s.add_spheres([(0, 0, 0.01 - 1e-6), (0.0199, 0, 0.01 - 1e-6), (0.005, 0.003, 0.04)], 0.01,
                   "granite")
     s.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="granite", name="floor")
     return s
@@ -131,6 +132,40 @@ def chunk_offset(path, name, index=0):
         return info.byte_offset, info.size
 
 
+#: the cases of `make_cases`, in order (known before the files exist: pytest's parameters)
+CASE_NAMES = (
+    "good", "missing", "empty", "signature-only", "superblock-only",
+    *(f"cut-{p:02d}pct" for p in (1, 5, 10, 25, 50, 75, 90, 95, 99)), "cut-1-byte",
+    "zeros", "zeros-4k-middle", "text", "random", "garbage-time-chunk",
+    "garbage-position-chunk", "garbage-checkpoint-chunk", "appended-garbage",
+    "foreign-hdf5", "plain-hdf5", "netcdf4", "netcdf3", "schema-version-2",
+    "schema-version-missing", "schema-version-text", "schema-other", "no-position",
+    "scene-not-toml", "cut-between-resizes", "frame-begun-not-finished",
+    "checkpoint-v-1-row", "checkpoint-pair-index", "checkpoint-x-dtype", "checkpoint-none",
+    "fifo", "directory", "dev-zero", "dev-null", "killed-at-start", "killed-mid-run")
+
+#: what a clean error must say (a regular expression), beyond naming the file
+MESSAGES = {
+    **{f"cut-{p:02d}pct": "truncated" for p in (1, 5, 10, 25, 50, 75, 90, 95, 99)},
+    "cut-1-byte": "truncated", "signature-only": "truncated", "superblock-only": "truncated",
+    "missing": "does not exist", "empty": "not an HDF5 file",
+    "garbage-time-chunk": "dataset '/time'.*checksum",
+    "garbage-position-chunk": "dataset '/position'",
+    "garbage-checkpoint-chunk": "checkpoint array 'v'.*checksum",
+    "schema-version-2": "schema_version 2; this reader knows 1",
+    "schema-version-missing": "no 'schema_version'",
+    "schema-version-text": "schema_version 'one'",
+    "schema-other": "not a ballastdem-run run file", "foreign-hdf5": "not a ballastdem-run",
+    "plain-hdf5": "not a ballastdem-run", "netcdf4": "not a ballastdem-run",
+    "no-position": "missing position",
+    "checkpoint-v-1-row": "'v' has 1 rows; the scene has 3 spheres",
+    "checkpoint-pair-index": "index 1000000000, outside 0 .. 2",
+    "checkpoint-x-dtype": "'x'", "checkpoint-none": "no complete checkpoint",
+    "fifo": "is a FIFO", "directory": "is a directory", "dev-zero": "character device",
+    "dev-null": "character device", "killed-at-start": "does not exist.*killed during start-up",
+}
+
+
 def make_cases(good, d):
     """The damaged-file matrix derived from the run file ``good`` in folder ``d``."""
     import h5py
@@ -159,7 +194,9 @@ def make_cases(good, d):
     put("cut-1-byte", data[:-1])
     put("zeros", bytes(size))
     mid = size // 2 // 4096 * 4096
-    put("zeros-4k-middle", data[:mid] + bytes(4096) + data[mid + 4096:])
+    # (frame data: the restart, reading the checkpoint only, may accept it)
+    put("zeros-4k-middle", data[:mid] + bytes(4096) + data[mid + 4096:],
+        {"*": ("error",), "restart": ("either", FRAMES)})
     put("text", b"time,step,position\n0,0,1.0\n" * 50)
     put("random", np.random.default_rng(17).bytes(size))
     # garbage over data chunks: must be reported, not returned
@@ -167,7 +204,9 @@ def make_cases(good, d):
     # (the restart reads the checkpoint only: frame data damaged elsewhere is no concern)
     frame_bad = {"*": ("error",), "restart": ("frames", FRAMES)}
     for name, ds, due in (("garbage-time-chunk", "time", frame_bad),
-                          ("garbage-position-chunk", "position", frame_bad),
+                          # `ballast info` reads no positions: for it the file is fine
+                          ("garbage-position-chunk", "position",
+                           {**frame_bad, "info": ("frames", FRAMES)}),
                           ("garbage-checkpoint-chunk", "checkpoint/slot1/v",
                            {"*": ("frames", FRAMES), "restart": ("error",)})):
         off, n = chunk_offset(good, ds, 0)
@@ -230,8 +269,9 @@ def make_cases(good, d):
 
     def pair_out_of_range(f):
         g = f[current_slot(f)]
-        if g["pair_i"].shape[0]:
-            g["pair_i"][0] = 10 ** 9
+        name = "pair_j" if g["pair_j"].shape[0] else "wall_sphere"
+        assert g[name].shape[0], "the good run has no contact at its last checkpoint"
+        g[name][0] = 10 ** 9
     edited("checkpoint-pair-index", pair_out_of_range, ck_bad)
 
     def wrong_dtype(f):
@@ -381,7 +421,7 @@ def counts(res):
 
 if __name__ == "__main__":           # python tests/reliability/runfile_cases.py [DIR]
     import tempfile
-    sys.path.insert(0, str(HERE))
+    sys.path[:0] = [str(ROOT), str(HERE)]      # this checkout's ballast, not an installed one
     d = Path(sys.argv[1] if len(sys.argv) > 1 else tempfile.mkdtemp())
     d.mkdir(parents=True, exist_ok=True)
     good = write_run(d / "good.h5")

@@ -104,6 +104,9 @@ READERS = {"info": read_info, "open_run": read_open_run, "dataset": read_dataset
 
 
 def main():
+    import ballast  # noqa: F401  (imported before the first request, so that a request's
+    import analysis  # noqa: F401  time is the reader's own: the "within a second" checks)
+    import xarray  # noqa: F401
     from ballast.errors import InputError
     from ballast.runfile import RunFileError
     print(json.dumps({"ready": True}), flush=True)
