@@ -347,14 +347,14 @@ class RunWriter(Operation):
                 return rf.create_variable(group, v, data)
             if v.dims and v.dims[0] in rf.UNLIMITED:
                 kw["chunks"] = chunks(v)
-                kw["fletcher32"] = True
+                kw.update(rf.schema.CHECKSUM)
                 if v.name in compressed:
                     kw.update(z)
             elif v.dims and data is not None and np.size(data):
                 shape = np.shape(data)
                 rows = max(1, min(shape[0], (1 << 20) // max(1, int(np.prod(shape[1:])))))
                 kw["chunks"] = (rows,) + tuple(shape[1:])
-                kw["fletcher32"] = True
+                kw.update(rf.schema.CHECKSUM)
             return rf.create_variable(group, v, data, **kw)
 
         # ---- root: static and per-frame variables

@@ -18,6 +18,7 @@ import numpy as np
 
 from .errors import RunFileError
 from .opening import as_scalar, as_str, damaged, open_h5
+from . import schema
 from .schema import (CHECKPOINT_SCALARS, CHECKPOINT_SLOTS, CHECKPOINT_UNITS,
                      CHECKPOINT_VARIABLES, checkpoint_trailing_dims, create_variable)
 
@@ -66,7 +67,7 @@ def define_checkpoint(nc, layout, first_len=None):
             row = max(int(np.prod(trailing, dtype=np.int64)) * stored.itemsize, 1)
             rows = min(max(first_len.get(name, 0), 64), max(64, (1 << 18) // row))
             var = sg.create_variable(name, dims, stored, chunks=(rows,) + tuple(
-                max(int(t), 1) for t in trailing), fletcher32=True)
+                max(int(t), 1) for t in trailing), **schema.CHECKSUM)
             var.attrs["units"] = units
             var.attrs["long_name"] = f"restart state array '{name}'"
             var.attrs["numpy_dtype"] = dtype.str

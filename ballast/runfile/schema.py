@@ -15,6 +15,9 @@ SCHEMA_VERSIONS = (1,)
 
 #: keyword arguments for ``h5py.File`` (and xarray's ``driver_kwds``) that every reader uses
 READ_KWARGS = {"swmr": True, "libver": "latest"}
+#: the checksum filter of every dataset written with data (HDF5 Fletcher32, one per chunk):
+#: a reader then reports a damaged chunk instead of returning it (needs chunked storage)
+CHECKSUM = {"fletcher32": True}
 #: the format the writer creates: v110 supports SWMR and is read by HDF5 1.10 tools
 #: (``"latest"`` would mean the HDF5 2.0 format with the bundled library)
 WRITE_LIBVER = ("v110", "v110")
