@@ -71,18 +71,19 @@ def superblock_flags(path):
 
 def probe_metadata(path):
     """Walk the HDF5 metadata of a file closed cleanly with a plain (non-SWMR) open: every
-    object header, attribute index and chunk index. An SWMR reader retries each metadata
+    object header, attribute (names and values) and chunk index. An SWMR reader retries each metadata
     read that fails its checksum, with growing sleeps, for minutes, so damaged metadata would
     hang it; a plain open fails at once, and is then reported here as a `RunFileError`."""
     import h5py
 
     def visit(name, obj):
-        obj.attrs.keys()
+        for k in obj.attrs:          # the values too: large ones live in a fractal heap
+            obj.attrs[k]
         if isinstance(obj, h5py.Dataset) and obj.chunks:
             obj.id.get_num_chunks()
     try:
         with h5py.File(path, "r") as f:
-            f.attrs.keys()
+            visit("/", f)
             f.visititems(visit)
     except (OSError, RuntimeError, ValueError, KeyError) as exc:
         if "already open" in str(exc) or "not the same" in str(exc):
@@ -204,7 +205,9 @@ def damaged(path, what, exc):
     a checksum mismatch (Fletcher32, metadata), a filter error, a cut-off file."""
     msg = str(exc)
     low = msg.lower()
-    why = ("checksum mismatch or corrupt chunk: the bytes on disk changed after they were "
+    why = ("HDF5 metadata checksum mismatch: the bytes on disk changed after they were "
+           "written" if "metadata" in low and "checksum" in low else
+           "checksum mismatch or corrupt chunk: the bytes on disk changed after they were "
            "written (every run-file dataset carries a Fletcher32 checksum)"
            if "checksum" in low or "filter" in low else "truncated or damaged")
     return RunFileError(f"run file '{path}': cannot read {what}: {why} "

@@ -7,8 +7,8 @@ as no answer within its timeout, or as the process gone: the parent then starts 
 
 The readers are the public functions behind each way of reading a run (``ballast info`` is
 `ballast.runfile.describe`, ``ballast run --restart`` is `Simulation.restart` after the
-stored scene's ``[run]`` table, as in ``ballast/cli/run.py``), so the outcome is judged by the
-exception class: `RunFileError` / `InputError` are clean, anything else is a traceback.
+stored scene's ``[run]`` table, as in ``ballast/cli/run.py``, then 10 steps), so the
+outcome is judged by the exception class: `RunFileError` / `InputError` are clean, anything else is a traceback.
 """
 import hashlib
 import json
@@ -86,15 +86,7 @@ def read_restart(path, out):
     kw = simulation_kwargs(rs, overrides={"threads": 1}, exclude=("dt", "force_dt", "seed"))
     sim = ballast.Simulation.restart(path, progress=False, **kw)
     step, x = int(sim.step), sim.spheres.position.copy()
-    import tempfile
-    fd, target = tempfile.mkstemp(suffix=".h5", dir=out)
-    os.close(fd)
-    w = sim.add(ballast.RunWriter(target, every=5))
-    try:
-        sim.run(steps=10)
-    finally:
-        w.close()
-        os.unlink(target)
+    sim.run(steps=10)          # (no new run file: creating one is the writer's, tested apart)
     ok = bool(np.all(np.isfinite(sim.spheres.position)))
     return {"step": step, "x": sha(x), "finite": ok}
 

@@ -4,9 +4,9 @@ The matrix (`runfile_cases.make_cases`: truncations at 1 % .. 99 % and one byte,
 garbage over data chunks, foreign HDF5 and netCDF files, wrong schema versions, bad
 checkpoint arrays, FIFO, devices, files of writers killed with SIGKILL) is read by
 ``ballast info`` (`describe`), `analysis.open_run`, ``xr.open_dataset(engine="ballast")``,
-``xr.open_datatree(engine="ballast")`` and the restart (`Simulation.restart` and 10 steps
-written), each in a reader process under a timeout, so a hang or a crash fails its case
-instead of the suite. Each case asserts its exact outcome class: a clean `RunFileError` /
+``xr.open_datatree(engine="ballast")`` and the restart (`Simulation.restart`, 10 steps),
+each in a reader process under a timeout, so a hang or a crash fails its case instead of
+the suite. Each case asserts its exact outcome class: a clean `RunFileError` /
 `InputError` saying what is wrong (`runfile_cases.MESSAGES`), or the file accepted with the
 content it really holds, bitwise (the frames of the same deterministic run), nothing more.
 """
