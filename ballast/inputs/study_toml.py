@@ -18,10 +18,10 @@ from .toml_locator import LocatedErrors
 
 __all__ = ["validate_study", "STUDY_TABLES"]
 
-STUDY_TYPES = ("cyclic_box", "sand", "crushing")
+STUDY_TYPES = ("cyclic_box", "sand", "crushing", "triaxial")
 #: top-level tables of a study file
 STUDY_TABLES = ("study", "materials", "specimen", "load", "test", "sand", "level", "crushing",
-                "run")
+                "triaxial", "run")
 #: materials a study uses
 MATERIALS = ("ballast", "wall", "sand", "crushing_ballast", "crushing_wall")
 
@@ -73,6 +73,28 @@ CRUSHING = {"spheres_per_stone": ("int", 1, 10000), "bond": ("any",),
             "records": ("int", 1, None), "seat_stress": _R("modulus", 0.0)}
 _TABLES = {"specimen": SPECIMEN, "test": TEST, "sand": SAND, "level": LEVEL,
            "crushing": CRUSHING}
+# a triaxial study: [specimen] = arguments of triaxial.layered_specimen, [test] = of
+# triaxial.build, [triaxial] = the test's five SI settings (required; the table of keys with
+# units is `ballast.scenes.study.TRIAXIAL_KEYS`, which checks them again after --set)
+TRIAXIAL_SPECIMEN = {
+    "diameter": _POS_LEN, "height": _POS_LEN, "gradation": ("gradation",),
+    "scale": _R("ratio", 0.0, True), "layers": ("int", 1, 1000),
+    "porosity_target": _R("ratio", 0.0, True, 1.0, True), "compaction_friction": _R("ratio", 0.0),
+    "cc": _FRACTION, "kind": ("any",), "local_damping": _R("ratio", 0.0, False, 1.0, True),
+    "dt_factor": _FRACTION, "contact_law": ("choice", ("linear", "hertz")),
+    "segments": ("int", 3, 4096), "cache": ("path",), "restart": ("bool",),
+}
+TRIAXIAL_TEST_KEYS = {
+    "consolidation_time": _R("time", 0.0, True), "ramp_time": _R("time", 0.0, True),
+    "alpha": _R("ratio", 0.0), "n_theta": ("int", 1, 4096), "n_z": ("int", 1, 4096),
+    "bands": ("int", 1, 1000), "membrane_every": ("int", 1, None),
+    "servo_every": ("int", 1, None), "v_max": _R("speed", 0.0, True),
+    "local_damping": _R("ratio", 0.0, False, 1.0, True),
+    "contact_law": ("choice", ("linear", "hertz")), "dt_factor": _FRACTION,
+}
+TRIAXIAL = {"confining_pressure": _R("modulus", 0.0, True), "deviator_min": _R("modulus", 0.0),
+            "deviator_max": _R("modulus", 0.0, True), "frequency": _R("frequency", 0.0, True),
+            "cycles": ("int", 1, None)}
 
 
 class _StudyReader(LocatedErrors):
@@ -212,10 +234,19 @@ class _StudyReader(LocatedErrors):
             self.value(st["output"], ("path",), ("study", "output"))
         self.materials(self.table(d, "materials"), kind)
         sp = self.table(d, "specimen")
-        if "region" not in sp:
-            self.fail("[specimen] needs region = {type = \"box\", lo = [...], hi = [...]}",
-                      ("specimen",), "region")
-        for name, spec in _TABLES.items():
+        if kind == "triaxial":
+            tables = {"specimen": TRIAXIAL_SPECIMEN, "test": TRIAXIAL_TEST_KEYS,
+                      "triaxial": TRIAXIAL}
+            tx = self.table(d, "triaxial")
+            for k in TRIAXIAL:
+                if k not in tx:
+                    self.fail(f"a triaxial study needs {k} in [triaxial]", ("triaxial",), k)
+        else:
+            tables = _TABLES
+            if "region" not in sp:
+                self.fail("[specimen] needs region = {type = \"box\", lo = [...], hi = [...]}",
+                          ("specimen",), "region")
+        for name, spec in tables.items():
             t = self.table(d, name, required=False)
             self.keys(t, tuple(spec), (name,), f"[{name}]")
             for k, v in t.items():
