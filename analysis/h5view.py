@@ -85,10 +85,15 @@ class H5Array(BackendArray):
                 if self.strings:
                     a = np.asarray(ds.asstr()[key], dtype=object)
                 else:
-                    a = np.asarray(ds[key])
+                    # read_array: a damaged chunk is a RunFileError, the stale checksum
+                    # of a chunk that a writer was rewriting is read through
+                    from ballast.runfile import read_array
+                    a = np.asarray(read_array(ds, key))
             except (OSError, RuntimeError, KeyError) as exc:
                 # a Fletcher32 checksum or a filter that fails, a chunk past the end
-                from ballast.runfile import damaged
+                from ballast.runfile import RunFileError, damaged
+                if isinstance(exc, RunFileError):
+                    raise
                 raise damaged(f.filename, f"dataset '{self.name}'", exc) from None
         return a
 

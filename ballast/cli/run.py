@@ -97,10 +97,9 @@ def cmd_run(args):
 
 def cmd_info(args):
     from ..runfile import describe
-    from ..errors import InputError
     for p in args.runs:
-        if not os.path.exists(p):
-            raise InputError("no such run file", p, None, "run")
+        # describe refuses a missing file itself (a RunFileError: exit 2), naming the
+        # '.part' of a writer killed during start-up where there is one
         print(describe(p))
     return 0
 

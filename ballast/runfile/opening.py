@@ -216,11 +216,53 @@ def damaged(path, what, exc):
 
 def read_array(ds, key=Ellipsis):
     """``ds[key]`` of an h5py dataset; an HDF5 read error (checksum, filter, cut file) is a
-    `RunFileError` naming the file and the dataset."""
+    `RunFileError` naming the file and the dataset.
+
+    One checksum failure is expected and read through: in a file whose writer has not closed
+    it (still running, or killed: the superblock's write flags are set), the last chunk of a
+    dataset that grows is rewritten in place when rows are appended to it, and a writer
+    stopped inside that rewrite leaves the chunk's Fletcher32 checksum stale while the rows
+    already in it keep their bytes (HDF5 writes the whole chunk from its cache, the old rows
+    unchanged). Such a dataset is read again with the checksum check off; the callers ask
+    only for the rows complete in every variable (`complete_counts`), so what is returned
+    was written whole before. A file closed cleanly gets no such allowance."""
     try:
         return ds[key]
     except (OSError, RuntimeError) as exc:
-        raise damaged(ds.file.filename, f"dataset '{ds.name}'", exc) from None
+        path = ds.file.filename
+        if _stale_tail_allowed(ds, path, exc):
+            try:
+                return _read_unchecked(ds)[key]
+            except (OSError, RuntimeError):
+                pass
+        raise damaged(path, f"dataset '{ds.name}'", exc) from None
+
+
+def _stale_tail_allowed(ds, path, exc):
+    """Whether a read error of ``ds`` may be a chunk rewritten in place by a writer that has
+    not closed the file (`read_array`): a filter (checksum) failure, on a chunked dataset
+    that grows, in a file whose superblock still has its write flags set."""
+    low = str(exc).lower()
+    if "filter" not in low and "checksum" not in low:
+        return False
+    if ds.chunks is None or not ds.maxshape or ds.maxshape[0] is not None:
+        return False
+    try:
+        flags = superblock_flags(path)
+    except OSError:
+        return False
+    return flags is not None and bool(flags & 0b101)
+
+
+def _read_unchecked(ds):
+    """The whole of ``ds`` read with HDF5's error-detection (Fletcher32) check off."""
+    import h5py
+    dxpl = h5py.h5p.create(h5py.h5p.DATASET_XFER)
+    dxpl.set_edc_check(h5py.h5z.DISABLE_EDC)
+    out = np.empty(ds.shape, dtype=ds.dtype)
+    if out.size:
+        ds.id.read(h5py.h5s.ALL, h5py.h5s.ALL, out, dxpl=dxpl)
+    return out
 
 
 def complete_count(time_values):
