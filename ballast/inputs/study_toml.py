@@ -18,10 +18,10 @@ from .toml_locator import LocatedErrors
 
 __all__ = ["validate_study", "STUDY_TABLES"]
 
-STUDY_TYPES = ("cyclic_box", "sand", "crushing")
+STUDY_TYPES = ("cyclic_box", "sand", "crushing", "triaxial")
 #: top-level tables of a study file
 STUDY_TABLES = ("study", "materials", "specimen", "load", "test", "sand", "level", "crushing",
-                "run")
+                "triaxial", "run")
 #: materials a study uses
 MATERIALS = ("ballast", "wall", "sand", "crushing_ballast", "crushing_wall")
 
@@ -73,6 +73,28 @@ CRUSHING = {"spheres_per_stone": ("int", 1, 10000), "bond": ("any",),
             "records": ("int", 1, None), "seat_stress": _R("modulus", 0.0)}
 _TABLES = {"specimen": SPECIMEN, "test": TEST, "sand": SAND, "level": LEVEL,
            "crushing": CRUSHING}
+# a triaxial study (ballast.scenes.triaxial): [specimen] is layered_specimen's, [test] build's;
+# [triaxial]'s keys are ballast.scenes.study.TRIAXIAL_KEYS (their presence and order, q_min <
+# q_max, are checked there, after any --set)
+TRIAXIAL_SPECIMEN = {
+    "diameter": _POS_LEN, "height": _POS_LEN, "gradation": ("gradation",),
+    "scale": _R("ratio", 0.0, True), "layers": ("int", 1, None),
+    "porosity_target": _R("ratio", 0.0, True, 1.0, True),
+    "compaction_friction": _R("ratio", 0.0), "cc": _FRACTION, "kind": ("any",),
+    "local_damping": _R("ratio", 0.0, False, 1.0, True), "dt_factor": _FRACTION,
+    "contact_law": ("choice", ("linear", "hertz")), "segments": ("int", 3, None),
+    "cache": ("path",), "restart": ("bool",)}
+TRIAXIAL_TEST = {
+    "consolidation_time": _R("time", 0.0), "ramp_time": _R("time", 0.0),
+    "alpha": _R("ratio", 0.0, True, 1.0), "n_theta": ("int", 1, None), "n_z": ("int", 1, None),
+    "bands": ("int", 1, None), "membrane_every": ("int", 1, None),
+    "servo_every": ("int", 1, None), "v_max": _R("speed", 0.0, True),
+    "local_damping": _R("ratio", 0.0, False, 1.0, True),
+    "contact_law": ("choice", ("linear", "hertz")), "dt_factor": _FRACTION}
+TRIAXIAL = {"confining_pressure": _R("modulus", 0.0, True), "deviator_min": _R("modulus", 0.0),
+            "deviator_max": _R("modulus", 0.0, True), "frequency": _R("frequency", 0.0, True),
+            "cycles": ("int", 1, None)}
+_TRIAXIAL_TABLES = {"specimen": TRIAXIAL_SPECIMEN, "test": TRIAXIAL_TEST, "triaxial": TRIAXIAL}
 
 
 class _StudyReader(LocatedErrors):
@@ -212,10 +234,16 @@ class _StudyReader(LocatedErrors):
             self.value(st["output"], ("path",), ("study", "output"))
         self.materials(self.table(d, "materials"), kind)
         sp = self.table(d, "specimen")
-        if "region" not in sp:
+        if kind != "triaxial" and "region" not in sp:
             self.fail("[specimen] needs region = {type = \"box\", lo = [...], hi = [...]}",
                       ("specimen",), "region")
-        for name, spec in _TABLES.items():
+        if kind == "triaxial":
+            self.table(d, "triaxial")
+        elif "triaxial" in d:
+            self.fail(f"[triaxial] belongs to a study of type \"triaxial\", not {kind!r}",
+                      ("triaxial",), "triaxial")
+        tables = _TRIAXIAL_TABLES if kind == "triaxial" else _TABLES
+        for name, spec in tables.items():
             t = self.table(d, name, required=False)
             self.keys(t, tuple(spec), (name,), f"[{name}]")
             for k, v in t.items():
