@@ -29,7 +29,13 @@ compression is positive.
   envelope area ``sum(outer dtheta dz)``. In statics the contact forces on a sphere balance
   its weight (vertical) and the membrane force, so this is the pressure the specimen carries
   at the membrane; it differs from the applied one by the stones' radial inertia and by empty
-  cells.
+  cells. A clump (``body_of``) is one stone: its members' contact forces are summed (the
+  forces between its members are internal), and the sum is projected on the resultant
+  direction of the membrane's normals at its membrane members (the outermost sphere of a
+  cell, weighted as the membrane weights them: outer radius times the ring's empty-cell
+  factor) and shared among those members' bands in those weights; in statics that is the
+  membrane force on the clump, whatever the number of cells it spans. A clump with no member
+  on the membrane contributes its force along e_rho at its centroid, in its centroid's band.
 
 >>> eps = permanent_axial_strain("triaxial.h5", 10)       # doctest: +SKIP
 """
@@ -180,6 +186,11 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
         keep &= t <= float(end) + 1e-12
     idx = np.flatnonzero(keep)
     n = len(r)
+    ds = frames(tree)
+    body = ds["body_of"].values.astype(np.int64) if "body_of" in ds else None
+    if body is not None and not (body >= 0).any():
+        body = None
+    bpos = ds["body_position"].values if body is not None else None
     out = np.full((len(idx), nb), np.nan)
     dth = 2 * math.pi / nt
     for row, f in enumerate(idx):
@@ -196,6 +207,9 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
         radial = np.sum(net[:, :2] * er, axis=1)
         dz = (zt[f] - zb[f]) / nz
         band = iz // per
+        if body is not None:
+            radial, band = _body_radial(net, x, r, er, band, body, bpos[f], zb[f], zt[f],
+                                        nt, nz, per)
         force = np.bincount(band, weights=radial, minlength=nb)
         area = cell.sum(axis=1).reshape(nb, per).sum(axis=1) * dth * dz
         out[row] = force / area
@@ -205,6 +219,62 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
                         attrs={"units": "Pa", "long_name": "outward radial force of the band's "
                                "spheres on the membrane over the band's envelope area",
                                "confining_pressure": float(info["confining_pressure"])})
+
+
+def _skin(x, r, zb, zt, n_theta, n_z):
+    """The membrane's spheres: per occupied cell the one whose outer point lies farthest from
+    the axis (``ballast.scenes.triaxial.envelope_cells``' rule, ties to the higher index), and
+    the ring factor ``n_theta / occupied cells of its ring``; returns (spheres, weights
+    ``outer * factor`` [m]): the membrane force on each is p dtheta dz times its weight."""
+    rho = np.hypot(x[:, 0], x[:, 1])
+    outer = rho + r
+    it = np.clip(np.floor((np.arctan2(x[:, 1], x[:, 0]) + math.pi) / (2 * math.pi)
+                          * n_theta).astype(np.int64), 0, n_theta - 1)
+    iz = np.clip(np.floor((x[:, 2] - zb) / (zt - zb) * n_z).astype(np.int64), 0, n_z - 1)
+    cell = iz * n_theta + it
+    order = np.lexsort((outer, cell))
+    cs = cell[order]
+    k = order[np.r_[cs[1:] != cs[:-1], True]]
+    ring = cell[k] // n_theta
+    occupied = np.bincount(ring, minlength=n_z)
+    return k, outer[k] * (n_theta / occupied[ring])
+
+
+def _body_radial(net, x, r, er, band, body, bpos, zb, zt, n_theta, n_z, per):
+    """Per-sphere radial forces and bands with the clumps' members replaced by their bodies'
+    (module text): a clump's net contact force F_b, projected on the resultant direction
+    W_b = sum w_i e_rho(i) of its membrane members i (weights of `_skin`), is put on those
+    members in proportion to w_i, ``(F_b . W_b) w_i / |W_b|^2``; a clump with no membrane
+    member puts F_b . e_rho(centroid) on the band of its centroid."""
+    radial = np.sum(net[:, :2] * er, axis=1)
+    band = band.copy()
+    mem = body >= 0
+    nbody = len(bpos)
+    radial[mem] = 0.0
+    Fb = np.zeros((nbody, 2))
+    np.add.at(Fb, body[mem], net[mem, :2])
+    k, w = _skin(x, r, zb, zt, n_theta, n_z)
+    on = body[k] >= 0
+    k, w = k[on], w[on]
+    b = body[k]
+    W = np.zeros((nbody, 2))
+    np.add.at(W, b, w[:, None] * er[k])
+    W2 = np.sum(W * W, axis=1)
+    radial[k] = np.sum(Fb[b] * W[b], axis=1) * w / W2[b]
+    # clumps off the membrane: their first member carries the body's force and band
+    skinned = np.zeros(nbody, bool)
+    skinned[b] = True
+    idx = np.flatnonzero(mem)
+    first = idx[np.r_[True, body[idx][1:] != body[idx][:-1]]]
+    free = first[~skinned[body[first]]]
+    if len(free):
+        bb = body[free]
+        c = bpos[bb]
+        rc = np.maximum(np.hypot(c[:, 0], c[:, 1]), 1e-300)
+        radial[free] = np.sum(Fb[bb] * c[:, :2], axis=1) / rc
+        band[free] = np.clip(np.floor((c[:, 2] - zb) / (zt - zb) * n_z).astype(np.int64), 0,
+                             n_z - 1) // per
+    return radial, band
 
 
 def lateral_stress_error(run: Run, start: float | None = None, end: float | None = None

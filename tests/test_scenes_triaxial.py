@@ -4,8 +4,11 @@ One run is shared by the tests: a 120 x 240 mm specimen of about 230 spheres (th
 gradation at 0.7 scale, D / d50 = 4.6), built in 2 compacted lifts, kn = 2e5 N/m (soft, so that
 dt is 1.2e-5 s), sigma3' = 30 kPa, q 5-25 kPa at 40 Hz (the hardest frequency of the 5-40 Hz
 range for the servo: its update interval shrinks as 1/f until it reaches one step, at 40 Hz
-here), 4 cycles. About 20 s of CPU (measured 21 s; 73 s wall on the shared machine).
+here), 4 cycles. About 20 s of CPU (measured 21 s; 73 s wall on the shared machine). The
+same specimen serves the restart test (2 + 2 short runs) and the study check; a clump
+specimen of its own (52 clumps) the membrane on clumps.
 """
+import json
 import math
 import os
 
@@ -24,11 +27,21 @@ WALL = {"density": 7800.0, "normal_stiffness": 2e5, "restitution": 0.4, "frictio
 SIGMA3 = 30e3
 
 
+SPECIMEN = dict(diameter=0.12, height=0.24, scale=0.7, layers=2, cc=0.3, porosity_target=0.40,
+                compaction_friction=0.1)
+
+
 @pytest.fixture(scope="module")
-def test_run(tmp_path_factory):
+def specimen(tmp_path_factory):
+    d = tmp_path_factory.mktemp("specimen")
+    return tx.layered_specimen(material=MAT, wall_material=WALL, seed=1,
+                               cache=str(d / "specimen.npz"), **SPECIMEN), d
+
+
+@pytest.fixture(scope="module")
+def test_run(tmp_path_factory, specimen):
     d = tmp_path_factory.mktemp("triaxial")
-    sp = tx.layered_specimen(0.12, 0.24, MAT, WALL, scale=0.7, layers=2, cc=0.3,
-                             porosity_target=0.40, compaction_friction=0.1, seed=1)
+    sp = specimen[0]
     t = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=4)
     path = t.run(str(d / "triaxial.h5"))
     return t, sp, path
@@ -146,3 +159,204 @@ def test_study_command_line_set(monkeypatch):
         cli.main(["study", EXAMPLE, "--set", "triaxial.cycles=3", "--set",
                   "triaxial.deviator_min=50e3"])
     assert seen["triaxial"]["cycles"] == 3 and seen["triaxial"]["deviator_min"] == 5e4
+
+
+# ---------------------------------------------------------------------------- clumps
+@pytest.fixture(scope="module")
+def clump_run(tmp_path_factory):
+    # 52 clumps of 4 spheres (a shape-library template set, Zingg 0.7 / 0.7) in a 90 x 150 mm
+    # cylinder, one lift; 1 cycle at 40 Hz after the consolidation (about 20 s CPU)
+    from ballast.scenes.kinds import ClumpKind
+    d = tmp_path_factory.mktemp("clumps")
+    kind = ClumpKind.from_library(count=3, n_spheres=4, seed=0)
+    sp = tx.layered_specimen(0.09, 0.15, MAT, WALL, scale=0.7, layers=1, cc=0.3,
+                             porosity_target=0.42, compaction_friction=0.1, seed=1, kind=kind)
+    t = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=1)
+    path = t.run(str(d / "clumps.h5"))
+    return t, sp, path
+
+
+def test_membrane_holds_sigma3_on_clumps(clump_run):
+    # the membrane forces on a clump's outer members reach its body (the core sums a member's
+    # external force into its body's force, and its moment about the centroid into the
+    # torque); the lateral stress the clumps carry, summed per clump (analysis.triaxial), is
+    # sigma3' within the issue's 3 % in every band once static (second half of the
+    # consolidation; measured: -0.3 ... +1.0 %)
+    import analysis.triaxial as at
+    t, sp, path = clump_run
+    assert 30 <= sp.n_particles <= 60 and t.sim.n_bodies == sp.n_particles
+    err = at.lateral_stress_error(path)
+    assert err.attrs["frames"] >= 3
+    assert np.all(np.abs(err.values) <= 0.03), err.values
+
+
+def test_membrane_force_on_clumps_is_sigma3_times_the_side(clump_run):
+    # at a membrane update: the inward force on the outermost spheres (clump members) sums, ring
+    # by ring, to sigma3' times the ring's envelope area (1e-9: rounding), and each body's
+    # force and torque from them is the sum of its members' forces and of their moments about
+    # its centroid, which is what the core adds to the body (checked on a step with the
+    # contact forces subtracted out: a zero-gravity copy is not needed, the body sums are linear)
+    import analysis.triaxial as at
+    t, _, _ = clump_run
+    sim, m = t.sim, t.membrane
+    sim.run(steps=m.every - sim.step % m.every)
+    zw = sim.wall_positions()[:, 2]
+    zb, zt = zw[sim.scene.wall_index("bottom_platen")], zw[sim.scene.wall_index("top_platen")]
+    x, r = sim.spheres.position, sim.spheres.radius
+    cell, iz, rho = at._cells(x, r, zb, zt, m.n_theta, m.n_z)
+    f = sim.spheres.external_force
+    assert np.all(sim.spheres.body >= 0)           # every sphere a clump member
+    assert np.count_nonzero(f[:, 0]) >= m.n_theta    # the membrane loads members
+    inward = -np.sum(f[:, :2] * x[:, :2], axis=1) / rho
+    applied = np.bincount(iz, weights=inward, minlength=m.n_z)
+    area = cell.sum(axis=1) * (2 * math.pi / m.n_theta) * (zt - zb) / m.n_z
+    np.testing.assert_allclose(applied, SIGMA3 * area, rtol=1e-9)
+    total = float(np.sum(inward))
+    assert abs(total / (SIGMA3 * area.sum()) - 1) < 1e-9
+
+
+def test_clump_body_gets_member_force_and_moment():
+    # one 4-sphere clump alone in zero gravity under the membrane (one ring of 4 cells, the
+    # forces set once): the body's force is the sum of the membrane forces on its members and
+    # its torque their moment about the centroid, to rounding (1e-12 of the force)
+    import ballast
+    tpl = ballast.ClumpTemplate([(0, 0, 0), (0.012, 0, 0), (0, 0.01, 0.004),
+                                 (0.006, 0.004, 0.01)], [0.01, 0.008, 0.007, 0.006])
+    sc = ballast.Scene(gravity=(0, 0, 0))
+    sc.add_material("g", density=2700.0, normal_stiffness=1e5)
+    sc.add_plane(point=(0, 0, -0.5), normal=(0, 0, 1), material="g", name="bottom")
+    sc.add_plane(point=(0, 0, 0.5), normal=(0, 0, -1), material="g", name="top")
+    sc.add_clump(tpl, center=(0.03, 0.01, 0.0), material="g")
+    sim = ballast.Simulation(sc, dt=1e-6, progress=False)
+    sim.add(tx.LateralPressure(SIGMA3, "bottom", "top", n_theta=4, n_z=1, every=10 ** 6))
+    sim.run(steps=3)
+    f = sim.spheres.external_force.copy()
+    loaded = np.any(f != 0, axis=1)
+    assert loaded.sum() >= 1
+    X, x = sim.bodies.position[0], sim.spheres.position
+    T_expected = np.cross(x - X, f).sum(axis=0)
+    assert np.linalg.norm(T_expected) > 1e-3 * np.abs(f).max() * 0.01   # off the centroid
+    scale = np.abs(f).max()
+    np.testing.assert_allclose(sim.bodies.force[0], f.sum(axis=0), rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(sim.bodies.torque[0], T_expected, rtol=0,
+                               atol=1e-12 * scale * 0.01)
+
+
+# ---------------------------------------------------------------------------- restart
+class _Stop(Exception):
+    pass
+
+
+def _stop_at(step):
+    import ballast
+
+    def boom(sim):
+        raise _Stop(sim.step)
+    return ballast.Callback(boom, ballast.Periodic(step))
+
+
+def test_restart_mid_test_is_bitwise(specimen, tmp_path):
+    # 2 cycles straight against 1 cycle + a stop (as a Ctrl-C leaves it: the writer's
+    # checkpoint at that step) + Triaxial.restart + the rest: every history row and every
+    # frame after the stop, bit for bit (tolerance 0: the solver sums in a fixed order and the
+    # checkpoint holds every float64 of the state, the membrane's and the servo's included)
+    import h5py
+    sp = specimen[0]
+    full = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=2)
+    full.run(str(tmp_path / "full.h5"))
+    t0 = full.info["t0"]
+    stop = int((t0 + 1.0 / 40.0) / full.sim.dt) + 7            # in cycle 2, off the grids
+    part = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=2)
+    part.sim.add(_stop_at(stop))
+    with pytest.raises(_Stop):
+        part.run(str(tmp_path / "part.h5"))
+    cont = tx.Triaxial.restart(tmp_path / "part.h5")
+    assert cont.membrane.state() == part.membrane.state()
+    assert cont.servo.state() == part.servo.state()
+    tx.restart(tmp_path / "part.h5", str(tmp_path / "cont.h5"))
+    with h5py.File(tmp_path / "full.h5") as f, h5py.File(tmp_path / "cont.h5") as g:
+        hf = {k: f["history/" + k][()] for k in f["history"] if k != "sample"}
+        hc = {k: g["history/" + k][()] for k in hf}
+        after_f, after_c = hf["step"] > stop, hc["step"] > stop
+        assert after_c.sum() > 40 and after_c.sum() == after_f.sum()
+        for k in hf:
+            assert np.array_equal(hf[k][after_f], hc[k][after_c], equal_nan=True), k
+        sf, sc_ = f["step"][()], g["step"][()]
+        kf, kc = np.flatnonzero(sf > stop), np.flatnonzero(sc_ > stop)
+        assert len(kc) >= 3 and np.array_equal(sf[kf], sc_[kc])
+        for k in ("time", "position", "velocity", "angular_velocity", "wall_position",
+                  "wall_force"):
+            assert np.array_equal(f[k][kf], g[k][kc]), k
+        # the contacts of the last frame (forces included)
+        cf, cc = f["contacts"], g["contacts"]
+        a = slice(int(cf["frame_start"][kf[-1]]), int(cf["frame_start"][kf[-1]])
+                  + int(cf["frame_count"][kf[-1]]))
+        b = slice(int(cc["frame_start"][kc[-1]]), int(cc["frame_start"][kc[-1]])
+                  + int(cc["frame_count"][kc[-1]]))
+        for k in ("i", "j", "normal_force", "tangential_force"):
+            assert np.array_equal(cf[k][a], cc[k][b]), k
+        info_f = json.loads(f.attrs["triaxial_test"])
+        info_c = json.loads(g.attrs["triaxial_test"])
+    assert info_c == info_f
+
+
+def test_restart_needs_a_triaxial_checkpoint(tmp_path):
+    # a run file whose checkpoint holds no triaxial test: the error names the file and field
+    import ballast
+    sc = ballast.Scene()
+    sc.add_material("g", **MAT)
+    sc.add_plane(point=(0, 0, 0), normal=(0, 0, 1), material="g")
+    sc.add_spheres([[0, 0, 0.02]], [0.01], "g")
+    sim = ballast.Simulation(sc, dt=1e-5, progress=False)
+    w = sim.add(ballast.RunWriter(str(tmp_path / "plain.h5"), every=10))
+    sim.run(steps=20)
+    w.close()
+    with pytest.raises(InputError, match="no triaxial test") as e:
+        tx.Triaxial.restart(tmp_path / "plain.h5")
+    assert e.value.field == "operations" and e.value.file.endswith("plain.h5")
+
+
+# ---------------------------------------------------------------------------- ballast check
+def test_ballast_check_on_a_triaxial_study(specimen, tmp_path, capsys):
+    # `ballast check` builds the study's test as `ballast study` does (its specimen reloaded
+    # from the cache the fixture wrote) and counts the loading: seat excluded, consolidation,
+    # ramp and the cycles, ceil((t_cycle_start + N / f) / dt) steps
+    import shutil
+    from ballast import cli
+    sp, d = specimen
+    shutil.copy(d / "specimen.npz", tmp_path / "specimen.npz")
+    toml = tmp_path / "study.toml"
+    mat = ", ".join(f"{k} = {v!r}" for k, v in MAT.items())
+    wall = ", ".join(f"{k} = {v!r}" for k, v in WALL.items())
+    spec = "\n".join(f"{k} = {v!r}" for k, v in SPECIMEN.items())
+    toml.write_text(f"""[study]
+type = "triaxial"
+seed = 1
+output = "t.h5"
+[materials]
+ballast = {{{mat}}}
+wall = {{{wall}}}
+[specimen]
+{spec}
+cache = "specimen.npz"
+restart = true
+[triaxial]
+confining_pressure = 30e3
+deviator_min = 5e3
+deviator_max = 25e3
+frequency = 40.0
+cycles = 3
+""")
+    assert cli.main(["check", str(toml), "--probe-steps", "20"]) == 0
+    out = capsys.readouterr().out
+    assert f"Scene({sp.n} spheres" in out
+    t = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=3)
+    steps = math.ceil((t.program.cycle_start + 3 / 40.0) / t.sim.dt)
+    assert f"cost: {steps} steps" in out, out
+    bad = toml.read_text().replace("cycles = 3", "cycles = 2.5")
+    toml.write_text(bad)
+    with pytest.raises(InputError) as e:
+        from ballast.scenes.study import read_study
+        read_study(str(toml))
+    assert e.value.field == "cycles" and e.value.line == bad.splitlines().index(
+        "cycles = 2.5") + 1

@@ -228,7 +228,22 @@ class LateralPressure(Operation):
                 "t_start": self.t_start}
 
     def restore(self, state):
+        mine = self.state()
+        for k in ("pressure", "bottom", "top", "n_theta", "n_z", "every", "ramp_time",
+                  "center"):
+            if state[k] != mine[k]:
+                raise InputError(f"the checkpoint's membrane has {k} = {state[k]!r}, this one "
+                                 f"{mine[k]!r}", None, None, k)
         self.t_start = state["t_start"]
+
+    @classmethod
+    def from_state(cls, state):
+        """The membrane whose `state` this is, in that state."""
+        m = cls(state["pressure"], state["bottom"], state["top"], state["n_theta"],
+                state["n_z"], every=state["every"], ramp_time=state["ramp_time"],
+                center=tuple(state["center"]))
+        m.restore(state)
+        return m
 
     def attach(self, sim):
         self.t_start = float(sim.time)
@@ -389,9 +404,10 @@ def servo_settings(frequency, dt, alpha=1.0, target=0.01, r_min=1.0 / 12.0):
 class Triaxial:
     """A built cyclic triaxial test: the simulation, its platen servo, its membrane.
 
-    The checkpoint holds the servo's and the membrane's state (keys ``force_servo:top_platen``,
-    ``lateral_pressure``), but a driver that restarts the test from it (as
-    `ballast.scenes.cyclic_box.CyclicBox.restart`) is not written yet."""
+    The checkpoint holds the servo's, the membrane's and the test's state (keys
+    ``force_servo:top_platen``, ``lateral_pressure``, ``triaxial``); `restart` rebuilds the
+    test from it and its `run` continues to a new run file, bitwise as if the first run had
+    gone on."""
 
     sim: object
     servo: object
@@ -415,38 +431,85 @@ class Triaxial:
 
         History samples fall on servo updates (the recorded target is that step's); frames
         (with contacts: the lateral stress is measured from them) ``frames_per_cycle`` per
-        cycle, and at least ``consolidation_frames`` during the consolidation."""
+        cycle, and at least ``consolidation_frames`` during the consolidation. A restarted
+        test (`restart`) goes on with the sampling it had (the arguments are then not used)."""
         import ballast
         sim = self.sim
-        spc = int(round(self.period / sim.dt))
-        q = self.servo.every
-        hist = max(spc // samples_per_cycle // q, 1) * q
-        n_cons = int(self.program.consolidation_time / sim.dt)
-        fe = min(max(spc // frames_per_cycle // hist, 1) * hist,
-                 max(n_cons // max(consolidation_frames, 1) // hist, 1) * hist)
-        self.record = sim.add(RunRecord(self.RECORD_KEY, dict(history_every=hist,
-                                                              frame_every=fe)))
-        w = sim.add(ballast.RunWriter(path, every=fe, history_every=hist))
+        if self.record is None:
+            spc = int(round(self.period / sim.dt))
+            q = self.servo.every
+            hist = max(spc // samples_per_cycle // q, 1) * q
+            n_cons = int(self.program.consolidation_time / sim.dt)
+            fe = min(max(spc // frames_per_cycle // hist, 1) * hist,
+                     max(n_cons // max(consolidation_frames, 1) // hist, 1) * hist)
+            self.record = sim.add(RunRecord(self.RECORD_KEY, dict(
+                history_every=hist, frame_every=fe, info=self.info, cycles=self.cycles,
+                max_seating_time=self.max_seating_time,
+                # seating runs in chunks of whole samples from start_step; the decisions (seated?
+                # the end step) fall on chunk ends, so a restart takes them where this run did
+                chunk=max(int(0.02 / sim.dt) // hist, 1) * hist, start_step=int(sim.step),
+                end_step=None)))
+        rec = self.record.data
+        hist, chunk, start = rec["history_every"], rec["chunk"], rec["start_step"]
+        w = sim.add(ballast.RunWriter(path, every=rec["frame_every"], history_every=hist))
         try:
-            chunk = max(int(0.02 / sim.dt) // hist, 1) * hist
-            while self.servo.t0 is None:
-                if sim.time > self.max_seating_time:
-                    raise InputError(f"the top platen did not seat within "
-                                     f"{self.max_seating_time:g} s of simulated time", None,
-                                     None, "seating")
-                sim.run(steps=chunk, progress=False)
-            t_seat = self.servo.t0
-            end = t_seat + self.program.cycle_start + self.cycles * self.period
-            sim.run(steps=int(math.ceil((end - sim.time) / sim.dt / hist)) * hist,
-                    progress=progress)
+            while rec["end_step"] is None:
+                left = chunk - (sim.step - start) % chunk
+                if left == chunk:
+                    if self.servo.t0 is not None:
+                        end = (self.servo.t0 + self.program.cycle_start
+                               + self.cycles * self.period)
+                        rec["end_step"] = int(sim.step + int(math.ceil(
+                            (end - sim.time) / sim.dt / hist)) * hist)
+                        break
+                    if sim.time > self.max_seating_time:
+                        raise InputError(f"the top platen did not seat within "
+                                         f"{self.max_seating_time:g} s of simulated time",
+                                         None, None, "seating")
+                sim.run(steps=left, progress=False)
+            sim.run(steps=rec["end_step"] - sim.step, progress=progress)
         finally:
             w.close()
+        t_seat = self.servo.t0
         self.info.update(t_seat=t_seat,
                          t_consolidated=t_seat + self.program.consolidation_time,
                          t0=t_seat + self.program.cycle_start)
         from .. import runfile
         runfile.write_test_attribute(path, runfile.TRIAXIAL_TEST, self.info)
         return path
+
+    @classmethod
+    def restart(cls, path, **kwargs):
+        """The test of run file ``path`` at its latest checkpoint, ready to `run` on to a new
+        run file, bitwise as if the first run had gone on (the membrane, the platen servo and
+        the test's stage come back from the checkpoint's operation states). Keyword
+        arguments go to `ballast.Simulation.restart` (e.g. threads)."""
+        import ballast
+        from .cyclic_box import ForceServo
+        sim = ballast.Simulation.restart(path, **kwargs)
+        rest = sim.restored_operations
+        for key in (cls.RECORD_KEY, LateralPressure.key):
+            if key not in rest:
+                raise InputError(f"run file '{path}': its checkpoint holds no triaxial test "
+                                 f"(operation state '{key}')", str(path), None, "operations")
+        rec = rest[cls.RECORD_KEY]
+        servo_key = f"force_servo:{rec['info']['platen_wall']}"
+        if servo_key not in rest:
+            raise InputError(f"run file '{path}': its checkpoint holds no servo state "
+                             f"'{servo_key}'", str(path), None, "operations")
+        # the operations again in their first order (membrane, servo, record)
+        membrane = sim.add(LateralPressure.from_state(rest[LateralPressure.key]))
+        servo = sim.add(ForceServo.from_state(rest[servo_key]))
+        record = sim.add(RunRecord(cls.RECORD_KEY))
+        d = record.data
+        return cls(sim, servo, membrane, servo.program, int(d["cycles"]), dict(d["info"]),
+                   d["max_seating_time"], record)
+
+
+def restart(path, new_path, progress=None, **kwargs):
+    """Continue the triaxial test of run file ``path`` from its latest checkpoint into run
+    file ``new_path`` (returned): `Triaxial.restart` then `Triaxial.run`."""
+    return Triaxial.restart(path, **kwargs).run(new_path, progress=progress)
 
 
 def build(specimen, material, wall_material, confining_pressure, deviator_min, deviator_max,
@@ -509,7 +572,12 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
         # overrun its contacts within one update; slower, it caps a yielding specimen's flow
         v_max = program.maximum / n_plat / kn / (servo_every * dt)
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
-    m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
+    if getattr(specimen, "kind", None) is not None and specimen.kind.name == "clump":
+        # a member's contacts are damped with its clump's mass (docs/clumps.md)
+        vol = specimen.kind.volumes(specimen.particles)
+    else:
+        vol = 4 / 3 * np.pi * r ** 3
+    m_mean = float(np.mean(material["density"] * vol))
     cn = 2 * zeta * math.sqrt(m_mean * kn)
     servo = ForceServo("top_platen", program, kn=kn, every=servo_every, alpha=alpha,
                        v_max=v_max, layers=layers, cn=cn, incremental=True, record=False)
