@@ -181,7 +181,7 @@ def test_membrane_holds_sigma3_on_clumps(clump_run):
     # external force into its body's force, and its moment about the centroid into the
     # torque); the lateral stress the clumps carry, summed per clump (analysis.triaxial), is
     # sigma3' within the issue's 3 % in every band once static (second half of the
-    # consolidation; measured: -0.3 ... +1.0 %)
+    # consolidation; measured: -1.4 ... +0.6 %)
     import analysis.triaxial as at
     t, sp, path = clump_run
     assert 30 <= sp.n_particles <= 60 and t.sim.n_bodies == sp.n_particles
@@ -191,11 +191,9 @@ def test_membrane_holds_sigma3_on_clumps(clump_run):
 
 
 def test_membrane_force_on_clumps_is_sigma3_times_the_side(clump_run):
-    # at a membrane update: the inward force on the outermost spheres (clump members) sums, ring
-    # by ring, to sigma3' times the ring's envelope area (1e-9: rounding), and each body's
-    # force and torque from them is the sum of its members' forces and of their moments about
-    # its centroid, which is what the core adds to the body (checked on a step with the
-    # contact forces subtracted out: a zero-gravity copy is not needed, the body sums are linear)
+    # at a membrane update the inward forces on the outermost spheres (all clump members here)
+    # sum, ring by ring and in all, to sigma3' times the envelope area (1e-9: rounding; the
+    # lone-clump test below checks that these forces reach the bodies)
     import analysis.triaxial as at
     t, _, _ = clump_run
     sim, m = t.sim, t.membrane
@@ -255,18 +253,17 @@ def _stop_at(step):
     return ballast.Callback(boom, ballast.Periodic(step))
 
 
-def test_restart_mid_test_is_bitwise(specimen, tmp_path):
-    # 2 cycles straight against 1 cycle + a stop (as a Ctrl-C leaves it: the writer's
-    # checkpoint at that step) + Triaxial.restart + the rest: every history row and every
-    # frame after the stop, bit for bit (tolerance 0: the solver sums in a fixed order and the
-    # checkpoint holds every float64 of the state, the membrane's and the servo's included)
+def test_restart_mid_test_is_bitwise(test_run, specimen, tmp_path):
+    # the 4 cycles of test_run straight against 2 cycles + a stop (as a Ctrl-C leaves it: the
+    # writer's checkpoint at that step) + Triaxial.restart + the other 2: every history row
+    # and every frame after the stop, bit for bit (tolerance 0: the solver sums in a fixed
+    # order and the checkpoint holds every float64 of the state, the membrane's and the
+    # servo's included)
     import h5py
-    sp = specimen[0]
-    full = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=2)
-    full.run(str(tmp_path / "full.h5"))
+    full, sp, full_path = test_run
     t0 = full.info["t0"]
-    stop = int((t0 + 1.0 / 40.0) / full.sim.dt) + 7            # in cycle 2, off the grids
-    part = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=2)
+    stop = int((t0 + 2.0 / 40.0) / full.sim.dt) + 7            # early in cycle 3, off the grids
+    part = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=4)
     part.sim.add(_stop_at(stop))
     with pytest.raises(_Stop):
         part.run(str(tmp_path / "part.h5"))
@@ -274,7 +271,7 @@ def test_restart_mid_test_is_bitwise(specimen, tmp_path):
     assert cont.membrane.state() == part.membrane.state()
     assert cont.servo.state() == part.servo.state()
     tx.restart(tmp_path / "part.h5", str(tmp_path / "cont.h5"))
-    with h5py.File(tmp_path / "full.h5") as f, h5py.File(tmp_path / "cont.h5") as g:
+    with h5py.File(full_path) as f, h5py.File(tmp_path / "cont.h5") as g:
         hf = {k: f["history/" + k][()] for k in f["history"] if k != "sample"}
         hc = {k: g["history/" + k][()] for k in hf}
         after_f, after_c = hf["step"] > stop, hc["step"] > stop

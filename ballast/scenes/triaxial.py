@@ -31,7 +31,11 @@ whatever the radial strain. A sector wedge reaches the axis, so a cell is empty 
 stone has its centre in it; its share of the ring's force then goes to the ring's occupied
 cells (each ring carries p times its envelope area, the empty cells counted at the ring's mean
 radius); a void at the surface lets the membrane push on the next stone in (membrane
-penetration, which real membranes show with coarse stones). Not modelled: the
+penetration, which real membranes show with coarse stones). Clump specimens: the outermost
+sphere may be a clump member; the core adds a member's external force to its body's force,
+and its moment about the centroid to the torque, so the membrane loads clumps as it loads
+spheres (the force acts along the member's radial line, through the member's centre and its
+outer point alike). Not modelled: the
 membrane's own stiffness (rubber hoop stress, about 1-2 kPa for a 4 mm membrane at a few %
 radial strain) and its friction on the platens.
 
@@ -202,8 +206,9 @@ class LateralPressure(Operation):
     ramp_time : float
         The pressure rises linearly from 0 over this time [s] from the attach.
 
-    See the module text for the rule. Its `key` is ``lateral_pressure``; the forces in force
-    are the spheres' external forces, which the checkpoint keeps.
+    See the module text for the rule (clump members included: their forces reach their
+    bodies). Its `key` is ``lateral_pressure``; the forces in force are the spheres' external
+    forces, which the checkpoint keeps; `from_state` rebuilds it.
     """
 
     key = "lateral_pressure"
