@@ -1,7 +1,11 @@
 """The ``.ballast`` accessor on `xarray.Dataset`, `xarray.DataArray` and `xarray.DataTree`.
 
 On a run (the DataTree of `open_run`, or a Dataset opened with ``engine="ballast"``) it gives
-the analysis functions without the first argument:
+the analysis functions without the first argument. Their results per frame or per history
+sample are along ``time`` [s] (the index; ``frame`` or ``sample`` and ``step`` are coordinates
+beside it, `analysis.io.along_time`), so ``.plot()`` draws them against time [s],
+``.sel(time=t, method="nearest")`` picks by time, ``.sel(frame=k)`` by frame number and
+``.isel(time=-1)`` the last:
 
 >>> import analysis
 >>> run = analysis.open_run("run.h5")
@@ -101,7 +105,8 @@ class _RunAccessor:
         Returns
         -------
         xarray.DataArray
-            Along ``sample`` with ``time`` [s]; zero at the end of seating (attr ``zero``).
+            Along ``time`` [s] (``sample`` and ``step`` beside it); zero at the end of
+            seating (attr ``zero``).
 
         Examples
         --------
@@ -227,7 +232,7 @@ class _RunAccessor:
         Examples
         --------
         >>> run.ballast.triaxial_volumetric_strain().dims            # doctest: +SKIP
-        ('frame',)
+        ('time',)
         """
         return triaxial.volumetric_strain(self._obj)
 
@@ -238,7 +243,7 @@ class _RunAccessor:
         Examples
         --------
         >>> run.ballast.lateral_stress().dims                        # doctest: +SKIP
-        ('frame', 'band')
+        ('time', 'band')
         """
         return triaxial.lateral_stress(self._obj)
 
@@ -260,8 +265,8 @@ class _RunAccessor:
         return triaxial.lateral_stress_error(self._obj, start, end)
 
     def crushing_metrics(self) -> xr.Dataset:
-        """Axial strain [1], stress [Pa] and broken bonds [1] per history sample of a platen
-        crushing run (`analysis.crushing.crushing_metrics`).
+        """Axial strain [1], stress [Pa] and broken bonds [1] per history sample (along
+        ``time`` [s]) of a platen crushing run (`analysis.crushing.crushing_metrics`).
 
         Examples
         --------
@@ -281,7 +286,8 @@ class _RunAccessor:
 
     def axial_strain(self, axis: str = "z", top: float | None = None,
                      bottom: float | None = None, reference: int = 0) -> xr.DataArray:
-        """Axial strain [1] per frame, compression positive (`analysis.packing.axial_strain`).
+        """Axial strain [1] per frame (along ``time`` [s]), compression positive
+        (`analysis.packing.axial_strain`).
 
         Parameters
         ----------
@@ -301,7 +307,7 @@ class _RunAccessor:
         return packing.axial_strain(self._obj, axis, top, bottom, reference)
 
     def volumetric_strain(self, reference: int = 0) -> xr.DataArray:
-        """Volumetric strain [1] per frame, compression positive
+        """Volumetric strain [1] per frame (along ``time`` [s]), compression positive
         (`analysis.packing.volumetric_strain`).
 
         Parameters
@@ -319,7 +325,7 @@ class _RunAccessor:
 
     def porosity(self, box: Sequence[Sequence[float]] | None = None,
                  spacing: float | None = None) -> xr.DataArray:
-        """Porosity [1] per frame in a box (`analysis.packing.porosity`).
+        """Porosity [1] per frame (along ``time`` [s]) in a box (`analysis.packing.porosity`).
 
         Parameters
         ----------
@@ -337,7 +343,7 @@ class _RunAccessor:
         return packing.porosity(self._obj, box, spacing)
 
     def coordination_number(self, walls: bool = False) -> xr.DataArray:
-        """Mean coordination number Z [1] per frame
+        """Mean coordination number Z [1] per frame (along ``time`` [s])
         (`analysis.packing.coordination_number`).
 
         Parameters
@@ -349,7 +355,7 @@ class _RunAccessor:
         --------
         >>> import analysis
         >>> analysis.open_run("run.h5").ballast.coordination_number().dims
-        ('frame',)
+        ('time',)
         """
         return packing.coordination_number(self._obj, walls)
 

@@ -20,7 +20,7 @@ import numpy as np
 import xarray as xr
 
 from .fragments import bond_pairs
-from .io import as_run, frames, group
+from .io import along_time, as_run, frames, group
 
 MODES = ("tension", "shear")
 
@@ -121,7 +121,8 @@ def failures_by_agglomerate(run):
 
 
 def broken_fraction_vs_strain(run, axis="z", top=None, bottom=None):
-    """Broken-bond fraction [1] at each frame with the axial strain [1] as coordinate."""
+    """Broken-bond fraction [1] at each frame, along ``time`` [s] (`analysis.io.along_time`)
+    with the axial strain [1] as coordinate (``.plot(x="axial_strain")``)."""
     from .packing import axial_strain
     tree = as_run(run)
     eps = axial_strain(tree, axis, top, bottom)
@@ -132,4 +133,4 @@ def broken_fraction_vs_strain(run, axis="z", top=None, bottom=None):
                       name="broken_fraction",
                       attrs={"units": "1", "long_name": "broken-bond fraction",
                              "n_bonds": bf.attrs["n_bonds"]})
-    return da
+    return along_time(da, "frame")

@@ -20,7 +20,7 @@ Single stone between two platens (McDowell & Amon 2000): characteristic stress
 ``sigma = F_peak / d^2`` [Pa], d the stone's equivalent diameter. Over a population,
 ``P_s(sigma) = exp(-(sigma/sigma0)^m)``: `weibull_fit` gives m and the 37 % strength sigma0.
 
->>> m = crushing_metrics("crush.h5")            # Dataset along sample  # doctest: +SKIP
+>>> m = crushing_metrics("crush.h5")            # Dataset along time  # doctest: +SKIP
 >>> float(peak_stress("crush.h5")) / 1e6        # MPa                    # doctest: +SKIP
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from .io import CRUSHING_TEST, as_run, group, source_of, stored_test, wall_index
+from .io import CRUSHING_TEST, along_time, as_run, group, source_of, stored_test, wall_index
 
 
 def _test(tree):
@@ -41,8 +41,8 @@ def _test(tree):
 
 def crushing_metrics(run):
     """Axial strain [1] (compression positive, from the seat), axial stress [Pa] and broken
-    bonds [1] per history sample of a platen crushing run, as a Dataset along ``sample``
-    (``time`` coordinate). Attributes: platen, height h0 [m], area [m^2], seat [m]."""
+    bonds [1] per history sample of a platen crushing run, as a Dataset along ``time`` [s]
+    (`analysis.io.along_time`: ``sample`` and ``step`` beside it). Attributes: platen, height h0 [m], area [m^2], seat [m]."""
     tree = as_run(run)
     info = _test(tree)
     k = wall_index(tree, info["platen"])
@@ -63,7 +63,7 @@ def crushing_metrics(run):
     out.attrs = {"platen": info["platen"], "height": float(info["height"]),
                  "height_units": "m", "area": float(info["area"]), "area_units": "m^2",
                  "seat": seat, "seat_units": "m"}
-    return out
+    return along_time(out, "sample")
 
 
 def peak_stress(run):

@@ -212,6 +212,34 @@ def frames(run: Run) -> xr.Dataset:
     return ds.set_xindex("time") if "time" in ds.coords and "time" not in ds.indexes else ds
 
 
+#: attributes of the ``time`` index of every per-frame and per-sample result, so a plot labels
+#: its axis "time [s]"
+TIME_ATTRS = {"units": "s", "long_name": "time"}
+_NUMBER = {"frame": "frame number", "sample": "history sample number"}
+
+
+def along_time(obj: xr.DataArray | xr.Dataset, dim: str) -> xr.DataArray | xr.Dataset:
+    """A result along ``dim`` (``"frame"`` or ``"sample"``, with a ``time`` coordinate) indexed
+    by time: the dimension is ``time`` [s], so ``.plot()`` puts time [s] on the x axis and
+    ``.sel(time=t, method="nearest")`` selects by time; ``step`` and ``dim`` (the frame or
+    sample number, kept where the result has it, else 0, 1, ...) are coordinates along it,
+    ``dim`` indexed too, so ``.sel(frame=k)`` picks frame k and ``.isel(time=-1)`` the last.
+
+    The one form of every per-frame and per-sample result of this package (`packing`,
+    `settlement`, `crushing`, `triaxial`, `breakage`).
+    """
+    import numpy as np
+    if dim not in obj.dims or "time" not in obj.coords or obj["time"].dims != (dim,):
+        return obj
+    if "time" in obj.indexes:
+        obj = obj.drop_indexes("time")
+    num = (obj[dim].values if dim in obj.coords else np.arange(obj.sizes[dim]))
+    obj = obj.drop_indexes(dim) if dim in obj.indexes else obj
+    obj = obj.assign_coords({dim: (dim, num, {"long_name": _NUMBER.get(dim, dim)}),
+                             "time": (dim, obj["time"].values, dict(TIME_ATTRS))})
+    return obj.swap_dims({dim: "time"}).set_xindex(dim)
+
+
 def _along_time(h: xr.Dataset) -> xr.Dataset:
     """The history Dataset of `open_group` (dimension ``sample``, ``time`` its index) with
     ``time`` as the dimension instead, and ``sample`` (the sample number) a coordinate: the

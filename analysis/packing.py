@@ -16,23 +16,28 @@ centres (spacing h, default a twentieth of their smallest radius), whose error i
 the volume of the shells of half-width sqrt(3) h / 2 around their surfaces (the
 ``error_bound`` attribute, a hard bound, about 5.2 h / r of their volume); the error met is
 far smaller, the cells' errors cancelling: for two overlapping spheres at r / h = 20, 3e-5
-mean and 1.2e-3 worst over grid offsets (/work/shared/reference/verification.md 7.2).
+mean and 1.2e-3 worst over grid offsets (the grid-convergence data of docs/clumps.md).
 
 Coordination number (mean contacts per particle) ``Z = 2 C / N`` counts the sphere-sphere
 contacts C of the frame; contacts with walls are left out unless ``walls=True`` (then each
 adds 1 to its sphere); with clumps, member spheres of one body are one particle and contacts
 between members of the same body do not count.
 
+Every result here is along ``time`` [s] (its index; `analysis.io.along_time`), with ``frame``
+(the frame number) and ``step`` as coordinates, so ``.plot()`` draws it against time:
+
 >>> z = coordination_number("run.h5")
 >>> z.dims, z.attrs["long_name"]
-(('frame',), 'mean contacts per particle')
+(('time',), 'mean contacts per particle')
+>>> int(z.sel(frame=3)["frame"]), z["time"].attrs["units"]
+(3, 's')
 """
 from __future__ import annotations
 
 import numpy as np
 import xarray as xr
 
-from .io import as_run, frame_contacts, frames, n_frames, wall_index
+from .io import along_time, as_run, frame_contacts, frames, n_frames, wall_index
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -42,7 +47,7 @@ def _per_frame(values, tree, name, units, long_name, **attrs):
     da = xr.DataArray(np.asarray(values, float), dims="frame",
                       coords={"time": ds["time"].load(), "step": ds["step"].load()},
                       name=name, attrs={"units": units, "long_name": long_name, **attrs})
-    return da
+    return along_time(da, "frame")
 
 
 def _extent(ds, k, a):

@@ -575,7 +575,7 @@ def _crushing_pages(ctx):
     except ValueError as exc:
         rows.append(["peak axial stress", f"none ({exc})", ""])
     nb = breakage.n_bonds(tree)
-    bb = int(m["broken_bonds"].values[-1]) if m.sizes["sample"] else 0
+    bb = int(m["broken_bonds"].values[-1]) if m.sizes["time"] else 0
     rows += [["specimen height at the seat h0", _g(1e3 * m.attrs["height"]), "mm"],
              ["cross-section area", _g(m.attrs["area"]), "m²"],
              ["bonds broken at the end", f"{bb} of {nb}" if nb else str(bb), "–"]]

@@ -36,7 +36,8 @@ beyond its ``cycles`` count is listed. Then, per cycle,
 * bed stiffness ``k(N) = dF / s_r`` [N/m] (NaN where s_r <= 0: the bed gave way within the
   cycle, so the peak does not stand above the chord) and resilient (effective) modulus
   ``E_r(N) = (dF / A) / (s_r / H)`` [Pa], with A the loaded area and H the bed depth
-  (../shared/reference/ballast.md 3.5: ``E_eff = d sigma / (d s_resilient / H)``): both from
+  (stress amplitude over resilient strain, the box-test counterpart of a cyclic triaxial
+  test's ``M_r = dq / eps_r``; docs/analysis.md): both from
   ``cyclic_test`` (``sleeper_area``; ``bed_depth``, floor to the sleeper's bottom at the
   start) when present, else the wall mesh's footprint and the sphere bed's height at the
   first frame;
@@ -60,7 +61,8 @@ if TYPE_CHECKING:
 
     from .io import Run
 
-from .io import CYCLIC_TEST, as_run, frames, group, scene, stored_test, wall_index, wall_names
+from .io import (CYCLIC_TEST, along_time, as_run, frames, group, scene, stored_test,
+                 wall_index, wall_names)
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -110,9 +112,10 @@ def _cyclic_test(tree, wall):
 
 def settlement(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.DataArray:
     """Settlement [m] of a wall vs time: its displacement along ``-axis`` (positive down for
-    "z"), one value per history sample, with ``time`` [s] as coordinate; zero at the end of
-    seating where the run's ``cyclic_test`` gives it (t0), else at the first sample (attrs
-    ``zero``, ``zero_time`` [s])."""
+    "z"), one value per history sample, along ``time`` [s] (its index, `analysis.io.along_time`;
+    ``sample`` and ``step`` are coordinates beside it); zero at the end of seating where the
+    run's ``cyclic_test`` gives it (t0), else at the first sample (attrs ``zero``,
+    ``zero_time`` [s])."""
     tree = as_run(run)
     wall = _default_wall(tree) if wall is None else wall
     w, a = wall_index(tree, wall), _axis(axis)
@@ -134,12 +137,13 @@ def settlement(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.D
     out = _series(s, "settlement", "m", f"settlement of wall '{name}' "
                   f"(displacement along -{'xyz'[a]})")
     out.attrs.update(wall=name, zero=zero, zero_time=float("nan") if t0 is None else float(t0))
-    return out
+    return along_time(out, "sample")
 
 
 def load(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.DataArray:
     """Load [N] on the bed vs time: the history ``load`` where a loading operation recorded
-    it (finite values), else the force of the spheres on the wall along ``+axis``."""
+    it (finite values), else the force of the spheres on the wall along ``+axis``; along
+    ``time`` [s] as `settlement`."""
     tree = as_run(run)
     wall = _default_wall(tree) if wall is None else wall
     w, a = wall_index(tree, wall), _axis(axis)
@@ -154,7 +158,7 @@ def load(run: Run, wall: str | int | None = None, axis: str = "z") -> xr.DataArr
     f = f.drop_vars([c for c in f.coords if c not in ("time", "step")])
     out = _series(f, "load", "N", "load on the bed")
     out.attrs["source"] = src
-    return out
+    return along_time(out, "sample")
 
 
 def _scene_frequency(run, wall):

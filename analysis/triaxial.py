@@ -42,7 +42,7 @@ import numpy as np
 import xarray as xr
 
 from . import settlement as _settlement
-from .io import (TRIAXIAL_TEST, as_run, frame_contacts, frames, group, n_frames, source_of,
+from .io import (TRIAXIAL_TEST, along_time, as_run, frame_contacts, frames, group, n_frames, source_of,
                  stored_test, wall_index)
 
 if TYPE_CHECKING:
@@ -62,7 +62,8 @@ test_info.__test__ = False  # type: ignore[attr-defined]  # not a pytest test (i
 
 
 def specimen_height(run: Run) -> xr.DataArray:
-    """Specimen height H [m] (top platen above the bottom one) per history sample."""
+    """Specimen height H [m] (top platen above the bottom one) per history sample, along
+    ``time`` [s] (`analysis.io.along_time`)."""
     tree = as_run(run)
     info = test_info(tree)
     h = group(tree, "history")
@@ -72,7 +73,7 @@ def specimen_height(run: Run) -> xr.DataArray:
     H = xr.DataArray(float(info["platen_start"]) + top - bot, dims="sample",
                      coords={"time": ("sample", h["time"].values)},
                      attrs={"units": "m", "long_name": "specimen height between the platens"})
-    return H.rename("height")
+    return along_time(H.rename("height"), "sample")
 
 
 def _consolidated_height(run, info=None):
@@ -125,7 +126,8 @@ def _frame_geometry(run, info):
 
 def envelope(run: Run) -> xr.Dataset:
     """Per frame: specimen ``volume`` [m^3] of the envelope and ``radius`` [m] per ring
-    (``frame``, ``ring``), the mean outer radius of the ring's cells (module text)."""
+    (``time``, ``ring``; `analysis.io.along_time`), the mean outer radius of the ring's cells
+    (module text)."""
     tree = as_run(run)
     info = test_info(tree)
     m = info["membrane"]
@@ -143,12 +145,13 @@ def envelope(run: Run) -> xr.Dataset:
                                                     "volume inside the envelope"}),
                        "radius": (("frame", "ring"), rad, {"units": "m", "long_name":
                                                            "mean outer radius of the ring"})},
-                      coords={"time": ("frame", t, {"units": "s"})})
+                      coords={"time": ("frame", t, {"units": "s"})}).pipe(along_time, "frame")
 
 
 def volumetric_strain(run: Run) -> xr.DataArray:
-    """Volumetric strain [1] per frame, compression positive, zero at the end of the
-    consolidation (V_c interpolated between the frames around it)."""
+    """Volumetric strain [1] per frame (along ``time`` [s], `analysis.io.along_time`),
+    compression positive, zero at the end of the consolidation (V_c interpolated between the
+    frames around it)."""
     tree = as_run(run)
     info = test_info(tree)
     env = envelope(tree)
@@ -159,14 +162,14 @@ def volumetric_strain(run: Run) -> xr.DataArray:
                        attrs={"units": "1", "long_name": "volumetric strain (V_c - V) / V_c, "
                               "compression +", "zero": "end of consolidation", "V_c": vc,
                               "V_c_units": "m^3"})
-    return out
+    return along_time(out, "frame")
 
 
 def lateral_stress(run: Run, start: float | None = None, end: float | None = None
                    ) -> xr.DataArray:
     """Lateral (radial) stress [Pa] the specimen carries at the membrane, per frame and height
-    band (``frame``, ``band``; band 0 at the bottom), as defined in the module text; only the
-    frames with ``start <= time <= end`` [s] where given."""
+    band (``time``, ``band``; band 0 at the bottom; `analysis.io.along_time`), as defined in
+    the module text; only the frames with ``start <= time <= end`` [s] where given."""
     tree = as_run(run)
     info = test_info(tree)
     m = info["membrane"]
@@ -199,12 +202,14 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
         force = np.bincount(band, weights=radial, minlength=nb)
         area = cell.sum(axis=1).reshape(nb, per).sum(axis=1) * dth * dz
         out[row] = force / area
-    return xr.DataArray(out, dims=("frame", "band"), coords={"time": ("frame", t[idx]),
-                                                             "band": np.arange(nb)},
-                        name="lateral_stress",
-                        attrs={"units": "Pa", "long_name": "outward radial force of the band's "
-                               "spheres on the membrane over the band's envelope area",
-                               "confining_pressure": float(info["confining_pressure"])})
+    ls = xr.DataArray(out, dims=("frame", "band"),
+                      coords={"time": ("frame", t[idx]), "frame": ("frame", idx),
+                              "band": np.arange(nb)},
+                      name="lateral_stress",
+                      attrs={"units": "Pa", "long_name": "outward radial force of the band's "
+                             "spheres on the membrane over the band's envelope area",
+                             "confining_pressure": float(info["confining_pressure"])})
+    return along_time(ls, "frame")
 
 
 def lateral_stress_error(run: Run, start: float | None = None, end: float | None = None
@@ -218,7 +223,7 @@ def lateral_stress_error(run: Run, start: float | None = None, end: float | None
     if end is None:
         end = float(info["t_consolidated"])
     ls = lateral_stress(tree, start, end)
-    if not ls.sizes["frame"]:
+    if not ls.sizes["time"]:
         raise ValueError(f"no frame between t = {start:.6g} and {end:.6g} s")
     mean = ls.values.mean(axis=0)
     s3 = float(info["confining_pressure"])
@@ -226,7 +231,7 @@ def lateral_stress_error(run: Run, start: float | None = None, end: float | None
                         name="lateral_stress_error",
                         attrs={"units": "1", "long_name": "mean lateral stress / sigma3' - 1",
                                "start": float(start), "end": float(end),
-                               "frames": int(ls.sizes["frame"])})
+                               "frames": int(ls.sizes["time"])})
 
 
 def cycles(run: Run) -> xr.Dataset:
@@ -246,7 +251,7 @@ def cycles(run: Run) -> xr.Dataset:
     N = c["cycle"].values
     eps_p = (c["permanent"].values - s_c) / hc
     ev = volumetric_strain(tree) if n_frames(tree) else None
-    if ev is not None and ev.sizes["frame"] >= 2:
+    if ev is not None and ev.sizes["time"] >= 2:
         tend = t0 + N / f
         tv = ev["time"].values
         epv = np.where(tend <= tv[-1] + 1e-12, np.interp(tend, tv, ev.values), np.nan)

@@ -184,7 +184,7 @@ def test_opening_does_not_read_the_frames(tmp_path):
     s = analysis.settlement.settlement(run, wall="lid")
     bf = analysis.breakage.bond_failures(run)
     used = _rchar() - r0
-    assert s.sizes["sample"] == 60 and bf.sizes["time"] == 60
+    assert s.sizes["time"] == 60 and bf.sizes["time"] == 60
     assert used < 1e6, used
     r1 = _rchar()
     run["position"].isel(frame=30).values
@@ -298,7 +298,7 @@ def test_file_of_a_killed_writer(tmp_path):
     np.testing.assert_array_equal(run["position"].isel(frame=n - 1).values,
                                   ref.spheres_at(st).position)
     s = analysis.settlement.settlement(run, wall="lid")
-    assert s.sizes["sample"] == run["history"].sizes["time"] > 0
+    assert s.sizes["time"] == run["history"].sizes["time"] > 0
     assert float(analysis.packing.coordination_number(run)[n - 1]) >= 0
 
 

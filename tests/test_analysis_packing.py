@@ -25,13 +25,39 @@ def lattice(tmp_path_factory):
 def test_coordination_number(lattice):
     lat, run = lattice
     z = packing.coordination_number(run)
-    assert z.attrs["units"] == "1" and z.sizes["frame"] == 5
+    assert z.attrs["units"] == "1" and z.sizes["time"] == 5
     np.testing.assert_array_equal(z.values, 4.5)
     per = packing.contacts_per_particle(run, 0).values
     interior = np.all((lat.idx > 0) & (lat.idx < lat.n - 1), axis=1)
     corner = np.all((lat.idx == 0) | (lat.idx == lat.n - 1), axis=1)
     assert np.all(per[interior] == 6) and np.all(per[corner] == 3)
     assert float(packing.coordination_number(run, walls=True)[0]) == 4.75
+
+
+def test_results_per_frame_are_indexed_by_time(lattice):
+    """Z, porosity and the strains are along ``time`` [s] (the frames' times exactly, as the
+    file stores them), with the frame number and step beside it: ``.plot()`` draws them
+    against "time [s]", ``.sel(frame=k)`` is what ``.isel(frame=k)`` was, and the run's own
+    frames keep their ``frame`` dimension (``isel(frame=...)`` works there as before)."""
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    lat, run = lattice
+    fr = analysis.io.frames(run)
+    assert fr.isel(frame=-1)["step"] == fr["step"][-1]          # the run's view: unchanged
+    for r in (packing.coordination_number(run), packing.porosity(run),
+              packing.axial_strain(run), packing.volumetric_strain(run)):
+        assert r.dims == ("time",) and "time" in r.indexes, r.name
+        np.testing.assert_array_equal(r["time"].values, fr["time"].values)
+        np.testing.assert_array_equal(r["step"].values, fr["step"].values)
+        assert r["frame"].values.tolist() == list(range(fr.sizes["frame"]))
+        assert float(r.sel(frame=3)) == float(r.values[3]) == float(r.isel(time=3))
+        t = float(fr["time"][2])
+        assert int(r.sel(time=t * 1.001, method="nearest")["frame"]) == 2
+        fig, ax = plt.subplots()
+        r.plot(ax=ax)
+        assert ax.get_xlabel() == "time [s]", r.name
+        plt.close(fig)
 
 
 def test_coordination_counts_clumps_as_one_particle(tmp_path):

@@ -38,6 +38,32 @@ def test_settlement_vs_time(sleeper):
     np.testing.assert_allclose(F.values, sl.F(F["time"].values), rtol=1e-12)
 
 
+def test_settlement_and_load_are_indexed_by_time(sleeper):
+    """One value per history sample along ``time`` [s] (the samples' times as stored), with
+    the sample number and step beside it: ``.plot()`` draws against "time [s]" (it drew
+    against "sample"), ``.sel(sample=k)`` is what ``.isel(sample=k)`` was, and the history
+    itself keeps its ``sample`` dimension (``isel(sample=...)`` there as before)."""
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    sl, path = sleeper
+    h = analysis.open_group(path, "history")
+    run = analysis.open_run(path)
+    for r in (st.settlement(path), st.load(path), run.ballast.settlement()):
+        assert r.dims == ("time",) and "time" in r.indexes
+        np.testing.assert_array_equal(r["time"].values, h["time"].values)
+        np.testing.assert_array_equal(r["step"].values, h["step"].values)
+        k = 7
+        assert int(h.isel(sample=k)["step"]) == int(r.sel(sample=k)["step"])
+        assert float(r.sel(sample=k)) == float(r.isel(time=k)) == float(r.values[k])
+        # samples every 5e-3 s: 0.0351 s is nearest the sample at 0.035 s (k = 7)
+        assert int(r.sel(time=0.0351, method="nearest")["sample"]) == k
+        fig, ax = plt.subplots()
+        r.plot(ax=ax)
+        assert ax.get_xlabel() == "time [s]"
+        plt.close(fig)
+
+
 def test_cycles_permanent_resilient_modulus(sleeper):
     sl, path = sleeper
     c = st.cycles(path)              # frequency from the scene's wall motion, area from mesh
