@@ -12,8 +12,8 @@ Sizes. The size of a fragment is its volume-equivalent diameter ``d = (6 V / pi)
 particle size distribution (PSD) is the mass percentage of fragments smaller than each sieve
 size ``d`` (mass from the material densities in the scene, volume where they are unknown).
 
-Ballast breakage index (Indraratna, Lackenby & Christie 2005, *Geotechnique* 55(4):325-328;
-../shared/reference/ballast.md 5.2): on the plane percent passing vs log10(d),
+Ballast breakage index (Indraratna, Lackenby & Christie 2005, *Geotechnique* 55(4):325-328):
+on the plane percent passing vs log10(d),
 ``BBI = A / (A + B)``, A the area between the PSD after and before loading, B the area between
 the PSD after and the arbitrary boundary of maximum breakage, the straight line from 0 %
 at ``d_min = 0.075 mm`` to 100 % at the largest size ``d_max`` of the initial PSD. Areas are

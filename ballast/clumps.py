@@ -5,11 +5,12 @@ centroid and principal inertia are those of the *union* of the members (overlaps
 once), found by grid ("finite division") integration: cell centres of a regular grid of spacing
 ``h = min(radius)/resolution`` are tested against the union; each inside cell adds the mass
 ``rho h^3`` at its centre and its own inertia ``rho h^3 h^2/6`` about every axis. The default
-resolution 40 comes from the convergence data of verification.md 7.2 (worst case over grid
+resolution 40 comes from the grid-convergence data of docs/clumps.md (worst case over grid
 offsets: 3.5e-4 in volume, 8.6e-4 in inertia at R/h = 40).
 
-`two_sphere_properties` gives the exact closed form for two members (verification.md 7.1); it
-is the check of the grid, not the method.
+`two_sphere_properties` gives the exact closed form for two members (the lens of two spherical
+caps: Weisstein, "Sphere-Sphere Intersection", MathWorld; docs/clumps.md); it is the check of
+the grid, not the method.
 
 Example
 -------
@@ -259,7 +260,7 @@ def _cap(r, a, b):
 def two_sphere_properties(r1, r2, d):
     """Exact volume, lens volume, centroid (distance from centre 1 towards centre 2), axial and
     transverse (about the centroid) inertia per unit density of the union of two spheres whose
-    centres are ``d`` apart (verification.md 7.1). Units: lengths [m] -> [m^3], [m^5].
+    centres are ``d`` apart (Weisstein, "Sphere-Sphere Intersection", MathWorld). Units: lengths [m] -> [m^3], [m^5].
 
     >>> p = two_sphere_properties(1.0, 1.0, 1.0)
     >>> round(p["volume"], 7), round(p["I_axial"], 7)

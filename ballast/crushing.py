@@ -26,7 +26,9 @@ import numpy as np
 
 from .agglomerate import SphereShape, add_agglomerate, build_stone
 
-#: target Weibull modulus of stone strength (middle of 2.35-3, ballast.md 5.3)
+#: target Weibull modulus of stone strength: the middle of 2.35 (Chen, Liu, Hu & Gao 2023,
+#: *Sustainability* 15:16363, diametral tests on ballast) and 3 (Lim, McDowell & Collop 2004,
+#: *Granular Matter* 6:229-237); docs/bonds.md
 M_STONE = 2.7
 #: Weibull modulus of the bond strengths inside a stone. The stone modulus depends on it only
 #: weakly (60-sphere stones bonded at gap 0.1, 300 stones each: 2.25 / 2.38 / 2.44 for M_BOND

@@ -1,7 +1,10 @@
 """Stability map: the largest stable time step of three contact configurations, by bisection.
 
-verification.md sec. 4 (TS-1..TS-3) gives the single-spring limit of velocity Verlet; O'Sullivan
-& Bray (2004) and Otsubo et al. (2017) show that the limit of a dense packing is smaller, since
+The single-spring limit of velocity Verlet is ``omega dt < 2`` (the YADE documentation, "DEM
+formulation", stability; Belytschko, Liu & Moran 2000, *Nonlinear Finite Elements for Continua
+and Structures*, with damping; docs/stability.md); O'Sullivan & Bray (2004, *Eng. Comput.*
+21:278-303) and Otsubo, O'Sullivan & Shire (2017, *Comput. Geotech.* 86:67-79) show that the
+limit of a dense packing is smaller, since
 a sphere with many stiff contacts has higher frequencies than one contact. This module measures
 the limit for
 

@@ -6,7 +6,8 @@ the data sets, so a movie costs one render per frame. Spheres are never one mesh
 * opaque spheres are point-sprite impostors (``vtkPointGaussianMapper``) with a sphere shader
   written here: per-pixel Lambert shading from the chosen light, radius in world units;
 * the same impostors when translucent (``particle_opacity < 1``): pyvista's default splat
-  shader renders them black (../shared/reference/ecosystem.md item 3), ours blends them;
+  shader renders them black (with or without depth peeling; docs/display.md), ours blends
+  them;
 * ``sphere_style="mesh"``: a ``vtkGlyph3DMapper`` of one shared sphere source (real geometry).
 
 Colours are computed here in numpy (RGB per sphere) and passed as direct colours, so what a

@@ -1,6 +1,6 @@
 """The parameter file of BallastDEM 1.0, and the scene it describes.
 
-Two layouts are read (the BallastDEM 1.0 manual, sec. 5.1; docs/legacy-inputs.md):
+Two layouts are read (those of the BallastDEM 1.0 parameter file, docs/legacy-inputs.md):
 
 * ``KEY = value`` lines, one key per line, or several names with as many values
   (``XO YO ZO = 0 0 0``);

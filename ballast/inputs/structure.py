@@ -1,6 +1,6 @@
 """The legacy structure file of BallastDEM 1.0: a rigid boundary made of triangles.
 
-Layout (manual sec. 5.1, fig. 5.1)::
+Layout (docs/legacy-inputs.md)::
 
     n_nodes n_triangles          first line: how many nodes and triangles follow
     x y z                        n_nodes lines: node coordinates [m]

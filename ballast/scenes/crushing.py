@@ -17,7 +17,8 @@ specimen is compacted and its top levelled, so the platen bears on many stones a
 
 Bond strengths: the calibrated defaults of the bonds work (`ballast.crushing`: mean
 ``stone_bond_strength(d)``, Weibull modulus ``M_BOND``, calibrated so that the default 40 mm
-stones have a Weibull modulus of 2.35-3 and sigma37 ~ d^(-3/2.7), ballast.md 5.3; docs/bonds.md)
+stones have a Weibull modulus of 2.35-3 and sigma37 ~ d^(-3/2.7): Chen et al. 2023,
+*Sustainability* 15:16363; Lim, McDowell & Collop 2004, *Granular Matter* 6:229-237; docs/bonds.md)
 unless ``bond`` overrides them;
 bond modulus ``E_ROCK`` unless overridden (docs/scenes.md, "Crushing", for the CI choice).
 
@@ -82,7 +83,7 @@ def build(specimen, material, wall_material, spheres_per_stone=30, bond=None,
     in a sphere of diameter d, about ``spheres_per_stone`` spheres of radii 0.6-1 r0, bonds of
     `ballast.crushing` defaults: mean strength ``stone_bond_strength(d)``, Weibull scatter
     M_BOND, bond modulus E_ROCK, all calibrated to the stone Weibull modulus and size law of
-    ballast.md 5.3) at a random orientation; ``bond`` overrides the keyword arguments of
+    docs/bonds.md) at a random orientation; ``bond`` overrides the keyword arguments of
     `add_agglomerate` (model, tensile_strength [Pa] ...). A platen (plane ``platen``) starts on
     the top stone and moves down at ``strain_rate * height`` [m/s] (10 /s as the bonds work's
     single-stone test, 10 d per second: the elastic wave crosses the specimen thousands of

@@ -1,7 +1,8 @@
 """Ballast gradations (percent passing by mass) and sampling particle sizes from them.
 
-Tables (sieve [mm] -> (lower, upper) percent passing), from /work/shared/reference/ballast.md
-sec. 1 (the tags are that file's confidence tags):
+Tables (sieve [mm] -> (lower, upper) percent passing) of the standards below (docs/scenes.md);
+the tags say how the numbers were obtained: [V] read in the source, [S] read only in a
+secondary source, [R] recalled from the literature, not re-read:
 
 * ``tbt2140_special``: China TB/T 2140-2008 special grade 22.4-63 mm, square-hole sieves [S]
   (two secondary pages that agree digit for digit; the standard itself was not reached).
@@ -9,8 +10,8 @@ sec. 1 (the tags are that file's confidence tags):
 * ``en13450_A``: EN 13450 31.5/50 category A [R] (recalled; identical to the TB/T special grade).
 * ``arema_4``: AREMA Manual for Railway Engineering ch. 1 part 2, No. 4 (1.5"-3/4") [V]
   (Graniterock data sheet), with No. 8 (2.36 mm) at 0 %.
-* ``uow_triaxial``: the UOW large cyclic triaxial specimens of ballast.md 3.4 (d_min 19, d_max
-  53 mm, d50 37.5 mm, Cu 1.5 [R], dem-triaxial.md 4).
+* ``uow_triaxial``: the UOW large cyclic triaxial specimens (Sun, Indraratna & Nimbalkar 2016,
+  *J. Geotech. Geoenviron. Eng.* 142(1): d_min 19, d_max 53 mm, d50 37.5 mm, Cu 1.5 [R]).
 
 Sizes are sampled from the **mid-band curve** (the mean of lower and upper limits), interpolated
 linearly in log(sieve size); below the smallest listed sieve the curve falls to 0 % at the
@@ -84,22 +85,22 @@ class Gradation:
 GRADATIONS = {
     "tbt2140_special": Gradation(
         "tbt2140_special", (22.4, 31.5, 40, 50, 63), (0, 1, 30, 70, 100), (3, 25, 65, 99, 100),
-        16.0, "TB/T 2140-2008 special grade (ballast.md 1.1, [S])"),
+        16.0, "TB/T 2140-2008 special grade [S]"),
     "tbt2140_first_new": Gradation(
         "tbt2140_first_new", (16, 25, 35.5, 45, 56, 63), (0, 5, 25, 55, 92, 100),
-        (5, 15, 40, 75, 97, 100), 11.2, "TB/T 2140-2008 first grade, new lines (ballast.md 1.1, [S])"),
+        (5, 15, 40, 75, 97, 100), 11.2, "TB/T 2140-2008 first grade, new lines [S]"),
     "en13450_A": Gradation(
         "en13450_A", (22.4, 31.5, 40, 50, 63), (0, 1, 30, 70, 100), (3, 25, 65, 99, 100), 16.0,
-        "EN 13450 31.5/50 category A (ballast.md 1.2, [R])"),
+        "EN 13450 31.5/50 category A [R]"),
     "arema_4": Gradation(
         "arema_4", (2.36, 9.5, 19.05, 25.4, 38.1, 50.8), (0, 0, 0, 20, 90, 100),
-        (0, 5, 15, 55, 100, 100), 2.36, "AREMA No. 4 (ballast.md 1.3, [V])"),
-    # the UOW cyclic triaxial specimens (dem-triaxial.md 4: d_max 53, d_min 19 mm, d50 35-40
-    # mm, Cu 1.5-1.6 [R]); one curve through those points (d10 26.5, d50 37.5, d60 40.2 mm,
-    # Cu 1.52), lower = upper
+        (0, 5, 15, 55, 100, 100), 2.36, "AREMA No. 4, Graniterock data sheet [V]"),
+    # the UOW cyclic triaxial specimens (Sun, Indraratna & Nimbalkar 2016: d_max 53, d_min 19
+    # mm, d50 35-40 mm, Cu 1.5-1.6 [R]); one curve through those points (d10 26.5, d50 37.5,
+    # d60 40.2 mm, Cu 1.52), lower = upper
     "uow_triaxial": Gradation(
         "uow_triaxial", (19.0, 26.5, 37.5, 53.0), (0, 10, 50, 100), (0, 10, 50, 100), 19.0,
-        "UOW large triaxial specimens, latite basalt (dem-triaxial.md 4, [R])"),
+        "UOW large triaxial specimens, latite basalt (Sun et al. 2016) [R]"),
 }
 
 

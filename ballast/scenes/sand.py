@@ -1,12 +1,12 @@
 """Sand penetration: fine particles rained onto a ballast bed and worked in by vibration, and
-the fouling indices (/work/shared/reference/ballast.md sec. 4.1).
+the fouling indices (docs/scenes.md).
 
-Indices (Rojas-Vivanco et al. 2025, *Transp. Geotech.* 55:101701, as tabulated in ballast.md 4.1):
+Indices (as tabulated by Rojas-Vivanco et al. 2025, *Transp. Geotech.* 55:101701):
 
 * Fouling Index (Selig & Waters 1994): ``FI = P4.75 + P0.075`` [%], percent by mass passing the
   4.75 mm and 75 um sieves; classes clean 0-1, moderately clean 1-10, moderately fouled 10-20,
   fouled 20-40, highly fouled > 40.
-* Void Contaminant Index (Tennakoon et al. 2012):
+* Void Contaminant Index (Tennakoon et al. 2012, *Geotech. Test. J.* 35(4):629-640):
   ``VCI = (1 + e_f)/e_b * (Gs_b/Gs_f) * (M_f/M_b) * 100`` [%], e void ratios of the fouling
   material (f) and of the ballast (b), Gs specific gravities, M dry masses.
 
@@ -18,14 +18,14 @@ computed for the real sand it represents (all passing 4.75 mm, ``p0075`` percent
 75 um). Implicit fouling (`implicit_friction`, `implicit_material`, ``vci_series(...,
 fouling="implicit")``) instead lowers the ballast friction (and rolling friction) with VCI,
 as Wang, Meguid & Mitri (2021) do, scaled so that tan(phi) falls from 64.5 deg (clean) to
-53.4 deg at VCI 40 % (Sweta & Hussaini, direct shear on soil-fouled ballast, ballast.md 4.2):
+53.4 deg at VCI 40 % (Sweta & Hussaini, IIT Patna, direct shear on soil-fouled ballast):
 the model for sand finer than the bed can resolve. On the test bed it gives the fouled bed
 more settlement (tests/test_scenes_trends.py); the explicit 13 mm sand props the stones.
 
 Example
 -------
 >>> from ballast.scenes.sand import fouling_index, fouling_class, vci
->>> fouling_index(18.48, 7.0)                   # the worked example of ballast.md 4.1
+>>> fouling_index(18.48, 7.0)          # the worked example of Rojas-Vivanco et al. 2025
 25.48
 >>> fouling_class(25.48)
 'fouled'
@@ -101,9 +101,9 @@ def implicit_material(material, vci_percent, rolling=True, phi_clean=64.5, phi_4
     and, with ``rolling`` (default), ``rolling_friction`` by the same factor.
 
     Why both: Sweta & Hussaini's loss (64.5 to 53.4 deg at VCI 40) is that of the assembly's
-    friction angle, and in a sphere bed the rolling resistance (the shape surrogate, b.md 2.3)
-    carries a large part of that angle; fines at the contacts fill the asperities it stands
-    for. Scaling the sliding friction alone leaves the rolling resistance of a clean bed, and
+    friction angle, and in a sphere bed the rolling resistance (the surrogate of shape:
+    Irazabal 2017, PhD thesis, UPC/CIMNE) carries a large part of that angle; fines at the
+    contacts fill the asperities it stands for. Scaling the sliding friction alone leaves the rolling resistance of a clean bed, and
     on the test bed of tests/test_scenes_trends.py that fouled bed settled less than the
     clean one on one seed of five (docs/scenes.md, Measured trends). One factor for both is
     the simplest map [E]; calibrating phi(mu, mu_r) of the DEM bed against the direct shear

@@ -1,6 +1,7 @@
 """Cyclic triaxial test: a cylindrical specimen, a confining pressure on its side, a servo platen.
 
-The UOW large cyclic triaxial test (../shared/reference/ballast.md 3.4, dem-triaxial.md): a
+The UOW large cyclic triaxial test (Sun, Indraratna & Nimbalkar 2016, *J. Geotech.
+Geoenviron. Eng.* 142(1); Tennakoon & Indraratna 2014, *Geotechnique* 64(6); docs/scenes.md): a
 cylinder of ballast 300 mm in diameter and 600 mm high, built in compacted layers, confined by
 a membrane at the effective cell pressure sigma3', consolidated isotropically, then loaded by a
 deviator q that cycles between q_min and q_max at frequency f.
@@ -17,15 +18,15 @@ is the knob that sets it.
 
 Confinement (`LateralPressure`): a pressure p on the specimen's side, as forces on its
 outermost spheres (the forces-on-skin-particles membrane of Kratos' DEM material test and of
-Cheung & O'Sullivan 2008, dem-triaxial.md 1). Every ``every`` steps the side between the
+Cheung & O'Sullivan 2008). Every ``every`` steps the side between the
 platens is cut into ``n_theta`` sectors by ``n_z`` rings (the rings follow the platens, so
 the membrane shortens with the specimen); in each cell the sphere whose outer point
 ``rho + a`` lies farthest from the axis carries the membrane there and gets the horizontal
 force ``p (rho + a) dtheta dz`` towards the axis. Why this and not servo walls: it is what the
 core supports directly (per-sphere external forces, set between C calls), it deforms with the
 specimen (every cell on its own: barrelling and shear bands are free to form, which a rigid
-cylinder forbids, dem-triaxial.md 1), it needs no membrane spheres (no extra stiffness, mass or
-time-step limit), and the force on a band is by construction p times the band's envelope area
+cylinder forbids: Qu, Feng, Wang & Wang 2019, *Comput. Geotech.* 115:103154), it needs no
+membrane spheres (no extra stiffness, mass or time-step limit), and the force on a band is by construction p times the band's envelope area
 ``2 pi R_band dz`` (R_band: the mean outer radius of its occupied cells), so the cell pressure is held
 whatever the radial strain. A sector wedge reaches the axis, so a cell is empty only when no
 stone has its centre in it; its share of the ring's force then goes to the ring's occupied
