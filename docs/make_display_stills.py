@@ -1,7 +1,7 @@
 """Make the pictures of docs/display.md: one still (or short GIF) per display option.
 
     PYTHONPATH=. python docs/make_display_stills.py [--out docs/display] [--size 400x225]
-        [--only 02-displacement.png ...]     # only these stills (no GIFs)
+        [--only 02-displacement.png 13-follow.gif ...]     # only these pictures
 
 Data: the default example (examples/box_drop.toml, 288 stones rained into a box; run here
 with `ballast run`, about 20 s), plus two small made-up runs written with the real run writer
@@ -133,40 +133,43 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "display"))
     ap.add_argument("--size", default="400x225")
-    ap.add_argument("--only", nargs="+", metavar="NAME", help="make only these stills")
+    ap.add_argument("--only", nargs="+", metavar="NAME", help="make only these pictures")
     args = ap.parse_args(argv)
     w, h = (int(v) for v in args.size.split("x"))
     os.makedirs(args.out, exist_ok=True)
     from analysis.render import animate, snapshot
+    def wanted(name):
+        return not args.only or name in args.only
+
     with tempfile.TemporaryDirectory() as d:
         data = {"box": os.path.join(d, "box.h5"), "blocks": blocks_run(os.path.join(d, "b.h5")),
                 "flat": flat_run(os.path.join(d, "f.h5"))}
-        run_example(data["box"])
+        if any(wanted(s[0]) for s in STILLS) or wanted("09-playback.gif"):
+            run_example(data["box"])
         for name, num, sec, src, opts, caption in STILLS:
-            if args.only and name not in args.only:
+            if not wanted(name):
                 continue
             opts = dict(opts)
             opts.setdefault("size", (w, h))
             opts.setdefault("zoom", 1.25 if src == "box" else 1.2)
             snapshot(data[src], os.path.join(args.out, name), **opts)
             print(f"option {num:2d} ({sec}): {name}")
-        if args.only:
-            return
         # 9: playback speed, a short GIF
-        animate(data["box"], os.path.join(args.out, "09-playback.gif"), size=(240, 136),
-                fps=8, stride=4, zoom=1.25, progress=False)
-        print("option  9 (3.2.9): 09-playback.gif")
+        if wanted("09-playback.gif"):
+            animate(data["box"], os.path.join(args.out, "09-playback.gif"), size=(240, 136),
+                    fps=8, stride=4, zoom=1.25, progress=False)
+            print("option  9 (3.2.9): 09-playback.gif")
+        if not wanted("13-follow.gif"):
+            return
         # 13: non-stop, follow a run while a second process writes it
         live = os.path.join(d, "live.h5")
         cmd, env = ballast_cmd("run", os.path.join(ROOT, "examples", "box_drop.toml"), "-o",
                                live, "-q", "--time", "0.3", "--every", "4000")
         writer = subprocess.Popen(cmd, env=env)
-        import time
-        while not os.path.exists(live):
-            time.sleep(0.1)
-        time.sleep(1.0)
+        # started at once: the reader waits while the writer creates the file
         info = animate(live, os.path.join(args.out, "13-follow.gif"), size=(240, 136),
-                       fps=8, follow=True, poll=0.2, zoom=1.25, progress=False)
+                       fps=8, follow=True, poll=0.2, idle_timeout=120, zoom=1.25,
+                       progress=False)
         writer.wait()
         print(f"option 13 (1.5): 13-follow.gif ({info.n_frames} frames drawn while written)")
 

@@ -632,3 +632,20 @@ def test_cutaway_of_meshes_open_by_triangle_closed_whole(tmp_path):
     cube_px = img[_px(r, [0.8, 0.15, 0.5])].astype(int)       # the cube's front face: shown
     assert cube_px[2] > cube_px[0] + 50
     _close(r, run)
+
+
+def test_follow_waits_for_a_file_its_writer_holds(tmp_path):
+    """``animate --follow`` started while another process holds the file open for writing
+    (HDF5's lock: "unable to lock file", the failure of docs/make_display_stills.py) waits
+    for it (`analysis.render.runread.open_when_ready`) and then draws every frame."""
+    from test_render_follow_open import _frames, _hold_locked
+    live = _frames(tmp_path / "live.h5")
+    proc = _hold_locked(live, tmp_path / "ready")
+    try:
+        info = animate(live, str(tmp_path / "follow.gif"), size=(64, 48), follow=True,
+                       poll=0.05, idle_timeout=60, progress=False)
+        assert proc.wait(timeout=60) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert info.frames == [0, 1, 2]      # the file closed: every frame drawn, then done

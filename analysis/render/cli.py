@@ -130,10 +130,12 @@ def _add_display_options(p, animation):
         g.add_argument("--fps", type=float, help=h("fps", "frames per second (default 10)"))
         g.add_argument("--stride", type=int, help=h("stride", "draw every STRIDE-th frame"))
         g.add_argument("--follow", action="store_true", default=None,
-                       help=h("follow", "draw the run while it is written; finish when the "
-                              "writer closes the file"))
+                       help=h("follow", "draw the run while it is written (waiting for the "
+                              "file while its writer creates it); finish when the writer "
+                              "closes the file"))
         g.add_argument("--idle-timeout", type=float, metavar="S", dest="idle_timeout",
-                       help="with --follow: also stop after S seconds without a new frame")
+                       help="with --follow: wait at most S seconds for the file to open, and "
+                            "stop after S seconds without a new frame")
 
 
 _FIELDS = ("background", "color_by", "displacement_from", "cmap", "color_range",

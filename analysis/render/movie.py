@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .options import make_options
-from .runread import RunData, RunReadError
+from .runread import RunData, RunReadError, open_when_ready
 
 
 @dataclass
@@ -135,13 +135,19 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
     Keywords are `DisplayOptions` fields: ``fps`` and ``stride`` set the playback speed and
     which frames are drawn (every ``stride``-th, starting at 0), ``follow=True`` draws a run
     while another process writes it and returns when the writer closes the file (or dies),
-    checking every ``poll`` seconds; ``idle_timeout`` [s] also stops following after that
-    long without a new frame (None: wait for the writer however long it takes).
+    checking every ``poll`` seconds; a file the writer is still creating (missing, locked) is
+    waited for (`analysis.render.runread.open_when_ready`); ``idle_timeout`` [s] bounds that
+    wait and also stops following after that long without a new frame (None: wait for the
+    writer however long it takes).
     """
     o = make_options(options, **opts)
     from .draw import FrameRenderer, color_range_over, range_note
     t0 = time.perf_counter()
-    run, own = _open(run)
+    if o.follow and not isinstance(run, RunData):
+        # the writer may still be creating the file: wait for it as for its frames
+        run, own = open_when_ready(run, poll, idle_timeout), True
+    else:
+        run, own = _open(run)
     writer = renderer = bar = None
     drawn, times, title = [], [], None
     try:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import time
 import tomllib
 from dataclasses import dataclass
 
@@ -175,6 +176,55 @@ class RunData:
 
     def __exit__(self, *exc):
         self.close()
+
+
+def _other_schema(path):
+    """A message when ``path`` is readable HDF5 that will never be a run file this reader
+    reads (another ``schema``, or a ``schema_version`` it does not know), else None: waiting
+    for such a file would not end."""
+    import h5py
+    from ballast.runfile import SCHEMA_VERSIONS
+    try:
+        with h5py.File(path, "r") as f:
+            if "schema" not in f.attrs:
+                return None          # a writer may not have written its attributes yet
+            schema = as_str(f.attrs["schema"])
+            version = int(as_scalar(f.attrs.get("schema_version", -1)))
+    except Exception:                # locked, being created, not HDF5 (yet): keep waiting
+        return None
+    if schema != SCHEMA:
+        return f"'{path}' is not a {SCHEMA} run file (schema '{schema}')"
+    if version not in SCHEMA_VERSIONS:
+        return f"'{path}' has {SCHEMA} schema_version {version}, which this reader does not know"
+    return None
+
+
+def open_when_ready(path, poll=0.5, timeout=None):
+    """`RunData` of a run file that a writer may still be creating: retried every ``poll`` [s]
+    while it cannot be opened (missing, not yet renamed into place, locked by the process
+    creating it -- HDF5's "unable to lock file" -- or not yet holding a complete header),
+    for at most ``timeout`` [s] (None: until it opens). A readable file of another schema or
+    schema version is an error at once, as it would never open.
+
+    Raises `RunReadError` naming the path, how long it waited and the last reason.
+
+    >>> run = open_when_ready("live.h5", poll=0.2, timeout=30)     # doctest: +SKIP
+    """
+    path = os.fspath(path)
+    t0 = time.monotonic()
+    while True:
+        try:
+            return RunData(path)
+        except (RunFileError, OSError, KeyError) as exc:
+            last = exc
+        other = _other_schema(path) if os.path.isfile(path) else None
+        if other is not None:
+            raise RunReadError(other)
+        waited = time.monotonic() - t0
+        if timeout is not None and waited >= timeout:
+            raise RunReadError(f"'{path}' could not be opened within {timeout:g} s of "
+                               f"waiting: {last}") from None
+        time.sleep(poll if timeout is None else max(0.0, min(poll, timeout - waited)))
 
 
 def data_format(dimension=3):
