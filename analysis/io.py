@@ -20,7 +20,7 @@ import os
 import re
 import tomllib
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, overload
 
 import numpy as np
 
@@ -219,7 +219,15 @@ TIME_ATTRS = {"units": "s", "long_name": "time"}
 _NUMBER = {"frame": "frame number", "sample": "history sample number"}
 
 
-def along_time(obj: xr.DataArray | xr.Dataset, dim: str) -> xr.DataArray | xr.Dataset:
+@overload
+def along_time(obj: xr.DataArray, dim: str) -> xr.DataArray: ...
+
+
+@overload
+def along_time(obj: xr.Dataset, dim: str) -> xr.Dataset: ...
+
+
+def along_time(obj, dim):
     """A result along ``dim`` (``"frame"`` or ``"sample"``, with a ``time`` coordinate) indexed
     by time: the dimension is ``time`` [s], so ``.plot()`` puts time [s] on the x axis and
     ``.sel(time=t, method="nearest")`` selects by time; ``step`` and ``dim`` (the frame or

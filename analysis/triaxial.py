@@ -210,7 +210,7 @@ def lateral_stress(run: Run, start: float | None = None, end: float | None = Non
         radial = np.sum(net[:, :2] * er, axis=1)
         dz = (zt[f] - zb[f]) / nz
         band = iz // per
-        if body is not None:
+        if body is not None and bpos is not None:
             radial, band = _body_radial(net, x, r, er, band, body, bpos[f], zb[f], zt[f],
                                         nt, nz, per)
         force = np.bincount(band, weights=radial, minlength=nb)

@@ -84,7 +84,7 @@ def test_contacts_equal_brute_force(ratio):
     if ratio > 1:
         assert any((i < 12) != (j < 12) for i, j in truth)   # big-small pairs among them
     # tight skin: the search box is r_i + r_max + skin, with nothing to spare
-    for skin in (1e-6 * rs, None):
+    for skin in (max(1e-6 * rs, 1e-9), None):   # 1e-9 m: the smallest length a scene takes
         sim = ballast.Simulation(scene(x, r, skin=skin), progress=False)
         assert found(sim) == truth
         # levels: spheres whose cells (2 r + skin) are within a factor 2 share one, so the
@@ -121,17 +121,27 @@ def test_levels_and_threads_do_not_change_a_bit():
 
 def test_extreme_coordinates_are_refused_quickly():
     """Two centres at +-1.5e308: the span overflows; the grid sizing used to loop forever
-    (ignoring Ctrl-C). Run in a child so that a regression fails by timeout, not by hanging."""
+    (ignoring Ctrl-C). The scene refuses such a centre when it is added (its magnitude
+    table); spheres moved there in a run reach the grid, which refuses them by its own check
+    (neighbor.c check_extent). Run in a child so that a regression fails by timeout, not by
+    hanging."""
     code = textwrap.dedent("""
+        import numpy as np
         import ballast
         from ballast.errors import InputError
         sc = ballast.Scene()
         sc.add_material("m", density=2600.0, normal_stiffness=1e5, restitution=0.5,
                         friction=0.5)
-        sc.add_sphere((1.5e308, 0, 0), 0.01, "m")
-        sc.add_sphere((-1.5e308, 0, 0), 0.01, "m")
         try:
-            ballast.Simulation(sc, progress=False)
+            sc.add_sphere((1.5e308, 0, 0), 0.01, "m")
+        except InputError as e:
+            print("SCENE", e.field, e)
+        sc.add_sphere((0.1, 0, 0), 0.01, "m")
+        sc.add_sphere((-0.1, 0, 0), 0.01, "m")
+        sim = ballast.Simulation(sc, progress=False)
+        sim.spheres.position = np.array([[1.5e308, 0, 0], [-1.5e308, 0, 0]])
+        try:
+            sim.run(steps=1)
         except InputError as e:
             print("REFUSED", e.field, e)
     """)
@@ -139,14 +149,17 @@ def test_extreme_coordinates_are_refused_quickly():
     out = subprocess.run([sys.executable, "-W", "ignore", "-c", code], capture_output=True,
                          text=True, timeout=60)
     assert time.perf_counter() - t0 < 60
-    assert out.stdout.startswith("REFUSED center "), out.stderr[-2000:]
-    assert "sphere 0: coordinate 1.5e+308" in out.stdout
+    lines = out.stdout.splitlines()
+    assert len(lines) == 2, out.stderr[-2000:]
+    assert lines[0].startswith("SCENE center ") and "1.5e+308" in lines[0]
+    assert lines[1].startswith("REFUSED center "), out.stderr[-2000:]
+    assert "coordinate 1.5e+308" in lines[1]
 
 
 def test_far_outlier_is_named_and_sparse_scenes_run():
     x, r = packing(1, n_big=0, n_small=50)
     far = np.vstack([x, [[1e300, 0.0, 0.0]]])
-    with pytest.raises(InputError, match=f"sphere {len(x)}: coordinate 1e\\+300") as e:
+    with pytest.raises(InputError, match=f"sphere {len(x)}: 1e\\+300") as e:
         ballast.Simulation(scene(far, np.append(r, R_BIG)), progress=False)
     assert e.value.field == "center"
     # 1,000 km apart is a sparse scene, not an absurd one (5e7 cells of 2 r + skin)

@@ -38,7 +38,9 @@ def test_sampled_sizes_follow_the_gradation(name):
     """Mass passing at every sieve of the table vs the mid-band: |z| < 4 standard errors
     (delta-method SE of a mass ratio; two-sided false alarm 6e-5 per sieve), and the sample's
     sieve curve lies inside the envelope at every sieve (the envelope is 2-40 points wide,
-    many SE for 5000 stones)."""
+    many SE for 5000 stones). A table given as one curve (lower = upper at a sieve, as
+    ``uow_triaxial``, a measured specimen curve) has no envelope there: only the 4 SE test
+    applies."""
     g = gr.GRADATIONS[name]
     d = gr.sample_diameters(g, 5000, np.random.default_rng(7))
     for s, lo, hi in zip(g.sieves, g.lower, g.upper):
@@ -47,7 +49,8 @@ def test_sampled_sizes_follow_the_gradation(name):
         se = gr.passing_standard_error(d, s)
         if 0 < target < 100:
             assert abs(p - target) < 4 * se + 1e-9, (s, p, target, se)
-        assert lo - 1e-9 <= p <= hi + 1e-9, (s, p, lo, hi)
+        if hi > lo:
+            assert lo - 1e-9 <= p <= hi + 1e-9, (s, p, lo, hi)
 
 
 def test_legacy_ipattern_mass_uniform():

@@ -112,12 +112,6 @@ def _stack(items, n, shape, dims):
     import xarray as xr
     das = []
     for k, da in items:
-        # an analysis result along time (analysis.io.along_time: the frame or sample number
-        # beside it) is stacked by its number: the points' times differ where dt does
-        num = [c for c in ("frame", "sample") if c in da.coords and da[c].dims == ("time",)]
-        if "time" in da.dims and num:
-            da = da.drop_indexes([c for c in ("time", num[0]) if c in da.indexes])
-            da = da.swap_dims(time=num[0]).drop_vars(num[0])
         da = da.assign_coords({d: np.arange(da.sizes[d]) for d in da.dims
                                if d not in da.indexes})
         das.append(da.expand_dims(__pt=[k]))

@@ -133,6 +133,13 @@ def _clean(da, name):
     ``z`` becomes ``z_time``), so that the coordinates of two outputs never clash."""
     da = da.copy()
     da.name = None
+    # an analysis result along time (analysis.io.along_time: the frame or sample number beside
+    # it) is stored along its number, its time a coordinate: the points' times differ where
+    # dt does, so the sweep stacks such results by number
+    num = [c for c in ("frame", "sample") if c in da.coords and da[c].dims == ("time",)]
+    if "time" in da.dims and num:
+        da = da.drop_indexes([c for c in ("time", num[0]) if c in da.indexes])
+        da = da.swap_dims(time=num[0]).drop_vars(num[0])
     da = da.rename({c: f"{name}_{c}" for c in da.coords if c not in da.dims})
     da.attrs = {k: v if isinstance(v, (str, int, float, np.number)) else json.dumps(v, default=str)
                 for k, v in da.attrs.items()}
