@@ -345,16 +345,19 @@ def final_settlement(run: Run, measure: str = "permanent", **kw: Any) -> xr.Data
 def cycle_lines(c: xr.Dataset) -> list[str]:
     """The per-cycle table of a `cycles` Dataset as text lines, as the demo prints it and the
     report shows it: a line of definitions, then per cycle the permanent settlement [mm] and
-    the resilient modulus [MPa] (an incomplete cycle marked so)."""
+    the resilient modulus [MPa] and the servo's tracking error [%] (an incomplete cycle marked
+    so)."""
     lines = [f"settlement: zero at the {c.attrs['zero']}, at the unloaded valley after each "
              f"cycle; resilient modulus (dF/A)/(s_r/H), s_r against the chord between the "
-             f"valleys, A = {c.attrs['area']:.4g} m^2, H = {c.attrs['depth']:.4g} m; seating "
+             f"valleys, A = {c.attrs['area']:.4g} m^2, H = {c.attrs['depth']:.4g} m; tracking "
+             f"error RMS(F - L) / (max L - min L) over the cycle; seating "
              f"{1e3 * float(c['seating']):.3f} mm before t0"]
-    for n, s, e, ok in zip(c["cycle"].values, c["permanent"].values, c["modulus"].values,
-                           c["complete"].values):
+    for n, s, e, te, ok in zip(c["cycle"].values, c["permanent"].values, c["modulus"].values,
+                               c["tracking_error"].values, c["complete"].values):
         mod = f"{e / 1e6:8.2f} MPa" if np.isfinite(e) else "     n/a"
+        trk = f"{100 * te:5.2f} %" if np.isfinite(te) else "  n/a"
         lines.append(f"cycle {int(n):3d}: settlement {s * 1e3:7.3f} mm, resilient modulus "
-                     f"{mod}" + ("" if ok else "  (incomplete cycle)"))
+                     f"{mod}, tracking error {trk}" + ("" if ok else "  (incomplete cycle)"))
     return lines
 
 

@@ -166,8 +166,8 @@ def test_incomplete_last_cycle_is_flagged(tmp_path):
 
 
 def test_demo_prints_the_accessors_numbers(seated, capsys):
-    """`ballast demo` prints per cycle the settlement [mm] and modulus [MPa] of
-    ``run.ballast.cycles()``, to the digits printed (3 and 2 decimals), on the same file."""
+    """`ballast demo` prints per cycle the settlement [mm], modulus [MPa] and tracking error
+    [%] of ``run.ballast.cycles()``, to the digits printed (3, 2, 2 decimals), same file."""
     from ballast.cli.demo import print_cycles
     sl, path = seated
     print_cycles(path)
@@ -176,7 +176,10 @@ def test_demo_prints_the_accessors_numbers(seated, capsys):
     assert "zero at the end of seating" in out[0]
     rows = [ln for ln in out if ln.strip().startswith("cycle")]
     assert len(rows) == c.sizes["cycle"] == 10
-    for ln, s, e in zip(rows, c["permanent"].values, c["modulus"].values):
+    for ln, s, e, te in zip(rows, c["permanent"].values, c["modulus"].values,
+                            c["tracking_error"].values):
         got_s = ln.split("settlement")[1].split("mm")[0].strip()
         got_e = ln.split("modulus")[1].split("MPa")[0].strip()
+        got_t = ln.split("tracking error")[1].split("%")[0].strip()
         assert got_s == f"{s * 1e3:.3f}" and got_e == f"{e / 1e6:.2f}"
+        assert got_t == (f"{100 * te:.2f}" if np.isfinite(te) else "n/a")

@@ -67,8 +67,9 @@ def test_cyclic_box_restart_mid_cycle_is_bitwise(tmp_path):
     full = cb.build(bed, MAT, WALL, PROGRAM, cycles=2, seed=1)
     full.run(str(tmp_path / "full.h5"), samples_per_cycle=40)
     t0 = full.info["t0"]
-    # stop half-way through the first cycle, between two servo updates (every 5 steps)
-    stop = int((t0 + 0.5 / PROGRAM.frequency) / full.sim.dt) // 5 * 5 + 3
+    # stop half-way through the first cycle, between two servo updates where there are two
+    q = full.servo.every
+    stop = int((t0 + 0.5 / PROGRAM.frequency) / full.sim.dt) // q * q + min(3, q - 1)
     assert stop * full.sim.dt > t0
 
     part = cb.build(bed, MAT, WALL, PROGRAM, cycles=2, seed=1)
@@ -97,9 +98,12 @@ def test_cyclic_box_restart_mid_cycle_is_bitwise(tmp_path):
                        first)
     # that first sample's contact forces are evaluated at the restored state, with the full-step
     # velocities in the dashpots where the run had the half-step ones: equal to the dashpot's
-    # c dt/2 dv/dt, measured below 0.1 N of the sleeper's 1.6 kN (1e-4 of the largest force)
+    # c dt/2 dv/dt: measured below 0.1 N of the sleeper's 1.6 kN (1e-4 of the largest force)
+    # under the old servo capped at 0.1 m/s; 0.30 N of 2.5 kN (1.2e-4) under the derived one,
+    # whose sleeper follows the yielding bed at up to 0.3 m/s in the first cycle (the stones
+    # under it accelerate with it, so dv/dt is larger): bound 4e-4, three times that
     F0, F1 = hc["wall_force"][0], hp["wall_force"][-1]
-    np.testing.assert_allclose(F0, F1, rtol=0, atol=1e-4 * np.abs(F1).max())
+    np.testing.assert_allclose(F0, F1, rtol=0, atol=4e-4 * np.abs(F1).max())
     _assert_rows_equal(_rows_after(hc, stop), _rows_after(hf, stop))
     assert len(_rows_after(hc, stop)["step"]) > 40          # more than a cycle after the stop
     # the test's metrics from the continuation's file: its cycles end where the full run's do

@@ -218,7 +218,8 @@ class ForceServo(Operation):
     provides = frozenset({"load"})
 
     def __init__(self, wall, program, kn, t0=None, every=5, alpha=1.0, v_max=0.1,
-                 layers=1.0, cn=0.0, amplitude=None, incremental=False, record=True):
+                 layers=1.0, cn=0.0, amplitude=None, incremental=False, record=True,
+                 v_seat=None):
         self.wall = wall
         self.program = program
         self.kn = float(kn)
@@ -230,6 +231,7 @@ class ForceServo(Operation):
         self.cn = float(cn)
         self.incremental = bool(incremental)
         self.record = bool(record)
+        self.v_seat = None if v_seat is None else float(v_seat)
         self._v = 0.0              # velocity set at the last update [m/s] (incremental)
         if not (0 < self.alpha <= 1):
             raise InputError(f"expected 0 < alpha <= 1, got {alpha!r}", None, None, "alpha")
@@ -238,6 +240,7 @@ class ForceServo(Operation):
         self.times, self.targets, self.forces = [], [], []
         self.load = None           # target at the last update [N]
         self._favg = 0.0
+        self.capped = 0            # updates after t0 at which the speed cap bound
 
     @property
     def key(self):
@@ -252,11 +255,13 @@ class ForceServo(Operation):
                "layers": self.layers, "cn": self.cn, "amplitude": self.amplitude,
                "favg": self._favg, "load": self.load,
                "times": pack_floats(self.times), "targets": pack_floats(self.targets),
-               "forces": pack_floats(self.forces)}
+               "forces": pack_floats(self.forces), "capped": self.capped}
         if self.incremental:           # (absent: the box's checkpoints stay as they were)
             out.update(incremental=True, v=self._v)
         if not self.record:
             out["record"] = False
+        if self.v_seat is not None:
+            out["v_seat"] = self.v_seat
         return out
 
     def restore(self, state):
@@ -270,6 +275,7 @@ class ForceServo(Operation):
                              f"{state.get('incremental', False)!r}, this one "
                              f"{self.incremental!r}", None, None, "incremental")
         self._v = float(state.get("v", 0.0))
+        self.capped = int(state.get("capped", 0))
         self.t0 = state["t0"]
         self._favg = state["favg"]
         self.load = state["load"]
@@ -283,7 +289,7 @@ class ForceServo(Operation):
                     every=state["every"], alpha=state["alpha"], v_max=state["v_max"],
                     layers=state["layers"], cn=state["cn"], amplitude=state["amplitude"],
                     incremental=state.get("incremental", False),
-                    record=state.get("record", True))
+                    record=state.get("record", True), v_seat=state.get("v_seat"))
         servo.restore(state)
         return servo
 
@@ -316,7 +322,11 @@ class ForceServo(Operation):
             v = -(self.alpha * e + ff - cd * self._v) / (k * tu + cd)
         else:
             v = -(self.alpha * e + ff) / (k * tu + cd)
-        v = max(-self.v_max, min(self.v_max, v))
+        cap = self.v_max if self.t0 is not None or self.v_seat is None else self.v_seat
+        if abs(v) > cap:
+            v = math.copysign(cap, v)
+            if self.t0 is not None:
+                self.capped += 1
         self._v = v
         sim.set_wall_velocity(self._k, (0.0, 0.0, v))
         self.load = L
@@ -334,6 +344,32 @@ class ForceServo(Operation):
     def tracking(self):
         """(times [s], targets [N], measured forces [N]) at the updates after t0."""
         return np.array(self.times), np.array(self.targets), np.array(self.forces)
+
+
+# ---------------------------------------------------------------------------- servo gains
+def servo_settings(frequency, dt, alpha=1.0, target=0.01, r_min=1.0 / 12.0):
+    """Steps between a `ForceServo`'s updates: the largest number within
+    ``Tu = target alpha r_min / (2 pi f (1 - r_min))`` [s] (``frequency`` f [Hz], ``dt``
+    [s]), for an RMS error of at most ``target`` of the amplitude while the bed is down to
+    ``r_min`` of the servo's stiffness estimate (`ballast.scenes.triaxial`, "Servo gain")."""
+    tu = target * alpha * r_min / (2 * math.pi * frequency * (1 - r_min))
+    return max(1, int(tu / dt))
+
+
+def servo_speed_cap(f_max, contacts, kn, tu):
+    """A `ForceServo`'s speed cap [m/s]: one mean contact overlap at the peak load ``f_max``
+    [N] over ``contacts`` contacts of stiffness ``kn`` [N/m] per update interval ``tu`` [s].
+    Faster, the wall would overrun its contacts within one update; a lower cap binds while a
+    yielding bed flows in the first cycle."""
+    return float(f_max) / float(contacts) / float(kn) / float(tu)
+
+
+def seating_speed(f_seat, contacts, cn):
+    """Seating speed cap [m/s]: the speed at which the dashpots ``cn`` [N s/m] of ``contacts``
+    contacts alone carry the seating load ``f_seat`` [N]. Faster, the seat ends on the blow of
+    the impact (the seating average reaches 0.9 L(0) on dashpot force) before the bed has
+    taken the load statically."""
+    return float(f_seat) / (float(contacts) * float(cn))
 
 
 # ---------------------------------------------------------------------------- the scene
@@ -462,8 +498,9 @@ def write_test_info(path, info):
 
 
 def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,
-          sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=5, alpha=1.0,
-          v_max=0.1, layers=1.0, local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
+          sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=None, alpha=1.0,
+          v_max=None, layers=None, incremental=True, record=False, v_seat=None,
+          local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
           sand_material=None, simulation=None, progress=False):
     """A `CyclicBox` on a packed ``specimen`` (made in a `Box` region).
 
@@ -509,14 +546,29 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
     m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
     cn = 2 * zeta * np.sqrt(m_mean * kn)
+    d50 = specimen.d50
+    n_contacts = sw * sl / (d50 * d50)          # about one contact per stone under the sleeper
+    depth = z_bot - float(lo[2])
+    if layers is None:
+        layers = max(depth / d50, 1.0)
+    layers = float(layers)
+    if servo_every is None:
+        servo_every = servo_settings(program.frequency, dt, alpha)
+    servo_every = int(servo_every)
+    if v_max is None:
+        v_max = servo_speed_cap(program.maximum, n_contacts, kn, servo_every * dt)
+    if v_seat is None and incremental:
+        v_seat = seating_speed(float(program(0.0)), n_contacts, cn)
     servo = ForceServo("sleeper", program, kn=kn, every=servo_every, alpha=alpha, v_max=v_max,
-                       layers=layers, cn=cn)
+                       layers=layers, cn=cn, incremental=incremental, record=record,
+                       v_seat=v_seat)
     sim.add(servo)
     area = sw * sl
     info = dict(program=program.to_dict(), frequency=program.frequency, t0=None,
                 cycles=int(cycles), sleeper_area=area, sleeper_width=sw, sleeper_length=sl,
                 bed_depth=z_bot - float(lo[2]), sleeper_wall="sleeper", kn=kn,
                 servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max, layers=layers,
+                           incremental=bool(incremental),
                            cn=cn),
                 porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt,
                 sand_on_top=sand_on_top)

@@ -92,6 +92,8 @@ import numpy as np
 
 from ..errors import InputError
 from ..operations import Operation, Periodic, RunRecord
+# the servo's gain and cap (module text, "Servo gain"): one definition, shared with the box
+from .cyclic_box import servo_settings, servo_speed_cap  # noqa: F401
 
 
 # ---------------------------------------------------------------------------- load program
@@ -374,16 +376,6 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
     return sp
 
 
-# ---------------------------------------------------------------------------- the servo gain
-def servo_settings(frequency, dt, alpha=1.0, target=0.01, r_min=1.0 / 12.0):
-    """Steps between the platen servo's updates (module text, "Servo gain"): the largest
-    number within ``Tu = target alpha r_min / (2 pi f (1 - r_min))`` [s] (``frequency`` f
-    [Hz], ``dt`` [s]), for an RMS error of at most ``target`` of the amplitude while the
-    specimen is down to ``r_min`` of the servo's stiffness estimate."""
-    tu = target * alpha * r_min / (2 * math.pi * frequency * (1 - r_min))
-    return max(1, int(tu / dt))
-
-
 # ---------------------------------------------------------------------------- the test
 @dataclass
 class Triaxial:
@@ -507,7 +499,7 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     if v_max is None:
         # one mean contact overlap at the peak load per update: faster, the platen would
         # overrun its contacts within one update; slower, it caps a yielding specimen's flow
-        v_max = program.maximum / n_plat / kn / (servo_every * dt)
+        v_max = servo_speed_cap(program.maximum, n_plat, kn, servo_every * dt)
     zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
     m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
     cn = 2 * zeta * math.sqrt(m_mean * kn)
