@@ -51,13 +51,17 @@ def runs(bed, tmp_path_factory):
 
 
 def test_servo_holds_the_force(runs):
-    """After the first cycle (the transient of a just-seated bed, 11-15 % measured), the rms
-    of F - L over each cycle is below 5 % of the load range (measured 2-3.5 % for mu = 0.2 to
-    0.9 on this bed; single stones slipping under the sleeper make the force jump faster than
-    a servo updating every 5 steps can follow)."""
+    """In every cycle, the first included, the rms of F - L is within 5 % of the load
+    amplitude (the issue's bound: 2.5 % of the range max L - min L, the tracking_error's unit).
+    With the servo derived from the bed (tests/test_box_servo.py; here every 2 steps, cap
+    12.3 m/s, never reached) measured 0.16 % in cycle 1, 0.01-0.08 % after, so the bound
+    has a margin of 15; the old fixed
+    servo (every 5 steps, layers 1, 0.1 m/s) had 11-15 % in the first cycle and 2-3.5 %
+    afterwards, so this test used to skip cycle 1 and allow 5 % of the range."""
     for name, (box, m, _) in runs.items():
         te = m["tracking_error"].values
-        assert np.all(te[1:] < 0.05), (name, te)
+        assert np.all(te < 0.025), (name, te)
+        assert box.servo.capped == 0, name
 
 
 def test_history_resolves_cycles_and_carries_the_load(runs):

@@ -80,7 +80,7 @@ STUDY_KEYS = (
      "sleeper length along y", "cyclic, sand"),
     ("SLEEPER_HEIGHT", "real", _POS, "m", "0.15", "test.sleeper_height", "sleeper height",
      "cyclic, sand"),
-    ("SERVO_EVERY", "int", dict(lo=1), "", "5", "test.servo_every",
+    ("SERVO_EVERY", "int", dict(lo=1), "", "derived", "test.servo_every",
      "time steps between force-servo updates", "cyclic, sand"),
     ("ALPHA", "real", dict(lo=0.0, lo_open=True, hi=1.0), "", "1", "test.alpha",
      "force-servo gain (fraction of the force error corrected per update)", "cyclic, sand"),

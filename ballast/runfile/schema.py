@@ -289,7 +289,8 @@ TEST_ATTRIBUTES = {
          Key("bed_depth", "m", "bed depth under the sleeper: sleeper bottom - box floor"),
          Key("kn", "N/m", "normal stiffness of a sphere-sleeper contact (the servo's scale)"),
          Key("servo", "1", "servo settings: every [steps], alpha [1], v_max [m/s], "
-             "layers [1], cn [N s/m]"),
+             "layers [1], cn [N s/m], incremental, v_seat [m/s] (seating cap), capped [1] "
+             "(updates after t0 at the cap)"),
          Key("porosity", "1", "porosity of the packed specimen"),
          Key("n_spheres", "1", "spheres of the specimen"),
          Key("dt", "s", "time step"),

@@ -15,17 +15,27 @@ Control law (every ``every`` steps, update interval Tu = every * dt)::
     n   = max(Nc, 1)                     Nc: contacts on the sleeper now
     k   = n kn / layers                  stiffness estimate [N/m] (contacts of stiffness kn)
     c   = n cn                           dashpot estimate [N s/m], cn = 2 zeta sqrt(m kn)
-    v_z = -(alpha * e + L(t + Tu) - L(t)) / (k Tu + c)      [m/s], |v_z| <= v_max
+    v_z = -(alpha * e + L(t + Tu) - L(t) - c v_old) / (k Tu + c)    [m/s], |v_z| <= v_max
 
 The servo of Itasca's PFC (gain alpha A/(kn Nc dt), for a force instead of a stress) with a
 feed-forward of the target's change, and with the contact dashpots in the plant: a velocity v
-held for Tu changes the force by about (k Tu + c) v, so ``alpha = 1`` would cancel the error
-in one update for a bed as stiff as its sleeper contacts. Without the c term the dashpot force
-(proportional to v) makes the loop oscillate at the update rate once c / (k Tu) > 1/alpha,
-which happens on a few-contact sleeper. A real bed is softer than its contacts in parallel, so
-the correction is slower than one update but does not overshoot. ``v_max`` (default
-0.1 m/s) bounds the speed while the sleeper is out of contact or catching up after stones
-slip under it.
+after v_old, held for Tu, changes the force by about ``k Tu v + c (v - v_old)``, so
+``alpha = 1`` would cancel the error in one update for a bed as stiff as the estimate
+(``incremental``; without the ``c v_old`` term, the law `ForceServo` keeps by default, each
+update starts from rest, and where c >> k Tu a period-2 oscillation decays only slowly).
+
+The box's servo is derived from the bed and the load (`build`, the same definitions as the
+triaxial platen's, `ballast.scenes.triaxial` "Servo gain"): ``layers = H / d50`` (the stone
+layers in series under the sleeper, so the estimate is Nc kn d50 / H), ``every`` from
+`servo_settings` (an RMS error of 1 % of the amplitude while the bed is down to 1/12 of the
+estimate, as a yielding first cycle is), ``v_max`` from `servo_speed_cap` (one mean contact
+overlap at the peak load per update, with Nc = A / d50^2) and, while it seats, the cap
+`seating_speed` (the speed at which the dashpots alone would carry L(0): faster, the seat
+ends on the blow). The earlier fixed settings (every 5 steps, layers 1, v_max 0.1 m/s, not
+incremental) made the demo's sleeper sink at the cap in its first cycle carrying a fraction of
+its target (21 % tracking error in cycle 1, so the first cycle's settlement measured the
+servo); they are still there as arguments. `ForceServo.capped` counts the updates after the
+seat at which the cap bound (0 in the box's tests).
 
 Example
 -------
@@ -203,6 +213,11 @@ class ForceServo(Operation):
         Keep the target and measured force of every update (`tracking`; they go into every
         checkpoint). False for a servo updated every step over a long test: the run file's
         history holds both at every sample, which is what the analysis reads.
+    v_seat : float or None
+        Largest speed [m/s] while seating (None: ``v_max``); the box's is `seating_speed`.
+
+    Attribute ``capped``: the number of updates after t0 at which the speed cap bound (kept in
+    the checkpoint).
 
     Notes
     -----
@@ -463,6 +478,8 @@ class CyclicBox:
             sim.run(steps=rec["end_step"] - sim.step, progress=progress)
         finally:
             w.close()
+        if isinstance(self.info.get("servo"), dict):
+            self.info["servo"]["capped"] = int(self.servo.capped)
         write_test_info(path, self.info)
         return path
 
@@ -509,6 +526,11 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     its bottom at the highest sphere top under its footprint; the servo first seats it (see
     `ForceServo`), and the load cycles start there. ``simulation``: further `Simulation`
     keyword arguments (a study file's ``[run]`` table: threads, wall_slots ...).
+
+    Servo: ``servo_every``, ``v_max`` [m/s], ``layers``, ``v_seat`` [m/s] default to the
+    derivation of the module text (None); ``incremental`` counts the dashpot force on the
+    sleeper; ``record`` keeps the servo's per-update record (off: the history has target and
+    force at every sample).
     """
     import ballast
     from .specimen import build_scene, stable_dt
@@ -568,8 +590,7 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
                 cycles=int(cycles), sleeper_area=area, sleeper_width=sw, sleeper_length=sl,
                 bed_depth=z_bot - float(lo[2]), sleeper_wall="sleeper", kn=kn,
                 servo=dict(every=servo_every, alpha=alpha, v_max=servo.v_max, layers=layers,
-                           incremental=bool(incremental),
-                           cn=cn),
+                           incremental=bool(incremental), v_seat=v_seat, cn=cn),
                 porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt,
                 sand_on_top=sand_on_top)
     return CyclicBox(sim, servo, program, area, z_bot - float(lo[2]), z_bot, int(cycles), info)
