@@ -17,7 +17,8 @@ Format (see examples/cyclic_box.toml for every key with its source)::
     bed_depth = 0.18
     cc = 0.3                       # legacy cc; also pattern, GROWTH, NGROWTH, NFILL, restart
     [load]                         # type = "sinusoid" (mean, amplitude, frequency) or "train"
-    [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha
+    [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha,
+                                   # v_max [m/s], layers (servo: derived when absent)
     [sand]                         # vci = [0, 10, 25], size_ratio, e_f, gs_f, vibration;
                                    # fouling = "implicit": no sand, ballast friction and
                                    # rolling friction lowered with VCI (e_f, gs_f, rolling)
