@@ -541,7 +541,9 @@ def test_cyclic_run_frames_evenly_spaced_ten_per_cycle(cyclic):
     assert np.all(d[:-1] == every) and 0 < d[-1] <= every
     np.testing.assert_allclose(np.diff(t)[:-1], every * dt, rtol=1e-9)
     f, t0 = info["frequency"], info["t0"]
-    assert t0 > 0.05                  # there is a seating phase, and it has frames too
+    # there is a seating phase, and it has frames too (it takes 0.034 s on this bed at the
+    # derived servo's seating speed, 0.06 s under the old 0.1 m/s cap: 3 frames of 0.01 s)
+    assert np.count_nonzero(t < t0) >= 2, (t0, t[:5])
     for c in range(info["cycles"]):
         inside = (t >= t0 + c / f) & (t < t0 + (c + 1) / f)
         assert inside.sum() >= 10, (c, inside.sum())
