@@ -216,11 +216,11 @@ class ForceServo(Operation):
     v_seat : float or None
         Largest speed [m/s] while seating (None: ``v_max``); the box's is `seating_speed`.
 
+    Notes
+    -----
     Attribute ``capped``: the number of updates after t0 at which the speed cap bound (kept in
     the checkpoint).
 
-    Notes
-    -----
     Record: `tracking` gives the target and measured force at every update after ``t0``
     (the tracking error per cycle is `analysis.settlement.cycles`'s, from the run file).
 
