@@ -3,20 +3,21 @@
 The run file is netCDF4 (HDF5 dimension scales), so h5netcdf reads it; but h5netcdf finds
 the length of every unlimited dimension by scanning all variables, on every variable, which
 makes an open cost seconds under SWMR. This reader takes each variable's dimension names from
-its attached dimension scales and its shape from HDF5, and wraps the dataset in a lazily
-indexed array: opening reads metadata only, and indexing reads the selected hyperslab.
+its attached dimension scales and its shape from HDF5, and keeps the data lazy: opening reads
+metadata only, selecting (``isel``, ``sel``, ``transpose``) composes a view without reading,
+and the values of a view are one read of its bounding hyperslab (integer arrays then picked
+in numpy).
 The file handle lives in xarray's file cache (`xarray.backends.CachingFileManager`), opened in
 SWMR read mode; `release` closes this module's handles of one file.
 
-xarray's public API for lazily indexed backend arrays: `xarray.backends.BackendArray`
-(subclassed here) and, for the indexing itself, the three names that xarray's own guide for
-backend authors uses ("How to add a new backend", section "BackendArray subclassing",
-https://docs.xarray.dev/en/stable/internals/how-to-add-new-backend.html):
-``indexing.explicit_indexing_adapter``, ``indexing.IndexingSupport`` and
-``indexing.LazilyIndexedArray``, which that guide imports from ``xarray.core.indexing`` (there
-is no other public path to them). This module is the one place in the package that imports
-from ``xarray.core``, and it uses only those three names (tests/test_analysis_xarray.py checks
-both).
+Only xarray's public API is used (issue 18 part 1; tests/test_analysis_xarray.py checks that
+nothing in the package imports from xarray's internal modules): `H5Array` subclasses
+`xarray.backends.BackendArray` and is put into `xarray.Variable` as it is. xarray keeps such
+explicitly indexed data unread and indexes it with its own indexer objects, which are
+duck-typed here through their ``.tuple`` of per-axis keys: ``array[key]`` (basic: ints and
+slices), ``array.oindex[key]`` (outer: also 1-D integer arrays, one per axis),
+``array.vindex[key]`` (vectorized: integer arrays broadcast together, whose dimensions come
+first in the result), ``array.transpose(order)`` and ``array.get_duck_array()`` (the values).
 """
 from __future__ import annotations
 
@@ -27,8 +28,6 @@ import weakref
 import numpy as np
 import xarray as xr
 from xarray.backends import BackendArray, CachingFileManager
-# the backend guide's import (module docstring): the only one from xarray.core in the package
-from xarray.core import indexing
 
 _PURE_DIM = b"This is a netCDF dimension but not a netCDF variable"
 _HIDDEN = {"CLASS", "NAME", "DIMENSION_LIST", "REFERENCE_LIST", "_Netcdf4Dimid",
@@ -62,22 +61,116 @@ def _decode(v):
 
 
 class H5Array(BackendArray):
-    """One HDF5 dataset as a lazily indexed array (basic slicing, read on demand)."""
+    """One HDF5 dataset, or a lazy selection of it, as an array xarray indexes explicitly.
 
-    def __init__(self, manager, name, shape, dtype, strings):
+    A view is one index per dataset axis (an int, a `range`, or a 1-D integer array) and the
+    order of its remaining axes; indexing composes a new view without reading (basic and outer
+    indexers), `get_duck_array` reads the bounding hyperslab once and applies the integer
+    arrays with numpy. xarray's indexer objects are duck-typed through their ``.tuple``.
+    """
+
+    def __init__(self, manager, name, shape, dtype, strings, index=None, order=None):
         self.manager, self.name, self.strings = manager, name, strings
-        self.shape = tuple(shape)
         self.dtype = np.dtype(object) if strings else np.dtype(dtype)
+        self.index = tuple(range(n) for n in shape) if index is None else tuple(index)
+        kept = [ix for ix in self.index if not isinstance(ix, int)]
+        self.order = tuple(range(len(kept))) if order is None else tuple(order)
+        self.shape = tuple(len(kept[o]) for o in self.order)
+
+    # xarray asks a Variable's explicitly indexed data for these three (Variable.__getitem__,
+    # Variable.transpose); BackendArray gives none of them
+    @property
+    def oindex(self):
+        return _Indexer(self._outer)
+
+    @property
+    def vindex(self):
+        return _Indexer(self._vectorized)
 
     def __getitem__(self, key):
-        return indexing.explicit_indexing_adapter(key, self.shape,
-                                                  indexing.IndexingSupport.BASIC, self._raw)
+        return self._outer(key)
 
-    def _raw(self, key):
-        # bounds from this array's shape, which may be shorter than the dataset's (a file
-        # being written: `open_dataset`'s limits), never from the dataset
-        key = tuple(slice(*k.indices(n)) if isinstance(k, slice) else (k + n if k < 0 else k)
-                    for k, n in zip(key, self.shape)) + tuple(key[len(self.shape):])
+    def transpose(self, order):
+        return H5Array(self.manager, self.name, (), self.dtype, self.strings, self.index,
+                       tuple(self.order[i] for i in order))
+
+    def get_duck_array(self, dtype=None):
+        return self._read()
+
+    def _outer(self, key):
+        key = tuple(getattr(key, "tuple", key))
+        if len(key) != len(self.shape):
+            raise IndexError(f"{len(key)} indices for {len(self.shape)} axes of "
+                             f"'{self.name}'")
+        kept = [d for d, ix in enumerate(self.index) if not isinstance(ix, int)]
+        index = list(self.index)
+        surviving = []
+        for i, k in enumerate(key):
+            d = kept[self.order[i]]
+            index[d] = _compose(index[d], k, self.name)
+            if not isinstance(index[d], int):
+                surviving.append(d)
+        new_kept = sorted(surviving)
+        order = tuple(new_kept.index(d) for d in surviving)
+        return H5Array(self.manager, self.name, (), self.dtype, self.strings, index, order)
+
+    def _vectorized(self, key):
+        key = tuple(k if isinstance(k, slice) else np.asarray(k) for k in key.tuple)
+        # the bounding box of each integer array, read once; the arrays index it in numpy
+        box, local = [], []
+        for k, n in zip(key, self.shape):
+            if isinstance(k, slice) or k.size == 0:
+                box.append(k if isinstance(k, slice) else slice(0, 0))
+                local.append(slice(None) if isinstance(k, slice) else k)
+                continue
+            k = np.where(k < 0, k + n, k)
+            lo = int(k.min())
+            box.append(slice(lo, int(k.max()) + 1))
+            local.append(k - lo)
+        sub = self._outer(tuple(box))._read()
+        local = tuple(local)
+        out = sub[local]
+        # xarray's order: the broadcast dimensions of the arrays first, then the slices
+        arrays = [i for i, k in enumerate(local) if not isinstance(k, slice)]
+        if arrays and arrays == list(range(arrays[0], arrays[-1] + 1)) and arrays[0]:
+            nb = len(np.broadcast_shapes(*(local[i].shape for i in arrays)))
+            out = np.moveaxis(out, list(range(arrays[0], arrays[0] + nb)), list(range(nb)))
+        return out
+
+    def _read(self):
+        h5key, post = [], []
+        for ix in self.index:
+            if isinstance(ix, int):
+                h5key.append(ix)
+            elif isinstance(ix, range):
+                if len(ix) == 0:
+                    h5key.append(slice(0, 0))
+                    post.append(None)
+                elif ix.step > 0:
+                    h5key.append(slice(ix.start, ix[-1] + 1, ix.step))
+                    post.append(None)
+                else:          # h5py reads forward only
+                    h5key.append(slice(ix[-1], ix[0] + 1, -ix.step))
+                    post.append(slice(None, None, -1))
+            else:              # an integer array: its bounding hyperslab
+                if ix.size == 0:
+                    h5key.append(slice(0, 0))
+                    post.append(ix)
+                else:
+                    lo = int(ix.min())
+                    h5key.append(slice(lo, int(ix.max()) + 1))
+                    post.append(ix - lo)
+        a = self._h5read(tuple(h5key))
+        for axis, p in enumerate(post):
+            if isinstance(p, slice):
+                a = a[(slice(None),) * axis + (p,)]
+            elif p is not None:
+                a = np.take(a, p, axis=axis)
+        if self.order != tuple(range(len(self.order))):
+            a = np.transpose(a, self.order)
+        return a
+
+    def _h5read(self, key):
         with _LOCK:
             f = self.manager.acquire()
             try:
@@ -96,6 +189,38 @@ class H5Array(BackendArray):
                     raise
                 raise damaged(f.filename, f"dataset '{self.name}'", exc) from None
         return a
+
+
+class _Indexer:
+    """``array.oindex[key]`` / ``array.vindex[key]``: the indexing call xarray makes."""
+
+    def __init__(self, getter):
+        self.getter = getter
+
+    def __getitem__(self, key):
+        return self.getter(key)
+
+
+def _compose(ix, k, name):
+    """The dataset positions of view positions ``k`` (int, slice or integer array) of an axis
+    whose positions are ``ix`` (a range or an integer array)."""
+    if isinstance(k, slice):
+        return ix[k]
+    k = np.asarray(k)
+    if k.dtype.kind == "b":
+        k = np.flatnonzero(k)
+    n = len(ix)
+    if k.ndim == 0:
+        i = int(k)
+        if not -n <= i < n:
+            raise IndexError(f"index {i} out of range for an axis of {n} in '{name}'")
+        return int(ix[i])
+    k = np.where(k < 0, k + n, k).astype(np.int64)
+    if k.size and (k.min() < 0 or k.max() >= n):
+        raise IndexError(f"index out of range for an axis of {n} in '{name}'")
+    if isinstance(ix, range):
+        return ix.start + ix.step * k
+    return ix[k]
 
 
 def _dims(ds, own):
@@ -139,8 +264,7 @@ def open_dataset(path, group=None, read_kwargs=None, limits=None):
         a = {k: _decode(v) for k, v in attrs.items() if k not in _HIDDEN}
         for c in str(a.pop("coordinates", "")).split():
             coords.add(c)
-        data = indexing.LazilyIndexedArray(H5Array(manager, ds.name, shape, ds.dtype,
-                                                   strings))
+        data = H5Array(manager, ds.name, shape, ds.dtype, strings)
         fill = a.pop("_FillValue", None)
         variables[key] = xr.Variable(dims, data, attrs=a,
                                      encoding={} if fill is None else {"_FillValue": fill})

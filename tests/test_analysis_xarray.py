@@ -157,9 +157,10 @@ def _xarray_core_uses(path):
     return mods, used
 
 
-def test_only_h5view_imports_xarray_core_and_only_the_backend_guide_names():
-    """xarray's public backend API (issue 18 part 1): nothing of ours imports xarray.core
-    but analysis/h5view.py, and that one only the three names of xarray's backend guide."""
+def test_nothing_of_ours_imports_xarray_core():
+    """xarray's public backend API only (issue 18 part 1): no module of `analysis` or
+    `ballast` imports from ``xarray.core`` or names it; the lazy reader of analysis/h5view.py
+    subclasses the public `xarray.backends.BackendArray` and implements the indexing itself."""
     import pathlib
     root = pathlib.Path(__file__).resolve().parents[1]
     found = {}
@@ -168,12 +169,69 @@ def test_only_h5view_imports_xarray_core_and_only_the_backend_guide_names():
             mods, used = _xarray_core_uses(f)
             if mods or "xarray.core" in f.read_text():
                 found[f.relative_to(root).as_posix()] = (mods, used)
-    assert list(found) == ["analysis/h5view.py"], found
-    mods, used = found["analysis/h5view.py"]
-    assert mods == ["xarray.core"]
-    assert used == {"explicit_indexing_adapter", "IndexingSupport", "LazilyIndexedArray"}
+    assert found == {}
     src = (root / "analysis" / "io.py").read_text()
     assert "FILE_CACHE" not in src and "file_manager" not in src
+
+
+def _count_reads(monkeypatch):
+    """The HDF5 reads of analysis/h5view.py, as (dataset name, key, bytes returned)."""
+    import ballast.runfile
+    reads, read_array = [], ballast.runfile.read_array
+
+    def counted(ds, key=Ellipsis):
+        a = read_array(ds, key)
+        reads.append((ds.name.rsplit("/", 1)[-1], key, np.asarray(a).nbytes))
+        return a
+    monkeypatch.setattr(ballast.runfile, "read_array", counted)
+    return reads
+
+
+def test_open_reads_metadata_and_indexing_reads_only_the_selection(sleeper, monkeypatch):
+    """Laziness, counted in HDF5 reads: opening a group reads no data variable (only the
+    index coordinates xarray builds its indexes from), selecting reads nothing, and the
+    values of one frame of ``position`` are one read of exactly that frame's bytes (n x 3
+    float64), equal bitwise to the same frame cut from the whole array."""
+    rec, p = sleeper
+    reads = _count_reads(monkeypatch)
+    ds = analysis.open_group(p)
+    index_names = set(ds.indexes)
+    assert {name for name, _, _ in reads} <= index_names, reads
+    del reads[:]
+    pos = ds["position"]
+    nf, n = pos.sizes["frame"], pos.sizes["sphere"]
+    assert nf >= 2 and pos.dtype == np.float64
+    one = ds.isel(frame=1)
+    outer = ds["position"].isel(frame=[nf - 1, 0], xyz=[2, 0])
+    assert reads == []                                  # selection composes, reads nothing
+    frame = one["position"].values
+    assert len(reads) == 1 and reads[0][0] == "position"
+    assert reads[0][2] == n * 3 * 8                     # one frame's bytes
+    sel = outer.values
+    assert len(reads) == 2 and reads[1][0] == "position"
+    whole = ds["position"].values
+    np.testing.assert_array_equal(frame, whole[1])
+    np.testing.assert_array_equal(sel, whole[[nf - 1, 0]][:, :, [2, 0]])
+    pts = xr.DataArray([n - 1, 0, 1], dims="pts")          # pointwise (vectorized)
+    np.testing.assert_array_equal(ds["position"].isel(frame=pts % nf, sphere=pts).values,
+                                  whole[[(n - 1) % nf, 0, 1 % nf], [n - 1, 0, 1]])
+
+
+def test_load_compute_pickle_and_dask_chunks_give_the_same_bits(sleeper):
+    """The lazy arrays behave as xarray's own: `.load`, `.compute`, a pickled Dataset and
+    dask chunks (``chunks={}``) give the values read directly, bitwise."""
+    import pickle
+    rec, p = sleeper
+    ref = analysis.open_group(p, "history")["wall_force"].values
+    ds = analysis.open_group(p, "history")
+    np.testing.assert_array_equal(ds.compute()["wall_force"].values, ref)
+    np.testing.assert_array_equal(pickle.loads(pickle.dumps(ds))["wall_force"].values, ref)
+    np.testing.assert_array_equal(ds.load()["wall_force"].values, ref)
+    pytest.importorskip("dask")
+    dk = xr.open_dataset(p, engine=BallastBackend, group="history", chunks={})
+    assert type(dk["wall_force"].data).__module__.startswith("dask")
+    np.testing.assert_array_equal(dk["wall_force"].values, ref)
+    np.testing.assert_array_equal(dk["wall_force"].isel(wall=1).compute().values, ref[:, 1])
 
 
 def test_release_closes_the_handles_and_old_views_reopen(sleeper):
