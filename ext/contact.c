@@ -57,19 +57,45 @@ static double damping_factor(double z, double w) {
     return (1.0 + y * (1.0 + 0.5 * y)) / sqrt(1.0 + x);
 }
 
-/* Linear law: the normal and tangential dashpots cn, cs [N s/m] of a contact of effective mass
- * M [kg] and normal stiffness kn [N/m] at step dt [s], each with its damping_factor. The
- * tangential mode of solid spheres has the effective mass M/3.5 (1/m_t = 1/M + R_i^2/I_i +
- * R_j^2/I_j), stiffness rns kn and ratio rzs zeta sqrt(3.5/rns). */
+/* Linear law: the normal dashpot cn [N s/m] and the tangential spring and dashpot ks [N/m],
+ * cs [N s/m] of a contact of effective mass M [kg] and normal stiffness kn [N/m] at step dt [s].
+ * cn carries its damping_factor. The tangential mode of solid spheres has the effective mass
+ * mt = M/3.5 (1/mt = 1/M + R_i^2/I_i + R_j^2/I_j), stiffness rns kn, ratio zt = rzs zeta
+ * sqrt(3.5/rns). Velocity Verlet runs a damped oscillator as one with the same ratio (after
+ * damping_factor) but a frequency q times the continuous one, and q differs between the modes
+ * (to first order 1 + zeta w/2 for a mode of ratio zeta and w = omega dt): the tangential
+ * oscillation then ends out of phase with the normal one, and an oblique rebound depends on dt
+ * to first order. So the tangential pair (ks, cs) is set so that its leapfrog map, x' = x + dt u,
+ * u' = u - (ks x' + cs u) dt/mt, has the eigenvalues of the continuous tangential mode run q
+ * times faster, q that of the normal mode's map: the whole contact is the continuous one with
+ * time scaled by 1/q, and a binary impact rebounds as the continuous one does (only the
+ * duration is 1/q). The map's eigenvalues have product 1 - B and sum 2 - A - B (A = ks dt^2/mt,
+ * B = cs dt/mt), the continuous mode's l = exp(q s dt), s = omega_t (-zt +- sqrt(zt^2 - 1)):
+ * product exp(-2 q zt wt), sum 2 exp(-q zt wt) cos(q wt sqrt(1 - zt^2)) (cosh where zt > 1).
+ * Not for w > 0.5 (as damping_factor) or where a mode is missing: ks = rns kn, cs nominal. */
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
-                            double *cs) {
+                            double *ks, double *cs) {
     const double sk = sqrt(M * kn);
     const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
-    *cn = 2.0 * pr->zeta * sk * damping_factor(pr->zeta, w);
-    const double ks = pr->rns * kn, cs0 = pr->rzs * 2.0 * pr->zeta * sk;
+    const double z = pr->zeta;
+    *cn = 2.0 * z * sk * damping_factor(z, w);
+    const double ks0 = pr->rns * kn, cs0 = pr->rzs * 2.0 * z * sk;
+    *ks = ks0;
     *cs = cs0;
-    if (ks > 0.0 && cs0 > 0.0)
-        *cs = cs0 * damping_factor(cs0 / (2.0 * sqrt(ks * M / 3.5)), w * sqrt(3.5 * pr->rns));
+    if (!(ks0 > 0.0) || !(w > 0.0) || w > 0.5 || !(z < 1.0)) return;
+    /* the normal map's phase advance per step against the continuous w sqrt(1 - z^2) */
+    const double b = *cn * dt / M, P = 1.0 - b, S = 2.0 - w * w - b;
+    const double cth = S / (2.0 * sqrt(P));
+    if (!(P > 0.0) || !(cth < 1.0) || !(cth > -1.0)) return;
+    const double q = acos(cth) / (w * sqrt(1.0 - z * z));
+    const double mt = M / 3.5, wt = sqrt(ks0 / mt) * dt, zt = cs0 / (2.0 * sqrt(ks0 * mt));
+    const double r = q * wt * sqrt(fabs(1.0 - zt * zt));
+    const double Pt = exp(-2.0 * q * zt * wt);
+    const double St = 2.0 * exp(-q * zt * wt) * (zt < 1.0 ? cos(r) : cosh(r));
+    const double Bt = 1.0 - Pt, At = 2.0 - Bt - St;
+    if (!(At > 0.0)) return;
+    *ks = At * mt / (dt * dt);
+    *cs = Bt * mt / dt;
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -81,6 +107,27 @@ static double clamp_integral(double A, double B, double S, double a, double b) {
     const double lo = a > t1 ? a : t1, hi = b < t0 ? b : t0;
     if (hi > lo) r += A * (hi - lo) + 0.5 * B * (hi * hi - lo * lo);
     return r;
+}
+
+/* The integral over [t0, t1] (in steps) of the tangential force F0 + f1 t [N] held to the cap
+ * mu max(0, a + b t) (the normal force's line, a [N], b [N per step]) along its own direction,
+ * into out [N x steps]: the midpoint rule on NX pieces. It runs only in a step where the contact
+ * turns from stick to slip (or its cap collapses), so its cost does not count; the kink where
+ * the cap catches the force costs it O(1/NX^2) of (|f1| + mu |b|) (t1 - t0)^2, below 1e-3 of
+ * the step's impulse. */
+static void capped_integral(const double *F0, const double *f1, double mu, double a, double b,
+                            double t0, double t1, double *out) {
+    enum { NX = 16 };
+    out[0] = out[1] = out[2] = 0.0;
+    const double hx = (t1 - t0) / NX;
+    for (int k = 0; k < NX; k++) {
+        const double t = t0 + (k + 0.5) * hx, cap = mu * (a + b * t);
+        if (!(cap > 0.0)) continue;
+        double fk[3];
+        for (int q = 0; q < 3; q++) fk[q] = F0[q] + f1[q] * t;
+        const double m2 = dot3(fk, fk), sc = m2 > cap * cap ? cap / sqrt(m2) : 1.0;
+        for (int q = 0; q < 3; q++) out[q] += sc * fk[q] * hx;
+    }
 }
 
 /* Fraction of the step [0, dt] during which a new contact overlapped: delta/(vn dt) while the
@@ -113,20 +160,21 @@ static void exit_forces(const bc_pair *pr, double kn, double cn, double ks, doub
     const double h = g - 0.5;
     const double fe = cn * vn * h - kn * vn * dt * 0.5 * h * h;
     for (int q = 0; q < 3; q++) fi[q] = -fe * n[q];
-    if (!(pr->mu > 0.0) || !(g > 0.0)) return;
+    /* tangential: the last sample's slot [-1/2, 1/2] took the capped force's integral over it
+     * (contact_law_k), the cap's line falling to zero where the contact ended; what is
+     * missing is the part after the slot, [1/2, g], of the force continued from the spring
+     * the last sample left, st = -Ks xs - Cs vt, growing by -Ks vt dt per step, under the cap
+     * mu max(fn, 0) on the normal force's line from its sample to Cn vn at g */
+    if (!(pr->mu > 0.0) || !(g > 0.5)) return;
     const double fl = kn * (delta - vn * dt) + cn * vn;   /* fn of the last sample */
-    const double A = pr->mu * fl, B = pr->mu * (cn * vn - fl) / g;
-    if (!(B < 0.0)) return;
-    double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]}, st[3];
-    for (int q = 0; q < 3; q++) st[q] = -ks * xs[q] - cs * vt[q];
-    const double S = sqrt(dot3(st, st));
-    if (!(S > 0.0)) return;
-    double add;
-    if (S >= (A > 0.0 ? A : 0.0))   /* sliding: the force followed the cap */
-        add = clamp_integral(A, B, HUGE_VAL, 0.0, g) - clamp_integral(A, B, HUGE_VAL, 0.0, 0.5);
-    else
-        add = clamp_integral(A, B, S, 0.0, g) - 0.5 * S;
-    for (int q = 0; q < 3; q++) fi[q] += add * st[q] / S;
+    double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]}, st[3], f1[3];
+    for (int q = 0; q < 3; q++) {
+        st[q] = -ks * xs[q] - cs * vt[q];
+        f1[q] = -ks * vt[q] * dt;
+    }
+    double add[3];
+    capped_integral(st, f1, pr->mu, fl, (cn * vn - fl) / g, 0.5, g, add);
+    for (int q = 0; q < 3; q++) fi[q] += add[q];
 }
 
 typedef struct {
@@ -134,7 +182,8 @@ typedef struct {
     double kn;     /* linear normal stiffness [N/m] */
     double rstar;  /* effective radius [m] */
     double cn;     /* linear normal damping [N s/m] */
-    double cs;     /* linear tangential damping [N s/m] (cn, cs: linear_dashpots) */
+    double cs;     /* linear tangential damping [N s/m] */
+    double ks;     /* linear tangential stiffness [N/m] (cn, ks, cs: linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -164,7 +213,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
         if (on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
         fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
-        ks = pr->rns * c->kn;
+        ks = c->ks;
         cs = wd * c->cs;
         kn_tan = c->kn;
     } else {
@@ -179,17 +228,6 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
     }
     double *xs = h;
     if (pr->mu > 0.0) {
-        /* the cap mu max(fn, 0) of a damped contact collapses where fn turns tensile while
-         * the spheres still overlap: in the step whose slot holds that moment the friction is
-         * the slot mean of min(|Ft|, mu max(fn, 0)) along fn's line (rate Kn vn - Cn fn/M of a
-         * lone contact), so its impulse does not hinge on where in the step fn crosses zero
-         * (where the contact ends within a step after it, exit_forces completes it instead) */
-        double cb = 0.0;
-        if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
-            const double b = dt * (c->kn * vn - wd * c->cn * fn / c->M);
-            if (b < 0.0 && fabs(fn) < -0.5 * b && delta + vn * dt * (-fn / b) > -vn * dt)
-                cb = pr->mu * b;
-        }
         const double sdt = ws * dt;
         double x0[3] = {xs[0], xs[1], xs[2]};
         if (upd) {
@@ -200,9 +238,31 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             xs[2] += vt[2] * sdt;
         }
         for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + ramp * vt[d]) - cs * vt[d];
-        double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
-        double f2 = dot3(ft, ft);
-        if (cb < 0.0) cap = clamp_integral(pr->mu * fn, cb, sqrt(f2), -0.5, 0.5);
+        const double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
+        const double f2 = dot3(ft, ft);
+        /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
+         * steps) is the slot's integral of the trial force, growing by f1 = -Ks vt dt per step,
+         * held to the cap mu max(fn, 0) along fn's line (rate b = (Kn vn - Cn fn/M) dt per step
+         * for a lone contact), wherever the two cross inside the slot: the step where the
+         * contact turns from stick to slip, or where the cap of a damped contact collapses as
+         * fn turns tensile, then gives the impulse of that kink to second order, not that of
+         * the sample (a first-order error in where the kink falls, which set the rebound of
+         * near-normal impacts that slip only in their last step, docs/core.md). A slot wholly
+         * in stick or wholly in slip keeps the sample, whose error is second order */
+        double fm[3], b = 0.0;
+        int mean = 0;
+        if ((kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) && !(on > 0.0)) {
+            b = dt * (c->kn * vn - c->cn * fn / c->M);
+            const double f1n = fabs(ks) * sqrt(dot3(vt, vt)) * dt;
+            const double clo = pr->mu * (fn - 0.5 * fabs(b)), chi = pr->mu * (fn + 0.5 * fabs(b));
+            const double fa = sqrt(f2);
+            /* not wholly in stick, nor wholly in slip on a cap that stays positive */
+            if (!(fa + 0.5 * f1n <= clo) && !(fa - 0.5 * f1n >= chi && clo >= 0.0)) {
+                double f1[3] = {-ks * vt[0] * dt, -ks * vt[1] * dt, -ks * vt[2] * dt};
+                capped_integral(ft, f1, pr->mu, fn, b, -0.5, 0.5, fm);
+                mean = 1;
+            }
+        }
         if (f2 > cap * cap) {
             double s = cap / sqrt(f2);
             for (int d = 0; d < 3; d++) ft[d] *= s;
@@ -216,6 +276,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
                 for (int d = 0; d < 3; d++) xs[d] = x0[d] - (ft[d] + ks * x0[d]) / den;
             }
         }
+        if (mean) for (int d = 0; d < 3; d++) ft[d] = fm[d];
     } else {
         ft[0] = ft[1] = ft[2] = 0.0;
     }
@@ -258,7 +319,7 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     double e, ks, kn_tan;
     if (sys->p.law == BC_LAW_LINEAR) {
         e = 0.5 * c->kn * delta * delta;
-        ks = pr->rns * c->kn;
+        ks = c->ks;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -284,6 +345,7 @@ static inline contact_in pair_in(const double *pk) {
     c.cn = pk[2];
     c.rstar = pk[3];
     c.cs = pk[4];
+    c.ks = pk[5];
     c.rr = c.rstar;
     c.ir = 0.0;
     return c;
@@ -304,7 +366,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
     out[0] = M;
     out[1] = kn;
-    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 4);
+    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 5, out + 4);
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
 }
 
@@ -335,7 +397,7 @@ static __attribute__((noinline)) void pair_exit(const bc_system *sys, const bc_p
     cross3(wi, n, a);
     cross3(wj, n, b);
     for (int q = 0; q < 3; q++) vrel[q] = vi[q] - vj[q] + ri * a[q] + rj * b[q];
-    exit_forces(pr, pk[1], pk[2], pr->rns * pk[1], pk[4], xs, n, vrel, ri + rj - dist,
+    exit_forces(pr, pk[1], pk[2], pk[5], pk[4], xs, n, vrel, ri + rj - dist,
                 sys->p.dt, fi);
     double nxf[3];
     cross3(n, fi, nxf);
@@ -530,13 +592,13 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
     const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * sys->p.nmat + wl->mat;
     double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
     const double kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
-    double cn, cs;
-    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &cs);
+    double cn, ks, cs;
+    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &ks, &cs);
     const double *vw = sys->wall_vel + 3 * wi;
     double wxn[3], vrel[3], fi[3], nxf[3];
     cross3(s->w + 3 * i, n, wxn);
     for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ri * wxn[q] - vw[q];
-    exit_forces(pr, kn, cn, pr->rns * kn, cs, xs, n, vrel, delta, sys->p.dt, fi);
+    exit_forces(pr, kn, cn, ks, cs, xs, n, vrel, delta, sys->p.dt, fi);
     cross3(n, fi, nxf);
     for (int q = 0; q < 3; q++) { F[q] += fi[q]; T[q] += ri * nxf[q]; }
 }
@@ -692,8 +754,9 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
-        c.cn = c.cs = 0.0;
-        if (sys->p.law == BC_LAW_LINEAR) linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.cs);
+        c.cn = c.cs = c.ks = 0.0;
+        if (sys->p.law == BC_LAW_LINEAR)
+            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];
