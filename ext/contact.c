@@ -74,7 +74,7 @@ static double damping_factor(double z, double w) {
  * product exp(-2 q zt wt), sum 2 exp(-q zt wt) cos(q wt sqrt(1 - zt^2)) (cosh where zt > 1).
  * Not for w > 0.5 (as damping_factor) or where a mode is missing: ks = rns kn, cs nominal. */
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
-                            double *ks, double *cs) {
+                            double *ks, double *cs, double *kv) {
     const double sk = sqrt(M * kn);
     const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
     const double z = pr->zeta;
@@ -82,6 +82,7 @@ static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, d
     const double ks0 = pr->rns * kn, cs0 = pr->rzs * 2.0 * z * sk;
     *ks = ks0;
     *cs = cs0;
+    *kv = 1.0;
     if (!(ks0 > 0.0) || !(w > 0.0) || w > 0.5 || !(z < 1.0)) return;
     /* the normal map's phase advance per step against the continuous w sqrt(1 - z^2) */
     const double b = *cn * dt / M, P = 1.0 - b, S = 2.0 - w * w - b;
@@ -96,6 +97,7 @@ static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, d
     if (!(At > 0.0)) return;
     *ks = At * mt / (dt * dt);
     *cs = Bt * mt / dt;
+    *kv = *ks / (q * q * ks0);
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -183,7 +185,8 @@ typedef struct {
     double rstar;  /* effective radius [m] */
     double cn;     /* linear normal damping [N s/m] */
     double cs;     /* linear tangential damping [N s/m] */
-    double ks;     /* linear tangential stiffness [N/m] (cn, ks, cs: linear_dashpots) */
+    double ks;     /* linear tangential stiffness [N/m] */
+    double kv;     /* the slipping element's force factor (cn, ks, cs, kv: linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -207,7 +210,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
      * of the previous slot during which the spheres overlapped: weight on + 1/2 (docs/core.md) */
     double ws = 1.0, wd = 1.0, ramp = 0.0;
     if (on > 0.0) ws = on;
-    double fn, ks, cs, kn_tan;
+    double fn, ks, cs, kn_tan, kv = 1.0;
     if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
         /* and the linear springs, whose force ramps up from zero at the onset, the slot
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
@@ -215,6 +218,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
         fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
         ks = c->ks;
         cs = wd * c->cs;
+        kv = c->kv;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -273,7 +277,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
              * (docs/core.md; Cs = 0 gives the classic reset xs = -Ft/Ks) */
             if (upd && ks > 0.0) {
                 const double den = ks + cs / sdt;
-                for (int d = 0; d < 3; d++) xs[d] = x0[d] - (ft[d] + ks * x0[d]) / den;
+                for (int d = 0; d < 3; d++) xs[d] = x0[d] - (kv * ft[d] + ks * x0[d]) / den;
             }
         }
         if (mean) for (int d = 0; d < 3; d++) ft[d] = fm[d];
@@ -346,6 +350,7 @@ static inline contact_in pair_in(const double *pk) {
     c.rstar = pk[3];
     c.cs = pk[4];
     c.ks = pk[5];
+    c.kv = pk[6];
     c.rr = c.rstar;
     c.ir = 0.0;
     return c;
@@ -366,7 +371,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
     out[0] = M;
     out[1] = kn;
-    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 5, out + 4);
+    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 5, out + 4, out + 6);
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
 }
 
@@ -592,8 +597,8 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
     const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * sys->p.nmat + wl->mat;
     double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
     const double kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
-    double cn, ks, cs;
-    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &ks, &cs);
+    double cn, ks, cs, kv;
+    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &ks, &cs, &kv);
     const double *vw = sys->wall_vel + 3 * wi;
     double wxn[3], vrel[3], fi[3], nxf[3];
     cross3(s->w + 3 * i, n, wxn);
@@ -755,8 +760,9 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
         c.cn = c.cs = c.ks = 0.0;
+        c.kv = 1.0;
         if (sys->p.law == BC_LAW_LINEAR)
-            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs);
+            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];
