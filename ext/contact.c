@@ -8,16 +8,26 @@
  * The normal force is not clamped at zero, so a binary collision lasts until the overlap is back
  * to zero and yields exactly the restitution that zeta was derived from; the Coulomb cap uses
  * max(fn, 0). The tangential spring xs (history) is rotated into the current tangent plane
- * (length kept), incremented by vt dt; trial force Ft = -Ks xs - Cs vt (linear: Ks = rns Kn,
- * Cs = rzs Cn; Hertz: Ks = 8 G* sqrt(R* delta), Cs = 2 sqrt(5/6) zeta sqrt(Ks M)). If
- * |Ft| > mu max(fn, 0) the force is scaled to the cap and the spring-dashpot element, in series
- * with the slider, stretches so that it carries the cap (backward Euler; no dashpot: the reset
- * xs = -Ft/Ks). Linear law, issue 15 (docs/core.md): a contact that begins or ends inside a step
- * is integrated over the part of the step it lasted (onset_fraction, exit_forces), the
- * friction cap where fn turns tensile is the slot mean, and the dashpots are corrected for the
- * half-step lag of velocity Verlet (damping_factor). Rolling friction is the elastic-plastic
- * spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt with kr = 2.25 Kn mur^2 Rr^2, capped at
- * mur Rr max(fn, 0); below the cap a dashpot -etar 2 sqrt(Ir kr) wr acts.
+ * (length kept), incremented by vt dt; trial force Ft = -Ks xs - Cs vt (linear: Ks, Cs from
+ * linear_dashpots, nominally rns Kn and rzs Cn; Hertz: Ks = 8 G* sqrt(R* delta),
+ * Cs = 2 sqrt(5/6) zeta sqrt(Ks M)). If |Ft| > mu max(fn, 0) the force is scaled to the cap and
+ * the spring-dashpot element, in series with the slider, stretches so that it carries the cap
+ * (backward Euler; no dashpot: the reset xs = -Ft/Ks). Linear law, issue 15 (docs/core.md):
+ * (1) a contact that begins or ends inside a step is integrated over the part of the step it
+ * lasted (onset_fraction; exit_forces: the normal force's rest and the tangential force after
+ * the last sample's slot); (2) the normal dashpot is corrected for the half-step lag of
+ * velocity Verlet (damping_factor: the discrete ratio is the requested one), which leaves the
+ * normal mode running q times faster than the continuous one; the tangential pair (Ks, Cs) is
+ * set so that its discrete map has the eigenvalues of the continuous tangential mode run at
+ * the same q (linear_dashpots), so the whole contact is the continuous one on a time axis
+ * scaled by 1/q and an oblique rebound does not depend on dt to first order; the slipping
+ * element carries the cap times kv = Ks/(q^2 rns Kn), its continuous static stretch;
+ * (3) in a step whose slot [-1/2, 1/2] holds a stick-slip kink or the cap's collapse where fn
+ * turns tensile, the friction is the slot integral of the trial force (growing by -Ks vt dt
+ * per step) held to the cap along fn's line (capped_integral), not the sample. Rolling
+ * friction is the elastic-plastic spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt
+ * with kr = 2.25 Kn mur^2 Rr^2, capped at mur Rr max(fn, 0); below the cap a dashpot
+ * -etar 2 sqrt(Ir kr) wr acts.
  */
 #include <math.h>
 #include <string.h>
@@ -72,7 +82,14 @@ static double damping_factor(double z, double w) {
  * duration is 1/q). The map's eigenvalues have product 1 - B and sum 2 - A - B (A = ks dt^2/mt,
  * B = cs dt/mt), the continuous mode's l = exp(q s dt), s = omega_t (-zt +- sqrt(zt^2 - 1)):
  * product exp(-2 q zt wt), sum 2 exp(-q zt wt) cos(q wt sqrt(1 - zt^2)) (cosh where zt > 1).
- * Not for w > 0.5 (as damping_factor) or where a mode is missing: ks = rns kn, cs nominal. */
+ * The slipping element (the spring and its dashpot behind the slider, massless) has no lag to
+ * compensate: to first order the map runs the mode of stiffness ks (1 + B/2) = q^2 rns kn, so
+ * the element carries the cap times kv = ks/(q^2 rns kn) (about 1 - B/2), which makes its
+ * static stretch under the cap the continuous one, cap/(q^2 rns kn) on the scaled time axis,
+ * and the trial force after it continuous at re-stick (the lagged dashpot adds the B/2 back).
+ * The static tangential stiffness of a sticking contact is ks: 0.93-0.98 rns kn at e = 0.1-0.5
+ * at the rule's dt, 0.999 at e = 0.98 (first order in dt; docs/core.md). Not for w > 0.5 (as
+ * damping_factor), zeta >= 1 or a missing mode: ks = rns kn, cs nominal, kv = 1. */
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
                             double *ks, double *cs, double *kv) {
     const double sk = sqrt(M * kn);
@@ -147,8 +164,9 @@ static inline double onset_fraction(double delta, double vn, double dt) {
  * delay of an O(dt) impulse, second order): the integral over [0, g] of the force the
  * contact had less the integral over [0, 1/2] of the continuation. Normal: fn falls along the
  * line from its sample to Cn vn at tau = g, so Cn vn (g - 1/2) - Kn vn dt (g - 1/2)^2/2.
- * Tangential, along the last force -Ks xs - Cs vt: min(its size S, the cap mu max(fn, 0) on
- * that line) against the continuation S (stick) or the cap line (sliding). */
+ * Tangential: the last sample's slot already holds the capped force's integral over
+ * [-1/2, 1/2] (contact_law_k), with the cap zero beyond the end; what is missing is the part
+ * over [1/2, g] where g > 1/2 (below). */
 static void exit_forces(const bc_pair *pr, double kn, double cn, double ks, double cs,
                         const double *xs,
                         const double *n, const double *vrel, double delta, double dt,
