@@ -260,8 +260,8 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             xs[2] += vt[2] * sdt;
         }
         for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + ramp * vt[d]) - cs * vt[d];
-        const double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
-        const double f2 = dot3(ft, ft);
+        double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
+        double f2 = dot3(ft, ft), cel = cs;
         /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
          * steps) is the slot's integral of the trial force, growing by f1 = -Ks vt dt per step,
          * held to the cap mu max(fn, 0) along fn's line (rate b = (Kn vn - Cn fn/M) dt per step
@@ -273,7 +273,28 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * in stick or wholly in slip keeps the sample, whose error is second order */
         double fm[3], b = 0.0;
         int mean = 0;
-        if ((kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) && !(on > 0.0)) {
+        if ((kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) && on > 0.0) {
+            /* onset: the slot holds the contact from its touch, tau = -on, to 1/2; the same
+             * integral over [-on, 1/2] of the trial force (the dashpot's Cs vt from the touch,
+             * the spring growing from zero) held to the cap along fn's line (from Cn vn at the
+             * touch): in stick or in slip throughout it is the weighted sample above (weights
+             * on + 1/2 and the ramp are that integral), and where the contact starts near its
+             * cap it follows the slip of the first part of the step. Stick or slip at the
+             * sample itself is decided on the unweighted trial and cap there */
+            double F0[3], f1[3];
+            for (int d = 0; d < 3; d++) {
+                F0[d] = -ks * xs[d] - c->cs * vt[d];
+                f1[d] = -ks * vt[d] * dt;
+            }
+            const double fn0 = c->kn * delta + c->cn * vn;
+            b = dt * (c->kn * vn - c->cn * fn0 / c->M);
+            capped_integral(F0, f1, pr->mu, fn0, b, -on, 0.5, fm);
+            mean = 1;
+            for (int d = 0; d < 3; d++) ft[d] = F0[d];
+            f2 = dot3(F0, F0);
+            cap = pr->mu * (fn0 > 0.0 ? fn0 : 0.0);
+            cel = c->cs;
+        } else if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
             b = dt * (c->kn * vn - c->cn * fn / c->M);
             const double f1n = fabs(ks) * sqrt(dot3(vt, vt)) * dt;
             const double clo = pr->mu * (fn - 0.5 * fabs(b)), chi = pr->mu * (fn + 0.5 * fabs(b));
@@ -294,7 +315,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
              * sliding speed, so the state at re-stick does not depend on the step
              * (docs/core.md; Cs = 0 gives the classic reset xs = -Ft/Ks) */
             if (upd && ks > 0.0) {
-                const double den = ks + cs / sdt;
+                const double den = ks + cel / sdt;
                 for (int d = 0; d < 3; d++) xs[d] = x0[d] - (kv * ft[d] + ks * x0[d]) / den;
             }
         }
