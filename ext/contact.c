@@ -24,7 +24,8 @@
  * element carries the cap times kv = Ks/(q^2 rns Kn), its continuous static stretch;
  * (3) in a step whose slot [-1/2, 1/2] holds a stick-slip kink or the cap's collapse where fn
  * turns tensile, the friction is the slot integral of the trial force (growing by -Ks vt dt
- * per step) held to the cap along fn's line (capped_integral), not the sample. Rolling
+ * per step) held to the cap along fn's line (capped_integral), not the sample; so is the onset
+ * step's, over the part [-on, 1/2] of its slot that the contact lasted. Rolling
  * friction is the elastic-plastic spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt
  * with kr = 2.25 Kn mur^2 Rr^2, capped at mur Rr max(fn, 0); below the cap a dashpot
  * -etar 2 sqrt(Ir kr) wr acts.
