@@ -104,8 +104,9 @@ def _stick_answer(e, rns):
     return float(((l1 * np.exp(l1 * ts) - l2 * np.exp(l2 * ts)) / (l1 - l2)).real)
 
 
-@pytest.mark.parametrize("rns,e,angle", [(1.0, 0.5, 10.0), (0.82, 0.5, 20.0), (2.0 / 7.0, 0.5, 30.0),
-                                         (1.0, 0.2, 10.0), (1.0, 0.98, 5.0), (1.0, 1.0, 10.0)])
+@pytest.mark.parametrize("rns,e,angle", [(1.0, 0.5, 10.0), (0.82, 0.5, 20.0),
+                                         (2.0 / 7.0, 0.5, 30.0), (1.0, 0.2, 10.0),
+                                         (1.0, 0.98, 5.0), (1.0, 1.0, 10.0)])
 def test_sticking_impact_matches_continuous_answer(rns, e, angle):
     # mu = 10 (sticks throughout), rigid lever arm: the rule's dt gives the continuous
     # spring-dashpot answer, because the tangential pair (Ks', Cs') is set so that its discrete
