@@ -300,8 +300,12 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             const double f1n = fabs(ks) * sqrt(dot3(vt, vt)) * dt;
             const double clo = pr->mu * (fn - 0.5 * fabs(b)), chi = pr->mu * (fn + 0.5 * fabs(b));
             const double fa = sqrt(f2);
-            /* not wholly in stick, nor wholly in slip on a cap that stays positive */
-            if (!(fa + 0.5 * f1n <= clo) && !(fa - 0.5 * f1n >= chi && clo >= 0.0)) {
+            /* not wholly in stick, nor wholly in slip on a cap that stays positive, nor so slow
+             * that the sample's error at a kink, below (|f1| + mu |b|)/8 of a step's impulse,
+             * is under 1.25e-4 of it (a resting packing: its contacts at the cap would pay the
+             * integral every step for nothing) */
+            if (!(fa + 0.5 * f1n <= clo) && !(fa - 0.5 * f1n >= chi && clo >= 0.0) &&
+                !(f1n + pr->mu * fabs(b) <= 1e-3 * (fa + cap))) {
                 double f1[3] = {-ks * vt[0] * dt, -ks * vt[1] * dt, -ks * vt[2] * dt};
                 capped_integral(ft, f1, pr->mu, fn, b, -0.5, 0.5, fm);
                 mean = 1;
