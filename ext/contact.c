@@ -21,7 +21,7 @@
  * set so that its discrete map has the eigenvalues of the continuous tangential mode run at
  * the same q (linear_dashpots), so the whole contact is the continuous one on a time axis
  * scaled by 1/q and an oblique rebound does not depend on dt to first order; the slipping
- * element carries the cap times kv = Ks/(q^2 rns Kn), its continuous static stretch;
+ * element carries the cap times kv = 1/(1 + B/2), B = Cs dt/mt, its continuous static stretch;
  * (3) in a step whose slot [-1/2, 1/2] holds a stick-slip kink or the cap's collapse where fn
  * turns tensile, the friction is the slot integral of the trial force (growing by -Ks vt dt
  * per step) held to the cap along fn's line (capped_integral), not the sample; so is the onset
@@ -85,7 +85,8 @@ static double damping_factor(double z, double w) {
  * product exp(-2 q zt wt), sum 2 exp(-q zt wt) cos(q wt sqrt(1 - zt^2)) (cosh where zt > 1).
  * The slipping element (the spring and its dashpot behind the slider, massless) has no lag to
  * compensate: to first order the map runs the mode of stiffness ks (1 + B/2) = q^2 rns kn, so
- * the element carries the cap times kv = ks/(q^2 rns kn) (about 1 - B/2), which makes its
+ * the element carries the cap times kv = 1/(1 + B/2) (ks/(q^2 rns kn) to first order, and 1
+ * exactly without a dashpot, so slow sliding does not hover at the cap), which makes its
  * static stretch under the cap the continuous one, cap/(q^2 rns kn) on the scaled time axis,
  * and the trial force after it continuous at re-stick (the lagged dashpot adds the B/2 back).
  * The static tangential stiffness of a sticking contact is ks: 0.93-0.98 rns kn at e = 0.1-0.5
