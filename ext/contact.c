@@ -93,7 +93,7 @@ static double damping_factor(double z, double w) {
  * at the rule's dt, 0.999 at e = 0.98 (first order in dt; docs/core.md). Not for w > 0.5 (as
  * damping_factor), zeta >= 1 or a missing mode: ks = rns kn, cs nominal, kv = 1. */
 static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double dt, double *cn,
-                                 double *ks, double *cs, double *kv) {
+                                 double *ks, double *cs, double *kv, double *kg) {
     const double sk = sqrt(M * kn);
     const double w = M > 0.0 ? sqrt(kn / M) * dt : 0.0;
     const double z = pr->zeta;
@@ -102,6 +102,7 @@ static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double 
     *ks = ks0;
     *cs = cs0;
     *kv = 1.0;
+    *kg = 1.0;
     if (!(ks0 > 0.0) || !(w > 0.0) || w > 0.5 || !(z < 1.0)) return;
     /* the normal map's phase advance per step against the continuous w sqrt(1 - z^2) */
     const double b = *cn * dt / M, P = 1.0 - b, S = 2.0 - w * w - b;
@@ -114,7 +115,7 @@ static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double 
     const double St = 2.0 * exp(-q * zt * wt) * (zt < 1.0 ? cos(r) : cosh(r));
     const double Bt = 1.0 - Pt, At = 2.0 - Bt - St;
     if (!(At > 0.0)) return;
-    *ks = At * mt / (dt * dt);
+    *kg = At * mt / (dt * dt * ks0);
     *cs = Bt * mt / dt;
     *kv = 1.0 / (1.0 + 0.5 * Bt);
 }
@@ -123,14 +124,14 @@ static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double 
  * step (their constants depend on the sphere), mostly with the arguments of the call before
  * (spheres alike); a hit returns the same numbers, so results do not depend on it. */
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
-                            double *ks, double *cs, double *kv) {
+                            double *ks, double *cs, double *kv, double *kg) {
     static _Thread_local struct {
         const bc_pair *pr;
-        double M, kn, dt, zeta, rns, rzs, out[4];
-    } c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0}};
+        double M, kn, dt, zeta, rns, rzs, out[5];
+    } c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
     if (!(c.pr == pr && c.M == M && c.kn == kn && c.dt == dt && c.zeta == pr->zeta &&
           c.rns == pr->rns && c.rzs == pr->rzs)) {
-        linear_dashpots_eval(pr, M, kn, dt, c.out, c.out + 1, c.out + 2, c.out + 3);
+        linear_dashpots_eval(pr, M, kn, dt, c.out, c.out + 1, c.out + 2, c.out + 3, c.out + 4);
         c.pr = pr;
         c.M = M;
         c.kn = kn;
@@ -143,6 +144,7 @@ static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, d
     *ks = c.out[1];
     *cs = c.out[2];
     *kv = c.out[3];
+    *kg = c.out[4];
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -196,7 +198,7 @@ static inline double onset_fraction(double delta, double vn, double dt) {
  * [-1/2, 1/2] (contact_law_k), with the cap zero beyond the end; what is missing is the part
  * over [1/2, g] where g > 1/2 (below). */
 static void exit_forces(const bc_pair *pr, double kn, double cn, double ks, double cs,
-                        const double *xs,
+                        double kg, const double *xs,
                         const double *n, const double *vrel, double delta, double dt,
                         double *fi) {
     fi[0] = fi[1] = fi[2] = 0.0;
@@ -218,7 +220,7 @@ static void exit_forces(const bc_pair *pr, double kn, double cn, double ks, doub
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]}, st[3], f1[3];
     for (int q = 0; q < 3; q++) {
         st[q] = -ks * xs[q] - cs * vt[q];
-        f1[q] = -ks * vt[q] * dt;
+        f1[q] = -ks * kg * vt[q] * dt;
     }
     double add[3];
     capped_integral(st, f1, pr->mu, fl, (cn * vn - fl) / g, 0.5, g, add);
@@ -232,7 +234,9 @@ typedef struct {
     double cn;     /* linear normal damping [N s/m] */
     double cs;     /* linear tangential damping [N s/m] */
     double ks;     /* linear tangential stiffness [N/m] */
-    double kv;     /* the slipping element's force factor (cn, ks, cs, kv: linear_dashpots) */
+    double kv;     /* the slipping element's force factor */
+    double kg;     /* the spring's growth per unit tangential displacement (cn, ks, cs, kv, kg:
+                      linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
 } contact_in;
@@ -256,7 +260,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
      * of the previous slot during which the spheres overlapped: weight on + 1/2 (docs/core.md) */
     double ws = 1.0, wd = 1.0, ramp = 0.0;
     if (on > 0.0) ws = on;
-    double fn, ks, cs, kn_tan, kv = 1.0;
+    double fn, ks, cs, kn_tan, kv = 1.0, kg = 1.0;
     if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
         /* and the linear springs, whose force ramps up from zero at the onset, the slot
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
@@ -265,6 +269,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
         ks = c->ks;
         cs = wd * c->cs;
         kv = c->kv;
+        kg = c->kg;
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -278,16 +283,16 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
     }
     double *xs = h;
     if (pr->mu > 0.0) {
-        const double sdt = ws * dt;
+        const double sdt = ws * dt, gdt = kg * sdt;
         double x0[3] = {xs[0], xs[1], xs[2]};
         if (upd) {
             rotate_into_plane(xs, n);
             x0[0] = xs[0]; x0[1] = xs[1]; x0[2] = xs[2];
-            xs[0] += vt[0] * sdt;
-            xs[1] += vt[1] * sdt;
-            xs[2] += vt[2] * sdt;
+            xs[0] += vt[0] * gdt;
+            xs[1] += vt[1] * gdt;
+            xs[2] += vt[2] * gdt;
         }
-        for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + ramp * vt[d]) - cs * vt[d];
+        for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + kg * ramp * vt[d]) - cs * vt[d];
         double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
         double f2 = dot3(ft, ft), cel = cs;
         /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
@@ -312,7 +317,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             double F0[3], f1[3];
             for (int d = 0; d < 3; d++) {
                 F0[d] = -ks * xs[d] - c->cs * vt[d];
-                f1[d] = -ks * vt[d] * dt;
+                f1[d] = -ks * kg * vt[d] * dt;
             }
             const double fn0 = c->kn * delta + c->cn * vn;
             b = dt * (c->kn * vn - c->cn * fn0 / c->M);
@@ -330,14 +335,14 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
              * slow test first, without square roots (|f1| and mu |b| each below 5e-3 of the
              * cap): most contacts of a packing leave here */
             const double tol = 2e-2 * cap, bM = dt * (c->kn * vn * c->M - c->cn * fn);
-            const double f1s = ks * ks * dot3(vt, vt) * dt * dt;
+            const double kgs = ks * kg, f1s = kgs * kgs * dot3(vt, vt) * dt * dt;
             if (!(pr->mu * fabs(bM) <= tol * c->M && f1s <= tol * tol)) {   /* b M, no division */
                 b = bM / c->M;
                 const double mb = pr->mu * fabs(b);
                 const double f1n = sqrt(f1s), fa = sqrt(f2);
                 const double clo = pr->mu * fn - 0.5 * mb, chi = pr->mu * fn + 0.5 * mb;
                 if (!(fa + 0.5 * f1n <= clo) && !(fa - 0.5 * f1n >= chi && clo >= 0.0)) {
-                    double f1[3] = {-ks * vt[0] * dt, -ks * vt[1] * dt, -ks * vt[2] * dt};
+                    double f1[3] = {-kgs * vt[0] * dt, -kgs * vt[1] * dt, -kgs * vt[2] * dt};
                     capped_integral(ft, f1, pr->mu, fn, b, -0.5, 0.5, fm);
                     mean = 1;
                 }
@@ -352,7 +357,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
              * sliding speed, so the state at re-stick does not depend on the step
              * (docs/core.md; Cs = 0 gives the classic reset xs = -Ft/Ks) */
             if (upd && ks > 0.0) {
-                const double den = ks + cel / sdt;
+                const double den = ks + cel / gdt;
                 for (int d = 0; d < 3; d++) xs[d] = x0[d] - (kv * ft[d] + ks * x0[d]) / den;
             }
         }
@@ -399,7 +404,7 @@ static double contact_energy(const bc_system *sys, const bc_pair *pr, const cont
     double e, ks, kn_tan;
     if (sys->p.law == BC_LAW_LINEAR) {
         e = 0.5 * c->kn * delta * delta;
-        ks = c->ks;
+        ks = c->ks / c->kg;   /* the history is the force over c->ks, the spring kg c->ks */
         kn_tan = c->kn;
     } else {
         double sq = sqrt(c->rstar * delta);
@@ -427,6 +432,7 @@ static inline contact_in pair_in(const double *pk) {
     c.cs = pk[4];
     c.ks = pk[5];
     c.kv = pk[6];
+    c.kg = pk[7];
     c.rr = c.rstar;
     c.ir = 0.0;
     return c;
@@ -447,7 +453,7 @@ void bc__pair_constants(const bc_system *sys, int64_t i, int64_t j, double *out)
     const bc_pair *pr = sys->pp + (int64_t)s->mat[i] * sys->p.nmat + s->mat[j];
     out[0] = M;
     out[1] = kn;
-    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 5, out + 4, out + 6);
+    linear_dashpots(pr, M, kn, sys->p.dt, out + 2, out + 5, out + 4, out + 6, out + 7);
     out[3] = s->radius[i] * s->radius[j] / (s->radius[i] + s->radius[j]);
 }
 
@@ -478,7 +484,7 @@ static __attribute__((noinline)) void pair_exit(const bc_system *sys, const bc_p
     cross3(wi, n, a);
     cross3(wj, n, b);
     for (int q = 0; q < 3; q++) vrel[q] = vi[q] - vj[q] + ri * a[q] + rj * b[q];
-    exit_forces(pr, pk[1], pk[2], pk[5], pk[4], xs, n, vrel, ri + rj - dist,
+    exit_forces(pr, pk[1], pk[2], pk[5], pk[4], pk[7], xs, n, vrel, ri + rj - dist,
                 sys->p.dt, fi);
     double nxf[3];
     cross3(n, fi, nxf);
@@ -673,13 +679,13 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
     const bc_pair *pr = sys->pw + (int64_t)s->mat[i] * sys->p.nmat + wl->mat;
     double kw = wl->k_const > 0.0 ? wl->k_const : wl->k_per_radius * ri;
     const double kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
-    double cn, ks, cs, kv;
-    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &ks, &cs, &kv);
+    double cn, ks, cs, kv, kg;
+    linear_dashpots(pr, s->mass[i], kn, sys->p.dt, &cn, &ks, &cs, &kv, &kg);
     const double *vw = sys->wall_vel + 3 * wi;
     double wxn[3], vrel[3], fi[3], nxf[3];
     cross3(s->w + 3 * i, n, wxn);
     for (int q = 0; q < 3; q++) vrel[q] = s->v[3 * i + q] + ri * wxn[q] - vw[q];
-    exit_forces(pr, kn, cn, ks, cs, xs, n, vrel, delta, sys->p.dt, fi);
+    exit_forces(pr, kn, cn, ks, cs, kg, xs, n, vrel, delta, sys->p.dt, fi);
     cross3(n, fi, nxf);
     for (int q = 0; q < 3; q++) { F[q] += fi[q]; T[q] += ri * nxf[q]; }
 }
@@ -836,9 +842,9 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.kn = 2.0 * s->kbody[i] * kw / (s->kbody[i] + kw);
         c.rstar = ri;
         c.cn = c.cs = c.ks = 0.0;
-        c.kv = 1.0;
+        c.kv = c.kg = 1.0;
         if (sys->p.law == BC_LAW_LINEAR)
-            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv);
+            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];
