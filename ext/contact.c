@@ -297,8 +297,12 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
         double f2 = dot3(ft, ft), cel = cs;
         /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
          * steps) is the slot's integral of the trial force, growing by f1 = -Ks vt dt per step,
-         * held to the cap mu max(fn, 0) along fn's line (rate b = (Kn vn - Cn fn/M) dt per step
-         * for a lone contact), wherever the two cross inside the slot: the step where the
+         * held to the cap mu max(fn, 0) along fn's line (rate b = Kn vn dt per step: the
+         * dashpot's part of fn's rate, -Cn fn/M for a lone contact, is left out, since a contact
+         * of a packing or a resting one is not alone: there the normal acceleration is near
+         * zero and the lone-contact line would lower the cap by 2 zeta omega dt of fn per step,
+         * which took force off every resting contact near its cap, more the larger the step, so
+         * a settled packing crept when restarted at a larger dt), wherever the two cross inside the slot: the step where the
          * contact turns from stick to slip, or where the cap of a damped contact collapses as
          * fn turns tensile, then gives the impulse of that kink to second order, not that of
          * the sample (a first-order error in where the kink falls, which set the rebound of
@@ -334,10 +338,10 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
              * of a resting packing held at their cap would pay it every step for nothing. The
              * slow test first, without square roots (|f1| and mu |b| each below 5e-3 of the
              * cap): most contacts of a packing leave here */
-            const double tol = 2e-2 * cap, bM = dt * (c->kn * vn * c->M - c->cn * fn);
+            const double tol = 2e-2 * cap;
             const double kgs = ks * kg, f1s = kgs * kgs * dot3(vt, vt) * dt * dt;
-            if (!(pr->mu * fabs(bM) <= tol * c->M && f1s <= tol * tol)) {   /* b M, no division */
-                b = bM / c->M;
+            b = dt * c->kn * vn;
+            if (!(pr->mu * fabs(b) <= tol && f1s <= tol * tol)) {
                 const double mb = pr->mu * fabs(b);
                 const double f1n = sqrt(f1s), fa = sqrt(f2);
                 const double clo = pr->mu * fn - 0.5 * mb, chi = pr->mu * fn + 0.5 * mb;
