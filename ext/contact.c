@@ -310,7 +310,16 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * in stick or wholly in slip keeps the sample, whose error is second order */
         double fm[3], b = 0.0;
         int mean = 0;
-        if ((kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) && on > 0.0) {
+        /* the slot integrals take the trial force as linear across the slot, true where the
+         * step resolves the contact's oscillation: for w = omega dt <= 0.5 of the normal mode
+         * (8 x the rule's step; the bound of damping_factor and linear_dashpots). Beyond it the
+         * force changes by its own size in a step, and the integral of that line held to the
+         * cap averages a stick oscillation that velocity Verlet amplifies above its limit (a
+         * single resting contact then survived to 1.3 x that limit, docs/stability.md): there
+         * the samples, as on main */
+        const int slot = (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) &&
+                         c->kn * dt * dt <= 0.25 * c->M;
+        if (slot && on > 0.0) {
             /* onset: the slot holds the contact from its touch, tau = -on, to 1/2; the same
              * integral over [-on, 1/2] of the trial force (the dashpot's Cs vt from the touch,
              * the spring growing from zero) held to the cap along fn's line (from Cn vn at the
@@ -331,7 +340,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             f2 = dot3(F0, F0);
             cap = pr->mu * (fn0 > 0.0 ? fn0 : 0.0);
             cel = c->cs;
-        } else if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
+        } else if (slot) {
             /* the slot integral is taken where the slot is not wholly in stick, nor wholly in
              * slip on a cap that stays positive, nor so slow that the sample's error at a kink,
              * below (|f1| + mu |b|)/8 of a step's impulse, is under 1.25e-3 of it: the contacts
