@@ -22,10 +22,14 @@
  * the same q (linear_dashpots), so the whole contact is the continuous one on a time axis
  * scaled by 1/q and an oblique rebound does not depend on dt to first order; the slipping
  * element carries the cap times kv = 1/(1 + B/2), B = Cs dt/mt, its continuous static stretch;
+ * the history xs stays the spring's force over Ks = rns Kn (independent of dt: a restart at
+ * another dt keeps its forces), the matched stiffness entering as its growth kg vt dt per step,
+ * kg = Ks'/Ks;
  * (3) in a step whose slot [-1/2, 1/2] holds a stick-slip kink or the cap's collapse where fn
  * turns tensile, the friction is the slot integral of the trial force (growing by -Ks vt dt
  * per step) held to the cap along fn's line (capped_integral), not the sample; so is the onset
- * step's, over the part [-on, 1/2] of its slot that the contact lasted. Rolling
+ * step's, over the part [-on, 1/2] of its slot that the contact lasted; both only where the step
+ * resolves the contact (omega dt <= 0.5), the cap's line rising at Kn vn dt per step. Rolling
  * friction is the elastic-plastic spring-dashpot (Ai et al. 2011, type C): Mr += -kr wr dt
  * with kr = 2.25 Kn mur^2 Rr^2, capped at mur Rr max(fn, 0); below the cap a dashpot
  * -etar 2 sqrt(Ir kr) wr acts.
@@ -76,22 +80,24 @@ static double damping_factor(double z, double w) {
  * damping_factor) but a frequency q times the continuous one, and q differs between the modes
  * (to first order 1 + zeta w/2 for a mode of ratio zeta and w = omega dt): the tangential
  * oscillation then ends out of phase with the normal one, and an oblique rebound depends on dt
- * to first order. So the tangential pair (ks, cs) is set so that its leapfrog map, x' = x + dt u,
- * u' = u - (ks x' + cs u) dt/mt, has the eigenvalues of the continuous tangential mode run q
+ * to first order. So the tangential pair (Ks', cs) is set so that its leapfrog map, x' = x + dt u,
+ * u' = u - (Ks' x' + cs u) dt/mt, has the eigenvalues of the continuous tangential mode run q
  * times faster, q that of the normal mode's map: the whole contact is the continuous one with
  * time scaled by 1/q, and a binary impact rebounds as the continuous one does (only the
- * duration is 1/q). The map's eigenvalues have product 1 - B and sum 2 - A - B (A = ks dt^2/mt,
+ * duration is 1/q). The map's eigenvalues have product 1 - B and sum 2 - A - B (A = Ks' dt^2/mt,
  * B = cs dt/mt), the continuous mode's l = exp(q s dt), s = omega_t (-zt +- sqrt(zt^2 - 1)):
  * product exp(-2 q zt wt), sum 2 exp(-q zt wt) cos(q wt sqrt(1 - zt^2)) (cosh where zt > 1).
  * The slipping element (the spring and its dashpot behind the slider, massless) has no lag to
- * compensate: to first order the map runs the mode of stiffness ks (1 + B/2) = q^2 rns kn, so
- * the element carries the cap times kv = 1/(1 + B/2) (ks/(q^2 rns kn) to first order, and 1
+ * compensate: to first order the map runs the mode of stiffness Ks' (1 + B/2) = q^2 rns kn, so
+ * the element carries the cap times kv = 1/(1 + B/2) (Ks'/(q^2 rns kn) to first order, and 1
  * exactly without a dashpot, so slow sliding does not hover at the cap), which makes its
  * static stretch under the cap the continuous one, cap/(q^2 rns kn) on the scaled time axis,
  * and the trial force after it continuous at re-stick (the lagged dashpot adds the B/2 back).
- * The static tangential stiffness of a sticking contact is ks: 0.93-0.98 rns kn at e = 0.1-0.5
+ * The outputs: ks = rns kn (the force per unit history) and kg = Ks'/ks, the spring's growth per
+ * unit tangential displacement, Ks' = A mt/dt^2 the matched stiffness. The static
+ * tangential stiffness of a sticking contact is Ks' = kg ks: 0.93-0.98 rns kn at e = 0.1-0.5
  * at the rule's dt, 0.999 at e = 0.98 (first order in dt; docs/core.md). Not for w > 0.5 (as
- * damping_factor), zeta >= 1 or a missing mode: ks = rns kn, cs nominal, kv = 1. */
+ * damping_factor), zeta >= 1 or a missing mode: cs nominal, kv = kg = 1. */
 static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double dt, double *cn,
                                  double *ks, double *cs, double *kv, double *kg) {
     const double sk = sqrt(M * kn);
@@ -302,9 +308,9 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * of a packing or a resting one is not alone: there the normal acceleration is near
          * zero and the lone-contact line would lower the cap by 2 zeta omega dt of fn per step,
          * which took force off every resting contact near its cap, more the larger the step, so
-         * a settled packing crept when restarted at a larger dt), wherever the two cross inside the slot: the step where the
-         * contact turns from stick to slip, or where the cap of a damped contact collapses as
-         * fn turns tensile, then gives the impulse of that kink to second order, not that of
+         * a settled packing crept when restarted at a larger dt), wherever the two cross
+         * inside the slot: the step where the contact turns from stick to slip, or where the
+         * cap of a damped contact collapses as fn turns tensile, then gives the impulse of that kink to second order, not that of
          * the sample (a first-order error in where the kink falls, which set the rebound of
          * near-normal impacts that slip only in their last step, docs/core.md). A slot wholly
          * in stick or wholly in slip keeps the sample, whose error is second order */
