@@ -61,7 +61,7 @@ def test_oblique_grid_converged_at_rule_dt(grid):
     # 1-85 deg; about 2 s): the rule's dt against dt_rule/50 of the same code, at every one of
     # 10 landing phases: tangential restitution and spin R w'/v_t within 0.005 (0.5 % of the
     # incident tangential speed), rebound angle within 0.2 deg. Measured (docs/accuracy.md (d)):
-    # at most 0.0019 / 0.0013 / 0.021 deg; before the tangential time-scale match, the slot
+    # at most 0.0019 / 0.0014 / 0.022 deg; before the tangential time-scale match, the slot
     # integral of the stick-slip kink and the slip element's kv (ext/contact.c) 49 cases missed,
     # by up to 0.018
     bad = []
@@ -74,7 +74,7 @@ def test_oblique_grid_converged_at_rule_dt(grid):
 
 def test_oblique_grid_independent_of_landing_phase(grid):
     # issue 15 item 1 over the whole grid: the spread of e_t over 10 landing phases inside a
-    # step is at most 1e-3 (measured: median 8.5e-5, largest 8.0e-4). Before: 74 of 243 cases
+    # step is at most 1e-3 (measured: median 8.3e-5, largest 8.1e-4). Before: 74 of 243 cases
     # above 1e-3, up to 0.031 (1-2 deg, e >= 0.98, mu >= 0.3: slip only in the last step or
     # two); the last one to go (Ks/Kn 0.82, e = 0.98, mu = 0.5, 30 deg, 3.3e-3: the contact
     # starts at 95 % of its cap) went with the onset step's slot integral (ext/contact.c)
