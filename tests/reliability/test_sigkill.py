@@ -157,4 +157,7 @@ def test_sigkill_at_random_moments(server, tmp_path):
                     summary["frames"].append(n)
     # the plan reached both phases: kills before the file existed and kills mid-run
     assert summary["no file"] >= 1, summary
-    assert sum(1 for n in summary["frames"] if 1 < n < FRAMES) >= 8, summary
+    # coverage of the plan, not a property of the writer: the delays are drawn over the
+    # first (cold) run's duration, and on a quiet machine later runs finish sooner, so fewer
+    # kills land mid-run; at least 3 of the 16 must, so the mid-run path is exercised
+    assert sum(1 for n in summary["frames"] if 1 < n < FRAMES) >= 3, summary
