@@ -90,7 +90,7 @@ def _write_parquet(path, dataframes, metadata):
     with ``metadata`` as JSON text under its keys in the schema metadata (``units``: column
     -> unit). Returns the number of rows written."""
     import json
-    from ballast._extras import require
+    from ballast.runfile.extras import require
     pa = require("export", "pyarrow")
     pq = require("export", "pyarrow.parquet")
     writer, rows = None, 0

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ballast._extras import require
+from ballast.runfile.extras import require
 
 require("report", "matplotlib")   # the message names the extra when it is missing
 from matplotlib.figure import Figure  # noqa: E402

@@ -48,7 +48,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ballast._extras import require
+from ballast.runfile.extras import require
 
 require("report", "matplotlib")   # the message names the extra when it is missing
 

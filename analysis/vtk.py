@@ -181,7 +181,7 @@ def to_pyvista(run, frame=-1, displacement_from=0):
     ``"contacts"`` (lines with the forces). True-size spheres:
     ``mb["spheres"].glyph(scale="diameter", geom=pyvista.Sphere(radius=0.5), orient=False)``.
     """
-    from ballast._extras import require
+    from ballast.runfile.extras import require
     pv = require("render", "pyvista")     # the message names the extra when it is missing
     tree = as_run(run)
     k = _frame_index(tree, frame)

@@ -292,7 +292,7 @@ class Simulation:
     progress : bool or None
         Show a progress bar (steps/s, time left) when stderr is a terminal; elsewhere True
         writes a plain line at the start and end of each run or phase, None nothing
-        (`ballast._progress`).
+        (`ballast.runfile.progress`).
     lever_arm : str
         Lever arm of the tangential force and of the contact-point velocity: ``"contact"``
         (default: from the centre to the contact point, ``R - delta/2`` for sphere pairs,
@@ -572,7 +572,7 @@ class Simulation:
         bar = None
         if steps > 0:
             # a bar on a terminal only; True also writes a line per phase into a log
-            from ._progress import bar as progress_bar
+            from .runfile.progress import bar as progress_bar
             bar = progress_bar(steps, "step", desc="run", enabled=show)
         for op in self.operations:
             op.start(self)

@@ -107,8 +107,7 @@ def test_importing_analysis_loads_no_solver_module():
             "    importlib.import_module(m.name)\n")
     loaded = _loaded_after(code)
     solver = [m for m in loaded if _is(m, "ballast")
-              and not (m in ("ballast", "ballast.errors", "ballast._version", "ballast._extras",
-                             "ballast._progress")
+              and not (m in ("ballast", "ballast.errors", "ballast._version")
                        or _is(m, "ballast.runfile"))]
     assert not solver, solver
 

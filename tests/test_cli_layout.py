@@ -117,7 +117,7 @@ def test_no_module_level_import_circles():
 
 #: leaf modules of ``ballast`` (stdlib only, nothing of ours) that analysis may import too:
 #: the optional extras and their messages, and the progress display (docs/architecture.md)
-LEAVES = ("ballast._extras", "ballast._progress")
+LEAVES = ("ballast.runfile.extras", "ballast.runfile.progress")
 
 
 def test_layering_front_door_solver_analysis():
@@ -219,7 +219,7 @@ def test_demo_names_what_to_install_when_an_extra_is_missing(monkeypatch, capsys
     assert demo._extras("run.h5", ".", "demo") == []
     text = capsys.readouterr().out
     assert "issue" not in text and "not available yet" not in text
-    # the extra that installs it (ballast._extras; pyproject.toml's optional-dependencies)
+    # the extra that installs it (ballast.runfile.extras; pyproject.toml's optional-dependencies)
     assert "pip install 'ballastdem[report]'" in text and "pip install 'ballastdem[render]'" in text
     src = (ROOT / "ballast" / "cli" / "demo.py").read_text()
     assert "(issue 6)" not in src and "(issue 7)" not in src

@@ -1,5 +1,5 @@
 """Install what you use (issue 18 part 6): the pip extras of pyproject.toml and
-`ballast._extras` agree, the core dependencies are what ``ballast run`` and the xarray view
+`ballast.runfile.extras` agree, the core dependencies are what ``ballast run`` and the xarray view
 need, a missing optional module names its extra (simulated by ``sys.modules[name] = None``,
 which makes ``import name`` raise ImportError), and progress is drawn as bars only on a
 terminal, as one plain line per phase in a log, with an overall ETA for multi-phase
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from ballast import _extras, _progress
-from ballast._extras import MissingExtraError
+from ballast.runfile import extras as _extras, progress as _progress
+from ballast.runfile.extras import MissingExtraError
 
 ROOT = Path(__file__).resolve().parents[1]
 

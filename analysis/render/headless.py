@@ -97,9 +97,9 @@ def probe(timeout=120.0):
 
 def require_rendering():
     """Raise `RenderingUnavailable` (with what to install) unless off-screen rendering works;
-    `ballast._extras.MissingExtraError` (naming the ``[render]`` extra) where its Python
+    `ballast.runfile.extras.MissingExtraError` (naming the ``[render]`` extra) where its Python
     modules are not installed."""
-    from ballast._extras import require
+    from ballast.runfile.extras import require
     for module in ("pyvista", "matplotlib"):
         require("render", module)
     ok, detail = probe()

@@ -94,7 +94,7 @@ def snapshot(run, path=None, frame=None, time=None, options=None, **opts):
         if own:
             run.close()
     if path is not None:
-        from ballast._extras import require
+        from ballast.runfile.extras import require
         iio = require("render", "imageio.v2")
         iio.imwrite(os.fspath(path), img)
     return img
@@ -104,7 +104,7 @@ class _MovieWriter:
     """MP4 (H.264 through imageio-ffmpeg) or GIF (pillow), chosen by the extension."""
 
     def __init__(self, path, fps, size):
-        from ballast._extras import require
+        from ballast.runfile.extras import require
         iio = require("render", "imageio.v2")
         self.path = os.fspath(path)
         ext = os.path.splitext(self.path)[1].lower()
@@ -177,7 +177,7 @@ def animate(run, path, options=None, progress=True, poll=0.5, idle_timeout=None,
                                  n_frames=None if o.follow else run.n_frames())
         writer = _MovieWriter(path, o.fps, o.size)
         if progress:
-            from ballast._progress import bar as progress_bar
+            from ballast.runfile.progress import bar as progress_bar
             bar = progress_bar(None if frames is None else len(frames), "frame",
                                desc=f"animate {os.path.basename(os.fspath(path))}",
                                enabled=True)

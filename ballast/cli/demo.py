@@ -4,17 +4,17 @@
 writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
 ``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL; 10 frames per
 load cycle, coloured by displacement since the first frame); where one of them cannot be
-imported it says which extra to install (`ballast._extras`). ``ballast study FILE.toml``
+imported it says which extra to install (`ballast.runfile.extras`). ``ballast study FILE.toml``
 runs any study file. Both import the analysis package only here, after the run.
 """
 from __future__ import annotations
 
 import os
 
-from .._extras import MissingExtraError, install_hint
-from .._progress import phase, phases
+from ..runfile.extras import MissingExtraError, install_hint
+from ..runfile.progress import phase, phases
 
-#: the pip extra (ballast._extras.EXTRAS) of each analysis module the demo uses
+#: the pip extra (ballast.runfile.extras.EXTRAS) of each analysis module the demo uses
 _EXTRA_OF = {"reporting": "report", "render": "render"}
 
 
@@ -31,7 +31,7 @@ def _function(name, inner):
     return obj if callable(obj) else ImportError(f"analysis.{name} has no {inner}")
 
 
-#: the demo's phases (`ballast._progress`: a bar each, one overall ETA) and each one's share
+#: the demo's phases (`ballast.runfile.progress`: a bar each, one overall ETA) and each one's share
 #: of the demo's wall time, for that ETA: the seconds each took in one measured demo
 #: (`ballast demo` with a log for stderr prints them; CHANGELOG.md)
 DEMO_PHASES = ("specimen", "load test", "report", "animation")

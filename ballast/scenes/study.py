@@ -321,9 +321,9 @@ def study_simulation(study, progress=False, log=None):
 def run_study(study, output=None, progress=None):
     """Run a study (dict from `read_study`, or `DEMO`); returns the run file path(s).
 
-    Its phases ``specimen`` and ``load test`` are `ballast._progress` phases (a bar each on
+    Its phases ``specimen`` and ``load test`` are `ballast.runfile.progress` phases (a bar each on
     a terminal, a line at each start and end in a log with ``progress`` True)."""
-    from .._progress import phase
+    from ..runfile.progress import phase
     from . import cyclic_box as cb
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")

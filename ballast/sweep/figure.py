@@ -31,7 +31,7 @@ def _label(da, name):
 
 def summary_figure(ds, sweep, path=None):
     """Draw (and with ``path`` save as PNG) the summary figure; returns the Figure."""
-    from .._extras import require
+    from ..runfile.extras import require
     matplotlib = require("sweep", "matplotlib")
     matplotlib.use("Agg", force=False)
     from matplotlib.figure import Figure

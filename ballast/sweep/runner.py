@@ -102,7 +102,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
         number of CPUs, at most the number of points to run.
     progress : bool
         A progress bar over the points on a terminal (``log``); in a log file, a line when
-        the points start and one when they end (`ballast._progress`).
+        the points start and one when they end (`ballast.runfile.progress`).
     figure : bool
         Write the summary figure ``sweep.png`` next to ``sweep.nc``.
     listen : str
@@ -114,7 +114,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
     -------
     SweepResult
     """
-    from .._progress import bar as progress_bar
+    from ..runfile.progress import bar as progress_bar
     from .gather import gather, save
 
     log = sys.stderr if log is None else log
@@ -151,7 +151,7 @@ def run_sweep(sweep, client=None, scheduler=None, workers=None, progress=True, f
 
 def _run_tasks(todo, result, client, scheduler, workers, progress, log, progress_bar,
                listen="127.0.0.1"):
-    from .._extras import require
+    from ..runfile.extras import require
     require("sweep", "distributed")       # the message names the extra when it is missing
     from distributed import Client, LocalCluster, as_completed
 

@@ -11,7 +11,7 @@ instead of a bare ``ModuleNotFoundError``.
 A leaf module like `ballast.errors`: stdlib only, it imports nothing of ours, so the
 solver and `analysis` may both use it (docs/architecture.md).
 
->>> from ballast._extras import require
+>>> from ballast.runfile.extras import require
 >>> require("report", "matplotlib").__name__
 'matplotlib'
 """
