@@ -232,10 +232,20 @@ def crushing_figure(run):
     return fig
 
 
-def triaxial_figure(run):
+def triaxial_figure(run, reference=None, modulus_band=None, log_cycles=False):
     """Permanent axial and volumetric strain [%] and resilient modulus [MPa] per load cycle
     of a cyclic triaxial test (`analysis.triaxial.cycles`; an incomplete cycle as an open
-    marker, labelled so)."""
+    marker, labelled so).
+
+    ``reference``: laboratory curves to draw beside the simulated one, a dict of label ->
+    ``(N, permanent axial strain [1])`` (arrays or sequences; drawn as dashed lines with
+    markers); ``modulus_band``: a published range of M_r, ``(low, high)`` [Pa], shaded;
+    ``log_cycles``: N on a log axis (the laboratory's ln N fits are straight there).
+
+    >>> fig = triaxial_figure(path, reference={"Sun et al. 2016": ([1, 10, 100],
+    ...                                                            [0.003, 0.010, 0.025])})
+    ... # doctest: +SKIP
+    """
     from . import triaxial
     c = triaxial.cycles(run)
     fig, (a1, a2) = _fig(2, (10, 4))
@@ -244,17 +254,26 @@ def triaxial_figure(run):
         _empty(a1, "no complete load cycles")
         _empty(a2, "no complete load cycles")
         return fig
+    plot1 = a1.semilogx if log_cycles else a1.plot
     ea = 100 * c["permanent_axial_strain"].values
     ev = 100 * c["permanent_volumetric_strain"].values
-    a1.plot(N[done], ea[done], "o-", ms=3, label="axial")
+    plot1(N[done], ea[done], "o-", ms=3, label="axial (simulated)")
     if np.isfinite(ev[done]).any():
-        a1.plot(N[done], ev[done], "s--", ms=3, label="volumetric")
-    _incomplete(a1, N, ea, done)
-    a1.legend()
+        plot1(N[done], ev[done], "s--", ms=3, label="volumetric (simulated)")
+    for label, (rn, re) in (reference or {}).items():
+        rn, re = np.asarray(rn, float), 100 * np.asarray(re, float)
+        plot1(rn, re, "k^--" if len(rn) < 10 else "k--", ms=5, lw=0.9, mfc="none",
+              label=f"axial, {label}")
+    _incomplete(a1, N, ea, done, semilog=log_cycles)
+    a1.legend(fontsize="small")
     a1.set(xlabel="load cycle N", ylabel="permanent strain [%]",
            title=f"zero at the {c.attrs['zero']}")
     m = 1e-6 * c["resilient_modulus"].values
-    a2.plot(N[done], m[done], "o-", ms=3)
-    _incomplete(a2, N, m, done)
+    (a2.semilogx if log_cycles else a2.plot)(N[done], m[done], "o-", ms=3, label="simulated")
+    if modulus_band is not None:
+        a2.axhspan(1e-6 * modulus_band[0], 1e-6 * modulus_band[1], color="0.85",
+                   label="published range", zorder=0)
+        a2.legend(fontsize="small")
+    _incomplete(a2, N, m, done, semilog=log_cycles)
     a2.set(xlabel="load cycle N", ylabel="resilient modulus M_r [MPa]")
     return fig

@@ -114,13 +114,17 @@ def specimen(kind, materials, spec, seed, out):
     return sp, time.process_time() - t
 
 
-def run_point(sp, materials, cycles, path, seed=1):
-    """Run the calibration condition on specimen ``sp``; a dict of the results."""
+def run_point(sp, materials, cycles, path, seed=1, dt_factor=None, condition=None):
+    """Run the calibration condition (or ``condition``: `CONDITION`'s keys) on specimen
+    ``sp``, at ``dt_factor`` of the stability limit (None: `build`'s default); a dict of the
+    results."""
     from ballast.scenes import triaxial as tx
     import analysis.triaxial as at
     t0 = time.process_time()
+    extra = {} if dt_factor is None else {"dt_factor": float(dt_factor)}
     test = tx.build(sp, materials["ballast"], materials["wall"], cycles=cycles, seed=seed,
-                    consolidation_time=CONSOLIDATION, ramp_time=RAMP, **CONDITION)
+                    consolidation_time=CONSOLIDATION, ramp_time=RAMP,
+                    **dict(CONDITION, **(condition or {})), **extra)
     test.run(path, frames_per_cycle=1)
     cpu = time.process_time() - t0
     c = at.cycles(path)
@@ -211,6 +215,33 @@ def stiffness(a, out):
     return rows
 
 
+def time_steps(a, out):
+    """The calibrated point on one specimen at each ``--dt-factors`` value (fractions of the
+    stability limit): how far the answer moves with dt. The first factor is the reference;
+    a factor repeated with a trailing ``+`` (e.g. ``0.2+``) is run at 1.001x that factor, the
+    specimen's own chaotic floor (an answer that moves by more than this moved because of dt)."""
+    from ballast.scenes.triaxial import default_kind
+    rows = []
+    print(f"time step ({a.cycles} cycles)\n" + HEADER + " | change eps_p(N) / M_r")
+    mats = _materials(a)
+    sp, cpu_sp = specimen(default_kind(), mats, a.spec, a.seed, out)
+    ref = None
+    for f in a.dt_factors:
+        fac = float(f.rstrip("+")) * (1.001 if f.endswith("+") else 1.0)
+        r = run_point(sp, mats, a.cycles, os.path.join(out, f"dt_{f}.h5"), a.seed,
+                      dt_factor=fac)
+        r.update(dt_factor=fac, label=f, specimen_cpu_s=cpu_sp)
+        if ref is None:
+            ref = r
+        r["change_eps"] = (r["eps_N"] - ref["eps_N"]) / ref["eps_N"]
+        r["change_M_r"] = (r["M_r"] - ref["M_r"]) / ref["M_r"]
+        rows.append(r)
+        _save(out, "time_step", rows)
+        print(_row(f"dt_factor {f}", r) + f" | {100 * r['change_eps']:+.1f} % / "
+              f"{100 * r['change_M_r']:+.1f} %", flush=True)
+    return rows
+
+
 def read_calibration_sweep(path):
     """The grid of a calibration sweep file: ``(names, paths, list of value tuples, seeds)``.
     Errors name the file and the field (`ballast.errors.InputError`)."""
@@ -281,6 +312,9 @@ def main():
     ap.add_argument("--convergence", action="store_true")
     ap.add_argument("--stiffness", action="store_true")
     ap.add_argument("--sweep", nargs="?", const=SWEEP_FILE, default=None)
+    ap.add_argument("--time-step", action="store_true")
+    ap.add_argument("--dt-factors", nargs="+", default=["0.2", "0.2+", "0.1", "0.4"],
+                    help="fractions of the stability limit for --time-step ('+': x1.001)")
     ap.add_argument("--ladder", type=int, nargs="+", default=list(LADDER))
     ap.add_argument("--moduli", type=float, nargs="+", default=list(E_LADDER))
     ap.add_argument("--cycles", type=int, default=10)
@@ -298,8 +332,10 @@ def main():
     if a.diameter:
         a.spec.update(diameter=a.diameter, height=2 * a.diameter)
     os.makedirs(a.out, exist_ok=True)
-    if not (a.convergence or a.stiffness or a.sweep):
-        ap.error("choose --convergence, --stiffness and/or --sweep")
+    if not (a.convergence or a.stiffness or a.sweep or a.time_step):
+        ap.error("choose --convergence, --stiffness, --time-step and/or --sweep")
+    if a.time_step:
+        time_steps(a, a.out)
     if a.convergence:
         convergence(a, a.out)
     if a.stiffness:

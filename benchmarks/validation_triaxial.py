@@ -1,5 +1,21 @@
-"""Cyclic triaxial test against the UOW laboratory curves (ballast.md 3.4): skeleton of the
-validation of issue 16 (parts 2-3 fill in the calibrated stones and run every condition).
+"""Cyclic triaxial test against the UOW laboratory curves (ballast.md 3.4, 4.2): the validation
+of issue 16 (items 3 and 5), and the single-condition machinery check.
+
+``--matrix``: every condition of `CONDITIONS` (and with ``--fouling`` the VCI series of
+`FOULING`, implicit fouling `ballast.scenes.sand.implicit_material`) on the calibrated set
+(`ballast.scenes.triaxial.CALIBRATED`, unchanged: predicted, not fitted), on the specimen of
+``--diameter`` (height 2x; the gradation scaled by ``--scale``) for each ``--seeds``, to
+``--cycles``; one run file and one JSON row per run in ``--out``; ``--part K/N`` runs every
+N-th. ``--report``: from those, the tables of docs/validation.md (simulated against the
+laboratory at N = 10, 100; ln N slope; M_r) and one figure per condition
+(`analysis.figures.triaxial_figure` with the laboratory curve beside it) into ``--figures``.
+
+    OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/validation_triaxial.py --matrix \
+        --fouling --cycles 10 --seeds 1 2 --out /tmp/val --part 1/2   # and 2/2 beside it
+    PYTHONPATH=. python benchmarks/validation_triaxial.py --report --out /tmp/val \
+        --figures docs/validation
+
+The single condition (below) prints the machinery's checks as well:
 
 Runs one condition of examples/cyclic_triaxial.toml (the full 300 x 600 mm specimen of the
 calibrated set, ballast.scenes.triaxial.CALIBRATED, unless ``--reduced``: soft single spheres,
@@ -38,6 +54,179 @@ REDUCED = {"specimen": dict(diameter=0.12, height=0.24, scale=0.7, layers=2, cc=
                          "wall": {"density": 7800.0, "normal_stiffness": 2e5,
                                   "restitution": 0.4, "friction": 0.3}},
            "triaxial": dict(confining_pressure=30e3, deviator_min=5e3, deviator_max=25e3)}
+
+
+#: the laboratory curves [%] at N = 1, 10, 100, 1000 (Sun et al. 2016, the table of
+#: ballast.md 3.4, digitised +-0.3 % strain): (sigma3' kPa, q_max kPa, f Hz) -> strains
+LAB_CURVE_N = (1, 10, 100, 1000)
+LAB_CURVE = {(60, 230, 5): (0.3, 1.0, 2.5, 3.4), (60, 230, 20): (0.3, 1.3, 3.5, 8.0),
+             (30, 230, 5): (0.2, 1.9, 3.7, 4.8), (10, 230, 5): (1.3, 4.2, 7.3, 11.3),
+             (60, 370, 5): (1.2, 3.3, 5.2, 6.4)}
+#: the ln N slopes b [% per ln N] of ballast.md 3.4's fits over N = 1-1e3 (None: not fitted)
+LAB_SLOPE = {(60, 230, 5): 0.420, (30, 230, 5): 0.651, (10, 230, 5): 1.431,
+             (60, 370, 5): 0.728, (60, 230, 20): None}
+#: the conditions of issue 16 item 3: name -> (sigma3' [Pa], q_min [Pa], q_max [Pa], f [Hz]);
+#: q_min 45 kPa in every test (the ram stays in contact, dem-triaxial.md 4). The first is the
+#: calibration condition, the others are predicted with its parameters
+CONDITIONS = {"calibration": (60e3, 45e3, 230e3, 5.0), "sigma3_30": (30e3, 45e3, 230e3, 5.0),
+              "sigma3_10": (10e3, 45e3, 230e3, 5.0), "q_370": (60e3, 45e3, 370e3, 5.0),
+              "f_20": (60e3, 45e3, 230e3, 20.0)}
+#: the order the laboratory gives (more strain first) at N = 10 and 100 (LAB_CURVE)
+LAB_ORDER = ("sigma3_10", "q_370", "sigma3_30", "f_20", "calibration")
+#: Tennakoon & Indraratna (2014), clay-fouled ballast, sigma3' 10 kPa, q 230 kPa, 20 Hz
+#: (ballast.md 4.2): VCI [%] -> strain ratio to clean at N = 100 from the ln N fits over
+#: N = 1-1e3 (VCI 10 has no fit: its ratio at N = 1e3 from the digitised table, 12.5 / 9.8)
+FOULING_CONDITION = (10e3, 45e3, 230e3, 20.0)
+FOULING = {0: 1.0, 10: 12.5 / 9.8, 25: (4.86 + 1.394 * 4.6052) / (2.44 + 0.994 * 4.6052),
+           50: (6.22 + 1.425 * 4.6052) / (2.44 + 0.994 * 4.6052)}
+#: published resilient modulus of fresh ballast [Pa]: 150-300 MPa rising with sigma3'
+#: (Aursudkij, McDowell & Collop 2009, sigma3' 10-60 kPa); 210-350 MPa from the UOW 1 Hz
+#: loops (dem-triaxial.md 3); the pass band of dem-triaxial.md: 150-350 MPa
+MODULUS_BAND = (150e6, 350e6)
+
+
+def lab_key(sigma3, q_max, f):
+    return (round(sigma3 / 1e3), round(q_max / 1e3), round(f))
+
+
+def matrix_runs(fouling):
+    """The runs of `--matrix`: a list of (name, condition dict, VCI or None)."""
+    runs = []
+    for name, (s3, qmin, qmax, f) in CONDITIONS.items():
+        runs.append((name, dict(confining_pressure=s3, deviator_min=qmin, deviator_max=qmax,
+                                frequency=f), None))
+    if fouling:
+        s3, qmin, qmax, f = FOULING_CONDITION
+        for vci in FOULING:
+            runs.append((f"vci_{vci}", dict(confining_pressure=s3, deviator_min=qmin,
+                                            deviator_max=qmax, frequency=f), vci))
+    return runs
+
+
+def run_matrix(a):
+    """Run this process's share of the matrix (see the module text)."""
+    import json
+    import sys
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import calibrate_triaxial as ct
+    from ballast.scenes.triaxial import default_kind, default_materials
+    from ballast.scenes.sand import implicit_material
+    spec = dict(ct.REDUCED, diameter=a.diameter, height=2 * a.diameter, scale=a.scale)
+    jobs = [(seed, run) for seed in a.seeds for run in matrix_runs(a.fouling)
+            if not a.only or run[0] in a.only]
+    k, n = (int(v) for v in a.part.split("/"))
+    for seed, (name, cond, vci) in jobs[k - 1::n]:
+        tag = f"{name}_s{seed}"
+        if os.path.exists(os.path.join(a.out, tag + ".json")):
+            continue
+        mats = default_materials()
+        sp, cpu_sp = ct.specimen(default_kind(), mats, spec, seed, a.out)
+        if vci is not None:
+            mats["ballast"] = implicit_material(mats["ballast"], float(vci))
+        r = ct.run_point(sp, mats, a.cycles, os.path.join(a.out, tag + ".h5"), seed,
+                         dt_factor=a.dt_factor, condition=cond)
+        r.update(name=name, seed=seed, vci=vci, condition=cond, specimen_cpu_s=cpu_sp,
+                 diameter=a.diameter, scale=a.scale, dt_factor=a.dt_factor,
+                 eps=None)
+        import analysis.triaxial as at
+        c = at.cycles(os.path.join(a.out, tag + ".h5"))
+        r["eps"] = [float(e) for e in c["permanent_axial_strain"].values]
+        r["M_r_cycles"] = [float(m) for m in c["resilient_modulus"].values]
+        r["tracking"] = [float(e) for e in c["tracking_error"].values]
+        with open(os.path.join(a.out, tag + ".json"), "w") as f:
+            json.dump(r, f, indent=1, default=float)
+        print(f"{tag}: eps_p(1) {100 * r['eps_1']:.2f} %, eps_p({r['cycles']}) "
+              f"{100 * r['eps_N']:.2f} %, M_r {r['M_r'] / 1e6:.0f} MPa, tracking max "
+              f"{100 * r['tracking_max']:.2f} %, {r['cpu_per_cycle']:.0f} CPU s/cycle",
+              flush=True)
+
+
+def ln_slope(eps, n_from=2):
+    """The slope b [1 per ln N] of eps = a + b ln N over cycles ``n_from``..end (cycle 1 holds
+    the first loading's strain, which the laboratory's ln N fit over 1-1e3 also smooths)."""
+    N = np.arange(1, len(eps) + 1)
+    m = N >= n_from
+    if m.sum() < 2:
+        return float("nan")
+    return float(np.polyfit(np.log(N[m]), np.asarray(eps)[m], 1)[0])
+
+
+def report(a):
+    """Tables (printed, markdown) and figures of the runs in ``a.out``."""
+    import glob
+    import json
+    rows = [json.load(open(f)) for f in sorted(glob.glob(os.path.join(a.out, "*_s*.json")))]
+    if not rows:
+        raise SystemExit(f"no runs in {a.out} (run --matrix first)")
+    by = {}
+    for r in rows:
+        by.setdefault(r["name"], []).append(r)
+
+    def at_n(r, n):
+        return r["eps"][n - 1] if len(r["eps"]) >= n else float("nan")
+
+    print("| condition | sigma3' / q_max / f | seeds | N run | eps_p(10) sim [%] | lab | "
+          "eps_p(100) sim [%] | lab | ln N slope sim / lab [% per ln N] | M_r [MPa] | "
+          "tracking max [%] | CPU s / cycle |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    means = {}
+    for name in list(CONDITIONS) + [n for n in by if n.startswith("vci_")]:
+        if name not in by:
+            continue
+        rs = by[name]
+        c = rs[0]["condition"]
+        key = lab_key(c["confining_pressure"], c["deviator_max"], c["frequency"])
+        lab = LAB_CURVE.get(key)
+        e10 = [100 * at_n(r, 10) for r in rs]
+        e100 = [100 * at_n(r, 100) for r in rs]
+        slope = [100 * ln_slope(r["eps"]) for r in rs]
+        mr = [r["M_r"] / 1e6 for r in rs]
+        means[name] = (np.nanmean(e10), np.nanmean(e100))
+
+        def fmt(v):
+            v = [x for x in v if np.isfinite(x)]
+            if not v:
+                return "-"
+            return (f"{np.mean(v):.2f}" + (f" ({min(v):.2f}-{max(v):.2f})" if len(v) > 1
+                                           else ""))
+        ls = LAB_SLOPE.get(key)
+        print(f"| {name} | {key[0]} / {key[1]} / {key[2]} | {len(rs)} | "
+              f"{min(r['cycles'] for r in rs)} | {fmt(e10)} | {lab[1] if lab else '-'} | "
+              f"{fmt(e100)} | {lab[2] if lab else '-'} | {fmt(slope)} / "
+              f"{ls if ls else '-'} | {fmt(mr)} | "
+              f"{fmt([100 * r['tracking_max'] for r in rs])} | "
+              f"{np.mean([r['cpu_per_cycle'] for r in rs]):.0f} |")
+    done = [n for n in LAB_ORDER if n in means]
+    sim = sorted(done, key=lambda n: -means[n][0])
+    print(f"\norder by eps_p(10), simulated: {' > '.join(sim)}; laboratory: "
+          f"{' > '.join(done)}")
+    if "vci_0" in by:
+        print("\n| VCI [%] | strain ratio to clean at N = 10, simulated | at N = 100 | "
+              "laboratory at N = 100 |")
+        print("|---|---|---|---|")
+        for vci, lab in FOULING.items():
+            if f"vci_{vci}" in means:
+                r10 = means[f"vci_{vci}"][0] / means["vci_0"][0]
+                r100 = means[f"vci_{vci}"][1] / means["vci_0"][1]
+                print(f"| {vci} | {r10:.2f} | {r100:.2f} | {lab:.2f} |")
+    if a.figures:
+        from analysis.figures import triaxial_figure
+        os.makedirs(a.figures, exist_ok=True)
+        for name, rs in by.items():
+            r = rs[0]
+            c = r["condition"]
+            key = lab_key(c["confining_pressure"], c["deviator_max"], c["frequency"])
+            ref = ({"laboratory (Sun et al. 2016)": (LAB_CURVE_N,
+                                                     np.array(LAB_CURVE[key]) / 100)}
+                   if key in LAB_CURVE and r["vci"] is None else None)
+            fig = triaxial_figure(os.path.join(a.out, f"{name}_s{r['seed']}.h5"),
+                                  reference=ref, modulus_band=MODULUS_BAND, log_cycles=True)
+            fig.suptitle(f"{name}: sigma3' {key[0]} kPa, q {round(c['deviator_min'] / 1e3)}-"
+                         f"{key[1]} kPa, {key[2]} Hz" + (f", VCI {r['vci']} % (implicit)"
+                                                         if r["vci"] is not None else "")
+                         + f"; seed {r['seed']}, {r['n_stones']} stones")
+            fig.savefig(os.path.join(a.figures, f"{name}.png"), dpi=90)
+            print(f"wrote {os.path.join(a.figures, name + '.png')}")
 
 
 def run_one(study, frequency, cycles, out):
@@ -79,12 +268,32 @@ def run_one(study, frequency, cycles, out):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--reduced", action="store_true")
+    ap.add_argument("--matrix", action="store_true", help="every condition (module text)")
+    ap.add_argument("--fouling", action="store_true", help="--matrix: and the VCI series")
+    ap.add_argument("--report", action="store_true", help="tables and figures of --out")
+    ap.add_argument("--figures", default=None, help="--report: folder for the figures")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1])
+    ap.add_argument("--diameter", type=float, default=0.09, help="--matrix: [m], height 2x")
+    ap.add_argument("--scale", type=float, default=0.7, help="--matrix: gradation scale")
+    ap.add_argument("--dt-factor", type=float, default=None,
+                    help="--matrix: fraction of the stability limit (default: build's)")
+    ap.add_argument("--part", default="1/1", metavar="K/N")
+    ap.add_argument("--only", nargs="+", default=None, help="--matrix: these runs only")
     ap.add_argument("--frequency", type=float, nargs="+", default=[5.0])
     ap.add_argument("--cycles", type=int, default=None)
     ap.add_argument("--out", default=None)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="as ballast study --set")
     a = ap.parse_args()
+    if a.matrix or a.report:
+        if not a.out:
+            ap.error("--matrix and --report need --out")
+        os.makedirs(a.out, exist_ok=True)
+        if a.matrix:
+            run_matrix(a)
+        if a.report:
+            report(a)
+        return
     from ballast.scenes.study import read_study
     here = os.path.dirname(os.path.abspath(__file__))
     from ballast.scenes.study import apply_overrides

@@ -126,6 +126,30 @@ def test_permanent_strain_accumulates(test_run):
         at.permanent_axial_strain(path, 9)
 
 
+def test_figure_draws_the_laboratory_curve_beside_the_run(test_run):
+    # docs/validation.md's figures: the simulated strain per cycle and the laboratory's curve
+    # on the same axes, in percent, and the published modulus band shaded; the plotted values
+    # are the data given (exact: no fit or interpolation happens in the figure)
+    import analysis.triaxial as at
+    from analysis.figures import triaxial_figure
+    _, _, path = test_run
+    lab = ([1, 10, 100], [0.003, 0.010, 0.025])
+    fig = triaxial_figure(path, reference={"laboratory": lab}, modulus_band=(150e6, 350e6),
+                          log_cycles=True)
+    a1, a2 = fig.axes[:2]
+    lines = {ln.get_label(): ln for ln in a1.get_lines()}
+    np.testing.assert_array_equal(lines["axial, laboratory"].get_ydata(), [0.3, 1.0, 2.5])
+    sim = lines["axial (simulated)"]
+    eps = at.cycles(path)["permanent_axial_strain"].values
+    np.testing.assert_allclose(sim.get_ydata(), 100 * eps, rtol=1e-12)
+    assert a1.get_xscale() == "log"
+    band = [p for p in a2.patches if p.get_label() == "published range"]
+    assert len(band) == 1
+    # the band spans the range in MPa (a Rectangle in data units on y)
+    r = band[0]
+    assert (r.get_y(), r.get_y() + r.get_height()) == (150, 350)
+
+
 def test_study_overrides():
     study = read_study(EXAMPLE)
     apply_overrides(study, ["triaxial.frequency=20", "triaxial.confining_pressure=30e3",
