@@ -150,6 +150,31 @@ def test_figure_draws_the_laboratory_curve_beside_the_run(test_run):
     assert (r.get_y(), r.get_y() + r.get_height()) == (150, 350)
 
 
+def test_interrupted_test_keeps_its_description(specimen, test_run, tmp_path):
+    # Ctrl-C in cycle 3 of 4: the run file still describes the test, its first two cycles
+    # read as complete and the rest as incomplete (never as results), and the cycles that
+    # were run are those of an uninterrupted test
+    import ballast
+    import analysis.triaxial as at
+    sp = specimen[0]
+    t = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=4)
+
+    def interrupt(sim):
+        if t.servo.t0 is not None and sim.time > t.servo.t0 + t.program.cycle_start + 2.5 / 40:
+            raise KeyboardInterrupt
+    t.sim.add(ballast.Callback(interrupt, 50))
+    path = str(tmp_path / "cut.h5")
+    with pytest.raises(KeyboardInterrupt):
+        t.run(path)
+    c = at.cycles(path)
+    assert c["complete"].values.tolist()[:2] == [True, True]
+    assert not c["complete"].values[2:].any()
+    # the same test as the uninterrupted fixture's (the callback only reads the state)
+    full = at.cycles(test_run[2])
+    np.testing.assert_array_equal(c["permanent_axial_strain"].values[:2],
+                                  full["permanent_axial_strain"].values[:2])
+
+
 def test_study_overrides():
     study = read_study(EXAMPLE)
     apply_overrides(study, ["triaxial.frequency=20", "triaxial.confining_pressure=30e3",

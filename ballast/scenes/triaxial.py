@@ -558,6 +558,7 @@ class Triaxial:
         rec = self.record.data
         hist, chunk, start = rec["history_every"], rec["chunk"], rec["start_step"]
         w = sim.add(ballast.RunWriter(path, every=rec["frame_every"], history_every=hist))
+        finished = False
         try:
             while rec["end_step"] is None:
                 left = chunk - (sim.step - start) % chunk
@@ -574,15 +575,27 @@ class Triaxial:
                                          None, None, "seating")
                 sim.run(steps=left, progress=False)
             sim.run(steps=rec["end_step"] - sim.step, progress=progress)
+            finished = True
         finally:
             w.close()
+            # an interrupted test (Ctrl-C, an error) keeps its description too, so that its
+            # complete cycles can be read (`analysis.triaxial.cycles` marks the rest
+            # incomplete); an error in writing it must not hide the one that stopped the run
+            if self.servo.t0 is not None:
+                try:
+                    self._write_info(path)
+                except Exception:
+                    if finished:
+                        raise
+        return path
+
+    def _write_info(self, path):
         t_seat = self.servo.t0
         self.info.update(t_seat=t_seat,
                          t_consolidated=t_seat + self.program.consolidation_time,
                          t0=t_seat + self.program.cycle_start)
         from .. import runfile
         runfile.write_test_attribute(path, runfile.TRIAXIAL_TEST, self.info)
-        return path
 
     @classmethod
     def restart(cls, path, **kwargs):
