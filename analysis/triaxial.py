@@ -60,7 +60,9 @@ def test_info(run: Run) -> dict:
     info = stored_test(run, TRIAXIAL_TEST)
     if info is None:
         raise ValueError(f"run file '{source_of(run)}' has no '{TRIAXIAL_TEST}' attribute: "
-                         "not a run of ballast.scenes.triaxial, or the test did not finish")
+                         "not a run of ballast.scenes.triaxial, or the test did not finish (a "
+                         "killed run gets it from its checkpoint with "
+                         "ballast.scenes.triaxial.recover_description)")
     return info
 
 

@@ -175,6 +175,28 @@ def test_interrupted_test_keeps_its_description(specimen, test_run, tmp_path):
                                   full["permanent_axial_strain"].values[:2])
 
 
+def test_killed_test_gets_its_description_from_the_checkpoint(test_run, tmp_path):
+    # a run killed before its end writes no description (SIGKILL); recover_description
+    # rebuilds it from the latest checkpoint: the same times and settings as the finished
+    # run's own, so the same cycles are read
+    import shutil
+    import h5py
+    import analysis.triaxial as at
+    from ballast import runfile
+    path = str(tmp_path / "killed.h5")
+    shutil.copy(test_run[2], path)
+    with h5py.File(path, "a") as f:
+        del f.attrs[runfile.TRIAXIAL_TEST]
+    with pytest.raises(runfile.RunFileError, match="no 'triaxial_test'"):
+        runfile.read_test_attribute(path, runfile.TRIAXIAL_TEST)
+    info = tx.recover_description(path)
+    own = at.test_info(test_run[2])
+    for k in ("t_seat", "t_consolidated", "t0", "area", "confining_pressure", "cycles"):
+        assert info[k] == pytest.approx(own[k], rel=1e-12), k
+    np.testing.assert_array_equal(at.cycles(path)["permanent_axial_strain"].values,
+                                  at.cycles(test_run[2])["permanent_axial_strain"].values)
+
+
 def test_study_overrides():
     study = read_study(EXAMPLE)
     apply_overrides(study, ["triaxial.frequency=20", "triaxial.confining_pressure=30e3",

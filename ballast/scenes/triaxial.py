@@ -625,6 +625,36 @@ class Triaxial:
                    d["max_seating_time"], record)
 
 
+def recover_description(path):
+    """Write the test description (root attribute ``triaxial_test``) of run file ``path`` from
+    its latest checkpoint, for a run killed before it could (SIGKILL, a power cut: an
+    interrupted `Triaxial.run` writes its own); returns the description (a dict). Cycles after
+    the last history sample read as incomplete (`analysis.triaxial.cycles`).
+
+    >>> recover_description("killed_run.h5")["t0"]      # doctest: +SKIP
+    0.1239
+    """
+    from .. import runfile
+    from ..simulation import _json_array
+    ck = runfile.read_checkpoint(path)
+    ops = _json_array(ck, "operations", path) if "operations" in ck else {}
+    rec = ops.get(Triaxial.RECORD_KEY)
+    if rec is None:
+        raise InputError(f"run file '{path}': its checkpoint holds no triaxial test "
+                         f"(operation state '{Triaxial.RECORD_KEY}')", str(path), None,
+                         "operations")
+    info = dict(rec["info"])
+    servo = ops.get(f"force_servo:{info['platen_wall']}", {})
+    if servo.get("t0") is None:
+        raise InputError(f"run file '{path}': the platen had not seated at the latest "
+                         "checkpoint: no load cycle to describe", str(path), None, "t0")
+    t_seat = float(servo["t0"])
+    info.update(t_seat=t_seat, t_consolidated=t_seat + float(info["consolidation_time"]),
+                t0=t_seat + float(info["consolidation_time"]) + float(info["ramp_time"]))
+    runfile.write_test_attribute(path, runfile.TRIAXIAL_TEST, info)
+    return info
+
+
 def restart(path, new_path, progress=None, **kwargs):
     """Continue the triaxial test of run file ``path`` from its latest checkpoint into run
     file ``new_path`` (returned): `Triaxial.restart` then `Triaxial.run`."""
