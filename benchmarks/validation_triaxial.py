@@ -141,6 +141,32 @@ def run_matrix(a):
               flush=True)
 
 
+def row_from_run(path, name, seed):
+    """The `--matrix` row of a run file whose run did not finish (complete cycles only; CPU
+    time unknown: NaN); None if no cycle is complete."""
+    import analysis.triaxial as at
+    try:
+        info = at.test_info(path)
+        c = at.cycles(path)
+    except (OSError, KeyError, ValueError):
+        return None
+    c = c.isel(cycle=np.nonzero(c["complete"].values)[0])
+    if c.sizes["cycle"] == 0:
+        return None
+    ea = c["permanent_axial_strain"].values
+    mr = c["resilient_modulus"].values
+    runs = {n: (cond, vci) for n, cond, vci in matrix_runs(True)}
+    cond, vci = runs[name]
+    return dict(name=name, seed=seed, vci=vci, condition=cond, n_stones=int(info["n_stones"]),
+                n_spheres=int(info["n_spheres"]), dt=info["dt"], cycles=int(len(ea)),
+                eps=[float(e) for e in ea], eps_1=float(ea[0]), eps_N=float(ea[-1]),
+                M_r=float(np.nanmean(mr[1:])) if len(mr) > 1 else float(mr[0]),
+                M_r_cycles=[float(m) for m in mr],
+                tracking=[float(e) for e in c["tracking_error"].values],
+                tracking_max=float(np.nanmax(c["tracking_error"].values)),
+                cpu_per_cycle=float("nan"), partial=True)
+
+
 def ln_slope(eps, n_from=2):
     """The slope b [1 per ln N] of eps = a + b ln N over cycles ``n_from``..end (cycle 1 holds
     the first loading's strain, which the laboratory's ln N fit over 1-1e3 also smooths)."""
@@ -156,6 +182,15 @@ def report(a):
     import glob
     import json
     rows = [json.load(open(f)) for f in sorted(glob.glob(os.path.join(a.out, "*_s*.json")))]
+    have = {(r["name"], r["seed"]) for r in rows}
+    for f in sorted(glob.glob(os.path.join(a.out, "*_s*.h5"))):
+        # a run cut short (or still running): its complete cycles, no CPU time
+        name, _, seed = os.path.basename(f)[:-3].rpartition("_s")
+        if (name, int(seed)) not in have and name in dict((n, 0) for n, _, _ in
+                                                          matrix_runs(True)):
+            r = row_from_run(f, name, int(seed))
+            if r is not None:
+                rows.append(r)
     if not rows:
         raise SystemExit(f"no runs in {a.out} (run --matrix first)")
     by = {}
@@ -165,10 +200,11 @@ def report(a):
     def at_n(r, n):
         return r["eps"][n - 1] if len(r["eps"]) >= n else float("nan")
 
-    print("| condition | sigma3' / q_max / f | seeds | N run | eps_p(10) sim [%] | lab | "
-          "eps_p(100) sim [%] | lab | ln N slope sim / lab [% per ln N] | M_r [MPa] | "
-          "tracking max [%] | CPU s / cycle |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| condition | sigma3' / q_max / f | seeds | N run | eps_p(1) sim [%] | lab | "
+          "eps_p(10) sim [%] | lab | eps_p(10) - eps_p(1) sim [%] | lab | "
+          "eps_p(100) sim [%] | lab | ln N slope, N >= 2, sim / lab fit [% per ln N] | "
+          "M_r [MPa] | tracking max [%] | CPU s / cycle |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     means = {}
     for name in list(CONDITIONS) + [n for n in by if n.startswith("vci_")]:
         if name not in by:
@@ -177,7 +213,9 @@ def report(a):
         c = rs[0]["condition"]
         key = lab_key(c["confining_pressure"], c["deviator_max"], c["frequency"])
         lab = LAB_CURVE.get(key)
+        e1 = [100 * at_n(r, 1) for r in rs]
         e10 = [100 * at_n(r, 10) for r in rs]
+        d10 = [a - b for a, b in zip(e10, e1)]
         e100 = [100 * at_n(r, 100) for r in rs]
         slope = [100 * ln_slope(r["eps"]) for r in rs]
         mr = [r["M_r"] / 1e6 for r in rs]
@@ -191,7 +229,9 @@ def report(a):
                                            else ""))
         ls = LAB_SLOPE.get(key)
         print(f"| {name} | {key[0]} / {key[1]} / {key[2]} | {len(rs)} | "
-              f"{min(r['cycles'] for r in rs)} | {fmt(e10)} | {lab[1] if lab else '-'} | "
+              f"{min(r['cycles'] for r in rs)} | {fmt(e1)} | {lab[0] if lab else '-'} | "
+              f"{fmt(e10)} | {lab[1] if lab else '-'} | {fmt(d10)} | "
+              f"{f'{lab[1] - lab[0]:.1f}' if lab else '-'} | "
               f"{fmt(e100)} | {lab[2] if lab else '-'} | {fmt(slope)} / "
               f"{ls if ls else '-'} | {fmt(mr)} | "
               f"{fmt([100 * r['tracking_max'] for r in rs])} | "
