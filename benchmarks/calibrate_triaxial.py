@@ -217,17 +217,28 @@ def stiffness(a, out):
 
 def time_steps(a, out):
     """The calibrated point on one specimen at each ``--dt-factors`` value (fractions of the
-    stability limit): how far the answer moves with dt. The first factor is the reference;
-    a factor repeated with a trailing ``+`` (e.g. ``0.2+``) is run at 1.001x that factor, the
-    specimen's own chaotic floor (an answer that moves by more than this moved because of dt)."""
+    stability limit): how far the answer moves with dt. The first factor is the reference.
+    ``F+k`` runs at F (1 + 0.001 k) (``F+`` is ``F+1``): a perturbation far too small to change
+    the integration's accuracy, so the spread over ``F, F+1, F+2, ...`` is the specimen's own
+    chaotic floor. The ensemble of each F is summarised at the end (mean, standard error):
+    dt matters only where the means differ by more than their standard errors allow."""
     from ballast.scenes.triaxial import default_kind
     rows = []
     print(f"time step ({a.cycles} cycles)\n" + HEADER + " | change eps_p(N) / M_r")
     mats = _materials(a)
     sp, cpu_sp = specimen(default_kind(), mats, a.spec, a.seed, out)
     ref = None
+    done = {}
+    if os.path.exists(os.path.join(out, "time_step.json")):
+        # a run of this ensemble cut short is continued: points already in out are kept
+        done = {r["label"]: r for r in json.load(open(os.path.join(out, "time_step.json")))}
     for f in a.dt_factors:
-        fac = float(f.rstrip("+")) * (1.001 if f.endswith("+") else 1.0)
+        if f in done:
+            rows.append(done[f])
+            ref = ref or done[f]
+            continue
+        base, _, k = f.partition("+")
+        fac = float(base) * (1 + 0.001 * (int(k) if k else (1 if "+" in f else 0)))
         r = run_point(sp, mats, a.cycles, os.path.join(out, f"dt_{f}.h5"), a.seed,
                       dt_factor=fac)
         r.update(dt_factor=fac, label=f, specimen_cpu_s=cpu_sp)
@@ -239,6 +250,83 @@ def time_steps(a, out):
         _save(out, "time_step", rows)
         print(_row(f"dt_factor {f}", r) + f" | {100 * r['change_eps']:+.1f} % / "
               f"{100 * r['change_M_r']:+.1f} %", flush=True)
+    groups = {}
+    for r in rows:
+        groups.setdefault(r["label"].partition("+")[0], []).append(r)
+    print("ensembles (mean +- standard error over the perturbed runs):")
+    for g, rs in groups.items():
+        e = np.array([r["eps_N"] for r in rs])
+        m = np.array([r["M_r"] for r in rs])
+        se = (lambda v: float(np.std(v, ddof=1) / math.sqrt(len(v))) if len(v) > 1 else
+              float("nan"))
+        print(f"  dt_factor {g} ({len(rs)} runs, dt {rs[0]['dt']:.3g} s): eps_p({a.cycles}) "
+              f"{100 * e.mean():.3f} +- {100 * se(e):.3f} %, M_r {m.mean() / 1e6:.1f} +- "
+              f"{se(m) / 1e6:.1f} MPa, {np.mean([r['cpu_per_cycle'] for r in rs]):.1f} "
+              "CPU s/cycle")
+    return rows
+
+
+#: the strength probe: the deviator raised from q_min to PROBE_Q [Pa] over half a period of
+#: PROBE_F [Hz] (0.5 s: slow against the specimen's 1e-4 s wave crossing), at sigma3' 60 kPa
+PROBE_Q = 1.2e6
+PROBE_F = 1.0
+#: axial strains [1] at which the probe reads the deviator (stress-controlled, it cannot pass
+#: the peak: the strain runs away there)
+PROBE_STRAINS = (0.005, 0.01, 0.02, 0.05)
+
+
+def probe_strength(path, sigma3):
+    """Deviator q [Pa] at each `PROBE_STRAINS` axial strain of a strength-probe run, and the
+    friction angle it mobilises, phi = asin(q / (q + 2 sigma3')) [deg]; NaN where the strain
+    was not reached."""
+    import analysis.triaxial as at
+    import analysis.settlement as st
+    info = at.test_info(path)
+    ea = at.axial_strain(path)
+    load = st.load(path, info["platen_wall"])
+    t0 = float(info["t0"])
+    t_end = t0 + 0.5 / float(info["frequency"])
+    t = ea["time"].values
+    m = (t >= t0) & (t <= t_end)
+    q = np.interp(t[m], load["time"].values, load.values) / float(info["area"]) - sigma3
+    e = ea.values[m]
+    out = {}
+    for s in PROBE_STRAINS:
+        k = np.nonzero(e >= s)[0]
+        qs = float(q[k[0]]) if k.size else float("nan")
+        out[f"q_at_{s:g}"] = qs
+        out[f"phi_at_{s:g}"] = (math.degrees(math.asin(qs / (qs + 2 * sigma3)))
+                                if np.isfinite(qs) else float("nan"))
+    return out
+
+
+def strength(a, out):
+    """The strength probe (`PROBE_Q`, `PROBE_F`) for each point of ``--points`` (friction,
+    rolling friction pairs) on one specimen: how much shear the specimen carries before it
+    flows, against the q_max of the laboratory conditions (230 and 370 kPa at sigma3' 60 kPa
+    mobilise 41 and 49 deg; fresh ballast 64.5 deg in direct shear, ballast.md 2.2)."""
+    from ballast.scenes.triaxial import default_kind
+    rows = []
+    mats0 = _materials(a)
+    sp, cpu_sp = specimen(default_kind(), mats0, a.spec, a.seed, out)
+    s3 = CONDITION["confining_pressure"]
+    print(f"strength probe: q {CONDITION['deviator_min'] / 1e3:g} -> {PROBE_Q / 1e3:g} kPa in "
+          f"{0.5 / PROBE_F:g} s at sigma3' {s3 / 1e3:g} kPa; q [kPa] (phi [deg]) at axial "
+          f"strain " + ", ".join(f"{100 * s:g} %" for s in PROBE_STRAINS))
+    for pt in a.points:
+        mu, mur = (float(v) for v in pt.split(","))
+        mats = copy.deepcopy(mats0)
+        mats["ballast"].update(friction=mu, rolling_friction=mur)
+        path = os.path.join(out, f"strength_{mu:g}_{mur:g}_s{a.seed}.h5")
+        r = run_point(sp, mats, 1, path, a.seed, dt_factor=a.dt_factor_probe,
+                      condition=dict(deviator_max=PROBE_Q, frequency=PROBE_F))
+        r.update(probe_strength(path, s3), point=dict(friction=mu, rolling_friction=mur),
+                 specimen_cpu_s=cpu_sp)
+        rows.append(r)
+        _save(out, f"strength_s{a.seed}", rows)
+        print(f"  friction {mu:g}, rolling friction {mur:g}: " + ", ".join(
+            f"{r[f'q_at_{s:g}'] / 1e3:.0f} ({r[f'phi_at_{s:g}']:.1f})" for s in PROBE_STRAINS)
+            + f"; {r['cpu_s']:.0f} CPU s", flush=True)
     return rows
 
 
@@ -313,6 +401,10 @@ def main():
     ap.add_argument("--stiffness", action="store_true")
     ap.add_argument("--sweep", nargs="?", const=SWEEP_FILE, default=None)
     ap.add_argument("--time-step", action="store_true")
+    ap.add_argument("--strength", action="store_true")
+    ap.add_argument("--points", nargs="+", default=["0.7,0.3"],
+                    help="--strength: friction,rolling_friction pairs")
+    ap.add_argument("--dt-factor-probe", type=float, default=None)
     ap.add_argument("--dt-factors", nargs="+", default=["0.2", "0.2+", "0.1", "0.4"],
                     help="fractions of the stability limit for --time-step ('+': x1.001)")
     ap.add_argument("--ladder", type=int, nargs="+", default=list(LADDER))
@@ -332,8 +424,10 @@ def main():
     if a.diameter:
         a.spec.update(diameter=a.diameter, height=2 * a.diameter)
     os.makedirs(a.out, exist_ok=True)
-    if not (a.convergence or a.stiffness or a.sweep or a.time_step):
-        ap.error("choose --convergence, --stiffness, --time-step and/or --sweep")
+    if not (a.convergence or a.stiffness or a.sweep or a.time_step or a.strength):
+        ap.error("choose --convergence, --stiffness, --time-step, --strength and/or --sweep")
+    if a.strength:
+        strength(a, a.out)
     if a.time_step:
         time_steps(a, a.out)
     if a.convergence:
