@@ -8,7 +8,7 @@ down to 1/12 of the estimate, and a speed cap of one mean contact overlap at the
 update. Before (every 5 steps, estimate Nc kn, cap 0.1 m/s) the demo's sleeper sank at the cap
 in cycle 1 carrying 0.1-1.0 kN of its 5.5 kN target (tracking error 0.61 of the range).
 
-One small bed (about 90 spheres of the TB/T special grade, 0.2 x 0.15 m, 0.1 m deep, soft
+One small soft bed (about 90 spheres of the TB/T special grade, 0.2 x 0.15 m, 0.1 m deep, soft
 contacts kn = 1e6 N/m for a large time step), 2 cycles of 1.5 +- 1 kN at 5 and at 40 Hz.
 """
 import numpy as np
@@ -57,5 +57,60 @@ def test_box_tracks_the_load_from_the_first_cycle(bed, tmp_path, frequency):
     assert servo.capped == 0
     # the bed carried the load: the peak force of each cycle is the target's within 5 %
     # of the amplitude (a sleeper sinking at a cap carries a fraction of it)
+    assert np.all(np.abs(c["load_amplitude"].values - 2 * program.amplitude)
+                  < 0.05 * 2 * program.amplitude), c["load_amplitude"].values
+
+
+# ---------------------------------------------------------------- the calibrated box (part 4)
+#: the compacted calibrated bed of benchmarks/validation_box.py (BED): 120 x 100 mm steel box,
+#: 70 mm of the reduced triaxial specimen's stones (UOW gradation x 0.7, d50 26 mm), clumps
+#: of 8 spheres, latite basalt E 30 GPa Hertz-Mindlin (ballast.scenes.triaxial.CALIBRATED)
+CAL_BOX = Box((0, 0, 0), (0.12, 0.10, 0.21))
+
+
+@pytest.fixture(scope="module")
+def calibrated_bed():
+    return cb.compacted_bed(CAL_BOX, gradation="uow_triaxial", scale=0.7, bed_depth=0.07,
+                            seed=1)
+
+
+def test_calibrated_box_tracks_the_load_from_the_first_cycle(calibrated_bed, tmp_path):
+    """The box with the calibrated stones (no [materials]: `cyclic_box.calibrated_materials`,
+    the triaxial's CALIBRATED; steel walls) on a bed compacted towards the tamped porosity,
+    sleeper pressure 45-230 kPa (the triaxial calibration curve's q range) at 20 Hz, 2 cycles.
+
+    Bed: bulk porosity within ballast.md 2.3's 0.36-0.45 for a placed/tamped bed (measured
+    0.377 on this seed; target 0.40). Servo: its stiffness is the triaxial platen's
+    definition (Hertz tangent stiffness at the mean load per sleeper contact,
+    `triaxial.platen_stiffness`), and from cycle 1 the RMS of F - L is within 5 % of the
+    amplitude (2.5 % of the range, the tracking_error's unit) with the cap never bound
+    (`servo.capped == 0`). Measured 0.12 % and 0.06 % of the range in cycles 1, 2 (a margin
+    of 20 for seeds and platforms); with a narrower sleeper (0.4 of the box) on a 150-stone
+    bed the sleeper bore on two stones, failed in bearing and tracked 51-89 % with the cap
+    bound: the test also guards that this bed carries the load (the peak force of each cycle
+    within 5 % of the target's)."""
+    from ballast.scenes.triaxial import CALIBRATED, platen_stiffness
+    bed = calibrated_bed
+    assert bed.kind.name == "clump" and bed.n / bed.n_particles == CALIBRATED["kind"][
+        "n_spheres"]
+    assert 0.36 <= bed.porosity <= 0.45, bed.porosity
+    m = cb.calibrated_materials()
+    assert m["ballast"]["youngs_modulus"] == 30e9 and m["wall"]["youngs_modulus"] == 200e9
+    sw, sl = 0.06, 0.09
+    area = sw * sl
+    program = cb.SinusoidLoad(mean=0.5 * area * (45e3 + 230e3),
+                              amplitude=0.5 * area * (230e3 - 45e3), frequency=20.0)
+    box = cb.build(bed, m["ballast"], m["wall"], program, cycles=2, seed=1, sleeper_width=sw)
+    assert box.info["contact_law"] == "hertz"
+    n_contacts = area / bed.d50 ** 2
+    assert box.servo.kn == pytest.approx(platen_stiffness(
+        m["ballast"], m["wall"], float(np.mean(bed.radii)), program.mean / n_contacts),
+        rel=1e-12)
+    path = box.run(str(tmp_path / "calibrated.h5"))
+    c = cycles(path)
+    te = c["tracking_error"].values
+    assert len(te) == 2 and bool(c["complete"].all())
+    assert np.all(te < 0.025), te
+    assert box.servo.capped == 0
     assert np.all(np.abs(c["load_amplitude"].values - 2 * program.amplitude)
                   < 0.05 * 2 * program.amplitude), c["load_amplitude"].values

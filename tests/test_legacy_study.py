@@ -27,7 +27,7 @@ def _material(d):
     return m
 
 
-@pytest.mark.parametrize("toml, params", [("cyclic_box.toml", "cyclic_box.txt"),
+@pytest.mark.parametrize("toml, params", [("cyclic_box_soft.toml", "cyclic_box.txt"),
                                           ("sand_penetration.toml", "sand_penetration.txt"),
                                           ("crushing.toml", "crushing.txt")])
 def test_example_parameter_files_give_the_example_studies(toml, params):

@@ -1,6 +1,7 @@
 """The study files in examples/ parse, name known gradations, load programs and builders'
 arguments, and the demo study equals examples/cyclic_box.toml (so `ballast demo` runs the
 documented scene)."""
+import copy
 import inspect
 import os
 
@@ -9,12 +10,13 @@ import pytest
 from ballast.scenes import cyclic_box as cb
 from ballast.scenes.gradation import get_gradation
 from ballast.scenes.specimen import generate
-from ballast.scenes.study import DEMO, read_study
+from ballast.scenes.study import COMPACTION_KEYS, DEMO, box_defaults, read_study
 
 HERE = os.path.join(os.path.dirname(__file__), "..", "examples")
 
 
-@pytest.mark.parametrize("name", ["cyclic_box.toml", "sand_penetration.toml", "crushing.toml"])
+@pytest.mark.parametrize("name", ["cyclic_box.toml", "cyclic_box_soft.toml",
+                                  "sand_penetration.toml", "crushing.toml"])
 def test_study_files_are_complete(name):
     st = read_study(os.path.join(HERE, name))
     sp = dict(st["specimen"])
@@ -22,7 +24,10 @@ def test_study_files_are_complete(name):
     for old, new in {"GROWTH": "growth", "NGROWTH": "ngrowth", "NFILL": "nfill"}.items():
         if old in sp:
             sp[new] = sp.pop(old)
-    inspect.signature(generate).bind(None, None, **sp)       # every key is an argument
+    if any(k in sp for k in COMPACTION_KEYS):              # the calibrated box's bed
+        inspect.signature(cb.compacted_bed).bind(None, None, None, **sp)
+    else:
+        inspect.signature(generate).bind(None, None, **sp)   # every key is an argument
     get_gradation(sp["gradation"])
     if st["study"]["type"] != "crushing":
         prog = cb.load_from_dict(st["load"])
@@ -38,11 +43,12 @@ def test_study_files_are_complete(name):
 
 def test_demo_is_the_cyclic_box_example():
     st = read_study(os.path.join(HERE, "cyclic_box.toml"))
-    assert st["materials"] == DEMO["materials"]
+    demo = box_defaults(copy.deepcopy(DEMO))          # as run_study fills it in
+    assert st["materials"] == demo["materials"]
     assert st["load"] == DEMO["load"] and st["test"] == DEMO["test"]
     sp = dict(st["specimen"])
     for k in ("GROWTH", "NGROWTH", "cache"):
         sp.pop(k, None)
-    d = dict(DEMO["specimen"])
+    d = dict(demo["specimen"])
     d.pop("cache")
     assert sp == d

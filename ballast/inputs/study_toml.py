@@ -22,6 +22,8 @@ STUDY_TYPES = ("cyclic_box", "sand", "crushing", "triaxial")
 #: top-level tables of a study file
 STUDY_TABLES = ("study", "materials", "specimen", "load", "test", "sand", "level", "crushing",
                 "triaxial", "run")
+#: study types whose [materials] default to the calibrated set (triaxial.CALIBRATED)
+CALIBRATED_DEFAULT = ("triaxial", "cyclic_box", "sand")
 #: materials a study uses
 MATERIALS = ("ballast", "wall", "sand", "crushing_ballast", "crushing_wall")
 
@@ -40,6 +42,8 @@ SPECIMEN = {
     "local_damping": _R("ratio", 0.0, False, 1.0, True), "kind": ("any",),
     "cache": ("path",), "restart": ("bool",), "contact_law": ("choice", ("linear", "hertz")),
     "dt_factor": _FRACTION, "gravity": ("vec3", "acceleration"),
+    # a compacted box bed (cyclic_box.compacted_bed)
+    "porosity_target": _R("ratio", 0.0, True, 1.0, True), "compaction_friction": _R("ratio", 0.0),
     # legacy spellings (study.py maps them)
     "GROWTH": _R("ratio", 0.0, True), "NGROWTH": _COUNT, "NFILL": _COUNT,
     "IPATTERN": ("int", 0, None), "D": _POS_LEN, "DMAX/D": _R("ratio", 0.0, True),
@@ -216,9 +220,9 @@ class _StudyReader(LocatedErrors):
                 if exc.line is None:
                     raise InputError(exc.reason, self.source, self.line(p), exc.field) from None
                 raise
-        # a triaxial study without [materials.ballast] takes the calibrated set
-        # (ballast.scenes.triaxial.CALIBRATED)
-        need = ([] if kind == "triaxial" else ["ballast"]) + (
+        # a triaxial or cyclic box study without [materials.ballast] takes the calibrated
+        # set (ballast.scenes.triaxial.CALIBRATED; study.box_defaults)
+        need = ([] if kind in CALIBRATED_DEFAULT else ["ballast"]) + (
             ["crushing_ballast", "crushing_wall"] if kind == "crushing" else [])
         for name in need:
             if name not in t:
@@ -234,7 +238,8 @@ class _StudyReader(LocatedErrors):
             self.gate(_integer, ("study", "seed"), st["seed"], "seed", "seed")
         if "output" in st:
             self.value(st["output"], ("path",), ("study", "output"))
-        self.materials(self.table(d, "materials", required=kind != "triaxial"), kind)
+        self.materials(self.table(d, "materials", required=kind not in CALIBRATED_DEFAULT),
+                       kind)
         sp = self.table(d, "specimen")
         if kind != "triaxial" and "region" not in sp:
             self.fail("[specimen] needs region = {type = \"box\", lo = [...], hi = [...]}",

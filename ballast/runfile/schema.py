@@ -309,7 +309,14 @@ TEST_ATTRIBUTES = {
          Key("friction", "1", "sliding friction coefficient of the ballast used; " + _SAND,
              False),
          Key("rolling_friction", "1", "rolling friction coefficient of the ballast used; "
-             + _SAND, False))),
+             + _SAND, False),
+         Key("contact_law", "1", "'hertz' (Hertz-Mindlin from the rock's E and nu); absent: "
+             "linear", False),
+         Key("youngs_modulus", "Pa", "Young's modulus of the stones (Hertz-Mindlin)", False),
+         Key("n_stones", "1", "stones (clumps) of the specimen (Hertz-Mindlin beds)", False),
+         Key("d50", "m", "mass-median sieve size of the stones (Hertz-Mindlin beds)", False),
+         Key("porosity_target", "1", "porosity the bed was compacted towards "
+             "(`cyclic_box.compacted_bed`)", False))),
     CRUSHING_TEST: TestAttribute(
         CRUSHING_TEST, "ballast.scenes.crushing.run",
         "a platen pressing a cylinder of bonded stones at a constant strain rate",

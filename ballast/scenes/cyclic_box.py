@@ -37,6 +37,14 @@ its target (21 % tracking error in cycle 1, so the first cycle's settlement meas
 servo); they are still there as arguments. `ForceServo.capped` counts the updates after the
 seat at which the cap bound (0 in the box's tests).
 
+Stones (issue 16 part 4): without materials of its own a box takes the calibrated set of the
+cyclic triaxial test (`calibrated_materials`, `calibrated_kind`: `ballast.scenes.triaxial
+.CALIBRATED`, its one owner: latite basalt under Hertz-Mindlin, clumps of the shape library,
+steel walls and sleeper), on a bed compacted towards the porosity of a tamped bed
+(`compacted_bed`, `TAMPED_POROSITY`). With Hertz the servo's contact stiffness ``kn`` is the
+triaxial platen's (`sleeper_stiffness`: the tangent stiffness at the mean load per sleeper
+contact), so gains and cap follow from the same definitions.
+
 Example
 -------
 >>> from ballast.scenes.cyclic_box import SinusoidLoad, TrainLoad
@@ -514,10 +522,87 @@ def write_test_info(path, info):
     runfile.write_test_attribute(path, runfile.CYCLIC_TEST, info)
 
 
+#: Porosity of a tamped ballast bed [1], the target of `compacted_bed`: the recommended
+#: specimen porosity after placement of ballast.md 2.3 (0.40, range 0.36-0.45: clean ballast
+#: has about 45 % voids loose, Feldman & Nissen; compaction and tamping lower it), the same
+#: target as the calibrated triaxial specimen's (benchmarks/calibrate_triaxial.py)
+TAMPED_POROSITY = 0.40
+
+
+def calibrated_materials():
+    """``{"ballast": ..., "wall": ...}`` of the calibrated set (`ballast.scenes.triaxial
+    .CALIBRATED`, its one owner): latite basalt under Hertz-Mindlin with the calibrated
+    friction and rolling friction, steel walls and sleeper (`ballast.materials.ROCKS`)."""
+    from .triaxial import default_materials
+    return default_materials()
+
+
+def calibrated_kind():
+    """The calibrated stone shape (`ballast.scenes.triaxial.CALIBRATED` ``kind``: clumps of
+    the shape library)."""
+    from .triaxial import default_kind
+    return default_kind()
+
+
+def compacted_bed(region, material=None, wall_material=None, gradation="tbt2140_special",
+                  scale=1.0, bed_depth=0.15, kind="calibrated",
+                  porosity_target=TAMPED_POROSITY, compaction_friction=0.1, cc=0.3, pattern=0, seed=1,
+                  cache=None, restart=False, local_damping=0.3, dt_factor=0.2,
+                  placement_stiffness=None, progress=False):
+    """A box bed compacted towards the porosity of a tamped bed (`TAMPED_POROSITY`); returns
+    the `ballast.scenes.specimen.Specimen` of `ballast.scenes.specimen.generate` (the shared
+    specimen code: placement, deposition, strike-off at ``bed_depth`` [m], porosity one d50
+    inside the walls, floor and top).
+
+    Compaction as the triaxial's `ballast.scenes.triaxial.layered_specimen` does it: the
+    stones are deposited with ``compaction_friction`` in place of their own friction (they
+    slide into a denser packing, as under the tamping tines and the vibratory hammer), and a
+    rock given by its E and nu (Hertz-Mindlin) is placed with the linear law at
+    ``placement_stiffness`` [N/m] (default the triaxial's `PLACEMENT_STIFFNESS`: the packing
+    is the geometry's; the test's seating then loads it with the rock's own law). The box
+    bed is one lift (3-5 stones deep: the triaxial's lifts are 2-4 d50 each).
+    ``material``, ``wall_material``, ``kind`` default to the calibrated set
+    (`calibrated_materials`, ``"calibrated"``: `calibrated_kind`). ``porosity_target`` sets
+    how many stones are made and is stored in ``meta["porosity_target"]`` beside the achieved
+    ``porosity``."""
+    from .specimen import generate
+    from .triaxial import PLACEMENT_STIFFNESS, _placement_material, contact_law_of
+    d = calibrated_materials()
+    material = d["ballast"] if material is None else dict(material)
+    wall_material = d["wall"] if wall_material is None else dict(wall_material)
+    if isinstance(kind, str) and kind == "calibrated":
+        kind = calibrated_kind()
+    compact = dict(material, friction=float(compaction_friction))
+    wall = dict(wall_material)
+    ps = PLACEMENT_STIFFNESS if placement_stiffness is None else float(placement_stiffness)
+    if contact_law_of(material) == "hertz":
+        compact = _placement_material(compact, ps)
+        wall = _placement_material(wall, ps)
+    sp = generate(region, compact, wall, gradation=gradation, scale=scale,
+                  bed_depth=bed_depth, porosity_estimate=porosity_target, cc=cc, pattern=pattern,
+                  kind=kind,
+                  seed=seed, cache=cache, restart=restart, local_damping=local_damping,
+                  dt_factor=dt_factor, contact_law="linear", progress=progress)
+    sp.meta["porosity_target"] = float(porosity_target)
+    sp.meta["compaction_friction"] = float(compaction_friction)
+    return sp
+
+
+def sleeper_stiffness(material, wall_material, radius, force, contact_law):
+    """The servo's ``kn`` [N/m]: one stone-sleeper contact's normal stiffness. Hertz-Mindlin:
+    the tangent stiffness at ``force`` [N] per contact (`ballast.scenes.triaxial
+    .platen_stiffness`, the triaxial platen's definition; ``radius`` [m] the mean member
+    sphere); linear: the contact's series spring (`_wall_kn`)."""
+    if contact_law == "hertz":
+        from .triaxial import platen_stiffness
+        return platen_stiffness(material, wall_material, radius, force)
+    return _wall_kn(None, material, wall_material)
+
+
 def build(specimen, material, wall_material, program, cycles=10, sleeper_width=None,
           sleeper_length=None, sleeper_height=0.15, gap=0.005, servo_every=None, alpha=1.0,
           v_max=None, layers=None, incremental=True, record=False, v_seat=None,
-          local_damping=0.0, contact_law="linear", dt_factor=0.2, seed=1,
+          local_damping=0.0, contact_law=None, dt_factor=0.2, seed=1,
           sand_material=None, simulation=None, progress=False):
     """A `CyclicBox` on a packed ``specimen`` (made in a `Box` region).
 
@@ -531,9 +616,16 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     derivation of the module text (None); ``incremental`` counts the dashpot force on the
     sleeper; ``record`` keeps the servo's per-update record (off: the history has target and
     force at every sample).
+
+    ``contact_law``: None takes `ballast.scenes.triaxial.contact_law_of` the material
+    (Hertz-Mindlin for a rock given by its E and nu, as the calibrated set; linear for a
+    ``normal_stiffness``). With Hertz the servo's ``kn`` is `sleeper_stiffness` at the mean
+    load per sleeper contact (Nc = A / d50^2), as the triaxial platen's.
     """
     import ballast
     from .specimen import build_scene, stable_dt
+    from .triaxial import contact_law_of
+    contact_law = contact_law_of(material, contact_law)
     box = specimen.region
     lo, hi = box.bounds
     L = hi - lo
@@ -563,13 +655,19 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     dt = stable_dt(None, sc, dt_factor)
     sim = ballast.Simulation(sc, seed=seed, dt=dt, local_damping=local_damping,
                              progress=progress, **dict(simulation or {}))
-    kn = _wall_kn(sc, material, wall_material)
-    from ..materials import damping_ratio_from_restitution
-    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
-    m_mean = float(np.mean(material["density"] * 4 / 3 * np.pi * r ** 3))
-    cn = 2 * zeta * np.sqrt(m_mean * kn)
     d50 = specimen.d50
     n_contacts = sw * sl / (d50 * d50)          # about one contact per stone under the sleeper
+    kn = sleeper_stiffness(material, wall_material, float(np.mean(r)),
+                           float(program.mean) / n_contacts, contact_law)
+    from ..materials import damping_ratio_from_restitution
+    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
+    if getattr(specimen, "kind", None) is not None and specimen.kind.name == "clump":
+        # a member's contacts are damped with its clump's mass (docs/clumps.md)
+        vol = specimen.kind.volumes(specimen.particles)
+    else:
+        vol = 4 / 3 * np.pi * r ** 3
+    m_mean = float(np.mean(material["density"] * vol))
+    cn = 2 * zeta * np.sqrt(m_mean * kn)
     depth = z_bot - float(lo[2])
     if layers is None:
         layers = max(depth / d50, 1.0)
@@ -593,6 +691,12 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
                            incremental=bool(incremental), v_seat=v_seat, cn=cn),
                 porosity=specimen.porosity, n_spheres=int(specimen.n), dt=dt,
                 sand_on_top=sand_on_top)
+    if contact_law != "linear":     # (absent: the linear box's description stays as it was)
+        info.update(contact_law=contact_law, youngs_modulus=material.get("youngs_modulus"),
+                    friction=material.get("friction"),
+                    rolling_friction=material.get("rolling_friction", 0.0),
+                    n_stones=int(specimen.n_particles), d50=d50,
+                    porosity_target=specimen.meta.get("porosity_target"))
     return CyclicBox(sim, servo, program, area, z_bot - float(lo[2]), z_bot, int(cycles), info)
 
 

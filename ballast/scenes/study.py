@@ -1,6 +1,7 @@
 """Study files: one TOML file describes a whole engineering test (specimen, materials, load).
 
-Format (see examples/cyclic_box.toml for every key with its source)::
+Format (see examples/cyclic_box_soft.toml for every key with its source, and
+examples/cyclic_box.toml for the calibrated box, which needs no [materials])::
 
     [study]
     type = "cyclic_box"            # or "sand" (cyclic box on beds fouled to several VCI),
@@ -62,21 +63,17 @@ import os
 
 from ..errors import InputError
 
-#: The default study of ``ballast demo``: a small single-sleeper box, 10 cycles at 5 Hz
-#: (sources of every number: examples/cyclic_box.toml).
+#: The default study of ``ballast demo``: the calibrated box of examples/cyclic_box.toml (its
+#: sources there), 10 cycles of 45-230 kPa on the sleeper at 5 Hz. No [materials]: the
+#: calibrated set (`box_defaults`, `ballast.scenes.triaxial.CALIBRATED`).
 DEMO = {
     "study": {"type": "cyclic_box", "seed": 1, "output": "demo.h5"},
-    "materials": {
-        "ballast": {"density": 2700.0, "normal_stiffness": 1e6, "restitution": 0.4,
-                    "friction": 0.6, "rolling_friction": 0.2},
-        "wall": {"density": 7800.0, "normal_stiffness": 1e6, "restitution": 0.4,
-                 "friction": 0.4},
-    },
-    "specimen": {"region": {"type": "box", "lo": [0, 0, 0], "hi": [0.45, 0.25, 0.6]},
-                 "gradation": "tbt2140_special", "bed_depth": 0.18, "cc": 0.3, "pattern": 0,
-                 "restart": True, "cache": "demo_specimen.npz"},
-    "load": {"type": "sinusoid", "mean": 3000.0, "amplitude": 2500.0, "frequency": 5.0},
-    "test": {"cycles": 10},
+    "specimen": {"region": {"type": "box", "lo": [0.0, 0.0, 0.0], "hi": [0.12, 0.10, 0.21]},
+                 "gradation": "uow_triaxial", "scale": 0.7, "bed_depth": 0.07, "cc": 0.3,
+                 "porosity_target": 0.40, "compaction_friction": 0.1, "restart": True,
+                 "cache": "demo_specimen.npz"},
+    "load": {"type": "sinusoid", "mean": 742.5, "amplitude": 499.5, "frequency": 5.0},
+    "test": {"cycles": 10, "sleeper_width": 0.06},
 }
 
 #: [run] keys of a study file: `Simulation` settings of the test's simulation that leave the
@@ -108,7 +105,27 @@ def read_study(path):
     d["_path"] = str(path)
     if d.get("study", {}).get("type") == "triaxial":
         triaxial_defaults(d)
+    elif d.get("study", {}).get("type", "cyclic_box") in ("cyclic_box", "sand"):
+        box_defaults(d)
     return d
+
+
+def box_defaults(study):
+    """A cyclic box (or sand) study without [materials.ballast] takes the calibrated set
+    (`ballast.scenes.triaxial.CALIBRATED`, its one owner, through
+    `cyclic_box.calibrated_materials`): latite basalt stones under Hertz-Mindlin, steel box
+    and sleeper, and, unless ``specimen.kind`` is given, the calibrated clumps; its bed is
+    then compacted (`cyclic_box.compacted_bed`, ``specimen.compaction_friction`` and
+    ``porosity_target`` default to its own). Filled in here so that ``--set
+    materials.ballast.friction=0.6`` finds them. Returns the study."""
+    from .cyclic_box import calibrated_kind, calibrated_materials
+    m = study.setdefault("materials", {})
+    if "ballast" not in m:
+        d = calibrated_materials()
+        m["ballast"] = d["ballast"]
+        m.setdefault("wall", d["wall"])
+        study.setdefault("specimen", {}).setdefault("kind", calibrated_kind())
+    return study
 
 
 def triaxial_defaults(study):
@@ -260,17 +277,35 @@ def _region(d):
                      "specimen.region.type")
 
 
+#: [specimen] keys that make a box study's bed a compacted one (`cyclic_box.compacted_bed`)
+COMPACTION_KEYS = ("compaction_friction", "porosity_target")
+
+
 def _specimen(study, progress):
     from .specimen import generate
+    from .triaxial import contact_law_of
     sp = dict(study["specimen"])
     region = _region(sp.pop("region"))
+    m = study["materials"]
+    if (contact_law_of(m["ballast"]) == "hertz" or any(k in sp for k in COMPACTION_KEYS)) \
+            and study["study"].get("type", "cyclic_box") in ("cyclic_box", "sand"):
+        # stones given by their rock (the calibrated set): the compacted bed, placed with the
+        # linear placement law (cyclic_box.compacted_bed)
+        from .cyclic_box import compacted_bed
+        if sp.get("cache") and "_base" in study:
+            sp["cache"] = os.path.join(study["_base"], sp["cache"])
+        try:
+            return compacted_bed(region, m["ballast"], m.get("wall"),
+                                 seed=study["study"].get("seed", 1), progress=progress, **sp)
+        except TypeError as exc:
+            raise InputError(f"[specimen]: {exc}", study.get("_path"), None,
+                             "specimen") from None
     legacy = {k: sp.pop(k) for k in ("IPATTERN", "D", "DMAX/D", "DMIN/D") if k in sp}
     for old, new in _LEGACY.items():
         if old in sp and old != new:
             sp[new] = sp.pop(old)
     if sp.get("cache") and "_base" in study:
         sp["cache"] = os.path.join(study["_base"], sp["cache"])
-    m = study["materials"]
     return generate(region, m["ballast"], m.get("wall"), legacy=legacy or None,
                     seed=study["study"].get("seed", 1), progress=progress, **sp)
 
@@ -306,6 +341,8 @@ def study_simulation(study, progress=False, log=None):
     from . import cyclic_box as cb
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")
+    if kind in ("cyclic_box", "sand"):
+        box_defaults(study)
     if kind == "triaxial":
         t = _triaxial(study, progress)
         end = t.program.cycle_start + t.cycles * t.period
@@ -345,6 +382,8 @@ def run_study(study, output=None, progress=None):
     from . import cyclic_box as cb
     study = copy.deepcopy(study)
     kind = study["study"].get("type", "cyclic_box")
+    if kind in ("cyclic_box", "sand"):
+        box_defaults(study)
     seed = study["study"].get("seed", 1)
     out = output
     if out is None:
