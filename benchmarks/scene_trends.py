@@ -1,6 +1,10 @@
 """Trend check of the cyclic box, the numbers behind docs/scenes.md "Measured trends" and the
 margins of tests/test_scenes_trends.py. Not a test (minutes of CPU): prints tables.
 
+These are the soft single-sphere beds of the tests (kn = 1e6 N/m, loose); the same trends on
+the calibrated, compacted bed (Hertz at E 30 GPa, 8-sphere clumps) are measured by
+benchmarks/validation_box.py.
+
 * friction (ballast.md 3.3: higher friction -> less settlement): the same clean bed of each
   seed, its friction set to each ``--mu`` for the test, 0.5-2.5 kN at 10 Hz;
 * fouling (ballast.md 4.2: fouled -> more settlement): `ballast.scenes.sand.vci_series` on the

@@ -84,11 +84,17 @@ def test_calibrated_box_tracks_the_load_from_the_first_cycle(calibrated_bed, tmp
     definition (Hertz tangent stiffness at the mean load per sleeper contact,
     `triaxial.platen_stiffness`), and from cycle 1 the RMS of F - L is within 5 % of the
     amplitude (2.5 % of the range, the tracking_error's unit) with the cap never bound
-    (`servo.capped == 0`). Measured 0.12 % and 0.06 % of the range in cycles 1, 2 (a margin
-    of 20 for seeds and platforms); with a narrower sleeper (0.4 of the box) on a 150-stone
-    bed the sleeper bore on two stones, failed in bearing and tracked 51-89 % with the cap
-    bound: the test also guards that this bed carries the load (the peak force of each cycle
-    within 5 % of the target's)."""
+    (`servo.capped == 0`). With Hertz the estimate is the sleeper contacts' own stiffness
+    (layers 1) and the update interval is cut by the H / d50 = 2.6 layers instead
+    (`cyclic_box.build`): here every 2 steps, cap 7.4 m/s. Measured 0.084 % and 0.054 % of
+    the range in cycles 1, 2 (a margin of 30 for seeds and platforms; at 5 Hz on the three
+    seeds of benchmarks/validation_box.py at most 0.72 %, in the collapsing first cycle at
+    friction 0.9). With the layered estimate (every 9) this bed tracked 0.12 %, but at
+    friction 0.9 and 5 Hz the sleeper, seated on one stone, rang at the cap (24 %, 5337
+    updates capped); with a narrower sleeper (0.4 of the box) on a 150-stone bed the
+    sleeper bore on two stones, gave way and tracked 51-89 % with the cap bound: the test
+    also guards that this bed carries the load (the peak force of each cycle within 5 % of
+    the target's)."""
     from ballast.scenes.triaxial import CALIBRATED, platen_stiffness
     bed = calibrated_bed
     assert bed.kind.name == "clump" and bed.n / bed.n_particles == CALIBRATED["kind"][

@@ -1,7 +1,9 @@
 """``ballast demo`` and ``ballast study``: run the default cyclic box (or a study file) end to end.
 
-``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
-writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
+``ballast demo [-o DIR]`` generates the demo specimen (the calibrated box of
+examples/cyclic_box.toml: about 80 latite basalt stones of 8-sphere clumps, Hertz-Mindlin at
+E 30 GPa, compacted towards the tamped porosity 0.40), runs 10 load cycles of 45-230 kPa at 5
+Hz on the sleeper, and writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
 ``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL; 10 frames per
 load cycle, coloured by displacement since the first frame); where one of them cannot be
 imported it says which extra to install (`ballast.runfile.extras`). ``ballast study FILE.toml``

@@ -669,11 +669,24 @@ def build(specimen, material, wall_material, program, cycles=10, sleeper_width=N
     m_mean = float(np.mean(material["density"] * vol))
     cn = 2 * zeta * np.sqrt(m_mean * kn)
     depth = z_bot - float(lo[2])
+    stack = max(depth / d50, 1.0)           # stone layers in series under the sleeper
+    r_min = 1.0 / 12.0
+    if contact_law == "hertz":
+        # the estimate is the sleeper's contacts' own stiffness (layers 1), and the update
+        # interval keeps the 1 % design for a bed down to 1/12 of the layered estimate
+        # (r_min / stack): under a few stiffened Hertz contacts (one contact at 5x the mean
+        # load per contact, measured on the calibrated bed at friction 0.9) the layered
+        # estimate asks for 2-3 times the speed the contact takes in one update, and the
+        # servo rang at its cap (tracking 24 % of the range in cycles 1-2, 5337 updates
+        # capped); docs/scenes.md "The calibrated box"
+        if layers is None:
+            layers = 1.0
+        r_min = r_min / stack
     if layers is None:
-        layers = max(depth / d50, 1.0)
+        layers = stack
     layers = float(layers)
     if servo_every is None:
-        servo_every = servo_settings(program.frequency, dt, alpha)
+        servo_every = servo_settings(program.frequency, dt, alpha, r_min=r_min)
     servo_every = int(servo_every)
     if v_max is None:
         v_max = servo_speed_cap(program.maximum, n_contacts, kn, servo_every * dt)
