@@ -37,7 +37,7 @@ def _function(name, inner):
 #: of the demo's wall time, for that ETA: the seconds each took in one measured demo
 #: (`ballast demo` with a log for stderr prints them; CHANGELOG.md)
 DEMO_PHASES = ("specimen", "load test", "report", "animation")
-DEMO_WEIGHTS = (67.5, 181.9, 11.2, 30.5)
+DEMO_WEIGHTS = (165.2, 751.1, 14.7, 30.2)     # the calibrated box, 2026-12-20, machine under load 8
 
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),

@@ -522,10 +522,11 @@ def write_test_info(path, info):
     runfile.write_test_attribute(path, runfile.CYCLIC_TEST, info)
 
 
-#: Porosity of a tamped ballast bed [1], the target of `compacted_bed`: the recommended
-#: specimen porosity after placement of ballast.md 2.3 (0.40, range 0.36-0.45: clean ballast
-#: has about 45 % voids loose, Feldman & Nissen; compaction and tamping lower it), the same
-#: target as the calibrated triaxial specimen's (benchmarks/calibrate_triaxial.py)
+#: Porosity of a tamped ballast bed [1], the target of `compacted_bed`: clean ballast has
+#: about 45 % voids (Feldman & Nissen, Queensland Rail, "Percentage void contamination"),
+#: which compaction and tamping lower; 0.40 is the middle of the 0.36-0.45 of placed
+#: specimens (docs/scenes.md, "The calibrated box"), the same target as the calibrated
+#: triaxial specimen's (benchmarks/calibrate_triaxial.py)
 TAMPED_POROSITY = 0.40
 
 

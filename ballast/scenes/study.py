@@ -17,6 +17,9 @@ examples/cyclic_box.toml for the calibrated box, which needs no [materials])::
     gradation = "tbt2140_special"
     bed_depth = 0.18
     cc = 0.3                       # legacy cc; also pattern, GROWTH, NGROWTH, NFILL, restart
+    # stones given by their rock (no [materials]: the calibrated set), or porosity_target /
+    # compaction_friction given: cyclic_box.compacted_bed (gradation, scale, bed_depth, cc,
+    # pattern, kind, porosity_target, compaction_friction, cache, restart)
     [load]                         # type = "sinusoid" (mean, amplitude, frequency) or "train"
     [test]                         # cycles, sleeper_width, sleeper_height, servo_every, alpha,
                                    # v_max [m/s], layers (servo: derived when absent)
