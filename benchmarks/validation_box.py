@@ -174,14 +174,19 @@ def gather(d):
 
     last = lambda v: v[-1]                                       # noqa: E731
     mean_mod = lambda v: float(np.nanmean(v[1:]))                # noqa: E731
-    trend("settlement from t0, friction", "mu0.5", "mu0.9", "permanent", last, False)
-    trend("settlement from first contact, friction", "mu0.5", "mu0.9", "settlement_total",
-          last, False)
-    trend("modulus (mean of cycles 2..N), friction", "mu0.5", "mu0.9", "modulus", mean_mod,
-          True)
+    mus = sorted((c for c in by if c.startswith("mu")), key=lambda c: float(c[2:]))
+    if len(mus) >= 2:
+        lo, hi = mus[0], mus[-1]
+        trend("settlement from t0, friction", lo, hi, "permanent", last, False)
+        trend("settlement from first contact, friction", lo, hi, "settlement_total", last,
+              False)
+        trend("modulus (mean of cycles 2..N), friction", lo, hi, "modulus", mean_mod, True)
+        trend("modulus at N, friction", lo, hi, "modulus", last, True)
     trend("settlement from t0, fouling", "mu0.7", f"vci{VCI:g}", "permanent", last, True)
     trend("settlement from first contact, fouling", "mu0.7", f"vci{VCI:g}",
           "settlement_total", last, True)
+    trend("modulus at N, fouling (lower expected)", "mu0.7", f"vci{VCI:g}", "modulus", last,
+          False)
     if ctrl:
         rise = {s: r["modulus"][-1] / r["modulus"][1] for s, r in ctrl.items()}
         print("modulus with N (control): M_r(N) / M_r(2) per seed "
