@@ -15,12 +15,14 @@ permanent strain (settlement / bed depth) and modulus (`analysis.settlement.cycl
 (dF/A)/(s_r/H)) can be set beside the triaxial's eps_p and M_r at sigma3' 60 kPa
 (docs/validation.md).
 
-Conditions per seed: friction 0.5, 0.7 (the calibrated set: the control), 0.9 (the same bed,
-only the test's friction changed), and implicit fouling at VCI 40 (`sand.vci_series(...,
-fouling="implicit")`: friction and rolling friction lowered from the calibrated ones).
+Conditions per seed (default): friction 0.5, 0.7 (the calibrated set: the control), 0.9 (the
+same bed, only the test's friction changed), and implicit fouling at VCI 40
+(`sand.vci_series(..., fouling="implicit")`: friction and rolling friction lowered from the
+calibrated ones). What docs/scenes.md "The calibrated box" shows was run as (about 85 CPU s
+a run, 9 runs, in two processes):
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/validation_box.py --seeds 1 2 3 \
-        --cycles 5 --out runs/box        # --part K/N: this process's share of the runs
+        --cycles 4 --conditions mu0.7 mu0.9 vci40 --out runs/box --part 1/2   # and 2/2
     PYTHONPATH=. python benchmarks/validation_box.py --gather runs/box   # the tables
 """
 import argparse
