@@ -1,7 +1,9 @@
 """``ballast demo`` and ``ballast study``: run the default cyclic box (or a study file) end to end.
 
-``ballast demo [-o DIR]`` generates the demo specimen, runs 10 load cycles on the sleeper, and
-writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
+``ballast demo [-o DIR]`` generates the demo specimen (the calibrated box of
+examples/cyclic_box.toml: about 80 latite basalt stones of 8-sphere clumps, Hertz-Mindlin at
+E 30 GPa, compacted towards the tamped porosity 0.40), runs 10 load cycles of 45-230 kPa at 5
+Hz on the sleeper, and writes ``demo.h5``; then ``demo-report.pdf`` (`analysis.report`, the ``[report]`` extra) and
 ``demo.mp4`` (`analysis.render`, the ``[render]`` extra and off-screen OpenGL; 10 frames per
 load cycle, coloured by displacement since the first frame); where one of them cannot be
 imported it says which extra to install (`ballast.runfile.extras`). ``ballast study FILE.toml``
@@ -35,7 +37,7 @@ def _function(name, inner):
 #: of the demo's wall time, for that ETA: the seconds each took in one measured demo
 #: (`ballast demo` with a log for stderr prints them; CHANGELOG.md)
 DEMO_PHASES = ("specimen", "load test", "report", "animation")
-DEMO_WEIGHTS = (67.5, 181.9, 11.2, 30.5)
+DEMO_WEIGHTS = (165.2, 751.1, 14.7, 30.2)     # the calibrated box, 2026-12-20, machine under load 8
 
 #: the demo's extras: (what, module, function, file suffix, keyword arguments)
 _EXTRAS = (("report", "reporting", "report", "-report.pdf", {}),
