@@ -282,6 +282,11 @@ cdef class Core:
         """Most levels of the neighbour grid from the next build: 0 automatic, 1 one level."""
         self._check(bc_set_grid_levels(self.sys, levels))
 
+    def set_lean(self, bint on):
+        """Lean paths of the force loop on (default) or off (the general law everywhere; the
+        results are bitwise the same, which tests/test_lean_path.py checks)."""
+        bc_set_lean(self.sys, 1 if on else 0)
+
     @property
     def grid_levels(self):
         """Non-empty levels of the neighbour grid at the last build."""

@@ -181,6 +181,10 @@ void bc_request_build(bc_system *sys);          /* after the caller moved sphere
  * of before; for comparisons). The pairs listed, hence the results, do not depend on it. */
 bc_status bc_set_grid_levels(bc_system *sys, int32_t levels);
 int32_t bc_grid_levels(const bc_system *sys);   /* non-empty levels of the last build */
+/* The lean paths of the force loop (contact.c: a sphere pair touching since the last step under
+ * the linear law without rolling friction), on (1, the default) or off (0: the general law for
+ * every contact; for the test that both give bitwise the same results). */
+void bc_set_lean(bc_system *sys, int32_t on);
 bc_status bc_set_local_damping(bc_system *sys, double alpha);
 bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam);
 void bc_wall_offset(const bc_system *sys, int32_t wall, double *off);

@@ -316,11 +316,16 @@ static void lag_accel(const bc_system *sys, const lag_src *ls, const double *n, 
     for (int q = 0; q < 3; q++) at[q] -= an * n[q];
 }
 
+/* lean (a constant): the contact is older than the step (on = 0) and kind is LAW_LINEAR_NR;
+ * the onset's weights (ws = wd = 1, ramp = 0) are then folded by hand, which the compiler may
+ * not do: x + 0 y is x only for x != -0, true of the overlap (> 0) and of the history (it
+ * starts at +0, and no sum, rotation or slip update of it yields -0), so the results are
+ * bitwise the general law's (tests/test_lean_path.py). */
 static inline __attribute__((always_inline)) void
 contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, const double *n,
               double delta, const double *vrel, const double *wrel, double *h, int upd,
-              double on, const lag_src *ls, double *fn_out, double *ft, double *mr,
-              const int kind) {
+              double on, lag_src ls, double *fn_out, double *ft, double *mr,
+              const int kind, const int lean) {
     const double dt = sys->p.dt;
     double vn = dot3(vrel, n);
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
@@ -329,15 +334,15 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
      * the impulse of the part of the force's leapfrog slot [t - dt/2, t + dt/2] plus the part
      * of the previous slot during which the spheres overlapped: weight on + 1/2 (docs/core.md) */
     double ws = 1.0, wd = 1.0, ramp = 0.0;
-    if (on > 0.0) ws = on;
+    if (!lean && on > 0.0) ws = on;
     double fn, ks, cs, kn_tan, kv = 1.0, kg = 1.0;
     if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
         /* and the linear springs, whose force ramps up from zero at the onset, the slot
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
-        if (on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
-        fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
+        if (!lean && on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
+        fn = lean ? c->kn * delta + c->cn * vn : c->kn * (delta + ramp * vn) + wd * c->cn * vn;
         ks = c->ks;
-        cs = wd * c->cs;
+        cs = lean ? c->cs : wd * c->cs;
         kv = c->kv;
         kg = c->kg;
         kn_tan = c->kn;
@@ -362,7 +367,10 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             xs[1] += vt[1] * gdt;
             xs[2] += vt[2] * gdt;
         }
-        for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + kg * ramp * vt[d]) - cs * vt[d];
+        if (lean)
+            for (int d = 0; d < 3; d++) ft[d] = -ks * xs[d] - cs * vt[d];
+        else
+            for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + kg * ramp * vt[d]) - cs * vt[d];
         double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
         double f2 = dot3(ft, ft), cel = cs;
         /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
@@ -389,7 +397,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * the samples, as on main */
         const int slot = (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) &&
                          c->kn * dt * dt <= 0.25 * c->M;
-        if (slot && on > 0.0) {
+        if (!lean && slot && on > 0.0) {
             /* onset: the slot holds the contact from its touch, tau = -on, to 1/2; the same
              * integral over [-on, 1/2] of the trial force (the dashpot's Cs vt from the touch,
              * the spring growing from zero) held to the cap along fn's line (from Cn vn at the
@@ -447,9 +455,9 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
                  * and zero where the contact point does not accelerate (steady sliding: the
                  * element then carries the cap, whatever dt) */
                 double kl = 1.0;
-                if (kv < 1.0 && ls && cap > 0.0) {
+                if (kv < 1.0 && cap > 0.0) {
                     double at[3];
-                    lag_accel(sys, ls, n, at);
+                    lag_accel(sys, &ls, n, at);
                     double l = 0.5 * dt * cel * dot3(at, ft) / (cap * cap);
                     const double lmax = 1.0 / kv - 1.0;
                     if (!(l > 0.0)) l = 0.0;
@@ -493,7 +501,7 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
                         const double *n, double delta, const double *vrel, const double *wrel,
                         double *h, int upd, double on, const lag_src *ls, double *fn_out,
                         double *ft, double *mr) {
-    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, on, ls, fn_out, ft, mr, LAW_ANY);
+    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, on, *ls, fn_out, ft, mr, LAW_ANY, 0);
 }
 
 /* The elastic energy stored in one contact of the state contact_law left: normal spring,
@@ -638,6 +646,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
     const int32_t *restrict mat = s->mat;
     const int hs = kind == LAW_LINEAR_NR ? 3 : sys->hs;
     const double max_overlap = sys->p.max_overlap;
+    const int lean = !sys->no_lean, onemat = sys->p.nmat == 1;
     const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
     const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
     const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
@@ -710,7 +719,7 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             wrel[q] = wi[q] - wj[q];
         }
         contact_in c = pair_in(pkon + pks * k);
-        const bc_pair *pr0 = prow + mat[j];
+        const bc_pair *pr0 = onemat ? prow : prow + mat[j];
         if (kind == LAW_ANY && pr0->mur > 0.0) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
             c.ir = 1.0 / (iri + irj);
@@ -719,24 +728,28 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
         const double on = (upd && pact[k] != 1) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
                                                 : 0.0;
         const lag_src ls = {i, j, ai, aj};
-        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, &ls, &fn, ft,
-                      mr, kind);
+        if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean)
+            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, 0.0, ls, &fn,
+                          ft, mr, kind, 1);
+        else
+            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, ls, &fn,
+                          ft, mr, kind, 0);
         double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         if (mode == PASS_AHEAD) {
             double ti[3];
             for (int q = 0; q < 3; q++) {
                 fi[q] = -fn * n[q] + ft[q];
-                tj[q] = aj * nxf[q] - mr[q];
-                ti[q] = ai * nxf[q] + mr[q];
+                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
+                ti[q] = kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
             }
             store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
         } else {
             for (int q = 0; q < 3; q++) {
                 fi[q] = -fn * n[q] + ft[q];
-                tj[q] = aj * nxf[q] - mr[q];
+                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
                 Fl[q] += fi[q];
-                Tl[q] += ai * nxf[q] + mr[q];
+                Tl[q] += kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
             }
             deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
         }

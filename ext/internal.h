@@ -117,6 +117,7 @@ struct bc_system {
     int64_t ncell_cap;
     int32_t grid_levels;    /* most levels, 0 automatic (bc_set_grid_levels) */
     int32_t nlevels;        /* non-empty levels of the last build */
+    int32_t no_lean;        /* bc_set_lean(sys, 0): the general contact law for every pair */
 
     /* wall slots: a pool, sphere i's slots ws_start[i] .. ws_start[i + 1] - 1, as many as it
        can have wall contacts until the next build (at most nslot; neighbor.c
