@@ -137,31 +137,42 @@ static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double 
     *kv = 1.0 / (1.0 + 0.5 * Bt);
 }
 
-/* linear_dashpots_eval behind a one-entry cache per thread: wall contacts ask for it every
- * step (their constants depend on the sphere), mostly with the arguments of the call before
- * (spheres alike); a hit returns the same numbers, so results do not depend on it. */
+/* linear_dashpots_eval behind a one-entry cache: wall contacts ask for it every step (their
+ * constants depend on the sphere), mostly with the arguments of the call before (spheres
+ * alike); a hit returns the same numbers, so results do not depend on it. The force pass keeps
+ * one cache per thread's block (dash_cache in block_pass_k); other callers share one per
+ * thread (linear_dashpots). */
+typedef struct {
+    const bc_pair *pr;
+    double M, kn, dt, zeta, rns, rzs, out[5];
+} dash_cache;
+
+static inline void linear_dashpots_c(dash_cache *c, const bc_pair *pr, double M, double kn,
+                                     double dt, double *cn, double *ks, double *cs, double *kv,
+                                     double *kg) {
+    if (!(c->pr == pr && c->M == M && c->kn == kn && c->dt == dt && c->zeta == pr->zeta &&
+          c->rns == pr->rns && c->rzs == pr->rzs)) {
+        linear_dashpots_eval(pr, M, kn, dt, c->out, c->out + 1, c->out + 2, c->out + 3,
+                             c->out + 4);
+        c->pr = pr;
+        c->M = M;
+        c->kn = kn;
+        c->dt = dt;
+        c->zeta = pr->zeta;
+        c->rns = pr->rns;
+        c->rzs = pr->rzs;
+    }
+    *cn = c->out[0];
+    *ks = c->out[1];
+    *cs = c->out[2];
+    *kv = c->out[3];
+    *kg = c->out[4];
+}
+
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
                             double *ks, double *cs, double *kv, double *kg) {
-    static _Thread_local struct {
-        const bc_pair *pr;
-        double M, kn, dt, zeta, rns, rzs, out[5];
-    } c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
-    if (!(c.pr == pr && c.M == M && c.kn == kn && c.dt == dt && c.zeta == pr->zeta &&
-          c.rns == pr->rns && c.rzs == pr->rzs)) {
-        linear_dashpots_eval(pr, M, kn, dt, c.out, c.out + 1, c.out + 2, c.out + 3, c.out + 4);
-        c.pr = pr;
-        c.M = M;
-        c.kn = kn;
-        c.dt = dt;
-        c.zeta = pr->zeta;
-        c.rns = pr->rns;
-        c.rzs = pr->rzs;
-    }
-    *cn = c.out[0];
-    *ks = c.out[1];
-    *cs = c.out[2];
-    *kv = c.out[3];
-    *kg = c.out[4];
+    static _Thread_local dash_cache c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
+    linear_dashpots_c(&c, pr, M, kn, dt, cn, ks, cs, kv, kg);
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -628,33 +639,59 @@ store_ahead(double *o, double *ot, const double *fi, const double *ti, const dou
  * pact 0 marking a pair with nothing), and the block's pass (PASS_BLOCK) takes their force
  * and torque on i in their place of the order (j's owner adds j's part). Every thread count
  * thus adds the same terms in the same order. */
-static inline __attribute__((always_inline)) void
-pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf, double *F,
-              double *T, int64_t jcut, const int kind, const int mode) {
+/* What the pair loop reads through sys, read once for a pass over a block of spheres (the
+ * stores of the loop, pact being a byte array, would otherwise make the compiler reload all
+ * of it after each of them). */
+typedef struct {
+    const double *x, *v, *w, *rad, *pkon;
+    const int32_t *nbj, *mat;
+    const int64_t *nb_start;
+    double *ph, *pf, *ptq;
+    uint8_t *pact;
+    const uint8_t *pbond;
+    const bc_pair *pp;
+    int64_t pks;
+    int32_t nmat;
+    int hs, lean;
+    double max_overlap;
+} pair_ctx;
+
+static inline __attribute__((always_inline)) pair_ctx pair_ctx_of(const bc_system *sys,
+                                                                   const int kind) {
     const bc_spheres *s = &sys->s;
-    /* locals: the stores below (pact is a byte array) would otherwise make the compiler reload
-     * everything it read through sys after each of them */
-    const double *restrict x = s->x, *restrict v = s->v, *restrict w = s->w;
-    const double *restrict rad = s->radius;
-    const int32_t *restrict nbj = sys->nb_j;
-    double *restrict ph = sys->ph, *restrict pf = sys->pf;
-    uint8_t *restrict pact = sys->pact;
-    const uint8_t *restrict pbond = sys->pbond;
-    const double *restrict pkon = sys->pk;
-    const int64_t pks = sys->pks;
-    const bc_pair *prow = sys->pp + (int64_t)s->mat[i] * sys->p.nmat;
-    const int32_t *restrict mat = s->mat;
-    const int hs = kind == LAW_LINEAR_NR ? 3 : sys->hs;
-    const double max_overlap = sys->p.max_overlap;
-    const int lean = !sys->no_lean, onemat = sys->p.nmat == 1;
+    pair_ctx cx = {s->x, s->v, s->w, s->radius, sys->pk, sys->nb_j, s->mat, sys->nb_start,
+                   sys->ph, sys->pf, sys->ptq, sys->pact, sys->pbond, sys->pp, sys->pks,
+                   sys->p.nmat, kind == LAW_LINEAR_NR ? 3 : sys->hs, !sys->no_lean,
+                   sys->p.max_overlap};
+    return cx;
+}
+
+static inline __attribute__((always_inline)) void
+pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, double *rev,
+              int keep_pf, double *F, double *T, int64_t jcut, const int kind, const int mode) {
+    const bc_spheres *s = &sys->s;
+    const double *restrict x = cx->x, *restrict v = cx->v, *restrict w = cx->w;
+    const double *restrict rad = cx->rad;
+    const int32_t *restrict nbj = cx->nbj;
+    double *restrict ph = cx->ph, *restrict pf = cx->pf;
+    uint8_t *restrict pact = cx->pact;
+    const uint8_t *restrict pbond = cx->pbond;
+    const double *restrict pkon = cx->pkon;
+    const int64_t pks = cx->pks;
+    const int onemat = cx->nmat == 1;
+    const bc_pair *prow = onemat ? cx->pp : cx->pp + (int64_t)cx->mat[i] * cx->nmat;
+    const int32_t *restrict mat = cx->mat;
+    const int hs = cx->hs;
+    const double max_overlap = cx->max_overlap;
+    const int lean = cx->lean;
     const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
     const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
     const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
     const double ri = rad[i];
     double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
-    double *restrict ptq = sys->ptq;
-    const int64_t kend = sys->nb_start[i + 1];
-    int64_t kbeg = sys->nb_start[i];
+    double *restrict ptq = cx->ptq;
+    const int64_t kend = cx->nb_start[i + 1];
+    int64_t kbeg = cx->nb_start[i];
     if (mode == PASS_AHEAD) {   /* the lists are sorted by j: the pairs j >= jcut are the tail */
         while (kbeg < kend && nbj[kbeg] < jcut) kbeg++;
     }
@@ -725,15 +762,16 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             c.ir = 1.0 / (iri + irj);
         }
         double fn, ft[3], mr[3];
-        const double on = (upd && pact[k] != 1) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
-                                                : 0.0;
         const lag_src ls = {i, j, ai, aj};
-        if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean)
+        if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean) {
             contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, 0.0, ls, &fn,
                           ft, mr, kind, 1);
-        else
+        } else {
+            const double on = (upd && pact[k] != 1)
+                                  ? onset_fraction(delta, dot3(vrel, n), sys->p.dt) : 0.0;
             contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, ls, &fn,
                           ft, mr, kind, 0);
+        }
         double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         if (mode == PASS_AHEAD) {
@@ -757,28 +795,6 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
     }
     if (mode != PASS_AHEAD)
         for (int q = 0; q < 3; q++) { F[q] = Fl[q]; T[q] = Tl[q]; }
-}
-
-/* Sphere-sphere pairs of sphere i's list (see pair_forces_k); jcut: the first sphere of the
- * next thread's block, INT64_MAX for the one pass. bnd_pairs: the PASS_AHEAD part. */
-static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
-                        double *F, double *T, int64_t jcut) {
-    const int fast = sys->p.law == BC_LAW_LINEAR && sys->hs == 3 &&
-                     sys->p.lever_arm == BC_ARM_CONTACT;
-    if (jcut == INT64_MAX) {
-        if (fast) pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_LINEAR_NR, PASS_ALL);
-        else pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_ANY, PASS_ALL);
-    } else {
-        if (fast) pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_LINEAR_NR, PASS_BLOCK);
-        else pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_ANY, PASS_BLOCK);
-    }
-}
-
-static void bnd_pairs(bc_system *sys, int64_t i, int upd, int *err, int64_t jcut) {
-    const int fast = sys->p.law == BC_LAW_LINEAR && sys->hs == 3 &&
-                     sys->p.lever_arm == BC_ARM_CONTACT;
-    if (fast) pair_forces_k(sys, i, upd, err, NULL, 1, NULL, NULL, jcut, LAW_LINEAR_NR, PASS_AHEAD);
-    else pair_forces_k(sys, i, upd, err, NULL, 1, NULL, NULL, jcut, LAW_ANY, PASS_AHEAD);
 }
 
 double bc__pair_energy(const bc_system *sys) {
@@ -855,7 +871,8 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
 }
 
 /* Wall contacts of sphere i; adds their force and torque to F, T. */
-static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err) {
+static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err,
+                        dash_cache *dc) {
     const bc_spheres *s = &sys->s;
     const int32_t nslot = sys->p.nslot;
     /* i's slots in the pool: as many as it can have contacts (neighbor.c pool_wall_slots) */
@@ -1013,14 +1030,25 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.cn = c.cs = c.ks = 0.0;
         c.kv = c.kg = 1.0;
         if (sys->p.law == BC_LAW_LINEAR)
-            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
+            linear_dashpots_c(dc, pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
         double fn, ft[3], mr[3];
         const double on = (upd && src[a] < 0) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
                                               : 0.0;
         const lag_src ls = {i, -1, ai, 0.0};
-        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, &ls, &fn, ft, mr);
+        /* the linear law without rolling friction in its own copy (the pair loop's kind: the
+         * same operations), and the lean one for a contact held since the last step */
+        if (sys->p.law == BC_LAW_LINEAR && !(pr->mur > 0.0)) {
+            if (src[a] >= 0 && !sys->no_lean)
+                contact_law_k(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, 0.0, ls, &fn,
+                              ft, mr, LAW_LINEAR_NR, 1);
+            else
+                contact_law_k(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, ls, &fn,
+                              ft, mr, LAW_LINEAR_NR, 0);
+        } else {
+            contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, &ls, &fn, ft, mr);
+        }
         double nxf[3];
         cross3(n, ft, nxf);
         double *o = sf + SF * a;
@@ -1046,46 +1074,115 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
 /* Sphere i's total from its own-pair sum (F, T) and reverse sum R: gravity and external force,
  * bonds, walls; stored in f, t; then (kick) the closing half kick. Returns 0 if i's state is not
  * finite. */
-static inline int finish(bc_system *sys, int64_t i, const double *own, const double *R, int upd,
-                         int kick, int *err) {
-    bc_spheres *s = &sys->s;
+typedef struct {   /* what finish reads through sys, read once for a block (as pair_ctx) */
+    const double *mass, *fext, *inv_mass, *inv_inertia, *x;
+    double *v, *w, *f, *t;
+    const int64_t *ws_start;
+    const int32_t *body;
+    int64_t nbonds;
+    double g[3], hdt, alpha;
+} fin_ctx;
+
+static inline __attribute__((always_inline)) fin_ctx fin_ctx_of(const bc_system *sys) {
+    const bc_spheres *s = &sys->s;
+    fin_ctx fx = {s->mass, s->fext, s->inv_mass, s->inv_inertia, s->x, s->v, s->w, s->f, s->t,
+                  sys->ws_start, sys->b.body, sys->bd.n,
+                  {sys->p.gravity[0], sys->p.gravity[1], sys->p.gravity[2]},
+                  0.5 * sys->p.dt, sys->p.local_damping};
+    return fx;
+}
+
+static inline __attribute__((always_inline)) int
+finish(bc_system *sys, const fin_ctx *fx, int64_t i, const double *own, const double *R, int upd,
+       int kick, int *err, dash_cache *dc) {
     double F[3], T[3];
-    const double m = s->mass[i];
+    const double m = fx->mass[i];
     for (int q = 0; q < 3; q++) {
-        F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
+        F[q] = m * fx->g[q] + fx->fext[3 * i + q];
         F[q] += own[q];
         F[q] += R[q];
         T[q] = own[3 + q];
         T[q] += R[3 + q];
     }
-    if (sys->bd.n) bc__bond_sum(sys, i, F, T);
+    if (fx->nbonds) bc__bond_sum(sys, i, F, T);
     /* most spheres touch no wall: decide that before paying for the call */
-    if (sys->ws_start[i + 1] != sys->ws_start[i]) wall_forces(sys, i, upd, F, T, err);
+    if (fx->ws_start[i + 1] != fx->ws_start[i]) wall_forces(sys, i, upd, F, T, err, dc);
     double chk = 0.0;
-    const int member = sys->b.body && sys->b.body[i] >= 0;   /* moves with its body */
+    const int member = fx->body && fx->body[i] >= 0;   /* moves with its body */
+    double *v = fx->v, *w = fx->w;
     if (kick && !member) {
-        const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
-        const double im = s->inv_mass[i], ii = s->inv_inertia[i];
+        const double hdt = fx->hdt, alpha = fx->alpha;
+        const double im = fx->inv_mass[i], ii = fx->inv_inertia[i];
         if (alpha == 0.0) {
             for (int q = 0; q < 3; q++) {
-                s->v[3 * i + q] += hdt * F[q] * im;
-                s->w[3 * i + q] += hdt * T[q] * ii;
+                v[3 * i + q] += hdt * F[q] * im;
+                w[3 * i + q] += hdt * T[q] * ii;
             }
         } else {
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
-                s->v[k] += hdt * bc__damped(F[q], s->v[k], alpha) * im;
-                s->w[k] += hdt * bc__damped(T[q], s->w[k], alpha) * ii;
+                v[k] += hdt * bc__damped(F[q], v[k], alpha) * im;
+                w[k] += hdt * bc__damped(T[q], w[k], alpha) * ii;
             }
         }
     }
     for (int q = 0; q < 3; q++) {
         const int64_t k = 3 * i + q;
-        s->f[k] = F[q];
-        s->t[k] = T[q];
-        chk += s->x[k] + s->v[k] + s->w[k] + F[q];
+        fx->f[k] = F[q];
+        fx->t[k] = T[q];
+        chk += fx->x[k] + v[k] + w[k] + F[q];
     }
     return isfinite(chk);
+}
+
+/* The one pass over the spheres [a, b): sphere i's pairs (pair_forces_k, jcut: the first sphere
+ * of the next thread's block, INT64_MAX for the one pass of one thread), then its total
+ * (finish), its reverse sum being complete once the spheres before it are done; *bad: the
+ * first sphere whose state is not finite. block_ahead: the PASS_AHEAD part, the pairs of
+ * [a, b) that reach j >= jcut (most spheres have nothing ahead: their list's last j is in the
+ * block). */
+static inline __attribute__((always_inline)) void
+block_pass_k(bc_system *sys, int64_t a, int64_t b, int upd, int kick, int keep_pf, double *rev,
+             int64_t jcut, int *err, int64_t *bad, const int kind, const int mode) {
+    const pair_ctx cx = pair_ctx_of(sys, kind);
+    const fin_ctx fx = fin_ctx_of(sys);
+    dash_cache dc = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
+    for (int64_t i = a; i < b; i++) {
+        double own[6];
+        pair_forces_k(sys, &cx, i, upd, err, rev, keep_pf, own, own + 3, jcut, kind, mode);
+        double *R = rev + 6 * i;
+        if (!finish(sys, &fx, i, own, R, upd, kick, err, &dc) && i < *bad) *bad = i;
+        for (int q = 0; q < 6; q++) R[q] = 0.0;
+    }
+}
+
+static inline int lean_kind(const bc_system *sys) {
+    return sys->p.law == BC_LAW_LINEAR && sys->hs == 3 && sys->p.lever_arm == BC_ARM_CONTACT;
+}
+
+static void block_pass(bc_system *sys, int64_t a, int64_t b, int upd, int kick, int keep_pf,
+                       double *rev, int64_t jcut, int *err, int64_t *bad) {
+    const int fast = lean_kind(sys);
+    if (jcut == INT64_MAX) {
+        if (fast) block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_LINEAR_NR, PASS_ALL);
+        else block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_ANY, PASS_ALL);
+    } else {
+        if (fast) block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_LINEAR_NR, PASS_BLOCK);
+        else block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_ANY, PASS_BLOCK);
+    }
+}
+
+static inline __attribute__((always_inline)) void
+block_ahead_k(bc_system *sys, int64_t a, int64_t b, int upd, int *err, const int kind) {
+    const pair_ctx cx = pair_ctx_of(sys, kind);
+    for (int64_t i = a; i < b; i++)
+        if (cx.nb_start[i + 1] > cx.nb_start[i] && cx.nbj[cx.nb_start[i + 1] - 1] >= b)
+            pair_forces_k(sys, &cx, i, upd, err, NULL, 1, NULL, NULL, b, kind, PASS_AHEAD);
+}
+
+static void block_ahead(bc_system *sys, int64_t a, int64_t b, int upd, int *err) {
+    if (lean_kind(sys)) block_ahead_k(sys, a, b, upd, err, LAW_LINEAR_NR);
+    else block_ahead_k(sys, a, b, upd, err, LAW_ANY);
 }
 
 bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
@@ -1103,13 +1200,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
         double *rev = sys->acc;
         if (sys->acc_dirty) memset(rev, 0, sizeof(double) * 6 * (size_t)n);
         sys->acc_dirty = 0;
-        for (int64_t i = 0; i < n; i++) {
-            double own[6];
-            pair_forces(sys, i, update_history, &err, rev, keep_pf, own, own + 3, INT64_MAX);
-            double *R = rev + 6 * i;
-            if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
-            for (int q = 0; q < 6; q++) R[q] = 0.0;
-        }
+        block_pass(sys, 0, n, update_history, kick, keep_pf, rev, INT64_MAX, &err, &bad);
         if (sys->bd.n && sys->bdirect) sys->bacc_dirty = 0;   /* every row taken */
     } else {
         /* the one pass of above, on each thread's block of spheres [a, b) (bc__block: the
@@ -1133,10 +1224,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
         {
             int64_t a, b;
             bc__block(sys, omp_get_thread_num(), omp_get_num_threads(), &a, &b);
-            /* most spheres have nothing ahead: their list's last j is in the block */
-            for (int64_t i = a; i < b; i++)
-                if (sys->nb_start[i + 1] > sys->nb_start[i] && sys->nb_j[sys->nb_start[i + 1] - 1] >= b)
-                    bnd_pairs(sys, i, update_history, &err, b);
+            block_ahead(sys, a, b, update_history, &err);
             double *rev = sys->acc;
             if (dirty) memset(rev + 6 * a, 0, sizeof(double) * 6 * (size_t)(b - a));
 #pragma omp barrier
@@ -1151,13 +1239,9 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
                     for (int q = 0; q < 3; q++) { R[q] -= pf[q]; R[3 + q] += tj[q]; }
                 }
             }
-            for (int64_t i = a; i < b; i++) {
-                double own[6];
-                pair_forces(sys, i, update_history, &err, rev, keep_pf, own, own + 3, b);
-                double *R = rev + 6 * i;
-                if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
-                for (int q = 0; q < 6; q++) R[q] = 0.0;
-            }
+            int64_t tbad = INT64_MAX;
+            block_pass(sys, a, b, update_history, kick, keep_pf, rev, b, &err, &tbad);
+            if (tbad < bad) bad = tbad;
         }
         sys->acc_dirty = 0;
     }
