@@ -5,12 +5,15 @@
         python benchmarks/s1_profile.py [WARM N [THREADS]]        # default 100 100 1
 
 Prints particle-steps/s (wall and process cpu; meaningless under valgrind) and two checksums of
-the final state, which show whether a change of ext/ changed the results.
+the final state, which show whether a change of ext/ changed the results (100 100 at 55870cd:
+3165.6007631138964 -12.068779710022858). Imports the ballast of the checkout it sits in.
 """
 import os
 import sys
 import time
 
+# the checkout's ballast, not an installed one (the script's folder alone goes on sys.path)
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import s1_settle  # noqa: E402
 

@@ -267,6 +267,7 @@ typedef struct {
                       linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
+    int slot;      /* the slot test of contact_law_k (kn dt^2 <= M/4) where known, else -1 */
 } contact_in;
 
 /* Evaluate one contact. h: history (xs[3], then mr[3] where pr->mur > 0); outputs fn (repulsive
@@ -407,7 +408,7 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * single resting contact then survived to 1.3 x that limit, docs/stability.md): there
          * the samples, as on main */
         const int slot = (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) &&
-                         c->kn * dt * dt <= 0.25 * c->M;
+                         (c->slot >= 0 ? c->slot : c->kn * dt * dt <= 0.25 * c->M);
         if (!lean && slot && on > 0.0) {
             /* onset: the slot holds the contact from its touch, tau = -on, to 1/2; the same
              * integral over [-on, 1/2] of the trial force (the dashpot's Cs vt from the touch,
@@ -553,6 +554,7 @@ static inline contact_in pair_in(const double *pk) {
     c.kg = pk[7];
     c.rr = c.rstar;
     c.ir = 0.0;
+    c.slot = -1;
     return c;
 }
 
@@ -653,6 +655,7 @@ typedef struct {
     int64_t pks;
     int32_t nmat;
     int hs, lean;
+    int slot0;   /* spheres alike (pks 0): contact_law_k's slot test of the one record */
     double max_overlap;
 } pair_ctx;
 
@@ -661,8 +664,12 @@ static inline __attribute__((always_inline)) pair_ctx pair_ctx_of(const bc_syste
     const bc_spheres *s = &sys->s;
     pair_ctx cx = {s->x, s->v, s->w, s->radius, sys->pk, sys->nb_j, s->mat, sys->nb_start,
                    sys->ph, sys->pf, sys->ptq, sys->pact, sys->pbond, sys->pp, sys->pks,
-                   sys->p.nmat, kind == LAW_LINEAR_NR ? 3 : sys->hs, !sys->no_lean,
+                   sys->p.nmat, kind == LAW_LINEAR_NR ? 3 : sys->hs, !sys->no_lean, -1,
                    sys->p.max_overlap};
+    if (sys->pks == 0 && sys->pk) {
+        const double dt = sys->p.dt;
+        cx.slot0 = sys->pk[1] * dt * dt <= 0.25 * sys->pk[0];
+    }
     return cx;
 }
 
@@ -756,6 +763,7 @@ pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, 
             wrel[q] = wi[q] - wj[q];
         }
         contact_in c = pair_in(pkon + pks * k);
+        if (pks == 0) c.slot = cx->slot0;
         const bc_pair *pr0 = onemat ? prow : prow + mat[j];
         if (kind == LAW_ANY && pr0->mur > 0.0) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
@@ -1033,6 +1041,7 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
             linear_dashpots_c(dc, pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
+        c.slot = -1;
         double fn, ft[3], mr[3];
         const double on = (upd && src[a] < 0) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
                                               : 0.0;
