@@ -137,31 +137,42 @@ static void linear_dashpots_eval(const bc_pair *pr, double M, double kn, double 
     *kv = 1.0 / (1.0 + 0.5 * Bt);
 }
 
-/* linear_dashpots_eval behind a one-entry cache per thread: wall contacts ask for it every
- * step (their constants depend on the sphere), mostly with the arguments of the call before
- * (spheres alike); a hit returns the same numbers, so results do not depend on it. */
+/* linear_dashpots_eval behind a one-entry cache: wall contacts ask for it every step (their
+ * constants depend on the sphere), mostly with the arguments of the call before (spheres
+ * alike); a hit returns the same numbers, so results do not depend on it. The force pass keeps
+ * one cache per thread's block (dash_cache in block_pass_k); other callers share one per
+ * thread (linear_dashpots). */
+typedef struct {
+    const bc_pair *pr;
+    double M, kn, dt, zeta, rns, rzs, out[5];
+} dash_cache;
+
+static inline void linear_dashpots_c(dash_cache *c, const bc_pair *pr, double M, double kn,
+                                     double dt, double *cn, double *ks, double *cs, double *kv,
+                                     double *kg) {
+    if (!(c->pr == pr && c->M == M && c->kn == kn && c->dt == dt && c->zeta == pr->zeta &&
+          c->rns == pr->rns && c->rzs == pr->rzs)) {
+        linear_dashpots_eval(pr, M, kn, dt, c->out, c->out + 1, c->out + 2, c->out + 3,
+                             c->out + 4);
+        c->pr = pr;
+        c->M = M;
+        c->kn = kn;
+        c->dt = dt;
+        c->zeta = pr->zeta;
+        c->rns = pr->rns;
+        c->rzs = pr->rzs;
+    }
+    *cn = c->out[0];
+    *ks = c->out[1];
+    *cs = c->out[2];
+    *kv = c->out[3];
+    *kg = c->out[4];
+}
+
 static void linear_dashpots(const bc_pair *pr, double M, double kn, double dt, double *cn,
                             double *ks, double *cs, double *kv, double *kg) {
-    static _Thread_local struct {
-        const bc_pair *pr;
-        double M, kn, dt, zeta, rns, rzs, out[5];
-    } c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
-    if (!(c.pr == pr && c.M == M && c.kn == kn && c.dt == dt && c.zeta == pr->zeta &&
-          c.rns == pr->rns && c.rzs == pr->rzs)) {
-        linear_dashpots_eval(pr, M, kn, dt, c.out, c.out + 1, c.out + 2, c.out + 3, c.out + 4);
-        c.pr = pr;
-        c.M = M;
-        c.kn = kn;
-        c.dt = dt;
-        c.zeta = pr->zeta;
-        c.rns = pr->rns;
-        c.rzs = pr->rzs;
-    }
-    *cn = c.out[0];
-    *ks = c.out[1];
-    *cs = c.out[2];
-    *kv = c.out[3];
-    *kg = c.out[4];
+    static _Thread_local dash_cache c = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
+    linear_dashpots_c(&c, pr, M, kn, dt, cn, ks, cs, kv, kg);
 }
 
 /* The integral over [a, b] of min(S, max(0, A + B t)), B < 0 (S may be HUGE_VAL). */
@@ -256,6 +267,7 @@ typedef struct {
                       linear_dashpots) */
     double rr;     /* rolling radius [m] */
     double ir;     /* reduced rolling inertia [kg m^2] */
+    int slot;      /* the slot test of contact_law_k (kn dt^2 <= M/4) where known, else -1 */
 } contact_in;
 
 /* Evaluate one contact. h: history (xs[3], then mr[3] where pr->mur > 0); outputs fn (repulsive
@@ -316,11 +328,16 @@ static void lag_accel(const bc_system *sys, const lag_src *ls, const double *n, 
     for (int q = 0; q < 3; q++) at[q] -= an * n[q];
 }
 
+/* lean (a constant): the contact is older than the step (on = 0) and kind is LAW_LINEAR_NR;
+ * the onset's weights (ws = wd = 1, ramp = 0) are then folded by hand, which the compiler may
+ * not do: x + 0 y is x only for x != -0, true of the overlap (> 0) and of the history (it
+ * starts at +0, and no sum, rotation or slip update of it yields -0), so the results are
+ * bitwise the general law's (tests/test_lean_path.py). */
 static inline __attribute__((always_inline)) void
 contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, const double *n,
               double delta, const double *vrel, const double *wrel, double *h, int upd,
-              double on, const lag_src *ls, double *fn_out, double *ft, double *mr,
-              const int kind) {
+              double on, lag_src ls, double *fn_out, double *ft, double *mr,
+              const int kind, const int lean) {
     const double dt = sys->p.dt;
     double vn = dot3(vrel, n);
     double vt[3] = {vrel[0] - vn * n[0], vrel[1] - vn * n[1], vrel[2] - vn * n[2]};
@@ -329,15 +346,15 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
      * the impulse of the part of the force's leapfrog slot [t - dt/2, t + dt/2] plus the part
      * of the previous slot during which the spheres overlapped: weight on + 1/2 (docs/core.md) */
     double ws = 1.0, wd = 1.0, ramp = 0.0;
-    if (on > 0.0) ws = on;
+    if (!lean && on > 0.0) ws = on;
     double fn, ks, cs, kn_tan, kv = 1.0, kg = 1.0;
     if (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) {
         /* and the linear springs, whose force ramps up from zero at the onset, the slot
          * integral of the ramp less the sample: displacement rate x dt (on - 1/2)^2/2 */
-        if (on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
-        fn = c->kn * (delta + ramp * vn) + wd * c->cn * vn;
+        if (!lean && on > 0.0) { wd = on + 0.5; ramp = 0.5 * (on - 0.5) * (on - 0.5) * dt; }
+        fn = lean ? c->kn * delta + c->cn * vn : c->kn * (delta + ramp * vn) + wd * c->cn * vn;
         ks = c->ks;
-        cs = wd * c->cs;
+        cs = lean ? c->cs : wd * c->cs;
         kv = c->kv;
         kg = c->kg;
         kn_tan = c->kn;
@@ -362,7 +379,10 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
             xs[1] += vt[1] * gdt;
             xs[2] += vt[2] * gdt;
         }
-        for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + kg * ramp * vt[d]) - cs * vt[d];
+        if (lean)
+            for (int d = 0; d < 3; d++) ft[d] = -ks * xs[d] - cs * vt[d];
+        else
+            for (int d = 0; d < 3; d++) ft[d] = -ks * (xs[d] + kg * ramp * vt[d]) - cs * vt[d];
         double cap = pr->mu * (fn > 0.0 ? fn : 0.0);
         double f2 = dot3(ft, ft), cel = cs;
         /* linear law, a contact older than the step: the force of the slot [-1/2, 1/2] (in
@@ -388,8 +408,8 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
          * single resting contact then survived to 1.3 x that limit, docs/stability.md): there
          * the samples, as on main */
         const int slot = (kind == LAW_LINEAR_NR || sys->p.law == BC_LAW_LINEAR) &&
-                         c->kn * dt * dt <= 0.25 * c->M;
-        if (slot && on > 0.0) {
+                         (c->slot >= 0 ? c->slot : c->kn * dt * dt <= 0.25 * c->M);
+        if (!lean && slot && on > 0.0) {
             /* onset: the slot holds the contact from its touch, tau = -on, to 1/2; the same
              * integral over [-on, 1/2] of the trial force (the dashpot's Cs vt from the touch,
              * the spring growing from zero) held to the cap along fn's line (from Cn vn at the
@@ -447,9 +467,9 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
                  * and zero where the contact point does not accelerate (steady sliding: the
                  * element then carries the cap, whatever dt) */
                 double kl = 1.0;
-                if (kv < 1.0 && ls && cap > 0.0) {
+                if (kv < 1.0 && cap > 0.0) {
                     double at[3];
-                    lag_accel(sys, ls, n, at);
+                    lag_accel(sys, &ls, n, at);
                     double l = 0.5 * dt * cel * dot3(at, ft) / (cap * cap);
                     const double lmax = 1.0 / kv - 1.0;
                     if (!(l > 0.0)) l = 0.0;
@@ -493,7 +513,7 @@ static void contact_law(const bc_system *sys, const bc_pair *pr, const contact_i
                         const double *n, double delta, const double *vrel, const double *wrel,
                         double *h, int upd, double on, const lag_src *ls, double *fn_out,
                         double *ft, double *mr) {
-    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, on, ls, fn_out, ft, mr, LAW_ANY);
+    contact_law_k(sys, pr, c, n, delta, vrel, wrel, h, upd, on, *ls, fn_out, ft, mr, LAW_ANY, 0);
 }
 
 /* The elastic energy stored in one contact of the state contact_law left: normal spring,
@@ -534,6 +554,7 @@ static inline contact_in pair_in(const double *pk) {
     c.kg = pk[7];
     c.rr = c.rstar;
     c.ir = 0.0;
+    c.slot = -1;
     return c;
 }
 
@@ -620,32 +641,64 @@ store_ahead(double *o, double *ot, const double *fi, const double *ti, const dou
  * pact 0 marking a pair with nothing), and the block's pass (PASS_BLOCK) takes their force
  * and torque on i in their place of the order (j's owner adds j's part). Every thread count
  * thus adds the same terms in the same order. */
-static inline __attribute__((always_inline)) void
-pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf, double *F,
-              double *T, int64_t jcut, const int kind, const int mode) {
+/* What the pair loop reads through sys, read once for a pass over a block of spheres (the
+ * stores of the loop, pact being a byte array, would otherwise make the compiler reload all
+ * of it after each of them). */
+typedef struct {
+    const double *x, *v, *w, *rad, *pkon;
+    const int32_t *nbj, *mat;
+    const int64_t *nb_start;
+    double *ph, *pf, *ptq;
+    uint8_t *pact;
+    const uint8_t *pbond;
+    const bc_pair *pp;
+    int64_t pks;
+    int32_t nmat;
+    int hs, lean;
+    int slot0;   /* spheres alike (pks 0): contact_law_k's slot test of the one record */
+    double max_overlap;
+} pair_ctx;
+
+static inline __attribute__((always_inline)) pair_ctx pair_ctx_of(const bc_system *sys,
+                                                                   const int kind) {
     const bc_spheres *s = &sys->s;
-    /* locals: the stores below (pact is a byte array) would otherwise make the compiler reload
-     * everything it read through sys after each of them */
-    const double *restrict x = s->x, *restrict v = s->v, *restrict w = s->w;
-    const double *restrict rad = s->radius;
-    const int32_t *restrict nbj = sys->nb_j;
-    double *restrict ph = sys->ph, *restrict pf = sys->pf;
-    uint8_t *restrict pact = sys->pact;
-    const uint8_t *restrict pbond = sys->pbond;
-    const double *restrict pkon = sys->pk;
-    const int64_t pks = sys->pks;
-    const bc_pair *prow = sys->pp + (int64_t)s->mat[i] * sys->p.nmat;
-    const int32_t *restrict mat = s->mat;
-    const int hs = kind == LAW_LINEAR_NR ? 3 : sys->hs;
-    const double max_overlap = sys->p.max_overlap;
+    pair_ctx cx = {s->x, s->v, s->w, s->radius, sys->pk, sys->nb_j, s->mat, sys->nb_start,
+                   sys->ph, sys->pf, sys->ptq, sys->pact, sys->pbond, sys->pp, sys->pks,
+                   sys->p.nmat, kind == LAW_LINEAR_NR ? 3 : sys->hs, !sys->no_lean, -1,
+                   sys->p.max_overlap};
+    if (sys->pks == 0 && sys->pk) {
+        const double dt = sys->p.dt;
+        cx.slot0 = sys->pk[1] * dt * dt <= 0.25 * sys->pk[0];
+    }
+    return cx;
+}
+
+static inline __attribute__((always_inline)) void
+pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, double *rev,
+              int keep_pf, double *F, double *T, int64_t jcut, const int kind, const int mode) {
+    const bc_spheres *s = &sys->s;
+    const double *restrict x = cx->x, *restrict v = cx->v, *restrict w = cx->w;
+    const double *restrict rad = cx->rad;
+    const int32_t *restrict nbj = cx->nbj;
+    double *restrict ph = cx->ph, *restrict pf = cx->pf;
+    uint8_t *restrict pact = cx->pact;
+    const uint8_t *restrict pbond = cx->pbond;
+    const double *restrict pkon = cx->pkon;
+    const int64_t pks = cx->pks;
+    const int onemat = cx->nmat == 1;
+    const bc_pair *prow = onemat ? cx->pp : cx->pp + (int64_t)cx->mat[i] * cx->nmat;
+    const int32_t *restrict mat = cx->mat;
+    const int hs = cx->hs;
+    const double max_overlap = cx->max_overlap;
+    const int lean = cx->lean;
     const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
     const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
     const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
     const double ri = rad[i];
     double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
-    double *restrict ptq = sys->ptq;
-    const int64_t kend = sys->nb_start[i + 1];
-    int64_t kbeg = sys->nb_start[i];
+    double *restrict ptq = cx->ptq;
+    const int64_t kend = cx->nb_start[i + 1];
+    int64_t kbeg = cx->nb_start[i];
     if (mode == PASS_AHEAD) {   /* the lists are sorted by j: the pairs j >= jcut are the tail */
         while (kbeg < kend && nbj[kbeg] < jcut) kbeg++;
     }
@@ -710,33 +763,39 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
             wrel[q] = wi[q] - wj[q];
         }
         contact_in c = pair_in(pkon + pks * k);
-        const bc_pair *pr0 = prow + mat[j];
+        if (pks == 0) c.slot = cx->slot0;
+        const bc_pair *pr0 = onemat ? prow : prow + mat[j];
         if (kind == LAW_ANY && pr0->mur > 0.0) {
             double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
             c.ir = 1.0 / (iri + irj);
         }
         double fn, ft[3], mr[3];
-        const double on = (upd && pact[k] != 1) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
-                                                : 0.0;
         const lag_src ls = {i, j, ai, aj};
-        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, &ls, &fn, ft,
-                      mr, kind);
+        if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean) {
+            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, 0.0, ls, &fn,
+                          ft, mr, kind, 1);
+        } else {
+            const double on = (upd && pact[k] != 1)
+                                  ? onset_fraction(delta, dot3(vrel, n), sys->p.dt) : 0.0;
+            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, ls, &fn,
+                          ft, mr, kind, 0);
+        }
         double nxf[3], fi[3], tj[3];
         cross3(n, ft, nxf);
         if (mode == PASS_AHEAD) {
             double ti[3];
             for (int q = 0; q < 3; q++) {
                 fi[q] = -fn * n[q] + ft[q];
-                tj[q] = aj * nxf[q] - mr[q];
-                ti[q] = ai * nxf[q] + mr[q];
+                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
+                ti[q] = kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
             }
             store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
         } else {
             for (int q = 0; q < 3; q++) {
                 fi[q] = -fn * n[q] + ft[q];
-                tj[q] = aj * nxf[q] - mr[q];
+                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
                 Fl[q] += fi[q];
-                Tl[q] += ai * nxf[q] + mr[q];
+                Tl[q] += kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
             }
             deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
         }
@@ -744,28 +803,6 @@ pair_forces_k(bc_system *sys, int64_t i, int upd, int *err, double *rev, int kee
     }
     if (mode != PASS_AHEAD)
         for (int q = 0; q < 3; q++) { F[q] = Fl[q]; T[q] = Tl[q]; }
-}
-
-/* Sphere-sphere pairs of sphere i's list (see pair_forces_k); jcut: the first sphere of the
- * next thread's block, INT64_MAX for the one pass. bnd_pairs: the PASS_AHEAD part. */
-static void pair_forces(bc_system *sys, int64_t i, int upd, int *err, double *rev, int keep_pf,
-                        double *F, double *T, int64_t jcut) {
-    const int fast = sys->p.law == BC_LAW_LINEAR && sys->hs == 3 &&
-                     sys->p.lever_arm == BC_ARM_CONTACT;
-    if (jcut == INT64_MAX) {
-        if (fast) pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_LINEAR_NR, PASS_ALL);
-        else pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_ANY, PASS_ALL);
-    } else {
-        if (fast) pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_LINEAR_NR, PASS_BLOCK);
-        else pair_forces_k(sys, i, upd, err, rev, keep_pf, F, T, jcut, LAW_ANY, PASS_BLOCK);
-    }
-}
-
-static void bnd_pairs(bc_system *sys, int64_t i, int upd, int *err, int64_t jcut) {
-    const int fast = sys->p.law == BC_LAW_LINEAR && sys->hs == 3 &&
-                     sys->p.lever_arm == BC_ARM_CONTACT;
-    if (fast) pair_forces_k(sys, i, upd, err, NULL, 1, NULL, NULL, jcut, LAW_LINEAR_NR, PASS_AHEAD);
-    else pair_forces_k(sys, i, upd, err, NULL, 1, NULL, NULL, jcut, LAW_ANY, PASS_AHEAD);
 }
 
 double bc__pair_energy(const bc_system *sys) {
@@ -842,7 +879,8 @@ static __attribute__((noinline)) void wall_exit(const bc_system *sys, int64_t i,
 }
 
 /* Wall contacts of sphere i; adds their force and torque to F, T. */
-static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err) {
+static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T, int *err,
+                        dash_cache *dc) {
     const bc_spheres *s = &sys->s;
     const int32_t nslot = sys->p.nslot;
     /* i's slots in the pool: as many as it can have contacts (neighbor.c pool_wall_slots) */
@@ -1000,14 +1038,26 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
         c.cn = c.cs = c.ks = 0.0;
         c.kv = c.kg = 1.0;
         if (sys->p.law == BC_LAW_LINEAR)
-            linear_dashpots(pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
+            linear_dashpots_c(dc, pr, c.M, c.kn, sys->p.dt, &c.cn, &c.ks, &c.cs, &c.kv, &c.kg);
         c.rr = ri;
         c.ir = pr->mur > 0.0 ? 1.0 / body_inertia_inv(s, i) : 0.0;
+        c.slot = -1;
         double fn, ft[3], mr[3];
         const double on = (upd && src[a] < 0) ? onset_fraction(delta, dot3(vrel, n), sys->p.dt)
                                               : 0.0;
         const lag_src ls = {i, -1, ai, 0.0};
-        contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, &ls, &fn, ft, mr);
+        /* the linear law without rolling friction in its own copy (the pair loop's kind: the
+         * same operations), and the lean one for a contact held since the last step */
+        if (sys->p.law == BC_LAW_LINEAR && !(pr->mur > 0.0)) {
+            if (src[a] >= 0 && !sys->no_lean)
+                contact_law_k(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, 0.0, ls, &fn,
+                              ft, mr, LAW_LINEAR_NR, 1);
+            else
+                contact_law_k(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, ls, &fn,
+                              ft, mr, LAW_LINEAR_NR, 0);
+        } else {
+            contact_law(sys, pr, &c, n, delta, vrel, s->w + 3 * i, h, upd, on, &ls, &fn, ft, mr);
+        }
         double nxf[3];
         cross3(n, ft, nxf);
         double *o = sf + SF * a;
@@ -1033,46 +1083,115 @@ static void wall_forces(bc_system *sys, int64_t i, int upd, double *F, double *T
 /* Sphere i's total from its own-pair sum (F, T) and reverse sum R: gravity and external force,
  * bonds, walls; stored in f, t; then (kick) the closing half kick. Returns 0 if i's state is not
  * finite. */
-static inline int finish(bc_system *sys, int64_t i, const double *own, const double *R, int upd,
-                         int kick, int *err) {
-    bc_spheres *s = &sys->s;
+typedef struct {   /* what finish reads through sys, read once for a block (as pair_ctx) */
+    const double *mass, *fext, *inv_mass, *inv_inertia, *x;
+    double *v, *w, *f, *t;
+    const int64_t *ws_start;
+    const int32_t *body;
+    int64_t nbonds;
+    double g[3], hdt, alpha;
+} fin_ctx;
+
+static inline __attribute__((always_inline)) fin_ctx fin_ctx_of(const bc_system *sys) {
+    const bc_spheres *s = &sys->s;
+    fin_ctx fx = {s->mass, s->fext, s->inv_mass, s->inv_inertia, s->x, s->v, s->w, s->f, s->t,
+                  sys->ws_start, sys->b.body, sys->bd.n,
+                  {sys->p.gravity[0], sys->p.gravity[1], sys->p.gravity[2]},
+                  0.5 * sys->p.dt, sys->p.local_damping};
+    return fx;
+}
+
+static inline __attribute__((always_inline)) int
+finish(bc_system *sys, const fin_ctx *fx, int64_t i, const double *own, const double *R, int upd,
+       int kick, int *err, dash_cache *dc) {
     double F[3], T[3];
-    const double m = s->mass[i];
+    const double m = fx->mass[i];
     for (int q = 0; q < 3; q++) {
-        F[q] = m * sys->p.gravity[q] + s->fext[3 * i + q];
+        F[q] = m * fx->g[q] + fx->fext[3 * i + q];
         F[q] += own[q];
         F[q] += R[q];
         T[q] = own[3 + q];
         T[q] += R[3 + q];
     }
-    if (sys->bd.n) bc__bond_sum(sys, i, F, T);
+    if (fx->nbonds) bc__bond_sum(sys, i, F, T);
     /* most spheres touch no wall: decide that before paying for the call */
-    if (sys->ws_start[i + 1] != sys->ws_start[i]) wall_forces(sys, i, upd, F, T, err);
+    if (fx->ws_start[i + 1] != fx->ws_start[i]) wall_forces(sys, i, upd, F, T, err, dc);
     double chk = 0.0;
-    const int member = sys->b.body && sys->b.body[i] >= 0;   /* moves with its body */
+    const int member = fx->body && fx->body[i] >= 0;   /* moves with its body */
+    double *v = fx->v, *w = fx->w;
     if (kick && !member) {
-        const double hdt = 0.5 * sys->p.dt, alpha = sys->p.local_damping;
-        const double im = s->inv_mass[i], ii = s->inv_inertia[i];
+        const double hdt = fx->hdt, alpha = fx->alpha;
+        const double im = fx->inv_mass[i], ii = fx->inv_inertia[i];
         if (alpha == 0.0) {
             for (int q = 0; q < 3; q++) {
-                s->v[3 * i + q] += hdt * F[q] * im;
-                s->w[3 * i + q] += hdt * T[q] * ii;
+                v[3 * i + q] += hdt * F[q] * im;
+                w[3 * i + q] += hdt * T[q] * ii;
             }
         } else {
             for (int q = 0; q < 3; q++) {
                 const int64_t k = 3 * i + q;
-                s->v[k] += hdt * bc__damped(F[q], s->v[k], alpha) * im;
-                s->w[k] += hdt * bc__damped(T[q], s->w[k], alpha) * ii;
+                v[k] += hdt * bc__damped(F[q], v[k], alpha) * im;
+                w[k] += hdt * bc__damped(T[q], w[k], alpha) * ii;
             }
         }
     }
     for (int q = 0; q < 3; q++) {
         const int64_t k = 3 * i + q;
-        s->f[k] = F[q];
-        s->t[k] = T[q];
-        chk += s->x[k] + s->v[k] + s->w[k] + F[q];
+        fx->f[k] = F[q];
+        fx->t[k] = T[q];
+        chk += fx->x[k] + v[k] + w[k] + F[q];
     }
     return isfinite(chk);
+}
+
+/* The one pass over the spheres [a, b): sphere i's pairs (pair_forces_k, jcut: the first sphere
+ * of the next thread's block, INT64_MAX for the one pass of one thread), then its total
+ * (finish), its reverse sum being complete once the spheres before it are done; *bad: the
+ * first sphere whose state is not finite. block_ahead: the PASS_AHEAD part, the pairs of
+ * [a, b) that reach j >= jcut (most spheres have nothing ahead: their list's last j is in the
+ * block). */
+static inline __attribute__((always_inline)) void
+block_pass_k(bc_system *sys, int64_t a, int64_t b, int upd, int kick, int keep_pf, double *rev,
+             int64_t jcut, int *err, int64_t *bad, const int kind, const int mode) {
+    const pair_ctx cx = pair_ctx_of(sys, kind);
+    const fin_ctx fx = fin_ctx_of(sys);
+    dash_cache dc = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
+    for (int64_t i = a; i < b; i++) {
+        double own[6];
+        pair_forces_k(sys, &cx, i, upd, err, rev, keep_pf, own, own + 3, jcut, kind, mode);
+        double *R = rev + 6 * i;
+        if (!finish(sys, &fx, i, own, R, upd, kick, err, &dc) && i < *bad) *bad = i;
+        for (int q = 0; q < 6; q++) R[q] = 0.0;
+    }
+}
+
+static inline int lean_kind(const bc_system *sys) {
+    return sys->p.law == BC_LAW_LINEAR && sys->hs == 3 && sys->p.lever_arm == BC_ARM_CONTACT;
+}
+
+static void block_pass(bc_system *sys, int64_t a, int64_t b, int upd, int kick, int keep_pf,
+                       double *rev, int64_t jcut, int *err, int64_t *bad) {
+    const int fast = lean_kind(sys);
+    if (jcut == INT64_MAX) {
+        if (fast) block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_LINEAR_NR, PASS_ALL);
+        else block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_ANY, PASS_ALL);
+    } else {
+        if (fast) block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_LINEAR_NR, PASS_BLOCK);
+        else block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_ANY, PASS_BLOCK);
+    }
+}
+
+static inline __attribute__((always_inline)) void
+block_ahead_k(bc_system *sys, int64_t a, int64_t b, int upd, int *err, const int kind) {
+    const pair_ctx cx = pair_ctx_of(sys, kind);
+    for (int64_t i = a; i < b; i++)
+        if (cx.nb_start[i + 1] > cx.nb_start[i] && cx.nbj[cx.nb_start[i + 1] - 1] >= b)
+            pair_forces_k(sys, &cx, i, upd, err, NULL, 1, NULL, NULL, b, kind, PASS_AHEAD);
+}
+
+static void block_ahead(bc_system *sys, int64_t a, int64_t b, int upd, int *err) {
+    if (lean_kind(sys)) block_ahead_k(sys, a, b, upd, err, LAW_LINEAR_NR);
+    else block_ahead_k(sys, a, b, upd, err, LAW_ANY);
 }
 
 bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
@@ -1090,13 +1209,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
         double *rev = sys->acc;
         if (sys->acc_dirty) memset(rev, 0, sizeof(double) * 6 * (size_t)n);
         sys->acc_dirty = 0;
-        for (int64_t i = 0; i < n; i++) {
-            double own[6];
-            pair_forces(sys, i, update_history, &err, rev, keep_pf, own, own + 3, INT64_MAX);
-            double *R = rev + 6 * i;
-            if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
-            for (int q = 0; q < 6; q++) R[q] = 0.0;
-        }
+        block_pass(sys, 0, n, update_history, kick, keep_pf, rev, INT64_MAX, &err, &bad);
         if (sys->bd.n && sys->bdirect) sys->bacc_dirty = 0;   /* every row taken */
     } else {
         /* the one pass of above, on each thread's block of spheres [a, b) (bc__block: the
@@ -1120,10 +1233,7 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
         {
             int64_t a, b;
             bc__block(sys, omp_get_thread_num(), omp_get_num_threads(), &a, &b);
-            /* most spheres have nothing ahead: their list's last j is in the block */
-            for (int64_t i = a; i < b; i++)
-                if (sys->nb_start[i + 1] > sys->nb_start[i] && sys->nb_j[sys->nb_start[i + 1] - 1] >= b)
-                    bnd_pairs(sys, i, update_history, &err, b);
+            block_ahead(sys, a, b, update_history, &err);
             double *rev = sys->acc;
             if (dirty) memset(rev + 6 * a, 0, sizeof(double) * 6 * (size_t)(b - a));
 #pragma omp barrier
@@ -1138,13 +1248,9 @@ bc_status bc__forces(bc_system *sys, int update_history, int kick, int keep_pf,
                     for (int q = 0; q < 3; q++) { R[q] -= pf[q]; R[3 + q] += tj[q]; }
                 }
             }
-            for (int64_t i = a; i < b; i++) {
-                double own[6];
-                pair_forces(sys, i, update_history, &err, rev, keep_pf, own, own + 3, b);
-                double *R = rev + 6 * i;
-                if (!finish(sys, i, own, R, update_history, kick, &err) && i < bad) bad = i;
-                for (int q = 0; q < 6; q++) R[q] = 0.0;
-            }
+            int64_t tbad = INT64_MAX;
+            block_pass(sys, a, b, update_history, kick, keep_pf, rev, b, &err, &tbad);
+            if (tbad < bad) bad = tbad;
         }
         sys->acc_dirty = 0;
     }
