@@ -39,7 +39,7 @@ from .opening import (as_scalar, as_str, check_not_truncated, check_openable,  #
                       superblock_flags)
 from .checkpoint import (CheckpointSlots, checkpoint_layout, define_checkpoint,  # noqa: F401
                          latest_slot, read_checkpoint)
-from .writer_state import (mark_closed, mark_writing, write_state,  # noqa: F401
-                           written_here)
+from .writer_state import (clear_crashed, mark_closed, mark_writing,  # noqa: F401
+                           write_state, written_here)
 from .describe import describe  # noqa: F401
 from .testinfo import check_test_info, read_test_attribute, write_test_attribute  # noqa: F401

@@ -76,3 +76,30 @@ def write_state(path, f=None):
                            "every flushed frame is readable with swmr=True")
     return "open", (f"open for write or not closed cleanly (writer pid {pid} on host "
                     f"'{host}'); read it with swmr=True")
+
+
+def clear_crashed(path):
+    """Clear the "open for write" flags a killed writer left in ``path``'s superblock (what
+    ``h5clear -s`` does: HDF5's ``clear_status_flags`` file-access property), so the file can
+    be opened for writing again, e.g. to add a test description. Refused (`RunFileError`)
+    unless `write_state` finds the writer gone: clearing a running writer's flags would let a
+    second writer in beside it."""
+    import ctypes
+    import h5py
+    from .errors import RunFileError
+    from .opening import _hdf5_library
+    path = os.fspath(path)
+    state, detail = write_state(path)
+    if state != "crashed":
+        raise RunFileError(f"run file '{path}' is not a crashed writer's ({state}: {detail}); "
+                           "its write flags are left as they are")
+    lib = _hdf5_library()
+    lib.H5Pset.argtypes = [ctypes.c_int64, ctypes.c_char_p, ctypes.c_void_p]
+    lib.H5Pset.restype = ctypes.c_int
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    flag = ctypes.c_bool(True)
+    if lib.H5Pset(fapl.id, b"clear_status_flags", ctypes.byref(flag)) < 0:
+        raise RunFileError(f"run file '{path}': this HDF5 library cannot clear status flags")
+    h5py.h5f.open(os.fsencode(path), h5py.h5f.ACC_RDWR, fapl=fapl).close()
+    if superblock_flags(path):
+        raise RunFileError(f"run file '{path}': its write flags are still set after clearing")

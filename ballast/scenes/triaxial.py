@@ -629,7 +629,9 @@ def recover_description(path):
     """Write the test description (root attribute ``triaxial_test``) of run file ``path`` from
     its latest checkpoint, for a run killed before it could (SIGKILL, a power cut: an
     interrupted `Triaxial.run` writes its own); returns the description (a dict). Cycles after
-    the last history sample read as incomplete (`analysis.triaxial.cycles`).
+    the last history sample read as incomplete (`analysis.triaxial.cycles`). The write flags
+    a killed writer leaves set are cleared first (`ballast.runfile.clear_crashed`, refused
+    while the writer runs).
 
     >>> recover_description("killed_run.h5")["t0"]      # doctest: +SKIP
     0.1239
@@ -651,6 +653,8 @@ def recover_description(path):
     t_seat = float(servo["t0"])
     info.update(t_seat=t_seat, t_consolidated=t_seat + float(info["consolidation_time"]),
                 t0=t_seat + float(info["consolidation_time"]) + float(info["ramp_time"]))
+    if runfile.write_state(path)[0] == "crashed":
+        runfile.clear_crashed(path)       # a killed writer's flags bar every write open
     runfile.write_test_attribute(path, runfile.TRIAXIAL_TEST, info)
     return info
 
