@@ -417,12 +417,18 @@ def main():
                     help="run the K-th of N shares of the sweep's grid (N processes)")
     ap.add_argument("--full", action="store_true", help="the 300 x 600 mm specimen")
     ap.add_argument("--diameter", type=float, default=None, help="[m], height 2x")
+    ap.add_argument("--tamp", default=None, metavar="PRESSURE,FREQUENCY,CYCLES",
+                    help="compact each lift with the tamper of triaxial.tamp_lift "
+                         "([Pa], [Hz], count); default: poured lifts")
     ap.add_argument("--out", default=os.path.join(HERE, "..", "examples",
                                                   "calibrate_triaxial_sweep-runs"))
     a = ap.parse_args()
     a.spec = dict(FULL if a.full else REDUCED)
     if a.diameter:
         a.spec.update(diameter=a.diameter, height=2 * a.diameter)
+    if a.tamp:
+        p, f, c = (float(v) for v in a.tamp.split(","))
+        a.spec["tamp"] = dict(pressure=p, frequency=f, cycles=c)
     os.makedirs(a.out, exist_ok=True)
     if not (a.convergence or a.stiffness or a.sweep or a.time_step or a.strength):
         ap.error("choose --convergence, --stiffness, --time-step, --strength and/or --sweep")

@@ -389,11 +389,68 @@ def _concat(a, b):
     return {k: np.concatenate([a[k], b[k]]) for k in a}
 
 
+def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure, frequency,
+              cycles, dt_factor=0.2, seed=1, progress=False):
+    """Compact the stones of ``state`` in ``mould`` (a `Cylinder`) as the laboratory's
+    vibratory hammer compacts each lift: a tamper (a plane at the stones' top, the mould's
+    full section) pressed by the cyclic box's `ForceServo` with a force that cycles between
+    0.1 and 1 times ``pressure`` [Pa] over the section, ``cycles`` times at ``frequency``
+    [Hz], with the stones' own ``material`` and ``contact_law`` (the rock's: the fabric is made
+    under the contact stiffness it will carry its load with); then the tamper is lifted and
+    ``state`` read back. The servo's gains are `build`'s (`servo_settings`, `servo_speed_cap`,
+    the Hertz platen stiffness at the mean load per top stone)."""
+    import ballast
+    from ..materials import damping_ratio_from_restitution
+    from ..scene import STANDARD_GRAVITY
+    from .cyclic_box import ForceServo, SinusoidLoad, _wall_kn
+    from .specimen import build_scene, stable_dt
+    if not (pressure > 0 and frequency > 0 and int(cycles) >= 1):
+        raise InputError(f"tamping: expected pressure > 0 [Pa], frequency > 0 [Hz] and cycles "
+                         f">= 1, got {pressure!r}, {frequency!r}, {cycles!r}", None, None,
+                         "tamp")
+    sc = build_scene(mould, material, wall_material, contact_law, STANDARD_GRAVITY)
+    handle = kind.add(sc, state, "ballast")
+    x, r = kind.solid_spheres(state)
+    z_top = float(np.max(x[:, 2] + r)) + 1e-4
+    sc.add_plane(point=(0, 0, z_top), normal=(0, 0, -1), material="wall", name="tamper")
+    dt = stable_dt(None, sc, dt_factor)
+    sim = ballast.Simulation(sc, seed=seed, dt=dt, progress=False)
+    area = math.pi * mould.radius ** 2
+    d50 = float(np.median(kind.bounding_diameters(state)))
+    n_top = max(area / (d50 * d50), 1.0)
+    program = SinusoidLoad(0.55 * pressure * area, 0.45 * pressure * area, float(frequency))
+    if contact_law == "hertz":
+        kn = platen_stiffness(material, wall_material, float(np.mean(r)),
+                              program.mean / n_top)
+    else:
+        kn = _wall_kn(sc, material, wall_material)
+    every = servo_settings(frequency, dt)
+    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
+    m_mean = float(material["density"]) * float(np.mean(kind.volumes(state))
+                                                if kind.name == "clump" else
+                                                np.mean(4 / 3 * np.pi * r ** 3))
+    servo = ForceServo("tamper", program, kn=kn, every=every, alpha=1.0,
+                       v_max=servo_speed_cap(program.maximum, n_top, kn, every * dt),
+                       layers=1.0, cn=2 * zeta * math.sqrt(m_mean * kn), incremental=True,
+                       record=False)
+    sim.add(servo)
+    chunk = max(int(0.005 / dt), 1)
+    while servo.t0 is None:
+        if sim.time > 0.5:
+            raise InputError("tamping: the tamper did not seat on the lift within 0.5 s", None,
+                             None, "tamp")
+        sim.run(steps=chunk, progress=False)
+    sim.run(steps=int(math.ceil(int(cycles) / float(frequency) / dt)), progress=progress)
+    kind.read(sim, state, handle)
+    return state
+
+
 def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None,
                      gradation="uow_triaxial", scale=1.0, layers=4, porosity_target=0.42,
                      compaction_friction=0.1, cc=0.3, kind=None, seed=1, local_damping=0.3,
                      dt_factor=0.2, contact_law=None, segments=32, cache=None,
-                     restart=False, placement_stiffness=PLACEMENT_STIFFNESS, progress=False):
+                     restart=False, placement_stiffness=PLACEMENT_STIFFNESS, tamp=None,
+                     progress=False):
     """A cylindrical specimen (``diameter`` x ``height`` [m]) built in ``layers`` compacted
     lifts (module text); returns a `ballast.scenes.specimen.Specimen` in a `Cylinder` region
     centred on the z axis, floor at z = 0.
@@ -410,6 +467,9 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
     packing is set by the stones' geometry and the compaction friction, not by their
     stiffness, and the rock's stiffness would cost 2-10x more steps; the test's consolidation
     then settles the specimen once more with the rock's own law.
+    ``tamp``: None (poured lifts), or a dict ``pressure`` [Pa], ``frequency`` [Hz], ``cycles``:
+    each lift is compacted by `tamp_lift` after it settles (the laboratory's vibratory
+    hammer), at the stones' own friction and the rock's law.
     """
     from .gradation import get_gradation, sample_diameters
     from .kinds import kind_from_dict
@@ -434,6 +494,10 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
                 compaction_friction=compaction_friction, cc=cc, seed=seed,
                 local_damping=local_damping, dt_factor=dt_factor, contact_law=contact_law,
                 segments=segments, kind=kind.to_meta())
+    if tamp is not None:
+        tamp = {k: float(tamp[k]) for k in ("pressure", "frequency", "cycles")}
+        meta["tamp"] = tamp
+    rock, rock_wall, rock_law = material, dict(wall_material or material), contact_law
     if contact_law == "hertz":
         # placement with a soft linear law (docstring); the rock's E and nu are the test's
         meta["placement_stiffness"] = float(placement_stiffness)
@@ -479,6 +543,10 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
         _run_stage(mould, kind, state, compact, wall_material, contact_law, dt_factor,
                    local_damping, int((1.5 * fall + settle) / dt), seed, progress,
                    STANDARD_GRAVITY)
+        if tamp is not None:
+            tamp_lift(mould, kind, state, rock, rock_wall, rock_law, tamp["pressure"],
+                      tamp["frequency"], int(tamp["cycles"]), dt_factor, seed)
+            kind.rest(state)
         # the next lift goes above the tops of this one's stones
         cx = kind.centroids(state)
         top = float(np.max(cx[:, 2] + 0.5 * kind.bounding_diameters(state)))

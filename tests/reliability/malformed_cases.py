@@ -627,7 +627,9 @@ def _study_cases():
     table = [
         ("unknown-table", [(("foo",), {"a": 1})], "foo"),
         ("missing-specimen", [(SP, _DEL)], "specimen"),
-        ("missing-materials", [(("materials",), _DEL)], "materials"),
+        # a box study without [materials] or without its stones takes the calibrated set
+        # (ballast.scenes.study.box_defaults): read, not refused
+        ("missing-materials", [(("materials",), _DEL)], None),
         ("specimen-unknown-key", [(SP + ("colour",), 1)], "colour"),
         ("cc-2", [(SP + ("cc",), 2.0)], "cc"),
         ("cc-string", [(SP + ("cc",), "dense")], "cc"),
@@ -643,7 +645,7 @@ def _study_cases():
         ("density-negative", [(MB + ("density",), -1.0)], "density"),
         ("density-1e-320", [(MB + ("density",), 1e-320)], "density"),
         ("material-unknown-key", [(MB + ("colour",), 1)], "colour"),
-        ("ballast-missing", [(MB, _DEL)], "ballast"),
+        ("ballast-missing", [(MB, _DEL)], None),
         ("load-type", [(L + ("type",), "magic")], "type"),
         ("load-frequency-negative", [(L + ("frequency",), -5.0)], "frequency"),
         ("load-mean-nan", [(L + ("mean",), float("nan"))], "mean"),
