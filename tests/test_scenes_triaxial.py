@@ -197,6 +197,24 @@ def test_killed_test_gets_its_description_from_the_checkpoint(test_run, tmp_path
                                   at.cycles(test_run[2])["permanent_axial_strain"].values)
 
 
+def test_tamper_applies_its_pressure_and_compacts_the_lift():
+    # layered_specimen(tamp=...): each lift is tamped by a force servo cycling 0.1-1 x the
+    # pressure; it applies that program to within the servo criterion of every test here
+    # (RMS(F - L) at most 2.5 % of the range, the 5 % of the amplitude; measured
+    # 0.44 %), and the poured lift comes down under it, by less than one stone (measured
+    # 11.2 mm at d50 = 26.6 mm: a lift of 3.8 d50 compacting by 11 %)
+    sp = tx.layered_specimen(material=MAT, wall_material=WALL, seed=1, diameter=0.1,
+                             height=0.1, scale=0.7, layers=1, cc=0.3, porosity_target=0.4,
+                             compaction_friction=0.1,
+                             tamp=dict(pressure=30e3, frequency=20, cycles=3))
+    (lift,) = sp.meta["tamped"]
+    assert lift["tracking"] <= 0.025, lift
+    assert 0 < lift["settlement"] < sp.d50, lift
+    assert sp.meta["tamp"] == dict(pressure=30e3, frequency=20.0, cycles=3.0)
+    with pytest.raises(InputError, match="tamping"):
+        tx.tamp_lift(None, None, None, MAT, WALL, "linear", -1.0, 20.0, 3)
+
+
 def test_study_overrides():
     study = read_study(EXAMPLE)
     apply_overrides(study, ["triaxial.frequency=20", "triaxial.confining_pressure=30e3",

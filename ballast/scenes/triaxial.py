@@ -398,7 +398,11 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
     [Hz], with the stones' own ``material`` and ``contact_law`` (the rock's: the fabric is made
     under the contact stiffness it will carry its load with); then the tamper is lifted and
     ``state`` read back. The servo's gains are `build`'s (`servo_settings`, `servo_speed_cap`,
-    the Hertz platen stiffness at the mean load per top stone)."""
+    the Hertz platen stiffness at the mean load per top stone).
+
+    Returns a dict: ``settlement`` [m], how far the lift's top came down (its highest stone
+    top before, against the tamper's lowest position); ``tracking``, RMS(F - L) over the
+    cycles / (max L - min L) [1], how closely the tamper applied its pressure."""
     import ballast
     from ..materials import damping_ratio_from_restitution
     from ..scene import STANDARD_GRAVITY
@@ -432,7 +436,7 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
     servo = ForceServo("tamper", program, kn=kn, every=every, alpha=1.0,
                        v_max=servo_speed_cap(program.maximum, n_top, kn, every * dt),
                        layers=1.0, cn=2 * zeta * math.sqrt(m_mean * kn), incremental=True,
-                       record=False)
+                       record=True)
     sim.add(servo)
     chunk = max(int(0.005 / dt), 1)
     while servo.t0 is None:
@@ -440,9 +444,22 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
             raise InputError("tamping: the tamper did not seat on the lift within 0.5 s", None,
                              None, "tamp")
         sim.run(steps=chunk, progress=False)
-    sim.run(steps=int(math.ceil(int(cycles) / float(frequency) / dt)), progress=progress)
+    low = z_top
+    n_left = int(math.ceil(int(cycles) / float(frequency) / dt))
+    while n_left > 0:
+        n = min(chunk, n_left)
+        sim.run(steps=n, progress=False)
+        n_left -= n
+        low = min(low, _plane_height(sim, "tamper"))
     kind.read(sim, state, handle)
-    return state
+    _, L, F = servo.tracking()
+    track = float(np.sqrt(np.mean((F - L) ** 2)) / (L.max() - L.min())) if L.size else float("nan")
+    return {"settlement": z_top - low, "tracking": track}
+
+
+def _plane_height(sim, name):
+    """Height [m] of the horizontal plane wall ``name`` now."""
+    return float(sim.walls[name].position[2])
 
 
 def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None,
@@ -525,6 +542,7 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
     g_eff = STANDARD_GRAVITY[2] * -(1 - local_damping)
     state, top = None, 0.0
     dt = None
+    tamped = []
     for k, idx in enumerate(lift):
         st = {key: v[idx] for key, v in st_all.items()}
         bd = kind.bounding_diameters(st)
@@ -544,8 +562,9 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
                    local_damping, int((1.5 * fall + settle) / dt), seed, progress,
                    STANDARD_GRAVITY)
         if tamp is not None:
-            tamp_lift(mould, kind, state, rock, rock_wall, rock_law, tamp["pressure"],
-                      tamp["frequency"], int(tamp["cycles"]), dt_factor, seed)
+            tamped.append(tamp_lift(mould, kind, state, rock, rock_wall, rock_law,
+                                    tamp["pressure"], tamp["frequency"], int(tamp["cycles"]),
+                                    dt_factor, seed))
             kind.rest(state)
         # the next lift goes above the tops of this one's stones
         cx = kind.centroids(state)
@@ -557,6 +576,9 @@ def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None
                local_damping, int(settle / dt), seed, progress, STANDARD_GRAVITY)
     x, r = kind.solid_spheres(state)
     sp = Specimen(x, r, region, float(height), 0.0, meta)
+    if tamped:
+        # how each lift took its tamping (`tamp_lift`'s report), kept beside the specimen
+        sp.meta["tamped"] = tamped
     if not sphere:
         sp.kind, sp.particles = kind, state
     d50 = sp.d50
