@@ -115,20 +115,13 @@ def read_study(path):
 
 def box_defaults(study):
     """A cyclic box (or sand) study without [materials.ballast] takes the calibrated set
-    (`ballast.scenes.triaxial.CALIBRATED`, its one owner, through
-    `cyclic_box.calibrated_materials`): latite basalt stones under Hertz-Mindlin, steel box
+    (`ballast.scenes.triaxial.CALIBRATED`, its one owner): latite basalt stones under
+    Hertz-Mindlin, steel box
     and sleeper, and, unless ``specimen.kind`` is given, the calibrated clumps; its bed is
     then compacted (`cyclic_box.compacted_bed`, ``specimen.compaction_friction`` and
     ``porosity_target`` default to its own). Filled in here so that ``--set
     materials.ballast.friction=0.6`` finds them. Returns the study."""
-    from .cyclic_box import calibrated_kind, calibrated_materials
-    m = study.setdefault("materials", {})
-    if "ballast" not in m:
-        d = calibrated_materials()
-        m["ballast"] = d["ballast"]
-        m.setdefault("wall", d["wall"])
-        study.setdefault("specimen", {}).setdefault("kind", calibrated_kind())
-    return study
+    return _calibrated_defaults(study)
 
 
 def triaxial_defaults(study):
@@ -137,6 +130,12 @@ def triaxial_defaults(study):
     materials and, unless ``specimen.kind`` is given, the stone shape; filled in here so that
     ``--set materials.ballast.friction=0.6`` finds them. A study that gives its own stones
     keeps them (and spheres unless it names a kind). Returns the study."""
+    return _calibrated_defaults(study)
+
+
+def _calibrated_defaults(study):
+    """The study's [materials] and stone kind from the calibrated set where it gives no
+    stones (`box_defaults`, `triaxial_defaults`)."""
     from .triaxial import default_kind, default_materials
     m = study.setdefault("materials", {})
     if "ballast" not in m:
