@@ -404,9 +404,8 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
     top before, against the tamper's lowest position); ``tracking``, RMS(F - L) over the
     cycles / (max L - min L) [1], how closely the tamper applied its pressure."""
     import ballast
-    from ..materials import damping_ratio_from_restitution
     from ..scene import STANDARD_GRAVITY
-    from .cyclic_box import ForceServo, SinusoidLoad, _wall_kn
+    from .cyclic_box import ForceServo, SinusoidLoad
     from .specimen import build_scene, stable_dt
     if not (pressure > 0 and frequency > 0 and int(cycles) >= 1):
         raise InputError(f"tamping: expected pressure > 0 [Pa], frequency > 0 [Hz] and cycles "
@@ -423,20 +422,13 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
     d50 = float(np.median(kind.bounding_diameters(state)))
     n_top = max(area / (d50 * d50), 1.0)
     program = SinusoidLoad(0.55 * pressure * area, 0.45 * pressure * area, float(frequency))
-    if contact_law == "hertz":
-        kn = platen_stiffness(material, wall_material, float(np.mean(r)),
-                              program.mean / n_top)
-    else:
-        kn = _wall_kn(sc, material, wall_material)
+    kn, cn = _platen_gains(sc, contact_law, material, wall_material, r,
+                           kind.volumes(state) if kind.name == "clump" else None,
+                           program.mean / n_top)
     every = servo_settings(frequency, dt)
-    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
-    m_mean = float(material["density"]) * float(np.mean(kind.volumes(state))
-                                                if kind.name == "clump" else
-                                                np.mean(4 / 3 * np.pi * r ** 3))
     servo = ForceServo("tamper", program, kn=kn, every=every, alpha=1.0,
                        v_max=servo_speed_cap(program.maximum, n_top, kn, every * dt),
-                       layers=1.0, cn=2 * zeta * math.sqrt(m_mean * kn), incremental=True,
-                       record=True)
+                       layers=1.0, cn=cn, incremental=True, record=True)
     sim.add(servo)
     chunk = max(int(0.005 / dt), 1)
     while servo.t0 is None:
@@ -450,16 +442,29 @@ def tamp_lift(mould, kind, state, material, wall_material, contact_law, pressure
         n = min(chunk, n_left)
         sim.run(steps=n, progress=False)
         n_left -= n
-        low = min(low, _plane_height(sim, "tamper"))
+        low = min(low, float(sim.walls["tamper"].position[2]))
     kind.read(sim, state, handle)
     _, L, F = servo.tracking()
     track = float(np.sqrt(np.mean((F - L) ** 2)) / (L.max() - L.min())) if L.size else float("nan")
     return {"settlement": z_top - low, "tracking": track}
 
 
-def _plane_height(sim, name):
-    """Height [m] of the horizontal plane wall ``name`` now."""
-    return float(sim.walls[name].position[2])
+def _platen_gains(sc, contact_law, material, wall_material, r, clump_volumes, force):
+    """``(kn, cn)`` of a servo-driven platen on the stones of scene ``sc`` (radii ``r``;
+    ``clump_volumes``: the clumps' volumes, None for single spheres): with Hertz-Mindlin
+    ``kn`` is the tangent stiffness of a platen contact at ``force`` [N] (`platen_stiffness`),
+    else the linear wall contact's; ``cn`` the dashpot of the mean stone's mass (a member's
+    contacts are damped with its clump's mass, docs/clumps.md) at the stones' restitution."""
+    from ..materials import damping_ratio_from_restitution
+    from .cyclic_box import _wall_kn
+    if contact_law == "hertz":
+        kn = platen_stiffness(material, wall_material, float(np.mean(r)), force)
+    else:
+        kn = _wall_kn(sc, material, wall_material)
+    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
+    vol = clump_volumes if clump_volumes is not None else 4 / 3 * np.pi * r ** 3
+    m_mean = float(np.mean(material["density"] * vol))
+    return kn, 2 * zeta * math.sqrt(m_mean * kn)
 
 
 def layered_specimen(diameter=0.3, height=0.6, material=None, wall_material=None,
@@ -779,8 +784,7 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
     the mean cycle load (`platen_stiffness`).
     """
     import ballast
-    from ..materials import damping_ratio_from_restitution
-    from .cyclic_box import ForceServo, _wall_kn
+    from .cyclic_box import ForceServo
     from .specimen import stable_dt
     contact_law = contact_law_of(material, contact_law)
     R = specimen.region.radius
@@ -799,13 +803,12 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
                              progress=progress, **dict(simulation or {}))
     area = math.pi * R * R
     n_plat = area / (d50 * d50)                # about one contact per stone on the platen
-    if contact_law == "hertz":
-        mean_load = area * (float(confining_pressure)
-                            + 0.5 * (float(deviator_min) + float(deviator_max)))
-        kn = platen_stiffness(material, wall_material or material, float(np.mean(r)),
-                              mean_load / n_plat)
-    else:
-        kn = _wall_kn(sc, material, wall_material or material)
+    mean_load = area * (float(confining_pressure)
+                        + 0.5 * (float(deviator_min) + float(deviator_max)))
+    clumps = getattr(specimen, "kind", None) is not None and specimen.kind.name == "clump"
+    kn, cn = _platen_gains(sc, contact_law, material, wall_material or material, r,
+                           specimen.kind.volumes(specimen.particles) if clumps else None,
+                           mean_load / n_plat)
     layers = max(z_top / d50, 1.0)
     # the contact stiffness as a modulus: kn / d50 [Pa]; its wave speed sets the consolidation
     rho_b = float(material["density"]) * (1 - specimen.porosity)
@@ -824,14 +827,6 @@ def build(specimen, material, wall_material, confining_pressure, deviator_min, d
         # one mean contact overlap at the peak load per update: faster, the platen would
         # overrun its contacts within one update; slower, it caps a yielding specimen's flow
         v_max = servo_speed_cap(program.maximum, n_plat, kn, servo_every * dt)
-    zeta = damping_ratio_from_restitution(float(material.get("restitution", 0.5)))
-    if getattr(specimen, "kind", None) is not None and specimen.kind.name == "clump":
-        # a member's contacts are damped with its clump's mass (docs/clumps.md)
-        vol = specimen.kind.volumes(specimen.particles)
-    else:
-        vol = 4 / 3 * np.pi * r ** 3
-    m_mean = float(np.mean(material["density"] * vol))
-    cn = 2 * zeta * math.sqrt(m_mean * kn)
     servo = ForceServo("top_platen", program, kn=kn, every=servo_every, alpha=alpha,
                        v_max=v_max, layers=layers, cn=cn, incremental=True, record=False)
     bands = 5 if bands is None else int(bands)
