@@ -114,10 +114,11 @@ def specimen(kind, materials, spec, seed, out):
     return sp, time.process_time() - t
 
 
-def run_point(sp, materials, cycles, path, seed=1, dt_factor=None, condition=None):
+def run_point(sp, materials, cycles, path, seed=1, dt_factor=None, condition=None,
+              duration=None):
     """Run the calibration condition (or ``condition``: `CONDITION`'s keys) on specimen
-    ``sp``, at ``dt_factor`` of the stability limit (None: `build`'s default); a dict of the
-    results."""
+    ``sp``, at ``dt_factor`` of the stability limit (None: `build`'s default), for ``cycles``
+    cycles (or ``duration`` [s] of loading, `Triaxial.run`); a dict of the results."""
     from ballast.scenes import triaxial as tx
     import analysis.triaxial as at
     t0 = time.process_time()
@@ -125,7 +126,7 @@ def run_point(sp, materials, cycles, path, seed=1, dt_factor=None, condition=Non
     test = tx.build(sp, materials["ballast"], materials["wall"], cycles=cycles, seed=seed,
                     consolidation_time=CONSOLIDATION, ramp_time=RAMP,
                     **dict(CONDITION, **(condition or {})), **extra)
-    test.run(path, frames_per_cycle=1)
+    test.run(path, frames_per_cycle=1, duration=duration)
     cpu = time.process_time() - t0
     c = at.cycles(path)
     ea = c["permanent_axial_strain"].values
@@ -141,7 +142,7 @@ def run_point(sp, materials, cycles, path, seed=1, dt_factor=None, condition=Non
                 eps_targets={str(k): v for k, v in eps.items()},
                 objective=objective(ea),
                 M_r=float(np.nanmean(mr[1:])) if len(mr) > 1 else float(mr[0]),
-                tracking_max=float(np.nanmax(c["tracking_error"].values)),
+                tracking_max=float(np.nanmax(c["tracking_error"].values, initial=np.nan)),
                 cpu_s=cpu, cpu_per_cycle=cpu / max(len(ea), 1))
 
 
@@ -266,15 +267,17 @@ def time_steps(a, out):
     return rows
 
 
-#: the strength probe: the deviator raised from q_min to PROBE_Q [Pa] over half a period of
-#: PROBE_F [Hz] (0.5 s: slow against the specimen's 1e-4 s wave crossing), at sigma3' 60 kPa
-PROBE_Q = 1.2e6
-PROBE_F = 1.0
+#: the strength probe: the deviator raised from q_min to PROBE_RATIO x sigma3' at the mean
+#: loading rate of the calibration condition's rise, PROBE_RATE = 2 (q_max - q_min) f [Pa/s]
+#: (a probe at 2.5x that rate read 3.7x more deviator at 0.5 % strain on the 90 mm specimen:
+#: the strain lags the load, so the rate must be the test's), as the rising half of one
+#: cycle, and the run stopped there. 25 sigma3' mobilises asin(25 / 27) = 67.8 deg, above
+#: every laboratory condition (sigma3' 10 kPa, q 230 kPa: 66.9 deg)
+PROBE_RATIO = 25.0
+PROBE_RATE = 2 * (CONDITION["deviator_max"] - CONDITION["deviator_min"]) * CONDITION["frequency"]
 #: axial strains [1] at which the probe reads the deviator (stress-controlled, it cannot pass
 #: the peak: the strain runs away there)
 PROBE_STRAINS = (0.005, 0.01, 0.02, 0.05)
-
-
 def probe_strength(path, sigma3):
     """Deviator q [Pa] at each `PROBE_STRAINS` axial strain of a strength-probe run, and the
     friction angle it mobilises, phi = asin(q / (q + 2 sigma3')) [deg]; NaN where the strain
@@ -301,32 +304,37 @@ def probe_strength(path, sigma3):
 
 
 def strength(a, out):
-    """The strength probe (`PROBE_Q`, `PROBE_F`) for each point of ``--points`` (friction,
-    rolling friction pairs) on one specimen: how much shear the specimen carries before it
-    flows, against the q_max of the laboratory conditions (230 and 370 kPa at sigma3' 60 kPa
-    mobilise 41 and 49 deg; fresh ballast 64.5 deg in direct shear, ballast.md 2.2)."""
+    """The strength probe (`PROBE_RATIO`, `PROBE_RATE`) at each ``--confining`` sigma3' for each
+    point of ``--points`` (friction, rolling friction pairs) on one specimen: how much shear
+    the specimen carries before it flows, against the q_max of the laboratory conditions
+    (q 230 kPa at sigma3' 60 / 30 / 10 kPa mobilises 41 / 52.5 / 66.9 deg, 370 kPa at 60 kPa
+    49 deg; fresh ballast 64.5 deg in direct shear, ballast.md 2.2)."""
     from ballast.scenes.triaxial import default_kind
     rows = []
     mats0 = _materials(a)
     sp, cpu_sp = specimen(default_kind(), mats0, a.spec, a.seed, out)
-    s3 = CONDITION["confining_pressure"]
-    print(f"strength probe: q {CONDITION['deviator_min'] / 1e3:g} -> {PROBE_Q / 1e3:g} kPa in "
-          f"{0.5 / PROBE_F:g} s at sigma3' {s3 / 1e3:g} kPa; q [kPa] (phi [deg]) at axial "
-          f"strain " + ", ".join(f"{100 * s:g} %" for s in PROBE_STRAINS))
-    for pt in a.points:
-        mu, mur = (float(v) for v in pt.split(","))
-        mats = copy.deepcopy(mats0)
-        mats["ballast"].update(friction=mu, rolling_friction=mur)
-        path = os.path.join(out, f"strength_{mu:g}_{mur:g}_s{a.seed}.h5")
-        r = run_point(sp, mats, 1, path, a.seed, dt_factor=a.dt_factor_probe,
-                      condition=dict(deviator_max=PROBE_Q, frequency=PROBE_F))
-        r.update(probe_strength(path, s3), point=dict(friction=mu, rolling_friction=mur),
-                 specimen_cpu_s=cpu_sp)
-        rows.append(r)
-        _save(out, f"strength_s{a.seed}", rows)
-        print(f"  friction {mu:g}, rolling friction {mur:g}: " + ", ".join(
-            f"{r[f'q_at_{s:g}'] / 1e3:.0f} ({r[f'phi_at_{s:g}']:.1f})" for s in PROBE_STRAINS)
-            + f"; {r['cpu_s']:.0f} CPU s", flush=True)
+    print(f"strength probe: q {CONDITION['deviator_min'] / 1e3:g} kPa -> {PROBE_RATIO:g} "
+          f"sigma3' at {PROBE_RATE / 1e6:g} MPa/s; q [kPa] (phi [deg]) at axial strain "
+          + ", ".join(f"{100 * s:g} %" for s in PROBE_STRAINS))
+    for s3 in a.confining:
+        for pt in a.points:
+            mu, mur = (float(v) for v in pt.split(","))
+            mats = copy.deepcopy(mats0)
+            mats["ballast"].update(friction=mu, rolling_friction=mur)
+            path = os.path.join(out, f"strength_{mu:g}_{mur:g}_c{s3 / 1e3:g}_s{a.seed}.h5")
+            q1 = PROBE_RATIO * s3
+            rise = (q1 - CONDITION["deviator_min"]) / PROBE_RATE
+            r = run_point(sp, mats, 1, path, a.seed, dt_factor=a.dt_factor_probe,
+                          condition=dict(confining_pressure=s3, deviator_max=q1,
+                                         frequency=0.5 / rise), duration=rise)
+            r.update(probe_strength(path, s3), point=dict(friction=mu, rolling_friction=mur),
+                     confining_pressure=s3, specimen_cpu_s=cpu_sp)
+            rows.append(r)
+            _save(out, f"strength_s{a.seed}", rows)
+            print(f"  sigma3' {s3 / 1e3:g} kPa, friction {mu:g}, rolling friction {mur:g}: "
+                  + ", ".join(f"{r[f'q_at_{s:g}'] / 1e3:.0f} ({r[f'phi_at_{s:g}']:.1f})"
+                              for s in PROBE_STRAINS)
+                  + f"; {r['cpu_s']:.0f} CPU s", flush=True)
     return rows
 
 
@@ -404,6 +412,9 @@ def main():
     ap.add_argument("--strength", action="store_true")
     ap.add_argument("--points", nargs="+", default=["0.7,0.3"],
                     help="--strength: friction,rolling_friction pairs")
+    ap.add_argument("--confining", type=float, nargs="+",
+                    default=[CONDITION["confining_pressure"]],
+                    help="--strength: sigma3' [Pa] of the probes")
     ap.add_argument("--dt-factor-probe", type=float, default=None)
     ap.add_argument("--dt-factors", nargs="+", default=["0.2", "0.2+", "0.1", "0.4"],
                     help="fractions of the stability limit for --time-step ('+': x1.001)")

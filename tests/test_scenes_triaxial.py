@@ -175,6 +175,28 @@ def test_interrupted_test_keeps_its_description(specimen, test_run, tmp_path):
                                   full["permanent_axial_strain"].values[:2])
 
 
+def test_duration_stops_the_test_within_a_cycle(specimen, test_run, tmp_path):
+    # the strength probe's cut: 1.5 of 4 cycles. The run ends within one history sample of
+    # t0 + duration (the end falls on whole samples), cycle 1 reads complete and bitwise that
+    # of the uncut test, cycle 2 incomplete; a duration beyond the cycles is refused before
+    # anything runs
+    import analysis.triaxial as at
+    sp = specimen[0]
+    t = tx.build(sp, MAT, WALL, SIGMA3, 5e3, 25e3, 40.0, cycles=4)
+    with pytest.raises(InputError, match="duration") as e:
+        t.run(str(tmp_path / "bad.h5"), duration=5 / 40)
+    assert e.value.field == "duration" and t.sim.step == 0
+    path = t.run(str(tmp_path / "cut.h5"), duration=1.5 / 40)
+    info = at.test_info(path)
+    end = float(at.axial_strain(path)["time"].values[-1])
+    sample = t.record.data["history_every"] * t.sim.dt
+    assert 0 <= end - (info["t0"] + 1.5 / 40) < sample + 1e-12
+    c = at.cycles(path)
+    assert c["complete"].values.tolist()[:2] == [True, False]
+    np.testing.assert_array_equal(c["permanent_axial_strain"].values[:1],
+                                  at.cycles(test_run[2])["permanent_axial_strain"].values[:1])
+
+
 def test_killed_test_gets_its_description_from_the_checkpoint(test_run, tmp_path):
     # a run killed before its end writes no description (SIGKILL); recover_description
     # rebuilds it from the latest checkpoint: the same times and settings as the finished

@@ -626,9 +626,13 @@ class Triaxial:
         return 1.0 / self.program.frequency
 
     def run(self, path, samples_per_cycle=50, frames_per_cycle=4, consolidation_frames=10,
-            progress=None):
+            progress=None, duration=None):
         """Seat the platen, consolidate, ramp and run ``cycles`` load cycles into run file
         ``path``; then store the test description in its root attribute ``triaxial_test``.
+
+        ``duration`` [s]: stop that long after the first cycle's start instead (at most
+        ``cycles`` periods; a strength probe needs only the rising half of its one cycle, and
+        `analysis.triaxial.cycles` reads the cut cycle as incomplete).
 
         History samples fall on servo updates (the recorded target is that step's); frames
         (with contacts: the lateral stress is measured from them) ``frames_per_cycle`` per
@@ -636,6 +640,12 @@ class Triaxial:
         test (`restart`) goes on with the sampling it had (the arguments are then not used)."""
         import ballast
         sim = self.sim
+        load_time = self.cycles * self.period
+        if duration is not None:
+            if not 0 < duration <= load_time:
+                raise InputError(f"expected 0 < duration <= cycles x period = {load_time:g} s,"
+                                 f" got {duration!r}", None, None, "duration")
+            load_time = float(duration)
         if self.record is None:
             spc = int(round(self.period / sim.dt))
             q = self.servo.every
@@ -659,8 +669,7 @@ class Triaxial:
                 left = chunk - (sim.step - start) % chunk
                 if left == chunk:
                     if self.servo.t0 is not None:
-                        end = (self.servo.t0 + self.program.cycle_start
-                               + self.cycles * self.period)
+                        end = self.servo.t0 + self.program.cycle_start + load_time
                         rec["end_step"] = int(sim.step + int(math.ceil(
                             (end - sim.time) / sim.dt / hist)) * hist)
                         break
