@@ -24,7 +24,7 @@ table and writing ``--out``/NAME.json:
 Objective (stated once, `objective`): the RMS over the laboratory points reached (N = 10, 100)
 of the relative error of the permanent axial strain, ``J = sqrt(mean_k ((eps(N_k) -
 eps_lab(N_k)) / eps_lab(N_k))^2)``; in a run of fewer than 10 cycles, over every cycle run
-against the laboratory curve's ln N fit (`LAB_FIT`). The resilient modulus is printed beside
+against the laboratory curve's ln N fit (`CAL_FIT`). The resilient modulus is printed beside
 it (not fitted: it is the validation's, ballast.md 3.4 / dem-triaxial.md 3).
 
 Why not ``ballast sweep`` itself: its base must be a scene file (`ballast.sweep.spec` reads it
@@ -53,18 +53,19 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, ".."))
+sys.path.insert(0, HERE)
 
-#: the laboratory curve calibrated against: N -> permanent axial strain [1] (ballast.md 3.4)
-TARGET = {10: 0.010, 100: 0.025}
-#: the same curve as its fit over N = 1-1e3, eps_a = a + b ln N [1] (ballast.md 3.4: 0.43 +
-#: 0.420 ln N %, rms 0.26 % strain over the table), which gives a target at every N: the
-#: objective of runs too short to reach N = 10
-LAB_FIT = (0.0043, 0.00420)
+from triaxial_lab import LAB, LAB_FIT  # noqa: E402
+#: the laboratory curve calibrated against (`CONDITION`): N -> permanent axial strain [1]
+TARGET = {10: LAB[(60, 230, 5)][0] / 100, 100: LAB[(60, 230, 5)][1] / 100}
+#: the same curve as its fit over N = 1-1e3, eps_a = a + b ln N [1] (rms 0.26 % strain over
+#: the table), which gives a target at every N: the objective of runs too short for N = 10
+CAL_FIT = tuple(v / 100 for v in LAB_FIT[(60, 230, 5)])
 
 
 def lab_strain(n):
-    """The laboratory curve's permanent axial strain [1] at cycle ``n`` (`LAB_FIT`)."""
-    return LAB_FIT[0] + LAB_FIT[1] * math.log(n)
+    """The laboratory curve's permanent axial strain [1] at cycle ``n`` (`CAL_FIT`)."""
+    return CAL_FIT[0] + CAL_FIT[1] * math.log(n)
 #: its condition
 CONDITION = dict(confining_pressure=60e3, deviator_min=45e3, deviator_max=230e3,
                  frequency=5.0)

@@ -39,11 +39,8 @@ import time
 
 import numpy as np
 
-#: laboratory permanent axial strain [%] at N = 10, 100 (Sun et al. 2016, ballast.md 3.4):
-#: (sigma3' kPa, q_max kPa, f Hz) -> (eps at 10, eps at 100)
-LAB = {(60, 230, 5): (1.0, 2.5), (60, 230, 10): (1.0, 2.6), (60, 230, 20): (1.3, 3.5),
-       (30, 230, 5): (1.9, 3.7), (10, 230, 5): (4.2, 7.3), (60, 370, 5): (3.3, 5.2),
-       (60, 230, 40): (1.7, 3.9), (30, 230, 40): (1.8, 6.4)}
+from triaxial_lab import (FOULING, FOULING_CONDITION, LAB, LAB_CURVE, LAB_CURVE_N, LAB_FIT,
+                          MODULUS_BAND, lab_key)
 
 #: the reduced specimen of tests/test_scenes_triaxial.py
 REDUCED = {"specimen": dict(diameter=0.12, height=0.24, scale=0.7, layers=2, cc=0.3,
@@ -56,15 +53,8 @@ REDUCED = {"specimen": dict(diameter=0.12, height=0.24, scale=0.7, layers=2, cc=
            "triaxial": dict(confining_pressure=30e3, deviator_min=5e3, deviator_max=25e3)}
 
 
-#: the laboratory curves [%] at N = 1, 10, 100, 1000 (Sun et al. 2016, the table of
-#: ballast.md 3.4, digitised +-0.3 % strain): (sigma3' kPa, q_max kPa, f Hz) -> strains
-LAB_CURVE_N = (1, 10, 100, 1000)
-LAB_CURVE = {(60, 230, 5): (0.3, 1.0, 2.5, 3.4), (60, 230, 20): (0.3, 1.3, 3.5, 8.0),
-             (30, 230, 5): (0.2, 1.9, 3.7, 4.8), (10, 230, 5): (1.3, 4.2, 7.3, 11.3),
-             (60, 370, 5): (1.2, 3.3, 5.2, 6.4)}
-#: the ln N slopes b [% per ln N] of ballast.md 3.4's fits over N = 1-1e3 (None: not fitted)
-LAB_SLOPE = {(60, 230, 5): 0.420, (30, 230, 5): 0.651, (10, 230, 5): 1.431,
-             (60, 370, 5): 0.728, (60, 230, 20): None}
+#: the ln N slopes b [% per ln N] of the laboratory fits over N = 1-1e3 (None: not fitted)
+LAB_SLOPE = {k: (LAB_FIT[k][1] if k in LAB_FIT else None) for k in LAB_CURVE}
 #: the conditions of issue 16 item 3: name -> (sigma3' [Pa], q_min [Pa], q_max [Pa], f [Hz]);
 #: q_min 45 kPa in every test (the ram stays in contact, dem-triaxial.md 4). The first is the
 #: calibration condition, the others are predicted with its parameters
@@ -73,22 +63,6 @@ CONDITIONS = {"calibration": (60e3, 45e3, 230e3, 5.0), "sigma3_30": (30e3, 45e3,
               "f_20": (60e3, 45e3, 230e3, 20.0)}
 #: the order the laboratory gives (more strain first) at N = 10 and 100 (LAB_CURVE)
 LAB_ORDER = ("sigma3_10", "q_370", "sigma3_30", "f_20", "calibration")
-#: Tennakoon & Indraratna (2014), clay-fouled ballast, sigma3' 10 kPa, q 230 kPa, 20 Hz
-#: (ballast.md 4.2): VCI [%] -> strain ratio to clean at N = 100 from the ln N fits over
-#: N = 1-1e3 (VCI 10 has no fit: its ratio at N = 1e3 from the digitised table, 12.5 / 9.8)
-FOULING_CONDITION = (10e3, 45e3, 230e3, 20.0)
-FOULING = {0: 1.0, 10: 12.5 / 9.8, 25: (4.86 + 1.394 * 4.6052) / (2.44 + 0.994 * 4.6052),
-           50: (6.22 + 1.425 * 4.6052) / (2.44 + 0.994 * 4.6052)}
-#: published resilient modulus of fresh ballast [Pa]: 150-300 MPa rising with sigma3'
-#: (Aursudkij, McDowell & Collop 2009, sigma3' 10-60 kPa); 210-350 MPa from the UOW 1 Hz
-#: loops (dem-triaxial.md 3); the pass band of dem-triaxial.md: 150-350 MPa
-MODULUS_BAND = (150e6, 350e6)
-
-
-def lab_key(sigma3, q_max, f):
-    return (round(sigma3 / 1e3), round(q_max / 1e3), round(f))
-
-
 def matrix_runs(fouling):
     """The runs of `--matrix`: a list of (name, condition dict, VCI or None)."""
     runs = []
