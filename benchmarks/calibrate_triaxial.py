@@ -102,12 +102,23 @@ def objective(ea):
     return float(math.sqrt(np.mean(np.square(errs))))
 
 
+def kind_tag(kind):
+    """A file-name tag of a stone kind: ``sphere``, ``clump8``, and the keys that differ from
+    the calibrated kind (a shape of its own gets its own specimen cache and run files)."""
+    from ballast.scenes.triaxial import default_kind
+    if kind.get("type") == "sphere":
+        return "sphere"
+    return f"clump{kind['n_spheres']}" + "".join(
+        f"_{key}{kind[key]:g}" for key in sorted(kind)
+        if key not in ("type", "n_spheres") and kind[key] != default_kind().get(key))
+
+
 def specimen(kind, materials, spec, seed, out):
     """The reduced (or full) layered specimen of ``kind``, cached in ``out``."""
     from ballast.scenes import triaxial as tx
     from ballast.scenes.kinds import kind_from_dict
-    k = kind_from_dict(kind)
-    tag = "sphere" if k.name == "sphere" else f"clump{kind['n_spheres']}"
+    kind_from_dict(kind)                # a bad kind is refused before anything is built
+    tag = kind_tag(kind)
     cache = os.path.join(out, f"specimen_{tag}_d{spec['diameter']:g}_s{seed}.npz")
     t = time.process_time()
     sp = tx.layered_specimen(material=materials["ballast"], wall_material=materials["wall"],
@@ -228,7 +239,7 @@ def time_steps(a, out):
     rows = []
     print(f"time step ({a.cycles} cycles)\n" + HEADER + " | change eps_p(N) / M_r")
     mats = _materials(a)
-    sp, cpu_sp = specimen(default_kind(), mats, a.spec, a.seed, out)
+    sp, cpu_sp = specimen(a.kind, mats, a.spec, a.seed, out)
     ref = None
     done = {}
     if os.path.exists(os.path.join(out, "time_step.json")):
@@ -279,10 +290,15 @@ PROBE_RATE = 2 * (CONDITION["deviator_max"] - CONDITION["deviator_min"]) * CONDI
 #: axial strains [1] at which the probe reads the deviator (stress-controlled, it cannot pass
 #: the peak: the strain runs away there)
 PROBE_STRAINS = (0.005, 0.01, 0.02, 0.05)
+#: mobilised friction angles [deg] at which the probe reads the axial strain (a condition's
+#: q_max needs asin(q_max / (q_max + 2 sigma3')): 41 deg for the calibration condition, 66.9
+#: deg for sigma3' 10 kPa)
+PROBE_ANGLES = (45, 50, 55, 60, 65)
 def probe_strength(path, sigma3):
     """Deviator q [Pa] at each `PROBE_STRAINS` axial strain of a strength-probe run, and the
     friction angle it mobilises, phi = asin(q / (q + 2 sigma3')) [deg]; NaN where the strain
-    was not reached."""
+    was not reached. And the axial strain [1] when q first mobilises each `PROBE_ANGLES`
+    angle, ``eps_at_phi_<deg>``."""
     import analysis.triaxial as at
     import analysis.settlement as st
     info = at.test_info(path)
@@ -301,6 +317,10 @@ def probe_strength(path, sigma3):
         out[f"q_at_{s:g}"] = qs
         out[f"phi_at_{s:g}"] = (math.degrees(math.asin(qs / (qs + 2 * sigma3)))
                                 if np.isfinite(qs) else float("nan"))
+    for phi in PROBE_ANGLES:
+        sn = math.sin(math.radians(phi))
+        k = np.nonzero(q >= 2 * sigma3 * sn / (1 - sn))[0]
+        out[f"eps_at_phi_{phi}"] = float(e[k[0]]) if k.size else float("nan")
     return out
 
 
@@ -313,7 +333,8 @@ def strength(a, out):
     from ballast.scenes.triaxial import default_kind
     rows = []
     mats0 = _materials(a)
-    sp, cpu_sp = specimen(default_kind(), mats0, a.spec, a.seed, out)
+    sp, cpu_sp = specimen(a.kind, mats0, a.spec, a.seed, out)
+    tag = kind_tag(a.kind)
     print(f"strength probe: q {CONDITION['deviator_min'] / 1e3:g} kPa -> {PROBE_RATIO:g} "
           f"sigma3' at {PROBE_RATE / 1e6:g} MPa/s; q [kPa] (phi [deg]) at axial strain "
           + ", ".join(f"{100 * s:g} %" for s in PROBE_STRAINS))
@@ -322,7 +343,7 @@ def strength(a, out):
             mu, mur = (float(v) for v in pt.split(","))
             mats = copy.deepcopy(mats0)
             mats["ballast"].update(friction=mu, rolling_friction=mur)
-            path = os.path.join(out, f"strength_{mu:g}_{mur:g}_c{s3 / 1e3:g}_s{a.seed}.h5")
+            path = os.path.join(out, f"strength_{tag}_{mu:g}_{mur:g}_c{s3 / 1e3:g}_s{a.seed}.h5")
             q1 = PROBE_RATIO * s3
             rise = (q1 - CONDITION["deviator_min"]) / PROBE_RATE
             r = run_point(sp, mats, 1, path, a.seed, dt_factor=a.dt_factor_probe,
@@ -331,10 +352,12 @@ def strength(a, out):
             r.update(probe_strength(path, s3), point=dict(friction=mu, rolling_friction=mur),
                      confining_pressure=s3, specimen_cpu_s=cpu_sp)
             rows.append(r)
-            _save(out, f"strength_s{a.seed}", rows)
+            _save(out, f"strength_{tag}_s{a.seed}", rows)
             print(f"  sigma3' {s3 / 1e3:g} kPa, friction {mu:g}, rolling friction {mur:g}: "
                   + ", ".join(f"{r[f'q_at_{s:g}'] / 1e3:.0f} ({r[f'phi_at_{s:g}']:.1f})"
                               for s in PROBE_STRAINS)
+                  + "; strain [%] at phi " + ", ".join(
+                      f"{p} deg {100 * r[f'eps_at_phi_{p}']:.2f}" for p in PROBE_ANGLES)
                   + f"; {r['cpu_s']:.0f} CPU s", flush=True)
     return rows
 
@@ -378,7 +401,7 @@ def sweep(a, out):
     print(f"calibration sweep {os.path.basename(a.sweep)}: {len(grid)} points x {len(seeds)} "
           f"seeds, {a.cycles} cycles\n" + HEADER + " | J")
     for seed in seeds:
-        sp, cpu_sp = specimen(default_kind(), default_materials(), a.spec, seed, out)
+        sp, cpu_sp = specimen(a.kind, default_materials(), a.spec, seed, out)
         for vals in grid:
             mats = _materials(a)
             for p, v in zip(paths, vals):
@@ -416,6 +439,9 @@ def main():
     ap.add_argument("--confining", type=float, nargs="+",
                     default=[CONDITION["confining_pressure"]],
                     help="--strength: sigma3' [Pa] of the probes")
+    ap.add_argument("--kind", nargs="+", default=[], metavar="KEY=VALUE", dest="kind_args",
+                    help="--strength, --time-step, --sweep: the stone kind's keys changed "
+                         "from the calibrated set's (e.g. n_spheres=16 elongation=0.6)")
     ap.add_argument("--dt-factor-probe", type=float, default=None)
     ap.add_argument("--dt-factors", nargs="+", default=["0.2", "0.2+", "0.1", "0.4"],
                     help="fractions of the stability limit for --time-step ('+': x1.001)")
@@ -435,6 +461,13 @@ def main():
     ap.add_argument("--out", default=os.path.join(HERE, "..", "examples",
                                                   "calibrate_triaxial_sweep-runs"))
     a = ap.parse_args()
+    from ballast.scenes.triaxial import default_kind
+    a.kind = default_kind()
+    for kv in a.kind_args:
+        key, _, v = kv.partition("=")
+        if key not in a.kind or key == "type":
+            ap.error(f"--kind {kv}: expected one of {sorted(set(a.kind) - {'type'})}=VALUE")
+        a.kind[key] = type(a.kind[key])(float(v)) if not isinstance(a.kind[key], str) else v
     a.spec = dict(FULL if a.full else REDUCED)
     if a.diameter:
         a.spec.update(diameter=a.diameter, height=2 * a.diameter)

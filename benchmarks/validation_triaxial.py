@@ -93,15 +93,17 @@ def run_matrix(a):
         tag = f"{name}_s{seed}"
         if os.path.exists(os.path.join(a.out, tag + ".json")):
             continue
-        mats = default_materials()
-        sp, cpu_sp = ct.specimen(default_kind(), mats, spec, seed, a.out)
+        mats, kind = default_materials(), default_kind()
+        for key, v in a.trial.items():      # a calibration candidate (--trial), not the set
+            (kind if key in kind else mats["ballast"])[key] = v
+        sp, cpu_sp = ct.specimen(kind, mats, spec, seed, a.out)
         if vci is not None:
             mats["ballast"] = implicit_material(mats["ballast"], float(vci))
         r = ct.run_point(sp, mats, a.cycles, os.path.join(a.out, tag + ".h5"), seed,
                          dt_factor=a.dt_factor, condition=cond)
         r.update(name=name, seed=seed, vci=vci, condition=cond, specimen_cpu_s=cpu_sp,
                  diameter=a.diameter, scale=a.scale, dt_factor=a.dt_factor,
-                 eps=None)
+                 trial=a.trial, eps=None)
         import analysis.triaxial as at
         c = at.cycles(os.path.join(a.out, tag + ".h5"))
         r["eps"] = [float(e) for e in c["permanent_axial_strain"].values]
@@ -293,12 +295,24 @@ def main():
                     help="--matrix: fraction of the stability limit (default: build's)")
     ap.add_argument("--part", default="1/1", metavar="K/N")
     ap.add_argument("--only", nargs="+", default=None, help="--matrix: these runs only")
+    ap.add_argument("--trial", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="--matrix: a candidate set instead of the calibrated one: stone "
+                         "kind keys (n_spheres=16) and stone material keys (friction=1.0)")
     ap.add_argument("--frequency", type=float, nargs="+", default=[5.0])
     ap.add_argument("--cycles", type=int, default=None)
     ap.add_argument("--out", default=None)
     ap.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                     help="as ballast study --set")
     a = ap.parse_args()
+    from ballast.scenes.triaxial import default_kind, default_materials
+    keys = (set(default_kind()) | set(default_materials()["ballast"])) - {"type"}
+    trial = {}
+    for kv in a.trial:
+        key, _, v = kv.partition("=")
+        if key not in keys:
+            ap.error(f"--trial {kv}: expected one of {sorted(keys)}=VALUE")
+        trial[key] = int(v) if key in ("n_spheres", "count", "seed") else float(v)
+    a.trial = trial
     if a.matrix or a.report:
         if not a.out:
             ap.error("--matrix and --report need --out")
