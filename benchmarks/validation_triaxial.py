@@ -79,6 +79,7 @@ def matrix_runs(fouling):
 
 def run_matrix(a):
     """Run this process's share of the matrix (see the module text)."""
+    import copy
     import json
     import sys
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -94,16 +95,22 @@ def run_matrix(a):
         if os.path.exists(os.path.join(a.out, tag + ".json")):
             continue
         mats, kind = default_materials(), default_kind()
+        placed = copy.deepcopy(mats)
         for key, v in a.trial.items():      # a calibration candidate (--trial), not the set
-            (kind if key in kind else mats["ballast"])[key] = v
-        sp, cpu_sp = ct.specimen(kind, mats, spec, seed, a.out)
+            if key in kind:
+                kind[key] = v
+            else:
+                mats["ballast"][key] = v
+                if not a.trial_test_only:
+                    placed["ballast"][key] = v
+        sp, cpu_sp = ct.specimen(kind, placed, spec, seed, a.out)
         if vci is not None:
             mats["ballast"] = implicit_material(mats["ballast"], float(vci))
         r = ct.run_point(sp, mats, a.cycles, os.path.join(a.out, tag + ".h5"), seed,
                          dt_factor=a.dt_factor, condition=cond)
         r.update(name=name, seed=seed, vci=vci, condition=cond, specimen_cpu_s=cpu_sp,
                  diameter=a.diameter, scale=a.scale, dt_factor=a.dt_factor,
-                 trial=a.trial, eps=None)
+                 trial=a.trial, trial_test_only=a.trial_test_only, eps=None)
         import analysis.triaxial as at
         c = at.cycles(os.path.join(a.out, tag + ".h5"))
         r["eps"] = [float(e) for e in c["permanent_axial_strain"].values]
@@ -298,6 +305,10 @@ def main():
     ap.add_argument("--trial", nargs="+", default=[], metavar="KEY=VALUE",
                     help="--matrix: a candidate set instead of the calibrated one: stone "
                          "kind keys (n_spheres=16) and stone material keys (friction=1.0)")
+    ap.add_argument("--trial-test-only", action="store_true",
+                    help="--trial: its material keys in the test only, the specimen placed "
+                         "and settled with the calibrated set's (a denser specimen: "
+                         "docs/validation.md 'Strength')")
     ap.add_argument("--frequency", type=float, nargs="+", default=[5.0])
     ap.add_argument("--cycles", type=int, default=None)
     ap.add_argument("--out", default=None)
