@@ -2,7 +2,10 @@
 
     valgrind --tool=callgrind --collect-atstart=no --toggle-collect=bc_advance \
         [--cache-sim=yes --D1=32768,8,64 --LL=524288,8,64] \
-        python benchmarks/s1_profile.py [WARM N [THREADS]]        # default 100 100 1
+        python benchmarks/s1_profile.py [WARM N [THREADS [SIMD]]]  # default 100 100 1 0
+
+SIMD: Core.set_simd's mode (0 the widest lanes the processor has, 1 none, 2 the x86-64-v2
+baseline's two lanes); the checksums do not depend on it.
 
 Prints particle-steps/s (wall and process cpu; meaningless under valgrind) and two checksums of
 the final state, which show whether a change of ext/ changed the results (100 100 at 55870cd:
@@ -23,13 +26,15 @@ peers = s1_settle.PEERS   # $PEERS, ../shared/peers beside the checkout, or /wor
 warm = int(sys.argv[1]) if len(sys.argv) > 1 else 100
 n = int(sys.argv[2]) if len(sys.argv) > 2 else 100
 threads = int(sys.argv[3]) if len(sys.argv) > 3 else 1
+simd = int(sys.argv[4]) if len(sys.argv) > 4 else 0
 x = s1_settle.load_packing(peers, 10000)
 sim = s1_settle.build_sim(x, 0.2, threads)
+width = sim._core.set_simd(simd)
 sim.run(steps=warm)
 t0, c0 = time.perf_counter(), time.process_time()
 sim.run(steps=n)
 t1, c1 = time.perf_counter(), time.process_time()
 print(f"particle-steps/s: wall {1e4 * n / (t1 - t0):.3e}, cpu {1e4 * n / (c1 - c0):.3e}; "
-      f"load {os.getloadavg()[0]:.2f}")
+      f"load {os.getloadavg()[0]:.2f}; lanes {width}")
 print("checksums", repr(float(np.asarray(sim.spheres.position).sum())),
       repr(float(np.asarray(sim.spheres.velocity).sum())))

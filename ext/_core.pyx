@@ -287,6 +287,12 @@ cdef class Core:
         results are bitwise the same, which tests/test_lean_path.py checks)."""
         bc_set_lean(self.sys, 1 if on else 0)
 
+    def set_simd(self, int32_t mode):
+        """Lanes of the lean law: 0 the widest the processor has (default), 1 none, 2 the
+        x86-64-v2 baseline's two. Returns the lane width now in use (1, 2 or 4); the results
+        are bitwise the same for every mode (tests/test_lean_path.py)."""
+        return bc_set_simd(self.sys, mode)
+
     @property
     def grid_levels(self):
         """Non-empty levels of the neighbour grid at the last build."""

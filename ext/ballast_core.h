@@ -185,6 +185,10 @@ int32_t bc_grid_levels(const bc_system *sys);   /* non-empty levels of the last 
  * the linear law without rolling friction), on (1, the default) or off (0: the general law for
  * every contact; for the test that both give bitwise the same results). */
 void bc_set_lean(bc_system *sys, int32_t on);
+/* The lean law's lanes (contact.c block_pass_lanes_k): mode 0 the widest the processor has (the
+ * default: 4 with AVX2, else 2), 1 none (one pair at a time), 2 the x86-64-v2 baseline's 2.
+ * Returns the width now in use (1, 2 or 4); every mode gives bitwise the same results. */
+int32_t bc_set_simd(bc_system *sys, int32_t mode);
 bc_status bc_set_local_damping(bc_system *sys, double alpha);
 bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam);
 void bc_wall_offset(const bc_system *sys, int32_t wall, double *off);

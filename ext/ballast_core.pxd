@@ -130,6 +130,7 @@ cdef extern from "ballast_core.h" nogil:
     bc_status bc_set_grid_levels(bc_system *sys, int32_t levels)
     int32_t bc_grid_levels(const bc_system *sys)
     void bc_set_lean(bc_system *sys, int32_t on)
+    int32_t bc_set_simd(bc_system *sys, int32_t mode)
     bc_status bc_set_local_damping(bc_system *sys, double alpha)
     bc_status bc_set_wall_motion(bc_system *sys, int32_t wall, int32_t motion, const double *mparam)
     void bc_wall_offset(const bc_system *sys, int32_t wall, double *off)

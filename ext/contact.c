@@ -328,6 +328,20 @@ static void lag_accel(const bc_system *sys, const lag_src *ls, const double *n, 
     for (int q = 0; q < 3; q++) at[q] -= an * n[q];
 }
 
+/* The factor kl of the cap that a slipping element carries (contact_law_k): 1/(1 + l), l the
+ * lag of the dashpot Cs = cel [N s/m] at dt/2 [s] with the contact point's acceleration
+ * (lag_accel) along the capped force ft [N] (cap = |ft| > 0), held to [0, 1/kv - 1]. */
+static double slip_kl(const bc_system *sys, const lag_src *ls, const double *n, const double *ft,
+                      double cap, double cel, double kv, double dt) {
+    double at[3];
+    lag_accel(sys, ls, n, at);
+    double l = 0.5 * dt * cel * dot3(at, ft) / (cap * cap);
+    const double lmax = 1.0 / kv - 1.0;
+    if (!(l > 0.0)) l = 0.0;
+    if (l > lmax) l = lmax;
+    return 1.0 / (1.0 + l);
+}
+
 /* lean (a constant): the contact is older than the step (on = 0) and kind is LAW_LINEAR_NR;
  * the onset's weights (ws = wd = 1, ramp = 0) are then folded by hand, which the compiler may
  * not do: x + 0 y is x only for x != -0, true of the overlap (> 0) and of the history (it
@@ -466,16 +480,8 @@ contact_law_k(const bc_system *sys, const bc_pair *pr, const contact_in *c, cons
                  * fraction l of it): bounded by a lone contact's (at = Ft/mt: l = B/2, kl = kv)
                  * and zero where the contact point does not accelerate (steady sliding: the
                  * element then carries the cap, whatever dt) */
-                double kl = 1.0;
-                if (kv < 1.0 && cap > 0.0) {
-                    double at[3];
-                    lag_accel(sys, &ls, n, at);
-                    double l = 0.5 * dt * cel * dot3(at, ft) / (cap * cap);
-                    const double lmax = 1.0 / kv - 1.0;
-                    if (!(l > 0.0)) l = 0.0;
-                    if (l > lmax) l = lmax;
-                    kl = 1.0 / (1.0 + l);
-                }
+                const double kl = kv < 1.0 && cap > 0.0 ? slip_kl(sys, &ls, n, ft, cap, cel, kv, dt)
+                                                        : 1.0;
                 for (int d = 0; d < 3; d++) xs[d] = x0[d] - (kl * ft[d] + ks * x0[d]) / den;
             }
         }
@@ -673,9 +679,13 @@ static inline __attribute__((always_inline)) pair_ctx pair_ctx_of(const bc_syste
     return cx;
 }
 
+/* Entry k of sphere i's list (the body of pair_forces_k's loop): the force and torque on i
+ * added to Fl, Tl, what j receives delivered (or, PASS_AHEAD, stored). */
 static inline __attribute__((always_inline)) void
-pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, double *rev,
-              int keep_pf, double *F, double *T, int64_t jcut, const int kind, const int mode) {
+pair_entry_k(bc_system *sys, const pair_ctx *cx, int64_t i, int64_t k, const double *xi,
+             const double *vi, const double *wi, double ri, const bc_pair *prow, int upd,
+             int *err, double *rev, int keep_pf, double *Fl, double *Tl, int64_t jcut,
+             const int kind, const int mode) {
     const bc_spheres *s = &sys->s;
     const double *restrict x = cx->x, *restrict v = cx->v, *restrict w = cx->w;
     const double *restrict rad = cx->rad;
@@ -686,121 +696,131 @@ pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, 
     const double *restrict pkon = cx->pkon;
     const int64_t pks = cx->pks;
     const int onemat = cx->nmat == 1;
-    const bc_pair *prow = onemat ? cx->pp : cx->pp + (int64_t)cx->mat[i] * cx->nmat;
     const int32_t *restrict mat = cx->mat;
     const int hs = cx->hs;
     const double max_overlap = cx->max_overlap;
     const int lean = cx->lean;
+    double *restrict ptq = cx->ptq;
+
+    if (mode == PASS_BLOCK && nbj[k] >= jcut) {
+        if (pact[k])
+            for (int q = 0; q < 3; q++) { Fl[q] += pf[PF * k + q]; Tl[q] += ptq[6 * k + q]; }
+        return;
+    }
+    /* a pair whose contact law a bond replaces is passed before its j is read (a bonded
+     * scene can have almost every listed pair so) */
+    if (pbond && pbond[k]) {
+        if (pact[k]) {
+            pact[k] = 0;
+            if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
+        }
+        return;
+    }
+    const int64_t j = nbj[k];
+    double d[3] = {x[3 * j] - xi[0], x[3 * j + 1] - xi[1], x[3 * j + 2] - xi[2]};
+    double d2 = dot3(d, d);
+    const double rj = rad[j];
+    double rs = ri + rj;
+    if (d2 >= rs * rs || d2 == 0.0) {
+        if (pact[k]) {
+            /* a contact that ended in this step: the linear dashpot's missing part, along
+             * n (no torque), summed like a contact force; pact 2 lets the gather take it */
+            if (upd && pact[k] == 1 && d2 > 0.0 && (kind == LAW_LINEAR_NR ||
+                                                   sys->p.law == BC_LAW_LINEAR)) {
+                double fi[3], ti[3], tj[3];
+                pair_exit(sys, prow + mat[j], pkon + pks * k, xi, vi, wi, ri, x + 3 * j,
+                          v + 3 * j, w + 3 * j, rj, ph + hs * k, fi, ti, tj);
+                if (mode == PASS_AHEAD) {
+                    store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
+                } else {
+                    for (int q = 0; q < 3; q++) { Fl[q] += fi[q]; Tl[q] += ti[q]; }
+                    deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
+                }
+                pact[k] = 2;
+            } else {
+                pact[k] = 0;
+            }
+            if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
+        }
+        return;
+    }
+    double dist = sqrt(d2);
+    double id = 1.0 / dist;
+    double n[3] = {d[0] * id, d[1] * id, d[2] * id};
+    double delta = rs - dist;
+    double rmin = ri < rj ? ri : rj;
+    if (delta > max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
+    const int rigid = kind == LAW_ANY && sys->p.lever_arm == BC_ARM_RIGID;
+    double ai = rigid ? ri : ri - 0.5 * delta, aj = rigid ? rj : rj - 0.5 * delta;
+    const double *wj = w + 3 * j;
+    double wxn_i[3], wxn_j[3];
+    cross3(wi, n, wxn_i);
+    cross3(wj, n, wxn_j);
+    double vrel[3], wrel[3];
+    for (int q = 0; q < 3; q++) {
+        vrel[q] = vi[q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
+        wrel[q] = wi[q] - wj[q];
+    }
+    contact_in c = pair_in(pkon + pks * k);
+    if (pks == 0) c.slot = cx->slot0;
+    const bc_pair *pr0 = onemat ? prow : prow + mat[j];
+    if (kind == LAW_ANY && pr0->mur > 0.0) {
+        double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
+        c.ir = 1.0 / (iri + irj);
+    }
+    double fn, ft[3], mr[3];
+    const lag_src ls = {i, j, ai, aj};
+    if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean) {
+        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, 0.0, ls, &fn,
+                      ft, mr, kind, 1);
+    } else {
+        const double on = (upd && pact[k] != 1)
+                              ? onset_fraction(delta, dot3(vrel, n), sys->p.dt) : 0.0;
+        contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, ls, &fn,
+                      ft, mr, kind, 0);
+    }
+    double nxf[3], fi[3], tj[3];
+    cross3(n, ft, nxf);
+    if (mode == PASS_AHEAD) {
+        double ti[3];
+        for (int q = 0; q < 3; q++) {
+            fi[q] = -fn * n[q] + ft[q];
+            tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
+            ti[q] = kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
+        }
+        store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
+    } else {
+        for (int q = 0; q < 3; q++) {
+            fi[q] = -fn * n[q] + ft[q];
+            tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
+            Fl[q] += fi[q];
+            Tl[q] += kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
+        }
+        deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
+    }
+    pact[k] = 1;
+}
+
+static inline __attribute__((always_inline)) void
+pair_forces_k(bc_system *sys, const pair_ctx *cx, int64_t i, int upd, int *err, double *rev,
+              int keep_pf, double *F, double *T, int64_t jcut, const int kind, const int mode) {
+    const double *restrict x = cx->x, *restrict v = cx->v, *restrict w = cx->w;
+    const int32_t *restrict nbj = cx->nbj;
+    const int onemat = cx->nmat == 1;
+    const bc_pair *prow = onemat ? cx->pp : cx->pp + (int64_t)cx->mat[i] * cx->nmat;
     const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
     const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
     const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
-    const double ri = rad[i];
+    const double ri = cx->rad[i];
     double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
-    double *restrict ptq = cx->ptq;
     const int64_t kend = cx->nb_start[i + 1];
     int64_t kbeg = cx->nb_start[i];
     if (mode == PASS_AHEAD) {   /* the lists are sorted by j: the pairs j >= jcut are the tail */
         while (kbeg < kend && nbj[kbeg] < jcut) kbeg++;
     }
-    for (int64_t k = kbeg; k < kend; k++) {
-        if (mode == PASS_BLOCK && nbj[k] >= jcut) {
-            if (pact[k])
-                for (int q = 0; q < 3; q++) { Fl[q] += pf[PF * k + q]; Tl[q] += ptq[6 * k + q]; }
-            continue;
-        }
-        /* a pair whose contact law a bond replaces is passed before its j is read (a bonded
-         * scene can have almost every listed pair so) */
-        if (pbond && pbond[k]) {
-            if (pact[k]) {
-                pact[k] = 0;
-                if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
-            }
-            continue;
-        }
-        const int64_t j = nbj[k];
-        double d[3] = {x[3 * j] - xi[0], x[3 * j + 1] - xi[1], x[3 * j + 2] - xi[2]};
-        double d2 = dot3(d, d);
-        const double rj = rad[j];
-        double rs = ri + rj;
-        if (d2 >= rs * rs || d2 == 0.0) {
-            if (pact[k]) {
-                /* a contact that ended in this step: the linear dashpot's missing part, along
-                 * n (no torque), summed like a contact force; pact 2 lets the gather take it */
-                if (upd && pact[k] == 1 && d2 > 0.0 && (kind == LAW_LINEAR_NR ||
-                                                       sys->p.law == BC_LAW_LINEAR)) {
-                    double fi[3], ti[3], tj[3];
-                    pair_exit(sys, prow + mat[j], pkon + pks * k, xi, vi, wi, ri, x + 3 * j,
-                              v + 3 * j, w + 3 * j, rj, ph + hs * k, fi, ti, tj);
-                    if (mode == PASS_AHEAD) {
-                        store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
-                    } else {
-                        for (int q = 0; q < 3; q++) { Fl[q] += fi[q]; Tl[q] += ti[q]; }
-                        deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
-                    }
-                    pact[k] = 2;
-                } else {
-                    pact[k] = 0;
-                }
-                if (upd) memset(ph + hs * k, 0, sizeof(double) * (size_t)hs);
-            }
-            continue;
-        }
-        double dist = sqrt(d2);
-        double id = 1.0 / dist;
-        double n[3] = {d[0] * id, d[1] * id, d[2] * id};
-        double delta = rs - dist;
-        double rmin = ri < rj ? ri : rj;
-        if (delta > max_overlap * rmin) record_error(sys, BC_ERR_OVERLAP, i, delta / rmin, err);
-        const int rigid = kind == LAW_ANY && sys->p.lever_arm == BC_ARM_RIGID;
-        double ai = rigid ? ri : ri - 0.5 * delta, aj = rigid ? rj : rj - 0.5 * delta;
-        const double *wj = w + 3 * j;
-        double wxn_i[3], wxn_j[3];
-        cross3(wi, n, wxn_i);
-        cross3(wj, n, wxn_j);
-        double vrel[3], wrel[3];
-        for (int q = 0; q < 3; q++) {
-            vrel[q] = vi[q] - v[3 * j + q] + ai * wxn_i[q] + aj * wxn_j[q];
-            wrel[q] = wi[q] - wj[q];
-        }
-        contact_in c = pair_in(pkon + pks * k);
-        if (pks == 0) c.slot = cx->slot0;
-        const bc_pair *pr0 = onemat ? prow : prow + mat[j];
-        if (kind == LAW_ANY && pr0->mur > 0.0) {
-            double iri = body_inertia_inv(s, i), irj = body_inertia_inv(s, j);
-            c.ir = 1.0 / (iri + irj);
-        }
-        double fn, ft[3], mr[3];
-        const lag_src ls = {i, j, ai, aj};
-        if (kind == LAW_LINEAR_NR && pact[k] == 1 && lean) {
-            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, 0.0, ls, &fn,
-                          ft, mr, kind, 1);
-        } else {
-            const double on = (upd && pact[k] != 1)
-                                  ? onset_fraction(delta, dot3(vrel, n), sys->p.dt) : 0.0;
-            contact_law_k(sys, pr0, &c, n, delta, vrel, wrel, ph + hs * k, upd, on, ls, &fn,
-                          ft, mr, kind, 0);
-        }
-        double nxf[3], fi[3], tj[3];
-        cross3(n, ft, nxf);
-        if (mode == PASS_AHEAD) {
-            double ti[3];
-            for (int q = 0; q < 3; q++) {
-                fi[q] = -fn * n[q] + ft[q];
-                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
-                ti[q] = kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
-            }
-            store_ahead(pf + PF * k, ptq + 6 * k, fi, ti, tj);
-        } else {
-            for (int q = 0; q < 3; q++) {
-                fi[q] = -fn * n[q] + ft[q];
-                tj[q] = kind == LAW_LINEAR_NR ? aj * nxf[q] : aj * nxf[q] - mr[q];
-                Fl[q] += fi[q];
-                Tl[q] += kind == LAW_LINEAR_NR ? ai * nxf[q] : ai * nxf[q] + mr[q];
-            }
-            deliver_to_j(pf + PF * k, rev, keep_pf, j, fi, tj);
-        }
-        pact[k] = 1;
-    }
+    for (int64_t k = kbeg; k < kend; k++)
+        pair_entry_k(sys, cx, i, k, xi, vi, wi, ri, prow, upd, err, rev, keep_pf, Fl, Tl, jcut,
+                     kind, mode);
     if (mode != PASS_AHEAD)
         for (int q = 0; q < 3; q++) { F[q] = Fl[q]; T[q] = Tl[q]; }
 }
@@ -1144,6 +1164,346 @@ finish(bc_system *sys, const fin_ctx *fx, int64_t i, const double *own, const do
     return isfinite(chk);
 }
 
+/* The lean law over a batch of pairs, lane by lane (bc_set_simd): the pairs of a group of
+ * spheres that touch since the last step (linear law, no rolling friction, the history
+ * updated) are gathered into the arrays of a lane_batch, the law's common path runs over them
+ * in one loop the compiler vectorises (two lanes at the x86-64-v2 baseline, four with AVX2),
+ * and the results are summed and delivered in the list's order (block_pass_lanes_k). Each lane
+ * runs the operations of contact_law_k's lean path in the same order (IEEE operations and
+ * square roots are lane-independent, and -ffp-contract=off keeps them unfused), its branches
+ * as selects of both sides, so the results are bitwise the scalar law's: tests/test_lean_path.py
+ * checks every path (lanes at either width, scalar lean, general law) against the others. A
+ * lane that slips (the element's update and lag_accel), whose slot needs the integral
+ * (capped_integral) or whose overlap is an error is flagged and evaluated again by the scalar
+ * code from the untouched history (8-12 % of the lanes in S1). */
+#define LANES 64   /* list entries of a group (and so at most as many lanes): 23 KiB a batch */
+typedef struct {
+    double dx[LANES], dy[LANES], dz[LANES], d2[LANES], ri[LANES], rj[LANES];
+    double vix[LANES], viy[LANES], viz[LANES], wix[LANES], wiy[LANES], wiz[LANES];
+    double vjx[LANES], vjy[LANES], vjz[LANES], wjx[LANES], wjy[LANES], wjz[LANES];
+    double hx[LANES], hy[LANES], hz[LANES];
+    /* per lane where the pairs differ (pair records or several materials) */
+    double kn[LANES], cn[LANES], ks[LANES], cs[LANES], kg[LANES], kv[LANES], mu[LANES];
+    long slot[LANES];
+    /* results: force on i, torques on i and j, the new history, the flag (1: the scalar law
+     * again; 2: slipping, the element's update waits for its lag factor, slip_kl) and what
+     * that update needs: the normal, the lever arms, the rotated history, the capped force,
+     * the element's stiffness plus dashpot rate */
+    double fx[LANES], fy[LANES], fz[LANES], tix[LANES], tiy[LANES], tiz[LANES];
+    double tjx[LANES], tjy[LANES], tjz[LANES], ox[LANES], oy[LANES], oz[LANES];
+    long flag[LANES];
+    double nx[LANES], ny[LANES], nz[LANES], ai[LANES], aj[LANES];
+    double rx[LANES], ry[LANES], rz[LANES], gx[LANES], gy[LANES], gz[LANES];
+    double cap[LANES], den[LANES];
+} __attribute__((aligned(64))) lane_batch;
+
+typedef struct {
+    double dt, max_overlap, kn, cn, ks, cs, kg, kv, mu;
+    long slot;
+} lane_const;
+
+/* The lanes' loop is compiled without trapping math: the compiler sinks an operation that only
+ * one side of a select uses into that side, and would then not run it for every lane, as it
+ * might raise a floating-point flag (the flags are never read; the values are IEEE's either
+ * way). */
+#pragma GCC push_options
+#pragma GCC optimize("no-trapping-math")
+static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restrict B, int nl,
+                                                              const lane_const *cc,
+                                                              const int uni) {
+    const double dt = cc->dt, max_overlap = cc->max_overlap;
+#pragma omp simd
+    for (int l = 0; l < nl; l++) {
+        const double kn = uni ? cc->kn : B->kn[l], cn = uni ? cc->cn : B->cn[l];
+        const double ks = uni ? cc->ks : B->ks[l], cs = uni ? cc->cs : B->cs[l];
+        const double kg = uni ? cc->kg : B->kg[l], mu = uni ? cc->mu : B->mu[l];
+        const double kv = uni ? cc->kv : B->kv[l];
+        const long slot = uni ? cc->slot : B->slot[l];
+        /* pair_entry_k: the normal, the overlap, the lever arms, vrel */
+        const double dist = sqrt(B->d2[l]), id = 1.0 / dist;
+        const double n0 = B->dx[l] * id, n1 = B->dy[l] * id, n2 = B->dz[l] * id;
+        const double ri = B->ri[l], rj = B->rj[l];
+        const double rs = ri + rj, delta = rs - dist;
+        const double rmin = ri < rj ? ri : rj;
+        const long over = delta > max_overlap * rmin;
+        const double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
+        const double wi0 = B->wix[l], wi1 = B->wiy[l], wi2 = B->wiz[l];
+        const double wj0 = B->wjx[l], wj1 = B->wjy[l], wj2 = B->wjz[l];
+        const double ci0 = wi1 * n2 - wi2 * n1, ci1 = wi2 * n0 - wi0 * n2, ci2 = wi0 * n1 - wi1 * n0;
+        const double cj0 = wj1 * n2 - wj2 * n1, cj1 = wj2 * n0 - wj0 * n2, cj2 = wj0 * n1 - wj1 * n0;
+        const double vr0 = B->vix[l] - B->vjx[l] + ai * ci0 + aj * cj0;
+        const double vr1 = B->viy[l] - B->vjy[l] + ai * ci1 + aj * cj1;
+        const double vr2 = B->viz[l] - B->vjz[l] + ai * ci2 + aj * cj2;
+        /* contact_law_k, lean: normal force, history rotated and grown, trial force */
+        const double vn = vr0 * n0 + vr1 * n1 + vr2 * n2;
+        const double vt0 = vr0 - vn * n0, vt1 = vr1 - vn * n1, vt2 = vr2 - vn * n2;
+        const double fn = kn * delta + cn * vn;
+        const double gdt = kg * dt;
+        const double h0 = B->hx[l], h1 = B->hy[l], h2 = B->hz[l];
+        /* rotate_into_plane, both branches of its factor computed and selected */
+        const double hn = h0 * n0 + h1 * n1 + h2 * n2;
+        const double l0 = h0 * h0 + h1 * h1 + h2 * h2;
+        const double eps = hn * hn / l0;
+        const double sser = 1.0 + eps * (0.5 + 0.375 * eps), sq = 1.0 / sqrt(1.0 - eps);
+        const double sc = eps < 1e-4 ? sser : (eps < 1.0 ? sq : 0.0);
+        const int rot = !(hn == 0.0);
+        const double r0 = (h0 - hn * n0) * sc, r1 = (h1 - hn * n1) * sc, r2 = (h2 - hn * n2) * sc;
+        const double x0 = rot ? r0 : h0, x1 = rot ? r1 : h1, x2 = rot ? r2 : h2;
+        const double xs0 = x0 + vt0 * gdt, xs1 = x1 + vt1 * gdt, xs2 = x2 + vt2 * gdt;
+        const double ft0 = -ks * xs0 - cs * vt0, ft1 = -ks * xs1 - cs * vt1,
+                     ft2 = -ks * xs2 - cs * vt2;
+        const double cap = mu * (fn > 0.0 ? fn : 0.0);
+        const double f2 = ft0 * ft0 + ft1 * ft1 + ft2 * ft2;
+        const long slip = f2 > cap * cap;
+        /* the slot test: whether the slot integral is due (then the scalar law again) */
+        const double tol = 2e-2 * cap;
+        const double kgs = ks * kg, f1s = kgs * kgs * (vt0 * vt0 + vt1 * vt1 + vt2 * vt2) * dt * dt;
+        const double b = dt * kn * vn;
+        const double mb = mu * fabs(b);
+        const double f1n = sqrt(f1s), fa = sqrt(f2);
+        const double clo = mu * fn - 0.5 * mb, chi = mu * fn + 0.5 * mb;
+        const long slow = (mu * fabs(b) <= tol) & (f1s <= tol * tol);
+        const long kink = !(fa + 0.5 * f1n <= clo) & !((fa - 0.5 * f1n >= chi) & (clo >= 0.0));
+        /* slip: the force scaled to the cap, the element stretched so that it carries kl of
+         * the cap: kl = 1 here, the lanes that need slip_kl (kv < 1, cap > 0) finished in
+         * block_pass_lanes_k */
+        const double sf = cap / sqrt(f2);
+        const double g0 = slip ? ft0 * sf : ft0, g1 = slip ? ft1 * sf : ft1,
+                     g2 = slip ? ft2 * sf : ft2;
+        const double den = ks + cs / gdt;
+        const double y0 = x0 - (g0 + ks * x0) / den, y1 = x1 - (g1 + ks * x1) / den,
+                     y2 = x2 - (g2 + ks * x2) / den;
+        const long el = slip & (ks > 0.0);
+        const long lag = el & (kv < 1.0) & (cap > 0.0);
+        B->flag[l] = (over | (slot & !slow & kink)) | (lag << 1);
+        /* the pair's results (pair_entry_k) */
+        B->fx[l] = -fn * n0 + g0;
+        B->fy[l] = -fn * n1 + g1;
+        B->fz[l] = -fn * n2 + g2;
+        const double m0 = n1 * g2 - n2 * g1, m1 = n2 * g0 - n0 * g2, m2 = n0 * g1 - n1 * g0;
+        B->tix[l] = ai * m0;
+        B->tiy[l] = ai * m1;
+        B->tiz[l] = ai * m2;
+        B->tjx[l] = aj * m0;
+        B->tjy[l] = aj * m1;
+        B->tjz[l] = aj * m2;
+        B->ox[l] = el ? y0 : xs0;
+        B->oy[l] = el ? y1 : xs1;
+        B->oz[l] = el ? y2 : xs2;
+        B->nx[l] = n0;
+        B->ny[l] = n1;
+        B->nz[l] = n2;
+        B->ai[l] = ai;
+        B->aj[l] = aj;
+        B->rx[l] = x0;
+        B->ry[l] = x1;
+        B->rz[l] = x2;
+        B->gx[l] = g0;
+        B->gy[l] = g1;
+        B->gz[l] = g2;
+        B->cap[l] = cap;
+        B->den[l] = den;
+    }
+}
+
+static void lanes_uni(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1); }
+static void lanes_gen(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 0); }
+#if defined(__x86_64__) && defined(__GNUC__)
+#define BC_HAVE_AVX2 1
+__attribute__((target("avx2"))) static void lanes_uni_avx2(lane_batch *B, int nl,
+                                                           const lane_const *cc) {
+    lanes_law_k(B, nl, cc, 1);
+}
+__attribute__((target("avx2"))) static void lanes_gen_avx2(lane_batch *B, int nl,
+                                                           const lane_const *cc) {
+    lanes_law_k(B, nl, cc, 0);
+}
+#endif
+#pragma GCC pop_options
+
+/* The lane width bc_set_simd asks for, as far as the processor has it: 2 (baseline), 4 (AVX2). */
+int32_t bc__simd_width(const bc_system *sys) {
+    if (sys->simd == 1) return 1;
+#ifdef BC_HAVE_AVX2
+    if (sys->simd == 0 && __builtin_cpu_supports("avx2")) return 4;
+#endif
+    return 2;
+}
+
+/* block_pass_k's pass over [a, b) with the lean law in lanes (LAW_LINEAR_NR, history updated,
+ * not PASS_AHEAD): groups of consecutive spheres whose lists hold at most LANES entries; a
+ * group's touching pairs are gathered, run in lanes, then each sphere of the group in order
+ * sums its list in the list's order (a lane's results, or the scalar pair_entry_k for every
+ * other entry and for flagged lanes) and is finished. Every read of the law (positions,
+ * velocities and spins of i and j, the history) happens before the group's first finish
+ * changes anything: finish(i) kicks only i, whose pairs (i' <= i, i) are all in the group
+ * or before it, as in the one-by-one pass. */
+static inline __attribute__((always_inline)) void
+block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, double *rev,
+                   int64_t jcut, int *err, int64_t *bad, const int mode, const int uni) {
+    const int kind = LAW_LINEAR_NR;
+    const pair_ctx cx = pair_ctx_of(sys, kind);
+    const fin_ctx fx = fin_ctx_of(sys);
+    dash_cache dc = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
+    const double *restrict x = cx.x, *restrict v = cx.v, *restrict w = cx.w;
+    const double *restrict rad = cx.rad, *restrict ph = cx.ph, *restrict pkon = cx.pkon;
+    const int32_t *restrict nbj = cx.nbj;
+    const int64_t *restrict nbs = cx.nb_start;
+    uint8_t *restrict pact = cx.pact;
+    const uint8_t *restrict pbond = cx.pbond;
+    const int onemat = cx.nmat == 1;
+    const double dt = sys->p.dt;
+    lane_const cc = {dt, cx.max_overlap, 0, 0, 0, 0, 0, 0, 0};
+    if (uni) {
+        cc.kn = pkon[1];
+        cc.cn = pkon[2];
+        cc.cs = pkon[4];
+        cc.ks = pkon[5];
+        cc.kg = pkon[7];
+        cc.kv = pkon[6];
+        cc.mu = cx.pp->mu;
+        cc.slot = cx.slot0 >= 0 ? cx.slot0 : pkon[1] * dt * dt <= 0.25 * pkon[0];
+    }
+    void (*law)(lane_batch *, int, const lane_const *) = uni ? lanes_uni : lanes_gen;
+#ifdef BC_HAVE_AVX2
+    if (bc__simd_width(sys) == 4) law = uni ? lanes_uni_avx2 : lanes_gen_avx2;
+#endif
+    lane_batch B;
+    int16_t code[LANES];   /* a list entry's lane, or SKIP (nothing to do), or SCALAR */
+    enum { SKIP = -1, SCALAR = -2 };
+    int64_t i = a;
+    while (i < b) {
+        /* gather: the group [i, i1) */
+        int ne = 0, nl = 0;
+        int64_t i1 = i;
+        while (i1 < b && ne + (nbs[i1 + 1] - nbs[i1]) <= LANES) {
+            const double xi0 = x[3 * i1], xi1 = x[3 * i1 + 1], xi2 = x[3 * i1 + 2];
+            const double ri = rad[i1];
+            const bc_pair *prow = onemat ? cx.pp : cx.pp + (int64_t)cx.mat[i1] * cx.nmat;
+            for (int64_t k = nbs[i1]; k < nbs[i1 + 1]; k++) {
+                const int e = ne++;
+                const int64_t j = nbj[k];
+                if ((mode == PASS_BLOCK && j >= jcut) || (!uni && pbond && pbond[k])) {
+                    code[e] = SCALAR;
+                    continue;
+                }
+                const double d0 = x[3 * j] - xi0, d1 = x[3 * j + 1] - xi1, d2 = x[3 * j + 2] - xi2;
+                const double dd = d0 * d0 + d1 * d1 + d2 * d2;
+                const double rj = rad[j], rs = ri + rj;
+                if (dd >= rs * rs || dd == 0.0) {
+                    code[e] = pact[k] ? SCALAR : SKIP;
+                    continue;
+                }
+                if (pact[k] != 1) {
+                    code[e] = SCALAR;
+                    continue;
+                }
+                if (!uni) {
+                    const double mu = (onemat ? prow : prow + cx.mat[j])->mu;
+                    if (!(mu > 0.0)) {
+                        code[e] = SCALAR;
+                        continue;
+                    }
+                    const double *pk = pkon + cx.pks * k;
+                    B.kn[nl] = pk[1];
+                    B.cn[nl] = pk[2];
+                    B.cs[nl] = pk[4];
+                    B.ks[nl] = pk[5];
+                    B.kg[nl] = pk[7];
+                    B.kv[nl] = pk[6];
+                    B.mu[nl] = mu;
+                    B.slot[nl] = cx.pks == 0 && cx.slot0 >= 0 ? cx.slot0
+                                                              : pk[1] * dt * dt <= 0.25 * pk[0];
+                }
+                const int l = nl++;
+                code[e] = (int16_t)l;
+                B.dx[l] = d0;
+                B.dy[l] = d1;
+                B.dz[l] = d2;
+                B.d2[l] = dd;
+                B.ri[l] = ri;
+                B.rj[l] = rj;
+                B.vix[l] = v[3 * i1];
+                B.viy[l] = v[3 * i1 + 1];
+                B.viz[l] = v[3 * i1 + 2];
+                B.wix[l] = w[3 * i1];
+                B.wiy[l] = w[3 * i1 + 1];
+                B.wiz[l] = w[3 * i1 + 2];
+                B.vjx[l] = v[3 * j];
+                B.vjy[l] = v[3 * j + 1];
+                B.vjz[l] = v[3 * j + 2];
+                B.wjx[l] = w[3 * j];
+                B.wjy[l] = w[3 * j + 1];
+                B.wjz[l] = w[3 * j + 2];
+                B.hx[l] = ph[3 * k];
+                B.hy[l] = ph[3 * k + 1];
+                B.hz[l] = ph[3 * k + 2];
+            }
+            i1++;
+        }
+        if (i1 == i) {
+            /* a list longer than a batch: the scalar pass for this sphere */
+            double own[6];
+            pair_forces_k(sys, &cx, i, 1, err, rev, keep_pf, own, own + 3, jcut, kind, mode);
+            double *R = rev + 6 * i;
+            if (!finish(sys, &fx, i, own, R, 1, kick, err, &dc) && i < *bad) *bad = i;
+            for (int q = 0; q < 6; q++) R[q] = 0.0;
+            i++;
+            continue;
+        }
+        if (nl) law(&B, nl, &cc);
+        /* sum and deliver in the list's order, then finish, sphere by sphere */
+        int e = 0;
+        for (; i < i1; i++) {
+            double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
+            const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
+            const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
+            const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
+            const double ri = rad[i];
+            const bc_pair *prow = onemat ? cx.pp : cx.pp + (int64_t)cx.mat[i] * cx.nmat;
+            for (int64_t k = nbs[i]; k < nbs[i + 1]; k++) {
+                const int c = code[e++];
+                if (c == SKIP) continue;
+                if (c == SCALAR || B.flag[c] & 1) {
+                    pair_entry_k(sys, &cx, i, k, xi, vi, wi, ri, prow, 1, err, rev, keep_pf, Fl,
+                                 Tl, jcut, kind, mode);
+                    continue;
+                }
+                if (B.flag[c]) {
+                    /* slipping with a lag factor: contact_law_k's element update */
+                    const lag_src ls = {i, nbj[k], B.ai[c], B.aj[c]};
+                    const double n[3] = {B.nx[c], B.ny[c], B.nz[c]};
+                    const double g[3] = {B.gx[c], B.gy[c], B.gz[c]};
+                    const double x0[3] = {B.rx[c], B.ry[c], B.rz[c]};
+                    const double kv = uni ? cc.kv : B.kv[c], cs = uni ? cc.cs : B.cs[c];
+                    const double ks = uni ? cc.ks : B.ks[c], den = B.den[c];
+                    const double kl = slip_kl(sys, &ls, n, g, B.cap[c], cs, kv, dt);
+                    B.ox[c] = x0[0] - (kl * g[0] + ks * x0[0]) / den;
+                    B.oy[c] = x0[1] - (kl * g[1] + ks * x0[1]) / den;
+                    B.oz[c] = x0[2] - (kl * g[2] + ks * x0[2]) / den;
+                }
+                const double fi[3] = {B.fx[c], B.fy[c], B.fz[c]};
+                const double tj[3] = {B.tjx[c], B.tjy[c], B.tjz[c]};
+                Fl[0] += fi[0];
+                Fl[1] += fi[1];
+                Fl[2] += fi[2];
+                Tl[0] += B.tix[c];
+                Tl[1] += B.tiy[c];
+                Tl[2] += B.tiz[c];
+                double *h = cx.ph + 3 * k;
+                h[0] = B.ox[c];
+                h[1] = B.oy[c];
+                h[2] = B.oz[c];
+                deliver_to_j(cx.pf + PF * k, rev, keep_pf, nbj[k], fi, tj);
+            }
+            double own[6] = {Fl[0], Fl[1], Fl[2], Tl[0], Tl[1], Tl[2]};
+            double *R = rev + 6 * i;
+            if (!finish(sys, &fx, i, own, R, 1, kick, err, &dc) && i < *bad) *bad = i;
+            for (int q = 0; q < 6; q++) R[q] = 0.0;
+        }
+    }
+}
+
 /* The one pass over the spheres [a, b): sphere i's pairs (pair_forces_k, jcut: the first sphere
  * of the next thread's block, INT64_MAX for the one pass of one thread), then its total
  * (finish), its reverse sum being complete once the spheres before it are done; *bad: the
@@ -1172,6 +1532,18 @@ static inline int lean_kind(const bc_system *sys) {
 static void block_pass(bc_system *sys, int64_t a, int64_t b, int upd, int kick, int keep_pf,
                        double *rev, int64_t jcut, int *err, int64_t *bad) {
     const int fast = lean_kind(sys);
+    /* the lanes (uni: every pair of one record and material, no bonds) */
+    const int uni = sys->pks == 0 && sys->p.nmat == 1 && !sys->pbond;
+    if (fast && upd && !sys->no_lean && sys->simd != 1 && sys->pk && (!uni || sys->pp->mu > 0.0)) {
+        if (jcut == INT64_MAX) {
+            if (uni) block_pass_lanes_k(sys, a, b, kick, keep_pf, rev, jcut, err, bad, PASS_ALL, 1);
+            else block_pass_lanes_k(sys, a, b, kick, keep_pf, rev, jcut, err, bad, PASS_ALL, 0);
+        } else {
+            if (uni) block_pass_lanes_k(sys, a, b, kick, keep_pf, rev, jcut, err, bad, PASS_BLOCK, 1);
+            else block_pass_lanes_k(sys, a, b, kick, keep_pf, rev, jcut, err, bad, PASS_BLOCK, 0);
+        }
+        return;
+    }
     if (jcut == INT64_MAX) {
         if (fast) block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_LINEAR_NR, PASS_ALL);
         else block_pass_k(sys, a, b, upd, kick, keep_pf, rev, jcut, err, bad, LAW_ANY, PASS_ALL);

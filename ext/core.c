@@ -298,6 +298,11 @@ int32_t bc_grid_levels(const bc_system *sys) { return sys->nlevels; }
 
 void bc_set_lean(bc_system *sys, int32_t on) { sys->no_lean = !on; }
 
+int32_t bc_set_simd(bc_system *sys, int32_t mode) {
+    sys->simd = mode >= 0 && mode <= 2 ? mode : 0;
+    return bc__simd_width(sys);
+}
+
 bc_status bc_set_local_damping(bc_system *sys, double alpha) {
     if (!(alpha >= 0.0 && alpha < 1.0)) return BC_ERR_ARG;
     sys->p.local_damping = alpha;

@@ -118,6 +118,7 @@ struct bc_system {
     int32_t grid_levels;    /* most levels, 0 automatic (bc_set_grid_levels) */
     int32_t nlevels;        /* non-empty levels of the last build */
     int32_t no_lean;        /* bc_set_lean(sys, 0): the general contact law for every pair */
+    int32_t simd;           /* bc_set_simd: 0 widest lanes, 1 no lanes, 2 baseline lanes */
 
     /* wall slots: a pool, sphere i's slots ws_start[i] .. ws_start[i + 1] - 1, as many as it
        can have wall contacts until the next build (at most nslot; neighbor.c
@@ -249,5 +250,8 @@ static inline double bc__damped(double f, double v, double alpha) {
 /* Closest point on triangle (a, b, c) to p. Returns the feature: 0 face, 1 edge, 2 vertex. */
 int bc__closest_on_triangle(const double *p, const double *a, const double *b, const double *c,
                             double *q);
+
+/* contact.c: the lane width of the lean law's batch (bc_set_simd), 1 = no batch */
+int32_t bc__simd_width(const bc_system *sys);
 
 #endif

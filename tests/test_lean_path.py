@@ -4,7 +4,8 @@ general law's results.
 The lean path folds the onset's weights by hand for a sphere pair touching since the last step
 (linear law, no rolling friction); that is exact only because the overlap and the tangential
 history are never -0 (contact_law_k's comment). The check: the same scene run with the lean
-paths on (the default) and forced off (``Core.set_lean(False)``), positions, velocities, spins
+paths on (the default) and forced off (``Core.set_lean(False)``), and the lean law in lanes at
+each width (``Core.set_simd``: 4 with AVX2, the baseline's 2, none), positions, velocities, spins
 and contact forces compared byte for byte (no tolerance: the claim is bitwise equality), with 1
 and with 2 threads (the block pass). The scene makes every branch of the law run: spheres of two
 sizes and two materials rained with spin into a box onto a plane floor, so contacts start
@@ -18,7 +19,9 @@ import ballast
 R = 0.005   # [m]
 
 
-def rained_box(n=1300, seed=11):
+def rained_box(n=1300, seed=11, mono=False):
+    """mono: one size and one material (the pairs then share one record: the lanes' uniform
+    variant)."""
     rng = np.random.default_rng(seed)
     sc = ballast.Scene(gravity=(0.0, 0.0, -9.81))
     sc.add_material("a", density=2600.0, normal_stiffness=1e5, restitution=0.3, friction=0.5)
@@ -30,21 +33,25 @@ def rained_box(n=1300, seed=11):
     x = np.stack([k % m, (k // m) % m, k // (m * m)], axis=1) * 2.0 * R
     x = x + rng.uniform(-0.02, 0.02, size=x.shape) * R
     r = np.where(rng.uniform(size=n) < 0.5, R, 0.9 * R)
+    if mono:
+        r[:] = R
     c = np.array([x[:, 0].mean(), x[:, 1].mean(), x[:, 2].min()])   # towards the floor's middle
     v = -10.0 * (x - c) + rng.normal(scale=0.05, size=(n, 3))
     w = rng.normal(scale=20.0, size=(n, 3))
     half = n // 2
     sc.add_spheres(x[:half], r[:half], "a", velocities=v[:half], angular_velocities=w[:half])
-    sc.add_spheres(x[half:], r[half:], "b", velocities=v[half:], angular_velocities=w[half:])
+    sc.add_spheres(x[half:], r[half:], "a" if mono else "b", velocities=v[half:],
+                   angular_velocities=w[half:])
     sc.add_plane((0, 0, -1.0 * R), (0, 0, 1), "a")
     sc.add_plane((-1.0 * R, 0, 0), (1, 0, 0), "b")
     sc.add_plane(((m - 1) * 2.0 * R + 1.0 * R, 0, 0), (-1, 0, 0), "a")
     return sc
 
 
-def run(lean, threads, steps=1000):
-    sim = ballast.Simulation(rained_box(), progress=False, threads=threads)
+def run(lean, threads, steps=1000, simd=0, mono=False):
+    sim = ballast.Simulation(rained_box(mono=mono), progress=False, threads=threads)
     sim._core.set_lean(lean)
+    sim._core.set_simd(simd)
     sim.run(steps=steps)
     c = sim.contacts()
     s = sim.spheres
@@ -68,3 +75,21 @@ def test_lean_path_is_bitwise_the_general_law(threads):
     assert walls.sum() > 10 and (~walls).sum() > 300
     ratio = ft[fn > 0] / fn[fn > 0]
     assert (ratio > 0.29).sum() > 100 and (ratio < 0.1).sum() > 100
+
+
+@pytest.mark.parametrize("threads,mono", [(1, False), (1, True), (2, False)])
+def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono):
+    """The lean law in lanes (contact.c block_pass_lanes_k) at the widest width the processor
+    has (4 with AVX2), at the x86-64-v2 baseline's 2, and one pair at a time (mode 1) give the
+    same bytes, for pairs of their own records (two sizes and materials) and for pairs sharing
+    one (mono); with 2 threads (the block pass's lanes) the widest against none. The general
+    law's equality with mode 1 is the test above."""
+    widths, out = [], []
+    for mode in ((0, 2, 1) if threads == 1 else (0, 1)):
+        sim, r = run(True, threads, simd=mode, mono=mono)
+        widths.append(sim._core.set_simd(mode))
+        out.append(r)
+    assert widths[-1] == 1 and widths[0] in (2, 4) and widths[1:-1] in ([], [2])
+    for r in out[1:]:
+        for key in r:
+            assert r[key].tobytes() == out[0][key].tobytes(), key
