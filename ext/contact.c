@@ -331,7 +331,7 @@ static void lag_accel(const bc_system *sys, const lag_src *ls, const double *n, 
 /* The factor kl of the cap that a slipping element carries (contact_law_k): 1/(1 + l), l the
  * lag of the dashpot Cs = cel [N s/m] at dt/2 [s] with the contact point's acceleration
  * (lag_accel) along the capped force ft [N] (cap = |ft| > 0), held to [0, 1/kv - 1]. */
-static double slip_kl(const bc_system *sys, const lag_src *ls, const double *n, const double *ft,
+static __attribute__((noinline)) double slip_kl(const bc_system *sys, const lag_src *ls, const double *n, const double *ft,
                       double cap, double cel, double kv, double dt) {
     double at[3];
     lag_accel(sys, ls, n, at);
@@ -1179,9 +1179,7 @@ finish(bc_system *sys, const fin_ctx *fx, int64_t i, const double *own, const do
 #define LANES 64   /* list entries of a group (and so at most as many lanes): 23 KiB a batch */
 typedef struct {
     double dx[LANES], dy[LANES], dz[LANES], d2[LANES], ri[LANES], rj[LANES];
-    double vix[LANES], viy[LANES], viz[LANES], wix[LANES], wiy[LANES], wiz[LANES];
-    double vjx[LANES], vjy[LANES], vjz[LANES], wjx[LANES], wjy[LANES], wjz[LANES];
-    double hx[LANES], hy[LANES], hz[LANES];
+    long i3[LANES], j3[LANES], k3[LANES];   /* 3 i, 3 j, 3 k: where the loop reads v, w, h */
     /* per lane where the pairs differ (pair records or several materials) */
     double kn[LANES], cn[LANES], ks[LANES], cs[LANES], kg[LANES], kv[LANES], mu[LANES];
     long slot[LANES];
@@ -1200,6 +1198,7 @@ typedef struct {
 typedef struct {
     double dt, max_overlap, kn, cn, ks, cs, kg, kv, mu;
     long slot;
+    const double *v, *w, *h;
 } lane_const;
 
 /* The lanes' loop is compiled without trapping math: the compiler sinks an operation that only
@@ -1208,10 +1207,13 @@ typedef struct {
  * way). */
 #pragma GCC push_options
 #pragma GCC optimize("no-trapping-math")
+/* uni: the constants of cc for every lane; lagv: a slipping lane may need slip_kl (kv < 1
+ * somewhere), so the update's inputs are stored. */
 static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restrict B, int nl,
                                                               const lane_const *cc,
-                                                              const int uni) {
+                                                              const int uni, const int lagv) {
     const double dt = cc->dt, max_overlap = cc->max_overlap;
+    const double *restrict v = cc->v, *restrict w = cc->w, *restrict ph = cc->h;
 #pragma omp simd
     for (int l = 0; l < nl; l++) {
         const double kn = uni ? cc->kn : B->kn[l], cn = uni ? cc->cn : B->cn[l];
@@ -1227,19 +1229,20 @@ static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restri
         const double rmin = ri < rj ? ri : rj;
         const long over = delta > max_overlap * rmin;
         const double ai = ri - 0.5 * delta, aj = rj - 0.5 * delta;
-        const double wi0 = B->wix[l], wi1 = B->wiy[l], wi2 = B->wiz[l];
-        const double wj0 = B->wjx[l], wj1 = B->wjy[l], wj2 = B->wjz[l];
+        const long i3 = B->i3[l], j3 = B->j3[l], k3 = B->k3[l];
+        const double wi0 = w[i3], wi1 = w[i3 + 1], wi2 = w[i3 + 2];
+        const double wj0 = w[j3], wj1 = w[j3 + 1], wj2 = w[j3 + 2];
         const double ci0 = wi1 * n2 - wi2 * n1, ci1 = wi2 * n0 - wi0 * n2, ci2 = wi0 * n1 - wi1 * n0;
         const double cj0 = wj1 * n2 - wj2 * n1, cj1 = wj2 * n0 - wj0 * n2, cj2 = wj0 * n1 - wj1 * n0;
-        const double vr0 = B->vix[l] - B->vjx[l] + ai * ci0 + aj * cj0;
-        const double vr1 = B->viy[l] - B->vjy[l] + ai * ci1 + aj * cj1;
-        const double vr2 = B->viz[l] - B->vjz[l] + ai * ci2 + aj * cj2;
+        const double vr0 = v[i3] - v[j3] + ai * ci0 + aj * cj0;
+        const double vr1 = v[i3 + 1] - v[j3 + 1] + ai * ci1 + aj * cj1;
+        const double vr2 = v[i3 + 2] - v[j3 + 2] + ai * ci2 + aj * cj2;
         /* contact_law_k, lean: normal force, history rotated and grown, trial force */
         const double vn = vr0 * n0 + vr1 * n1 + vr2 * n2;
         const double vt0 = vr0 - vn * n0, vt1 = vr1 - vn * n1, vt2 = vr2 - vn * n2;
         const double fn = kn * delta + cn * vn;
         const double gdt = kg * dt;
-        const double h0 = B->hx[l], h1 = B->hy[l], h2 = B->hz[l];
+        const double h0 = ph[k3], h1 = ph[k3 + 1], h2 = ph[k3 + 2];
         /* rotate_into_plane, both branches of its factor computed and selected */
         const double hn = h0 * n0 + h1 * n1 + h2 * n2;
         const double l0 = h0 * h0 + h1 * h1 + h2 * h2;
@@ -1274,7 +1277,7 @@ static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restri
         const double y0 = x0 - (g0 + ks * x0) / den, y1 = x1 - (g1 + ks * x1) / den,
                      y2 = x2 - (g2 + ks * x2) / den;
         const long el = slip & (ks > 0.0);
-        const long lag = el & (kv < 1.0) & (cap > 0.0);
+        const long lag = lagv ? el & (kv < 1.0) & (cap > 0.0) : 0;
         B->flag[l] = (over | (slot & !slow & kink)) | (lag << 1);
         /* the pair's results (pair_entry_k) */
         B->fx[l] = -fn * n0 + g0;
@@ -1290,33 +1293,40 @@ static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restri
         B->ox[l] = el ? y0 : xs0;
         B->oy[l] = el ? y1 : xs1;
         B->oz[l] = el ? y2 : xs2;
-        B->nx[l] = n0;
-        B->ny[l] = n1;
-        B->nz[l] = n2;
-        B->ai[l] = ai;
-        B->aj[l] = aj;
-        B->rx[l] = x0;
-        B->ry[l] = x1;
-        B->rz[l] = x2;
-        B->gx[l] = g0;
-        B->gy[l] = g1;
-        B->gz[l] = g2;
-        B->cap[l] = cap;
-        B->den[l] = den;
+        if (lagv) {
+            B->nx[l] = n0;
+            B->ny[l] = n1;
+            B->nz[l] = n2;
+            B->ai[l] = ai;
+            B->aj[l] = aj;
+            B->rx[l] = x0;
+            B->ry[l] = x1;
+            B->rz[l] = x2;
+            B->gx[l] = g0;
+            B->gy[l] = g1;
+            B->gz[l] = g2;
+            B->cap[l] = cap;
+            B->den[l] = den;
+        }
     }
 }
 
-static void lanes_uni(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1); }
-static void lanes_gen(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 0); }
+static void lanes_uni(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1, 1); }
+static void lanes_uni0(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1, 0); }
+static void lanes_gen(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 0, 1); }
 #if defined(__x86_64__) && defined(__GNUC__)
 #define BC_HAVE_AVX2 1
 __attribute__((target("avx2"))) static void lanes_uni_avx2(lane_batch *B, int nl,
                                                            const lane_const *cc) {
-    lanes_law_k(B, nl, cc, 1);
+    lanes_law_k(B, nl, cc, 1, 1);
+}
+__attribute__((target("avx2"))) static void lanes_uni0_avx2(lane_batch *B, int nl,
+                                                            const lane_const *cc) {
+    lanes_law_k(B, nl, cc, 1, 0);
 }
 __attribute__((target("avx2"))) static void lanes_gen_avx2(lane_batch *B, int nl,
                                                            const lane_const *cc) {
-    lanes_law_k(B, nl, cc, 0);
+    lanes_law_k(B, nl, cc, 0, 1);
 }
 #endif
 #pragma GCC pop_options
@@ -1328,6 +1338,23 @@ int32_t bc__simd_width(const bc_system *sys) {
     if (sys->simd == 0 && __builtin_cpu_supports("avx2")) return 4;
 #endif
     return 2;
+}
+
+/* pair_entry_k of the lean kind out of line, for the entries the lanes leave (onsets, ends,
+ * stored block-crossing pairs, flagged lanes): rare, and inlined they cost the lanes' sum loop
+ * its registers. */
+static __attribute__((noinline)) void pair_entry_scalar(bc_system *sys, const pair_ctx *cx,
+                                                        int64_t i, int64_t k, int *err,
+                                                        double *rev, int keep_pf, double *Fl,
+                                                        double *Tl, int64_t jcut, int mode) {
+    const double *xi = cx->x + 3 * i, *vi = cx->v + 3 * i, *wi = cx->w + 3 * i;
+    const bc_pair *prow = cx->nmat == 1 ? cx->pp : cx->pp + (int64_t)cx->mat[i] * cx->nmat;
+    if (mode == PASS_BLOCK)
+        pair_entry_k(sys, cx, i, k, xi, vi, wi, cx->rad[i], prow, 1, err, rev, keep_pf, Fl, Tl,
+                     jcut, LAW_LINEAR_NR, PASS_BLOCK);
+    else
+        pair_entry_k(sys, cx, i, k, xi, vi, wi, cx->rad[i], prow, 1, err, rev, keep_pf, Fl, Tl,
+                     jcut, LAW_LINEAR_NR, PASS_ALL);
 }
 
 /* block_pass_k's pass over [a, b) with the lean law in lanes (LAW_LINEAR_NR, history updated,
@@ -1353,7 +1380,7 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
     const uint8_t *restrict pbond = cx.pbond;
     const int onemat = cx.nmat == 1;
     const double dt = sys->p.dt;
-    lane_const cc = {dt, cx.max_overlap, 0, 0, 0, 0, 0, 0, 0};
+    lane_const cc = {dt, cx.max_overlap, 0, 0, 0, 0, 0, 0, 0, 0, v, w, ph};
     if (uni) {
         cc.kn = pkon[1];
         cc.cn = pkon[2];
@@ -1364,44 +1391,57 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
         cc.mu = cx.pp->mu;
         cc.slot = cx.slot0 >= 0 ? cx.slot0 : pkon[1] * dt * dt <= 0.25 * pkon[0];
     }
-    void (*law)(lane_batch *, int, const lane_const *) = uni ? lanes_uni : lanes_gen;
+    /* the one record's kv >= 1: no lane needs slip_kl */
+    const int lagv = !uni || cc.kv < 1.0;
+    void (*law)(lane_batch *, int, const lane_const *) =
+        uni ? (lagv ? lanes_uni : lanes_uni0) : lanes_gen;
 #ifdef BC_HAVE_AVX2
-    if (bc__simd_width(sys) == 4) law = uni ? lanes_uni_avx2 : lanes_gen_avx2;
+    if (bc__simd_width(sys) == 4)
+        law = uni ? (lagv ? lanes_uni_avx2 : lanes_uni0_avx2) : lanes_gen_avx2;
 #endif
     lane_batch B;
-    int16_t code[LANES];   /* a list entry's lane, or SKIP (nothing to do), or SCALAR */
-    enum { SKIP = -1, SCALAR = -2 };
+    /* the group's entries with something to do, in the list's order: the pair evk, and its
+     * lane or SCALAR; those of the group's s-th sphere end at evend[s] */
+    int64_t evk[LANES];
+    int16_t evc[LANES], evend[LANES];
+    enum { SCALAR = -1 };
     int64_t i = a;
     while (i < b) {
         /* gather: the group [i, i1) */
-        int ne = 0, nl = 0;
+        int ne = 0, nl = 0, nev = 0;
         int64_t i1 = i;
-        while (i1 < b && ne + (nbs[i1 + 1] - nbs[i1]) <= LANES) {
+        while (i1 < b && i1 - i < LANES && ne + (nbs[i1 + 1] - nbs[i1]) <= LANES) {
             const double xi0 = x[3 * i1], xi1 = x[3 * i1 + 1], xi2 = x[3 * i1 + 2];
             const double ri = rad[i1];
             const bc_pair *prow = onemat ? cx.pp : cx.pp + (int64_t)cx.mat[i1] * cx.nmat;
+            ne += (int)(nbs[i1 + 1] - nbs[i1]);
             for (int64_t k = nbs[i1]; k < nbs[i1 + 1]; k++) {
-                const int e = ne++;
                 const int64_t j = nbj[k];
                 if ((mode == PASS_BLOCK && j >= jcut) || (!uni && pbond && pbond[k])) {
-                    code[e] = SCALAR;
+                    evk[nev] = k;
+                    evc[nev++] = SCALAR;
                     continue;
                 }
                 const double d0 = x[3 * j] - xi0, d1 = x[3 * j + 1] - xi1, d2 = x[3 * j + 2] - xi2;
                 const double dd = d0 * d0 + d1 * d1 + d2 * d2;
                 const double rj = rad[j], rs = ri + rj;
                 if (dd >= rs * rs || dd == 0.0) {
-                    code[e] = pact[k] ? SCALAR : SKIP;
+                    if (pact[k]) {   /* an end (else nothing to do) */
+                        evk[nev] = k;
+                        evc[nev++] = SCALAR;
+                    }
                     continue;
                 }
                 if (pact[k] != 1) {
-                    code[e] = SCALAR;
+                    evk[nev] = k;
+                    evc[nev++] = SCALAR;
                     continue;
                 }
                 if (!uni) {
                     const double mu = (onemat ? prow : prow + cx.mat[j])->mu;
                     if (!(mu > 0.0)) {
-                        code[e] = SCALAR;
+                        evk[nev] = k;
+                        evc[nev++] = SCALAR;
                         continue;
                     }
                     const double *pk = pkon + cx.pks * k;
@@ -1416,29 +1456,19 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
                                                               : pk[1] * dt * dt <= 0.25 * pk[0];
                 }
                 const int l = nl++;
-                code[e] = (int16_t)l;
+                evk[nev] = k;
+                evc[nev++] = (int16_t)l;
                 B.dx[l] = d0;
                 B.dy[l] = d1;
                 B.dz[l] = d2;
                 B.d2[l] = dd;
                 B.ri[l] = ri;
                 B.rj[l] = rj;
-                B.vix[l] = v[3 * i1];
-                B.viy[l] = v[3 * i1 + 1];
-                B.viz[l] = v[3 * i1 + 2];
-                B.wix[l] = w[3 * i1];
-                B.wiy[l] = w[3 * i1 + 1];
-                B.wiz[l] = w[3 * i1 + 2];
-                B.vjx[l] = v[3 * j];
-                B.vjy[l] = v[3 * j + 1];
-                B.vjz[l] = v[3 * j + 2];
-                B.wjx[l] = w[3 * j];
-                B.wjy[l] = w[3 * j + 1];
-                B.wjz[l] = w[3 * j + 2];
-                B.hx[l] = ph[3 * k];
-                B.hy[l] = ph[3 * k + 1];
-                B.hz[l] = ph[3 * k + 2];
+                B.i3[l] = 3 * i1;
+                B.j3[l] = 3 * j;
+                B.k3[l] = 3 * k;
             }
+            evend[i1 - i] = (int16_t)nev;
             i1++;
         }
         if (i1 == i) {
@@ -1453,20 +1483,14 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
         }
         if (nl) law(&B, nl, &cc);
         /* sum and deliver in the list's order, then finish, sphere by sphere */
-        int e = 0;
-        for (; i < i1; i++) {
+        int t = 0;
+        for (int gs = 0; i < i1; i++, gs++) {
             double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
-            const double xi[3] = {x[3 * i], x[3 * i + 1], x[3 * i + 2]};
-            const double vi[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
-            const double wi[3] = {w[3 * i], w[3 * i + 1], w[3 * i + 2]};
-            const double ri = rad[i];
-            const bc_pair *prow = onemat ? cx.pp : cx.pp + (int64_t)cx.mat[i] * cx.nmat;
-            for (int64_t k = nbs[i]; k < nbs[i + 1]; k++) {
-                const int c = code[e++];
-                if (c == SKIP) continue;
+            for (; t < evend[gs]; t++) {
+                const int64_t k = evk[t];
+                const int c = evc[t];
                 if (c == SCALAR || B.flag[c] & 1) {
-                    pair_entry_k(sys, &cx, i, k, xi, vi, wi, ri, prow, 1, err, rev, keep_pf, Fl,
-                                 Tl, jcut, kind, mode);
+                    pair_entry_scalar(sys, &cx, i, k, err, rev, keep_pf, Fl, Tl, jcut, mode);
                     continue;
                 }
                 if (B.flag[c]) {

@@ -19,12 +19,14 @@ import ballast
 R = 0.005   # [m]
 
 
-def rained_box(n=1300, seed=11, mono=False):
+def rained_box(n=1300, seed=11, mono=False, rzs=1.0):
     """mono: one size and one material (the pairs then share one record: the lanes' uniform
-    variant)."""
+    variant); rzs: the tangential damping ratio (0: no slipping element needs its lag factor,
+    the uniform variant's second copy)."""
     rng = np.random.default_rng(seed)
     sc = ballast.Scene(gravity=(0.0, 0.0, -9.81))
-    sc.add_material("a", density=2600.0, normal_stiffness=1e5, restitution=0.3, friction=0.5)
+    sc.add_material("a", density=2600.0, normal_stiffness=1e5, restitution=0.3, friction=0.5,
+                    damping_ratio=rzs)
     sc.add_material("b", density=2000.0, normal_stiffness=5e4, restitution=0.6, friction=0.3)
     # a lattice (spacing 2 R, jittered) in a 12 x 12 column on a floor between two side walls,
     # squeezed onto the floor (a converging velocity field, 10 /s) and with random spins
@@ -48,8 +50,8 @@ def rained_box(n=1300, seed=11, mono=False):
     return sc
 
 
-def run(lean, threads, steps=1000, simd=0, mono=False):
-    sim = ballast.Simulation(rained_box(mono=mono), progress=False, threads=threads)
+def run(lean, threads, steps=1000, simd=0, mono=False, rzs=1.0):
+    sim = ballast.Simulation(rained_box(mono=mono, rzs=rzs), progress=False, threads=threads)
     sim._core.set_lean(lean)
     sim._core.set_simd(simd)
     sim.run(steps=steps)
@@ -77,8 +79,9 @@ def test_lean_path_is_bitwise_the_general_law(threads):
     assert (ratio > 0.29).sum() > 100 and (ratio < 0.1).sum() > 100
 
 
-@pytest.mark.parametrize("threads,mono", [(1, False), (1, True), (2, False)])
-def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono):
+@pytest.mark.parametrize("threads,mono,rzs", [(1, False, 1.0), (1, True, 1.0), (1, True, 0.0),
+                                              (2, False, 1.0)])
+def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono, rzs):
     """The lean law in lanes (contact.c block_pass_lanes_k) at the widest width the processor
     has (4 with AVX2), at the x86-64-v2 baseline's 2, and one pair at a time (mode 1) give the
     same bytes, for pairs of their own records (two sizes and materials) and for pairs sharing
@@ -86,7 +89,7 @@ def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono):
     law's equality with mode 1 is the test above."""
     widths, out = [], []
     for mode in ((0, 2, 1) if threads == 1 else (0, 1)):
-        sim, r = run(True, threads, simd=mode, mono=mono)
+        sim, r = run(True, threads, simd=mode, mono=mono, rzs=rzs)
         widths.append(sim._core.set_simd(mode))
         out.append(r)
     assert widths[-1] == 1 and widths[0] in (2, 4) and widths[1:-1] in ([], [2])
