@@ -167,6 +167,52 @@ static inline __attribute__((always_inline)) double kick_drift(bc_system *sys, i
     return d2;
 }
 
+/* kick_drift over the spheres [a, b) of a scene without clumps, in one loop the compiler
+ * vectorises: a fixed sphere's (inverse mass 0) state is written back unchanged, its squared
+ * displacement taken as 0; the operations of each sphere are kick_drift's. Returns the largest
+ * squared displacement. */
+static inline __attribute__((always_inline)) double kick_drift_free(bc_system *sys, int64_t a,
+                                                                    int64_t b, const int dmp) {
+    bc_spheres *s = &sys->s;
+    double *restrict v = s->v, *restrict x = s->x, *restrict w = s->w;
+    const double *restrict f = s->f, *restrict t = s->t, *restrict xb = sys->x_build;
+    const double *restrict imv = s->inv_mass, *restrict iiv = s->inv_inertia;
+    const double dt = sys->p.dt, hdt = 0.5 * dt, alpha = sys->p.local_damping;
+    double maxd2 = 0.0;
+#pragma omp simd reduction(max : maxd2)
+    for (int64_t i = a; i < b; i++) {
+        const double im = imv[i], ii = iiv[i];
+        const int fixed = im == 0.0;
+        double d2 = 0.0;
+        for (int q = 0; q < 3; q++) {
+            const int64_t k = 3 * i + q;
+            const double v0 = v[k], x0 = x[k], w0 = w[k];
+            const double vk = v0 + hdt * (dmp ? bc__damped(f[k], v0, alpha) : f[k]) * im;
+            const double xk = x0 + dt * vk;
+            const double wk = w0 + hdt * (dmp ? bc__damped(t[k], w0, alpha) : t[k]) * ii;
+            v[k] = fixed ? v0 : vk;
+            x[k] = fixed ? x0 : xk;
+            w[k] = fixed ? w0 : wk;
+            const double d = xk - xb[k];
+            d2 += d * d;
+        }
+        d2 = fixed ? 0.0 : d2;
+        maxd2 = d2 > maxd2 ? d2 : maxd2;
+    }
+    return maxd2;
+}
+
+/* without local damping, at the baseline's two lanes or (bc__simd_width 4) with AVX2's four */
+static double kick_drift_free0(bc_system *sys, int64_t a, int64_t b) {
+    return kick_drift_free(sys, a, b, 0);
+}
+#if defined(__x86_64__) && defined(__GNUC__)
+__attribute__((target("avx2"))) static double kick_drift_free0_avx2(bc_system *sys, int64_t a,
+                                                                    int64_t b) {
+    return kick_drift_free(sys, a, b, 0);
+}
+#endif
+
 static bc_status advance(bc_system *sys, int64_t nsteps) {
     bc_spheres *s = &sys->s;
     const int64_t n = s->n;
@@ -185,7 +231,15 @@ static bc_status advance(bc_system *sys, int64_t nsteps) {
         {
             int64_t a = 0, b = n;
             if (par) bc__block(sys, omp_get_thread_num(), omp_get_num_threads(), &a, &b);
-            if (dmp) {
+            if (!sys->b.body && sys->simd != 1) {
+                double m;
+                if (dmp) m = kick_drift_free(sys, a, b, 1);
+#if defined(__x86_64__) && defined(__GNUC__)
+                else if (bc__simd_width(sys) == 4) m = kick_drift_free0_avx2(sys, a, b);
+#endif
+                else m = kick_drift_free0(sys, a, b);
+                if (m > maxd2) maxd2 = m;
+            } else if (dmp) {
                 for (int64_t i = a; i < b; i++) {
                     double d2 = kick_drift(sys, i, 1);
                     if (d2 > maxd2) maxd2 = d2;
