@@ -1173,10 +1173,10 @@ finish(bc_system *sys, const fin_ctx *fx, int64_t i, const double *own, const do
  * square roots are lane-independent, and -ffp-contract=off keeps them unfused), its branches
  * as selects of both sides, so the results are bitwise the scalar law's: tests/test_lean_path.py
  * checks every path (lanes at either width, scalar lean, general law) against the others. A
- * lane that slips (the element's update and lag_accel), whose slot needs the integral
- * (capped_integral) or whose overlap is an error is flagged and evaluated again by the scalar
- * code from the untouched history (8-12 % of the lanes in S1). */
-#define LANES 64   /* list entries of a group (and so at most as many lanes): 23 KiB a batch */
+ * lane whose slot needs the integral (capped_integral) or whose overlap is an error is flagged
+ * and evaluated again by the scalar code from the untouched history (3.6 % of the lanes in
+ * S1); a slipping lane is finished in the lanes, its lag factor (slip_kl) in the sum pass. */
+#define LANES 64   /* list entries (and spheres) of a group, at most as many lanes: 22 KiB a batch */
 typedef struct {
     double dx[LANES], dy[LANES], dz[LANES], d2[LANES], ri[LANES], rj[LANES];
     long i3[LANES], j3[LANES], k3[LANES];   /* 3 i, 3 j, 3 k: where the loop reads v, w, h */
@@ -1340,6 +1340,93 @@ int32_t bc__simd_width(const bc_system *sys) {
     return 2;
 }
 
+/* finish over the ng spheres i0, i0 + 1, ... of a group at once, for a scene without bonds,
+ * clumps or local damping (kick on): group_sum the total (gravity, external force, own sum in
+ * ot, reverse sum) into ot, then the caller's wall contacts, then group_kick the closing kick,
+ * the stores, the reverse sums zeroed and ok[g] the finiteness test; each sphere's operations
+ * are finish's, in its order (|chk| <= DBL_MAX is isfinite(chk)). Loops over spheres, which the
+ * compiler vectorises. */
+#include <float.h>
+static inline __attribute__((always_inline)) void group_sum_k(const fin_ctx *restrict fx,
+                                                              int64_t i0, int ng,
+                                                              double *restrict ot,
+                                                              const double *restrict rev) {
+    const double *restrict mass = fx->mass, *restrict fext = fx->fext;
+    const double g0 = fx->g[0], g1 = fx->g[1], g2 = fx->g[2];
+#pragma omp simd
+    for (int g = 0; g < ng; g++) {
+        const int64_t i = i0 + g;
+        const double m = mass[i];
+        const double *R = rev + 6 * i;
+        double *o = ot + 6 * g;
+        double F0 = m * g0 + fext[3 * i], F1 = m * g1 + fext[3 * i + 1], F2 = m * g2 + fext[3 * i + 2];
+        F0 += o[0];
+        F1 += o[1];
+        F2 += o[2];
+        F0 += R[0];
+        F1 += R[1];
+        F2 += R[2];
+        double T0 = o[3], T1 = o[4], T2 = o[5];
+        T0 += R[3];
+        T1 += R[4];
+        T2 += R[5];
+        o[0] = F0;
+        o[1] = F1;
+        o[2] = F2;
+        o[3] = T0;
+        o[4] = T1;
+        o[5] = T2;
+    }
+}
+
+static inline __attribute__((always_inline)) void group_kick_k(const fin_ctx *restrict fx,
+                                                               int64_t i0, int ng,
+                                                               const double *restrict ot,
+                                                               double *restrict rev,
+                                                               long *restrict ok) {
+    const double *restrict im_ = fx->inv_mass, *restrict ii_ = fx->inv_inertia;
+    const double *restrict x = fx->x;
+    double *restrict v = fx->v, *restrict w = fx->w, *restrict f = fx->f, *restrict t = fx->t;
+    const double hdt = fx->hdt;
+#pragma omp simd
+    for (int g = 0; g < ng; g++) {
+        const int64_t i = i0 + g;
+        const double im = im_[i], ii = ii_[i];
+        const double *o = ot + 6 * g;
+        double chk = 0.0;
+        for (int q = 0; q < 3; q++) {
+            const int64_t k = 3 * i + q;
+            const double vk = v[k] + hdt * o[q] * im, wk = w[k] + hdt * o[3 + q] * ii;
+            v[k] = vk;
+            w[k] = wk;
+            f[k] = o[q];
+            t[k] = o[3 + q];
+            chk += x[k] + vk + wk + o[q];
+        }
+        for (int q = 0; q < 6; q++) rev[6 * i + q] = 0.0;
+        ok[g] = fabs(chk) <= DBL_MAX;
+    }
+}
+
+static void group_sum(const fin_ctx *fx, int64_t i0, int ng, double *ot, const double *rev) {
+    group_sum_k(fx, i0, ng, ot, rev);
+}
+static void group_kick(const fin_ctx *fx, int64_t i0, int ng, const double *ot, double *rev,
+                       long *ok) {
+    group_kick_k(fx, i0, ng, ot, rev, ok);
+}
+#ifdef BC_HAVE_AVX2
+__attribute__((target("avx2"))) static void group_sum_avx2(const fin_ctx *fx, int64_t i0, int ng,
+                                                           double *ot, const double *rev) {
+    group_sum_k(fx, i0, ng, ot, rev);
+}
+__attribute__((target("avx2"))) static void group_kick_avx2(const fin_ctx *fx, int64_t i0,
+                                                            int ng, const double *ot,
+                                                            double *rev, long *ok) {
+    group_kick_k(fx, i0, ng, ot, rev, ok);
+}
+#endif
+
 /* pair_entry_k of the lean kind out of line, for the entries the lanes leave (onsets, ends,
  * stored block-crossing pairs, flagged lanes): rare, and inlined they cost the lanes' sum loop
  * its registers. */
@@ -1400,6 +1487,18 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
         law = uni ? (lagv ? lanes_uni_avx2 : lanes_uni0_avx2) : lanes_gen_avx2;
 #endif
     lane_batch B;
+    /* finish a group at once (group_sum, group_kick) where nothing but walls joins the sums */
+    const int grouped = kick && !fx.body && !fx.nbonds && fx.alpha == 0.0;
+    double ot[6 * LANES];
+    long okg[LANES];
+    void (*gsum)(const fin_ctx *, int64_t, int, double *, const double *) = group_sum;
+    void (*gkick)(const fin_ctx *, int64_t, int, const double *, double *, long *) = group_kick;
+#ifdef BC_HAVE_AVX2
+    if (bc__simd_width(sys) == 4) {
+        gsum = group_sum_avx2;
+        gkick = group_kick_avx2;
+    }
+#endif
     /* the group's entries with something to do, in the list's order: the pair evk, and its
      * lane or SCALAR; those of the group's s-th sphere end at evend[s] */
     int64_t evk[LANES];
@@ -1482,8 +1581,11 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
             continue;
         }
         if (nl) law(&B, nl, &cc);
-        /* sum and deliver in the list's order, then finish, sphere by sphere */
+        /* sum and deliver in the list's order, then finish, sphere by sphere (grouped: the
+         * finishes after the group's sums; every read of the sums precedes every kick, as
+         * in the sphere-by-sphere order, since a sphere's sum never reads a sphere before it) */
         int t = 0;
+        const int64_t i0 = i;
         for (int gs = 0; i < i1; i++, gs++) {
             double Fl[3] = {0.0, 0.0, 0.0}, Tl[3] = {0.0, 0.0, 0.0};
             for (; t < evend[gs]; t++) {
@@ -1520,10 +1622,32 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
                 h[2] = B.oz[c];
                 deliver_to_j(cx.pf + PF * k, rev, keep_pf, nbj[k], fi, tj);
             }
+            if (grouped) {
+                double *o = ot + 6 * gs;
+                o[0] = Fl[0];
+                o[1] = Fl[1];
+                o[2] = Fl[2];
+                o[3] = Tl[0];
+                o[4] = Tl[1];
+                o[5] = Tl[2];
+                continue;
+            }
             double own[6] = {Fl[0], Fl[1], Fl[2], Tl[0], Tl[1], Tl[2]};
             double *R = rev + 6 * i;
             if (!finish(sys, &fx, i, own, R, 1, kick, err, &dc) && i < *bad) *bad = i;
             for (int q = 0; q < 6; q++) R[q] = 0.0;
+        }
+        if (grouped) {
+            const int ng = (int)(i1 - i0);
+            gsum(&fx, i0, ng, ot, rev);
+            for (int gs = 0; gs < ng; gs++) {
+                const int64_t ii = i0 + gs;
+                if (fx.ws_start[ii + 1] != fx.ws_start[ii])
+                    wall_forces(sys, ii, 1, ot + 6 * gs, ot + 6 * gs + 3, err, &dc);
+            }
+            gkick(&fx, i0, ng, ot, rev, okg);
+            for (int gs = 0; gs < ng; gs++)
+                if (!okg[gs] && i0 + gs < *bad) *bad = i0 + gs;
         }
     }
 }
