@@ -96,3 +96,39 @@ def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono, rzs):
     for r in out[1:]:
         for key in r:
             assert r[key].tobytes() == out[0][key].tobytes(), key
+
+
+def big_in_shell(n=3000, m=16, seed=5):
+    """A sphere of 10 R in a lattice of spheres of R closing in on it at 0.2 m/s, with a skin of
+    1.5 R: its list holds some 300 pairs, more than a group of the lanes (64 entries), so it
+    takes the scalar pass beside the lanes of the others."""
+    rng = np.random.default_rng(seed)
+    sc = ballast.Scene(gravity=(0.0, 0.0, -9.81))
+    sc.add_material("a", density=2600.0, normal_stiffness=1e5, restitution=0.3, friction=0.5)
+    k = np.arange(n)
+    x = np.stack([k % m, (k // m) % m, k // (m * m)], axis=1) * 2.0 * R
+    x = x + rng.uniform(-0.02, 0.02, size=x.shape) * R
+    c0 = np.array([x[:, 0].mean(), x[:, 1].mean(), 11.0 * R])
+    dr = x - c0
+    keep = np.linalg.norm(dr, axis=1) > 11.02 * R
+    x, dr = x[keep], dr[keep]
+    v = -0.2 * dr / np.linalg.norm(dr, axis=1)[:, None]
+    sc.add_spheres(c0[None, :], np.array([10.0 * R]), "a")
+    sc.add_spheres(x, np.full(len(x), R), "a", velocities=v)
+    sc.add_plane((0, 0, -1.0 * R), (0, 0, 1), "a")
+    return sc
+
+
+def test_lanes_with_a_list_longer_than_a_group():
+    out = []
+    for mode in (0, 1):
+        sim = ballast.Simulation(big_in_shell(), progress=False, threads=1, skin=1.5 * R)
+        sim._core.set_simd(mode)
+        sim.run(steps=2000)
+        c = sim.contacts()
+        s = sim.spheres
+        out.append([np.array(s.position).tobytes(), np.array(s.velocity).tobytes(),
+                    np.array(s.angular_velocity).tobytes(), c["normal_force"].tobytes(),
+                    c["tangential_force"].tobytes()])
+    assert out[0] == out[1]
+    assert (c["i"] == 0).sum() > 5   # the big sphere touches several of its list
