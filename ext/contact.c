@@ -1459,12 +1459,14 @@ block_pass_lanes_k(bc_system *sys, int64_t a, int64_t b, int kick, int keep_pf, 
     const pair_ctx cx = pair_ctx_of(sys, kind);
     const fin_ctx fx = fin_ctx_of(sys);
     dash_cache dc = {NULL, 0, 0, 0, 0, 0, 0, {0, 0, 0, 0, 0}};
-    const double *restrict x = cx.x, *restrict v = cx.v, *restrict w = cx.w;
-    const double *restrict rad = cx.rad, *restrict ph = cx.ph, *restrict pkon = cx.pkon;
-    const int32_t *restrict nbj = cx.nbj;
-    const int64_t *restrict nbs = cx.nb_start;
-    uint8_t *restrict pact = cx.pact;
-    const uint8_t *restrict pbond = cx.pbond;
+    /* (not restrict: the scalar entries and the finishes write v, w, the history and pact
+     * through other pointers) */
+    const double *x = cx.x, *v = cx.v, *w = cx.w;
+    const double *rad = cx.rad, *ph = cx.ph, *pkon = cx.pkon;
+    const int32_t *nbj = cx.nbj;
+    const int64_t *nbs = cx.nb_start;
+    const uint8_t *pact = cx.pact;
+    const uint8_t *pbond = cx.pbond;
     const int onemat = cx.nmat == 1;
     const double dt = sys->p.dt;
     lane_const cc = {dt, cx.max_overlap, 0, 0, 0, 0, 0, 0, 0, 0, v, w, ph};
