@@ -79,20 +79,19 @@ def test_lean_path_is_bitwise_the_general_law(threads):
     assert (ratio > 0.29).sum() > 100 and (ratio < 0.1).sum() > 100
 
 
-@pytest.mark.parametrize("threads,mono,rzs", [(1, False, 1.0), (1, True, 1.0), (1, True, 0.0),
-                                              (2, False, 1.0)])
-def test_lanes_are_bitwise_the_scalar_lean_law(threads, mono, rzs):
+@pytest.mark.parametrize("mono,rzs", [(False, 1.0), (True, 1.0), (True, 0.0)])
+def test_lanes_are_bitwise_the_scalar_lean_law(mono, rzs):
     """The lean law in lanes (contact.c block_pass_lanes_k) at the widest width the processor
     has (4 with AVX2), at the x86-64-v2 baseline's 2, and one pair at a time (mode 1) give the
     same bytes, for pairs of their own records (two sizes and materials) and for pairs sharing
-    one (mono); with 2 threads (the block pass's lanes) the widest against none. The general
-    law's equality with mode 1 is the test above."""
+    one (mono), with and without tangential damping. The test above compares the default
+    (the widest lanes) with the general law, on 1 and on 2 threads (the block pass's lanes)."""
     widths, out = [], []
-    for mode in ((0, 2, 1) if threads == 1 else (0, 1)):
-        sim, r = run(True, threads, simd=mode, mono=mono, rzs=rzs)
+    for mode in (0, 2, 1):
+        sim, r = run(True, 1, simd=mode, mono=mono, rzs=rzs)
         widths.append(sim._core.set_simd(mode))
         out.append(r)
-    assert widths[-1] == 1 and widths[0] in (2, 4) and widths[1:-1] in ([], [2])
+    assert widths[1:] == [2, 1] and widths[0] in (2, 4)
     for r in out[1:]:
         for key in r:
             assert r[key].tobytes() == out[0][key].tobytes(), key
