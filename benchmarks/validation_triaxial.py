@@ -220,9 +220,12 @@ def report(a):
               f"{fmt([100 * r['tracking_max'] for r in rs])} | "
               f"{np.mean([r['cpu_per_cycle'] for r in rs]):.0f} |")
     done = [n for n in LAB_ORDER if n in means]
-    sim = sorted(done, key=lambda n: -means[n][0])
-    print(f"\norder by eps_p(10), simulated: {' > '.join(sim)}; laboratory: "
-          f"{' > '.join(done)}")
+    if done:
+        # at N = 10, or at the last cycle every condition reached if that is earlier
+        n_ord = min(10, min(r["cycles"] for n in done for r in by[n]))
+        sim = sorted(done, key=lambda n: -np.mean([at_n(r, n_ord) for r in by[n]]))
+        print(f"\norder by eps_p({n_ord}), simulated: {' > '.join(sim)}; laboratory (at "
+              f"N = 10): {' > '.join(done)}")
     if "vci_0" in by:
         print("\n| VCI [%] | strain ratio to clean at N = 10, simulated | at N = 100 | "
               "laboratory at N = 100 |")
