@@ -1311,23 +1311,20 @@ static inline __attribute__((always_inline)) void lanes_law_k(lane_batch *restri
     }
 }
 
-static void lanes_uni(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1, 1); }
-static void lanes_uni0(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 1, 0); }
-static void lanes_gen(lane_batch *B, int nl, const lane_const *cc) { lanes_law_k(B, nl, cc, 0, 1); }
+/* one instantiation of lanes_law_k per (uniform, damped) variant and per instruction set:
+ * the same source, so the same operations in the same order (bitwise the same results) */
+#define BC_LANES_VARIANT(name, attr, uni, damp)                                           \
+    attr static void name(lane_batch *B, int nl, const lane_const *cc) {                \
+        lanes_law_k(B, nl, cc, uni, damp);                                              \
+    }
+BC_LANES_VARIANT(lanes_uni, , 1, 1)
+BC_LANES_VARIANT(lanes_uni0, , 1, 0)
+BC_LANES_VARIANT(lanes_gen, , 0, 1)
 #if defined(__x86_64__) && defined(__GNUC__)
 #define BC_HAVE_AVX2 1
-__attribute__((target("avx2"))) static void lanes_uni_avx2(lane_batch *B, int nl,
-                                                           const lane_const *cc) {
-    lanes_law_k(B, nl, cc, 1, 1);
-}
-__attribute__((target("avx2"))) static void lanes_uni0_avx2(lane_batch *B, int nl,
-                                                            const lane_const *cc) {
-    lanes_law_k(B, nl, cc, 1, 0);
-}
-__attribute__((target("avx2"))) static void lanes_gen_avx2(lane_batch *B, int nl,
-                                                           const lane_const *cc) {
-    lanes_law_k(B, nl, cc, 0, 1);
-}
+BC_LANES_VARIANT(lanes_uni_avx2, __attribute__((target("avx2"))), 1, 1)
+BC_LANES_VARIANT(lanes_uni0_avx2, __attribute__((target("avx2"))), 1, 0)
+BC_LANES_VARIANT(lanes_gen_avx2, __attribute__((target("avx2"))), 0, 1)
 #endif
 #pragma GCC pop_options
 
