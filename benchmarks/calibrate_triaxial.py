@@ -102,6 +102,20 @@ def objective(ea):
     return float(math.sqrt(np.mean(np.square(errs))))
 
 
+def overrides(pairs, defaults, option):
+    """``KEY=VALUE`` strings (``option``'s arguments) as a dict, each value cast to the type of
+    ``defaults[KEY]``; a key not in ``defaults`` (or ``type``) is refused (ValueError)."""
+    out = {}
+    for kv in pairs:
+        key, _, v = kv.partition("=")
+        if key not in defaults or key == "type":
+            raise ValueError(f"{option} {kv}: expected one of "
+                             f"{sorted(set(defaults) - {'type'})}=VALUE")
+        d = defaults[key]
+        out[key] = v if isinstance(d, str) else type(d)(float(v))
+    return out
+
+
 def kind_tag(kind):
     """A file-name tag of a stone kind: ``sphere``, ``clump8``, and the keys that differ from
     the calibrated kind (a shape of its own gets its own specimen cache and run files)."""
@@ -235,7 +249,6 @@ def time_steps(a, out):
     the integration's accuracy, so the spread over ``F, F+1, F+2, ...`` is the specimen's own
     chaotic floor. The ensemble of each F is summarised at the end (mean, standard error):
     dt matters only where the means differ by more than their standard errors allow."""
-    from ballast.scenes.triaxial import default_kind
     rows = []
     print(f"time step ({a.cycles} cycles)\n" + HEADER + " | change eps_p(N) / M_r")
     mats = _materials(a)
@@ -294,6 +307,8 @@ PROBE_STRAINS = (0.005, 0.01, 0.02, 0.05)
 #: q_max needs asin(q_max / (q_max + 2 sigma3')): 41 deg for the calibration condition, 66.9
 #: deg for sigma3' 10 kPa)
 PROBE_ANGLES = (45, 50, 55, 60, 65)
+
+
 def probe_strength(path, sigma3):
     """Deviator q [Pa] at each `PROBE_STRAINS` axial strain of a strength-probe run, and the
     friction angle it mobilises, phi = asin(q / (q + 2 sigma3')) [deg]; NaN where the strain
@@ -330,7 +345,6 @@ def strength(a, out):
     the specimen carries before it flows, against the q_max of the laboratory conditions
     (q 230 kPa at sigma3' 60 / 30 / 10 kPa mobilises 41 / 52.5 / 66.9 deg, 370 kPa at 60 kPa
     49 deg; fresh ballast 64.5 deg in direct shear, ballast.md 2.2)."""
-    from ballast.scenes.triaxial import default_kind
     rows = []
     mats0 = _materials(a)
     sp, cpu_sp = specimen(a.kind, mats0, a.spec, a.seed, out)
@@ -392,7 +406,7 @@ def read_calibration_sweep(path):
 
 
 def sweep(a, out):
-    from ballast.scenes.triaxial import default_kind, default_materials
+    from ballast.scenes.triaxial import default_materials
     names, paths, grid, seeds = read_calibration_sweep(a.sweep)
     k, n = (int(v) for v in a.part.split("/"))
     grid = grid[k - 1::n]                 # this process's share of the grid (--part K/N)
@@ -462,12 +476,10 @@ def main():
                                                   "calibrate_triaxial_sweep-runs"))
     a = ap.parse_args()
     from ballast.scenes.triaxial import default_kind
-    a.kind = default_kind()
-    for kv in a.kind_args:
-        key, _, v = kv.partition("=")
-        if key not in a.kind or key == "type":
-            ap.error(f"--kind {kv}: expected one of {sorted(set(a.kind) - {'type'})}=VALUE")
-        a.kind[key] = type(a.kind[key])(float(v)) if not isinstance(a.kind[key], str) else v
+    try:
+        a.kind = dict(default_kind(), **overrides(a.kind_args, default_kind(), "--kind"))
+    except ValueError as e:
+        ap.error(str(e))
     a.spec = dict(FULL if a.full else REDUCED)
     if a.diameter:
         a.spec.update(diameter=a.diameter, height=2 * a.diameter)

@@ -319,14 +319,12 @@ def main():
                     help="as ballast study --set")
     a = ap.parse_args()
     from ballast.scenes.triaxial import default_kind, default_materials
-    keys = (set(default_kind()) | set(default_materials()["ballast"])) - {"type"}
-    trial = {}
-    for kv in a.trial:
-        key, _, v = kv.partition("=")
-        if key not in keys:
-            ap.error(f"--trial {kv}: expected one of {sorted(keys)}=VALUE")
-        trial[key] = int(v) if key in ("n_spheres", "count", "seed") else float(v)
-    a.trial = trial
+    from calibrate_triaxial import overrides
+    try:
+        a.trial = overrides(a.trial, dict(default_materials()["ballast"], **default_kind()),
+                            "--trial")
+    except ValueError as e:
+        ap.error(str(e))
     if a.matrix or a.report:
         if not a.out:
             ap.error("--matrix and --report need --out")
